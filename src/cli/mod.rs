@@ -1,0 +1,21 @@
+//! One file per `brule` subcommand: argument parsing (clap) and wiring of library pieces.
+//! Each exposes `Args` (or `Command`) and `run(..) -> anyhow::Result<ExitCode>`.
+
+pub mod analyze;
+pub mod detect;
+pub mod experiment;
+pub mod plan;
+pub mod run;
+pub mod trial;
+
+/// Logs to stderr through `tracing`; `RUST_LOG` overrides the default level (info, with the
+/// DDS stack's shutdown noise silenced).
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=warn")
+    });
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}

@@ -1,0 +1,286 @@
+//! Bitsets over landmark indices and partial presence assignments.
+
+use super::LandmarkIndex;
+
+/// A set of landmark indices, as a growable bitset of u64 words (no size limit).
+///
+/// Equality and hashing ignore trailing zero words, so sets built in different orders compare
+/// equal and can key hash maps.
+#[derive(Clone, Default, Debug)]
+pub struct LandmarkSet {
+    words: Vec<u64>,
+}
+
+impl LandmarkSet {
+    /// The empty set.
+    pub fn new() -> Self {
+        Self { words: Vec::new() }
+    }
+
+    /// The set {0, 1, ..., n-1}.
+    pub fn full(n: usize) -> Self {
+        let mut s = Self::new();
+        for i in 0..n {
+            s.insert(i);
+        }
+        s
+    }
+
+    /// Adds `i`; returns whether it was newly inserted.
+    pub fn insert(&mut self, i: LandmarkIndex) -> bool {
+        let (w, b) = (i / 64, i % 64);
+        if self.words.len() <= w {
+            self.words.resize(w + 1, 0);
+        }
+        let was = self.words[w] & (1 << b) != 0;
+        self.words[w] |= 1 << b;
+        !was
+    }
+
+    /// Removes `i`; returns whether it was present.
+    pub fn remove(&mut self, i: LandmarkIndex) -> bool {
+        let (w, b) = (i / 64, i % 64);
+        match self.words.get_mut(w) {
+            Some(word) => {
+                let was = *word & (1 << b) != 0;
+                *word &= !(1 << b);
+                self.trim();
+                was
+            }
+            None => false,
+        }
+    }
+
+    /// Whether `i` is in the set.
+    pub fn contains(&self, i: LandmarkIndex) -> bool {
+        self.words
+            .get(i / 64)
+            .is_some_and(|w| w & (1 << (i % 64)) != 0)
+    }
+
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.words.iter().map(|w| w.count_ones() as usize).sum()
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.words.iter().all(|&w| w == 0)
+    }
+
+    /// Elements in increasing order.
+    pub fn iter(&self) -> impl Iterator<Item = LandmarkIndex> + '_ {
+        self.words.iter().enumerate().flat_map(|(wi, &w)| {
+            let mut bits = w;
+            std::iter::from_fn(move || {
+                if bits == 0 {
+                    return None;
+                }
+                let b = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                Some(wi * 64 + b)
+            })
+        })
+    }
+
+    /// Set union.
+    pub fn union(&self, other: &Self) -> Self {
+        let n = self.words.len().max(other.words.len());
+        let words = (0..n)
+            .map(|i| self.word(i) | other.word(i))
+            .collect::<Vec<_>>();
+        let mut s = Self { words };
+        s.trim();
+        s
+    }
+
+    /// Set intersection.
+    pub fn intersection(&self, other: &Self) -> Self {
+        let n = self.words.len().min(other.words.len());
+        let mut s = Self {
+            words: (0..n).map(|i| self.word(i) & other.word(i)).collect(),
+        };
+        s.trim();
+        s
+    }
+
+    /// Elements of `self` not in `other`.
+    pub fn difference(&self, other: &Self) -> Self {
+        let mut s = Self {
+            words: (0..self.words.len())
+                .map(|i| self.word(i) & !other.word(i))
+                .collect(),
+        };
+        s.trim();
+        s
+    }
+
+    /// Whether every element of `self` is in `other`.
+    pub fn is_subset(&self, other: &Self) -> bool {
+        (0..self.words.len()).all(|i| self.word(i) & !other.word(i) == 0)
+    }
+
+    /// Whether the two sets share no element.
+    pub fn is_disjoint(&self, other: &Self) -> bool {
+        (0..self.words.len().min(other.words.len())).all(|i| self.word(i) & other.word(i) == 0)
+    }
+
+    fn word(&self, i: usize) -> u64 {
+        self.words.get(i).copied().unwrap_or(0)
+    }
+
+    fn trim(&mut self) {
+        while self.words.last() == Some(&0) {
+            self.words.pop();
+        }
+    }
+}
+
+impl PartialEq for LandmarkSet {
+    fn eq(&self, other: &Self) -> bool {
+        let n = self.words.len().max(other.words.len());
+        (0..n).all(|i| self.word(i) == other.word(i))
+    }
+}
+impl Eq for LandmarkSet {}
+
+impl std::hash::Hash for LandmarkSet {
+    fn hash<H: std::hash::Hasher>(&self, state: &mut H) {
+        let mut n = self.words.len();
+        while n > 0 && self.words[n - 1] == 0 {
+            n -= 1;
+        }
+        self.words[..n].hash(state);
+    }
+}
+
+impl FromIterator<LandmarkIndex> for LandmarkSet {
+    fn from_iter<T: IntoIterator<Item = LandmarkIndex>>(iter: T) -> Self {
+        let mut s = Self::new();
+        for i in iter {
+            s.insert(i);
+        }
+        s
+    }
+}
+
+/// A partial presence assignment: the landmarks in `decided` have a known presence, and
+/// `present ⊆ decided` lists those that are present. Undecided landmarks are unknown.
+///
+/// This is the key of one BRULE mixture component (a "consistent set" of configurations).
+#[derive(Clone, Default, Debug, PartialEq, Eq, Hash)]
+pub struct Assignment {
+    decided: LandmarkSet,
+    present: LandmarkSet,
+}
+
+impl Assignment {
+    /// The empty assignment (nothing decided).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// An assignment deciding every landmark in `decided`; those in `present` are present.
+    /// Elements of `present` outside `decided` are ignored.
+    pub fn from_sets(decided: LandmarkSet, present: &LandmarkSet) -> Self {
+        let present = present.intersection(&decided);
+        Self { decided, present }
+    }
+
+    /// A full assignment over `members`: exactly the elements of `present` are present.
+    pub fn full(members: &LandmarkSet, present: &LandmarkSet) -> Self {
+        Self::from_sets(members.clone(), present)
+    }
+
+    /// Decides landmark `i`.
+    pub fn set(&mut self, i: LandmarkIndex, is_present: bool) {
+        self.decided.insert(i);
+        if is_present {
+            self.present.insert(i);
+        } else {
+            self.present.remove(i);
+        }
+    }
+
+    /// `Some(presence)` if `i` is decided.
+    pub fn get(&self, i: LandmarkIndex) -> Option<bool> {
+        self.decided.contains(i).then(|| self.present.contains(i))
+    }
+
+    /// The decided landmarks.
+    pub fn decided(&self) -> &LandmarkSet {
+        &self.decided
+    }
+
+    /// The decided landmarks that are present.
+    pub fn present(&self) -> &LandmarkSet {
+        &self.present
+    }
+
+    /// The decided landmarks that are absent.
+    pub fn absent(&self) -> LandmarkSet {
+        self.decided.difference(&self.present)
+    }
+
+    /// Whether the two assignments agree on every landmark both decide.
+    pub fn is_consistent_with(&self, other: &Self) -> bool {
+        let both = self.decided.intersection(&other.decided);
+        self.present.intersection(&both) == other.present.intersection(&both)
+    }
+
+    /// The union of two consistent assignments, or `None` if they conflict.
+    pub fn merged(&self, other: &Self) -> Option<Self> {
+        self.is_consistent_with(other).then(|| Self {
+            decided: self.decided.union(&other.decided),
+            present: self.present.union(&other.present),
+        })
+    }
+
+    /// The assignment restricted to the landmarks in `subset`.
+    pub fn restricted(&self, subset: &LandmarkSet) -> Self {
+        let decided = self.decided.intersection(subset);
+        Self::from_sets(decided, &self.present)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn sets_beyond_64_landmarks_work() {
+        let s: LandmarkSet = [3, 64, 200].into_iter().collect();
+        assert!(s.contains(200) && s.contains(64) && !s.contains(63));
+        assert_eq!(s.iter().collect::<Vec<_>>(), vec![3, 64, 200]);
+        assert_eq!(s.len(), 3);
+    }
+
+    #[test]
+    fn equality_and_hash_ignore_trailing_zero_words() {
+        let mut a: LandmarkSet = [1, 130].into_iter().collect();
+        a.remove(130);
+        let b: LandmarkSet = [1].into_iter().collect();
+        assert_eq!(a, b);
+        let h: HashSet<LandmarkSet> = [a, b].into_iter().collect();
+        assert_eq!(h.len(), 1);
+    }
+
+    #[test]
+    fn merging_detects_conflicts() {
+        let mut a = Assignment::new();
+        a.set(1, true);
+        a.set(2, false);
+        let mut b = Assignment::new();
+        b.set(2, false);
+        b.set(5, true);
+        let m = a.merged(&b).expect("consistent");
+        assert_eq!(m.get(1), Some(true));
+        assert_eq!(m.get(5), Some(true));
+        assert_eq!(m.get(2), Some(false));
+        assert_eq!(m.get(3), None);
+        let mut c = Assignment::new();
+        c.set(1, false);
+        assert!(a.merged(&c).is_none());
+    }
+}

@@ -1,0 +1,19 @@
+//! brule: planning a robot's path around landmarks that may have vanished (BRULE, Fuentes et
+//! al., ICRA), and the robot stack around the planner.
+//!
+//! Data flows one way:
+//!
+//! ```text
+//! sensors -> perception -> estimation -> planning -> execution -> command sink
+//!              (runtime wires them on tokio; runlog records; analysis replays)
+//! ```
+//!
+//! The math modules (`geometry`, `lepd`, `belief`, `planning`) know nothing of time, ROS or
+//! images; the same planner serves the robot binary and the paper's experiments.
+
+pub mod cli;
+pub mod config;
+pub mod geometry;
+pub mod lepd;
+pub mod planning;
+pub mod types;

@@ -1,0 +1,52 @@
+//! The `brule` command line: parsing and wiring only; the work lives in the library
+//! (`brule::cli::*` holds one file per subcommand).
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "brule",
+    version,
+    about = "Belief-roadmap planning under landmark evanescence, and the robot stack around it"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Plan a path on a map with BRULE, BRULE-E or the optimistic BRM.
+    Plan(brule::cli::plan::Args),
+    /// Detect AprilTags in images and report pose, range and bearing.
+    Detect(brule::cli::detect::Args),
+    /// Run the robot stack (simulated robot or ROS 2) from a launch config.
+    Run(brule::cli::run::Args),
+    /// The paper's real-world trial on the simulated robot: run each planner several times, then analyse.
+    Trial(brule::cli::trial::Args),
+    /// Analyse run logs: offline re-estimate, cross-track error, goal error, plots.
+    Analyze(brule::cli::analyze::Args),
+    /// The paper's simulation experiments: generate, run, merge, report.
+    #[command(subcommand)]
+    Experiment(brule::cli::experiment::Command),
+}
+
+fn main() -> std::process::ExitCode {
+    brule::cli::init_tracing();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Plan(a) => brule::cli::plan::run(a),
+        Command::Detect(a) => brule::cli::detect::run(a),
+        Command::Run(a) => brule::cli::run::run(a),
+        Command::Trial(a) => brule::cli::trial::run(a),
+        Command::Analyze(a) => brule::cli::analyze::run(a),
+        Command::Experiment(c) => brule::cli::experiment::run(c),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
