@@ -1,0 +1,479 @@
+use super::*;
+
+const BASE: &str = r#"
+name: small
+description: "a test map"
+landmarks:
+  - {id: 10, x_m: 0.0, y_m: 1.0}
+  - {id: 11, x_m: 1.0, y_m: 1.0, position_std_m: 0.1}
+  - {id: 12, x_m: 2.0, y_m: 1.0}
+  - {id: 13, x_m: 3.0, y_m: 1.0}
+  - {id: 14, x_m: 4.0, y_m: 1.0}
+roadmap:
+  nodes:
+    - {x_m: 0.0, y_m: 0.0}
+    - {x_m: 2.0, y_m: 0.0}
+    - {x_m: 4.0, y_m: 0.0}
+  edges:
+    - [0, 1]
+    - [1, 2]
+lepd:
+  groups:
+    - kind: mutex
+      members: [10, 11]
+    - kind: independent
+      members: [12]
+      p_present: 0.25
+    - kind: table
+      members: [13, 14]
+      rows:
+        - {present: [], probability: 0.5}
+        - {present: [13, 14], probability: 0.5}
+scenario:
+  start: {x_m: -1.0, y_m: 0.0}
+  goal: {x_m: 5.0, y_m: 0.0}
+  max_sensor_range_m: 2.0
+  connection_radius_m: 1.5
+"#;
+
+fn parse(text: &str) -> Result<Map, ConfigError> {
+    Map::parse(text, Path::new("test.yaml"))
+}
+
+/// The error message for `text`, which must fail validation.
+fn error_of(text: &str) -> String {
+    match parse(text) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn base_map_loads_with_lookups_groups_and_scenario() {
+    let m = parse(BASE).unwrap();
+    assert_eq!(m.name(), "small");
+    assert_eq!(m.landmarks().len(), 5);
+    assert_eq!(m.index_of_id(12), Some(2));
+    assert_eq!(m.id_of_index(4), Some(14));
+    assert_eq!(m.index_of_id(99), None);
+    assert_eq!(m.id_of_index(5), None);
+    assert_eq!(m.landmark_positions()[3], Point2::new(3.0, 1.0));
+    assert_eq!(m.landmarks()[1].position_std_m, Some(0.1));
+    assert_eq!(m.roadmap().len(), 3);
+    assert_eq!(m.roadmap().edges().count(), 2);
+    assert_eq!(m.groups().len(), 3);
+    assert_eq!(m.groups()[0].kind, GroupKind::Mutex);
+    assert_eq!(m.groups()[0].members, vec![0, 1]);
+    assert_eq!(
+        m.groups()[1].kind,
+        GroupKind::Independent {
+            p_present: vec![0.25]
+        }
+    );
+    assert_eq!(m.group_of(4), Some(2));
+    assert_eq!(m.group_of(2), Some(1));
+    assert_eq!(m.scenario().start, Some(Point2::new(-1.0, 0.0)));
+    assert_eq!(m.scenario().goal, Some(Point2::new(5.0, 0.0)));
+    assert_eq!(m.scenario().max_sensor_range_m, Some(2.0));
+    assert_eq!(m.scenario().connection_radius_m, Some(1.5));
+    assert_eq!(m.scenario().start_heading_rad, 0.0);
+}
+
+#[test]
+fn landmarks_in_no_group_are_always_present() {
+    let text = BASE.replace("    - kind: mutex\n      members: [10, 11]\n", "");
+    let m = parse(&text).unwrap();
+    assert_eq!(m.groups().len(), 2);
+    assert_eq!(m.group_of(0), None);
+    assert_eq!(m.group_of(1), None);
+    assert_eq!(m.group_of(2), Some(0));
+}
+
+#[test]
+fn unknown_landmark_in_a_group_names_the_member() {
+    let msg = error_of(&BASE.replace("members: [10, 11]", "members: [10, 17]"));
+    assert_eq!(
+        msg,
+        "test.yaml: field `lepd.groups[0].members[1]`: unknown landmark id 17"
+    );
+}
+
+#[test]
+fn landmark_in_two_groups_is_rejected() {
+    let msg = error_of(&BASE.replace("members: [12]", "members: [11]"));
+    assert_eq!(
+        msg,
+        "test.yaml: field `lepd.groups[1].members[0]`: landmark id 11 is already in lepd.groups[0]"
+    );
+    let msg = error_of(&BASE.replace("members: [10, 11]", "members: [10, 10]"));
+    assert!(
+        msg.contains("lepd.groups[0].members[1]") && msg.contains("twice"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn duplicate_landmark_ids_are_rejected() {
+    let msg = error_of(&BASE.replace("{id: 13,", "{id: 11,"));
+    assert_eq!(
+        msg,
+        "test.yaml: field `landmarks[3].id`: duplicate landmark id 11 (also landmarks[1].id)"
+    );
+}
+
+#[test]
+fn probabilities_outside_unit_interval_or_nan_are_rejected() {
+    for bad in ["1.5", "-0.1", ".nan", ".inf"] {
+        let msg = error_of(&BASE.replace("p_present: 0.25", &format!("p_present: {bad}")));
+        assert!(
+            msg.contains("field `lepd.groups[1].p_present`") && msg.contains("probability"),
+            "{bad}: {msg}"
+        );
+    }
+    let msg = error_of(&BASE.replace(
+        "probability: 0.5}\n        - {present: [13, 14]",
+        "probability: 2.0}\n        - {present: [13, 14]",
+    ));
+    assert!(msg.contains("lepd.groups[2].rows[0].probability"), "{msg}");
+}
+
+#[test]
+fn table_must_sum_to_one() {
+    let msg = error_of(&BASE.replace(
+        "{present: [13, 14], probability: 0.5}",
+        "{present: [13, 14], probability: 0.4}",
+    ));
+    assert!(
+        msg.contains("field `lepd.groups[2].rows`") && msg.contains("sum to 0.9"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn table_rows_must_name_members_once_and_not_repeat() {
+    let msg = error_of(&BASE.replace("{present: [13, 14],", "{present: [13, 12],"));
+    assert!(
+        msg.contains("lepd.groups[2].rows[1].present[1]") && msg.contains("not a member"),
+        "{msg}"
+    );
+    let msg = error_of(&BASE.replace("{present: [13, 14],", "{present: [],"));
+    assert!(
+        msg.contains("lepd.groups[2].rows[1].present") && msg.contains("rows[0]"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn disconnected_roadmap_is_rejected() {
+    let msg = error_of(&BASE.replace("    - [1, 2]\n", ""));
+    assert_eq!(
+        msg,
+        "test.yaml: field `roadmap.edges`: the roadmap is disconnected: node 2 cannot be reached from node 0"
+    );
+}
+
+#[test]
+fn bad_edge_index_is_rejected() {
+    let msg = error_of(&BASE.replace("- [1, 2]", "- [1, 3]"));
+    assert_eq!(
+        msg,
+        "test.yaml: field `roadmap.edges[1]`: node index 3 does not exist (there are 3 nodes)"
+    );
+    let msg = error_of(&BASE.replace("- [1, 2]", "- [2, 2]"));
+    assert!(
+        msg.contains("roadmap.edges[1]") && msg.contains("itself"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn unknown_keys_are_rejected_with_the_file_name() {
+    let msg = error_of(&BASE.replace("p_present: 0.25", "p_presnt: 0.25"));
+    assert!(
+        msg.starts_with("test.yaml") && msg.contains("p_presnt"),
+        "{msg}"
+    );
+    let msg = error_of(&BASE.replace("kind: mutex", "kind: mutual"));
+    assert!(
+        msg.starts_with("test.yaml") && msg.contains("mutual"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn parameters_of_another_kind_are_rejected() {
+    let msg = error_of(&BASE.replace(
+        "      members: [10, 11]\n",
+        "      members: [10, 11]\n      p_present: 0.5\n",
+    ));
+    assert_eq!(
+        msg,
+        "test.yaml: field `lepd.groups[0].p_present`: not a parameter of a mutex group"
+    );
+}
+
+#[test]
+fn latent_needs_both_parameters_and_independent_lengths_match() {
+    let latent = BASE.replace(
+        "kind: mutex\n      members: [10, 11]\n",
+        "kind: latent\n      members: [10, 11]\n      p_no_landmarks: 0.5\n",
+    );
+    let msg = error_of(&latent);
+    assert!(
+        msg.contains("lepd.groups[0].p_present_given_any") && msg.contains("required"),
+        "{msg}"
+    );
+    let ok = latent.replace(
+        "p_no_landmarks: 0.5\n",
+        "p_no_landmarks: 0.5\n      p_present_given_any: 0.75\n",
+    );
+    let m = parse(&ok).unwrap();
+    assert_eq!(
+        m.groups()[0].kind,
+        GroupKind::Latent {
+            p_no_landmarks: 0.5,
+            p_present_given_any: 0.75
+        }
+    );
+    let msg = error_of(&BASE.replace("p_present: 0.25", "p_present_each: [0.1, 0.2]"));
+    assert!(
+        msg.contains("lepd.groups[1].p_present_each") && msg.contains("2 values"),
+        "{msg}"
+    );
+    let msg = error_of(&BASE.replace(
+        "p_present: 0.25",
+        "p_present_each: [0.1]\n      p_present: 0.3",
+    ));
+    assert!(msg.contains("exactly one"), "{msg}");
+}
+
+#[test]
+fn scenario_values_are_validated() {
+    let msg = error_of(&BASE.replace("max_sensor_range_m: 2.0", "max_sensor_range_m: -2.0"));
+    assert!(msg.contains("scenario.max_sensor_range_m"), "{msg}");
+    let msg = error_of(&BASE.replace("goal: {x_m: 5.0,", "goal: {x_m: .nan,"));
+    assert!(msg.contains("scenario.goal.x_m"), "{msg}");
+}
+
+#[test]
+fn roadmap_needs_exactly_one_form() {
+    let grid = "  grid: {origin: {x_m: 0.0, y_m: 0.0}, spacing_m: 1.0, nx: 2, ny: 2}\n";
+    let both = BASE.replace("roadmap:\n", &format!("roadmap:\n{grid}"));
+    assert!(error_of(&both).contains("not both"));
+    let only_grid = BASE.replace(
+        "  nodes:\n    - {x_m: 0.0, y_m: 0.0}\n    - {x_m: 2.0, y_m: 0.0}\n    - {x_m: 4.0, y_m: 0.0}\n  edges:\n    - [0, 1]\n    - [1, 2]\n",
+        grid,
+    );
+    let m = parse(&only_grid).unwrap();
+    assert_eq!(m.roadmap().len(), 4);
+    let msg = error_of(&only_grid.replace("spacing_m: 1.0", "spacing_m: 0.0"));
+    assert!(msg.contains("roadmap.grid.spacing_m"), "{msg}");
+}
+
+#[test]
+fn to_yaml_round_trips_and_is_deterministic() {
+    let m = parse(BASE).unwrap();
+    let text = m.to_yaml();
+    assert_eq!(text, m.to_yaml());
+    let back = parse(&text).unwrap();
+    assert_eq!(back.spec(), m.spec());
+    assert_eq!(back.to_yaml(), text);
+}
+
+#[test]
+fn floats_survive_the_writer_exactly() {
+    let mut spec = parse(BASE).unwrap().spec().clone();
+    let tricky = [
+        0.1,
+        1e-6,
+        1.0 - 1e-6,
+        1.0,
+        -0.0,
+        123456789.123,
+        1e300,
+        5e-324,
+        std::f64::consts::PI,
+    ];
+    for (l, &x) in spec.landmarks.iter_mut().zip(tricky.iter().cycle()) {
+        l.x_m = x;
+        l.y_m = -x * 3.0;
+    }
+    if let Some(g) = spec.lepd.groups.get_mut(1) {
+        g.p_present = Some(1.0 - 1e-6);
+    }
+    let text = spec.to_yaml();
+    let back = parse(&text).unwrap();
+    assert_eq!(back.spec(), &spec, "{text}");
+}
+
+#[test]
+fn every_shipped_map_loads_and_round_trips() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let mut count = 0;
+    let mut entries: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .collect();
+    entries.sort();
+    for path in entries {
+        let m = Map::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let back = Map::parse(&m.to_yaml(), &path).unwrap();
+        assert_eq!(back.spec(), m.spec(), "{}", path.display());
+        let svg = svg::render(&m, &svg::Overlay::default());
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        count += 1;
+    }
+    assert!(count >= 4, "expected the shipped maps in {}", dir.display());
+}
+
+fn shipped(name: &str) -> Map {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("maps")
+        .join(name);
+    Map::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn mutex_stress_map_is_the_reference_scenario() {
+    let m = shipped("mutex-stress.yaml");
+    let nodes = m.roadmap().nodes();
+    assert_eq!(
+        nodes,
+        &[
+            Point2::new(3.0, 3.0),
+            Point2::new(3.0, 0.0),
+            Point2::new(3.0, -3.0)
+        ]
+    );
+    assert_eq!(
+        m.landmark_positions(),
+        &[Point2::new(3.0, 4.0), Point2::new(3.0, -4.0)]
+    );
+    assert_eq!(m.groups().len(), 1);
+    assert_eq!(m.groups()[0].kind, GroupKind::Mutex);
+    let sc = m.scenario();
+    assert_eq!(sc.start, Some(Point2::origin()));
+    assert_eq!(sc.goal, Some(Point2::new(6.0, 0.0)));
+    assert_eq!(sc.max_sensor_range_m, Some(3.0));
+    // Start and goal reach every node; each landmark is in range of exactly one node.
+    let radius = sc.connection_radius_m.unwrap();
+    for p in [sc.start.unwrap(), sc.goal.unwrap()] {
+        assert_eq!(m.roadmap().nodes_within(&p, radius), vec![0, 1, 2]);
+    }
+    for (l, node) in m.landmark_positions().iter().zip([0usize, 2]) {
+        assert_eq!(m.roadmap().nodes_within(l, 3.0), vec![node]);
+    }
+    let ind = shipped("independent-stress.yaml");
+    assert_eq!(ind.roadmap(), m.roadmap());
+    assert_eq!(ind.landmarks(), m.landmarks());
+    assert_eq!(
+        ind.groups()[0].kind,
+        GroupKind::Independent {
+            p_present: vec![0.5, 0.5]
+        }
+    );
+}
+
+#[test]
+fn paper_grid_map_has_the_paper_roadmap_and_100_landmarks() {
+    let m = shipped("paper-grid.yaml");
+    let grid = Roadmap::grid(Point2::origin(), 10.0, 11, 11, true).unwrap();
+    assert_eq!(m.roadmap(), &grid);
+    assert_eq!(m.landmarks().len(), 100);
+    let kinds: Vec<&str> = m.groups().iter().map(|g| g.kind.name()).collect();
+    assert_eq!(
+        kinds,
+        ["independent", "latent", "latent", "mutex", "mutex", "table"]
+    );
+    let always = (0..100).filter(|&i| m.group_of(i).is_none()).count();
+    assert_eq!(always, 31);
+}
+
+#[test]
+fn killian_map_contains_the_papers_plans_with_mutex_tags_near_nodes_6_and_9() {
+    let m = shipped("killian.yaml");
+    let r = m.roadmap();
+    assert_eq!(r.len(), 16);
+    for plan in [&[0usize, 5, 6, 10, 15][..], &[0, 1, 6, 9, 14, 15][..]] {
+        for w in plan.windows(2) {
+            assert!(r.neighbours(w[0]).contains(&w[1]), "edge {w:?} missing");
+        }
+    }
+    let sc = m.scenario();
+    let radius = sc.connection_radius_m.unwrap();
+    assert_eq!(r.nodes_within(&sc.start.unwrap(), radius), vec![0]);
+    assert_eq!(r.nodes_within(&sc.goal.unwrap(), radius), vec![15]);
+    let range = sc.max_sensor_range_m.unwrap();
+    assert_eq!(range, 2.5);
+    let mutex = m
+        .groups()
+        .iter()
+        .find(|g| g.kind == GroupKind::Mutex)
+        .unwrap();
+    let ids: Vec<u32> = mutex
+        .members
+        .iter()
+        .filter_map(|&i| m.id_of_index(i))
+        .collect();
+    assert_eq!(ids, [206, 209]);
+    for (&i, node) in mutex.members.iter().zip([6usize, 9]) {
+        assert_eq!(
+            r.nodes_within(&m.landmark_positions()[i], range),
+            vec![node]
+        );
+    }
+    // Every edge is drivable: a few metres long.
+    for (a, b) in r.edges() {
+        let len = (r.nodes()[a] - r.nodes()[b]).norm();
+        assert!((2.9..4.3).contains(&len), "edge {a}-{b} is {len} m");
+    }
+}
+
+#[test]
+fn svg_draws_every_landmark_node_edge_and_the_path_in_the_right_place() {
+    let m = shipped("mutex-stress.yaml");
+    let overlay = svg::Overlay {
+        title: "a <title> & more".to_string(),
+        start: m.scenario().start,
+        goal: m.scenario().goal,
+        path: vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(3.0, 3.0),
+            Point2::new(3.0, 0.0),
+            Point2::new(6.0, 0.0),
+        ],
+        sensor_range_m: Some(3.0),
+    };
+    let text = svg::render(&m, &overlay);
+    assert_eq!(text.matches("<title>tag ").count(), 2);
+    assert_eq!(text.matches("<line ").count(), 2);
+    assert_eq!(text.matches(r##"fill="#777777""##).count(), 3);
+    assert_eq!(text.matches("stroke-dasharray").count(), 2);
+    assert!(text.contains("a &lt;title&gt; &amp; more"));
+    // Both landmarks in the mutex group's colour, and the legend names the group.
+    assert_eq!(text.matches(r##"fill="#d62728"><title>"##).count(), 2);
+    assert!(text.contains("group 0: mutex (2 landmarks)"));
+    // Geometry: the start (0, 0) and goal (6, 0) sit on one pixel row, the goal to the right;
+    // landmark (3, 4) is above (smaller SVG y than) node 0 at (3, 3).
+    let poly = text
+        .lines()
+        .find(|l| l.starts_with("<polyline"))
+        .expect("path drawn");
+    let pts: Vec<(f64, f64)> = poly
+        .split('"')
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect();
+    assert_eq!(pts.len(), 4);
+    assert_eq!(pts[0].1, pts[3].1);
+    assert!(pts[3].0 > pts[0].0);
+    // Equal scale on both axes: (0,0)->(3,3) spans as many pixels across as down.
+    assert!(((pts[1].0 - pts[0].0) - (pts[0].1 - pts[1].1)).abs() < 0.02);
+    assert!(pts[1].1 < pts[2].1);
+}
