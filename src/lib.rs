@@ -17,4 +17,5 @@ pub mod geometry;
 pub mod lepd;
 pub mod msgs;
 pub mod planning;
+pub mod sensors;
 pub mod types;
