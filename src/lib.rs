@@ -16,5 +16,7 @@ pub mod config;
 pub mod geometry;
 pub mod lepd;
 pub mod map;
+pub mod msgs;
 pub mod planning;
+pub mod sensors;
 pub mod types;
