@@ -13,6 +13,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod experiments;
 pub mod geometry;
 pub mod lepd;
 pub mod map;

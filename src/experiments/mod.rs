@@ -1,0 +1,9 @@
+//! The paper's simulation experiments (issue 3): environment generation, trial runs, merging
+//! of shards and the report.
+//!
+//! What flows in: a seed (generation), then the generated environment directory. What flows
+//! out: map files + a manifest (`generate`), one CSV row per (trial, planner) (`run`), and the
+//! figures and tables of the report. Uses `map` and `planning` only; nothing here knows of
+//! ROS, images or the robot stack.
+
+pub mod generate;
