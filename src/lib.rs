@@ -16,6 +16,7 @@ pub mod config;
 pub mod execution;
 pub mod geometry;
 pub mod lepd;
+pub mod map;
 pub mod msgs;
 pub mod planning;
 pub mod sensors;
