@@ -175,12 +175,30 @@ impl SimClock {
     /// Setting it backwards (a clock-jump fault, a replay restart) wakes every sleeper, so that
     /// each can re-arm against the new time.
     pub fn set_time(&self, t: Stamp) {
-        let mut sleepers = lock(&self.inner.sleepers);
+        let backwards = self.set_time_quiet(t);
+        self.fire(backwards);
+    }
+
+    /// Sets the time to `t` without waking anyone yet (the simulation publishes the sensor
+    /// data of time `t` first, then calls [`SimClock::fire_due`], so that timers at `t` see
+    /// the data of `t`). Returns true if the time went backwards.
+    pub fn set_time_quiet(&self, t: Stamp) -> bool {
+        let _sleepers = lock(&self.inner.sleepers);
         let before = self.inner.now_ns.swap(t.nanos, Ordering::SeqCst);
-        let fire_all = t.nanos < before;
+        t.nanos < before
+    }
+
+    /// Wakes every sleeper whose deadline is reached, each with a hold.
+    pub fn fire_due(&self) {
+        self.fire(false);
+    }
+
+    fn fire(&self, fire_all: bool) {
+        let mut sleepers = lock(&self.inner.sleepers);
+        let now = self.inner.now_ns.load(Ordering::SeqCst);
         let keys: Vec<(i64, u64)> = sleepers
             .keys()
-            .take_while(|(d, _)| fire_all || *d <= t.nanos)
+            .take_while(|(d, _)| fire_all || *d <= now)
             .copied()
             .collect();
         for k in keys {
@@ -299,14 +317,19 @@ pub struct Ticker {
 
 impl Ticker {
     /// Ticks every `period_s` seconds (clamped to at least 1 us), the first at once.
+    ///
+    /// The new ticker holds a simulated clock until its first [`Ticker::tick`]: create it
+    /// before the simulation starts (before spawning the task that will tick it), so that
+    /// simulated time cannot run past a task that has not started yet.
     pub fn new(clock: Arc<dyn Clock>, period_s: f64) -> Self {
         let period_ns = ((period_s * 1e9).round() as i64).max(1_000);
         let next = clock.now();
+        let hold = clock.hold();
         Self {
             clock,
             period_ns,
             next,
-            hold: Hold::none(),
+            hold,
         }
     }
     /// The period in seconds.
@@ -315,8 +338,16 @@ impl Ticker {
     }
     /// Releases the previous tick's hold, waits for the next tick and returns its time.
     pub async fn tick(&mut self) -> Stamp {
-        self.hold = Hold::none();
-        let hold = self.clock.sleep_until(self.next).await;
+        // Register the wake-up before letting go of the previous hold, so that a simulated
+        // clock cannot pass the deadline unseen in between.
+        let mut sleep = self.clock.sleep_until(self.next);
+        let hold = match futures::poll!(&mut sleep) {
+            std::task::Poll::Ready(h) => h,
+            std::task::Poll::Pending => {
+                self.hold = Hold::none();
+                sleep.await
+            }
+        };
         self.hold = hold;
         let now = self.clock.now();
         if now.nanos >= self.next.nanos {

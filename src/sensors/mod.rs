@@ -7,7 +7,7 @@
 //! when it was valid (a [`Stamp`] from the [`Clock`] in use). "No data" is a normal state: a
 //! source returns `Ok(None)` and the watchdog in `execution` decides what staleness means.
 //!
-//! Implementations: `sim` (the simulated robot, the embedded default) and `crate::ros`
+//! Implementations: [`sim`] (the simulated robot, the embedded default) and `crate::ros`
 //! (ROS 2). Nothing above this module knows which one is running.
 //!
 //! Time: [`Clock`] has three implementations sharing one code path above it: [`WallClock`]
@@ -15,6 +15,7 @@
 //! up when not real time) and replay (a [`SimClock`] advanced to each logged stamp).
 
 pub mod clock;
+pub mod sim;
 
 use futures::future::BoxFuture;
 use nalgebra::Matrix3;

@@ -1,0 +1,694 @@
+//! The simulated robot (the embedded default): a world of tags with a presence configuration,
+//! a unicycle base with actuation noise, drifting odometry, cameras, and fault injection.
+//!
+//! In: velocity commands through [`SimBase`] (a [`CommandSink`](crate::sensors::CommandSink)).
+//! Out: frames through [`SimCamera`]s and readings through [`SimOdometry`] (the
+//! [`Camera`](crate::sensors::Camera) and [`Odometry`](crate::sensors::Odometry) traits), the
+//! true pose through [`TruthHandle`] (for summaries and logs only: nothing in the stack reads
+//! it).
+//!
+//! [`SimRobot::run`] is the simulation loop. It owns the [`SimClock`]: each physics step it
+//! publishes the sensor data due at the current time, wakes the timers, waits for the pipeline
+//! to finish with all of it (lock step, [`crate::sensors::clock`]), then integrates the motion
+//! under the command in force. Not real time, it runs as fast as the pipeline; real time, it
+//! paces each step to the wall clock and stops waiting at the step's deadline, so a slow
+//! pipeline drops frames as it would on the robot. Same code either way.
+
+pub mod faults;
+pub mod kinematics;
+pub mod sources;
+pub mod world;
+
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+
+use nalgebra::{Matrix2, Matrix3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use tokio::sync::{mpsc, watch};
+
+use crate::geometry::Pose2;
+use crate::sensors::{BodyTwist, Clock, Frame, Hold, OdometryReading, SimClock};
+use crate::types::{OdometrySample, RangeBearing, Stamp};
+
+pub use faults::FaultSpec;
+pub use kinematics::{ActuationNoise, OdometryIntegrator, OdometryNoise};
+pub use sources::{BaseState, HeldQueue, SimBase, SimCamera, SimOdometry};
+pub use world::{SimTag, SimWorld, ViewCone, default_facing};
+
+/// Noise of the oracle detector (geometric detections without images).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OracleNoise {
+    /// Range noise std, m.
+    pub range_noise_std_m: f64,
+    /// Bearing noise std, rad.
+    pub bearing_noise_std_rad: f64,
+}
+
+impl Default for OracleNoise {
+    fn default() -> Self {
+        Self {
+            range_noise_std_m: 0.05,
+            bearing_noise_std_rad: 0.01,
+        }
+    }
+}
+
+/// The simulation's physics and noise settings (the `sim:` section of a launch config, minus
+/// the world, which the runtime builds from the map).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimParams {
+    /// Physics steps per second, Hz.
+    pub physics_rate_hz: f64,
+    /// Odometry messages per second, Hz.
+    pub odometry_rate_hz: f64,
+    /// Actuation noise of the base.
+    pub actuation: ActuationNoise,
+    /// Odometry drift.
+    pub odometry: OdometryNoise,
+    /// Oracle detector noise.
+    pub oracle: OracleNoise,
+    /// Faults to inject.
+    pub faults: Vec<FaultSpec>,
+    /// Stop the simulation after this much simulated time, s.
+    pub max_duration_s: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        Self {
+            physics_rate_hz: 100.0,
+            odometry_rate_hz: 50.0,
+            actuation: ActuationNoise::default(),
+            odometry: OdometryNoise::default(),
+            oracle: OracleNoise::default(),
+            faults: Vec::new(),
+            max_duration_s: 600.0,
+        }
+    }
+}
+
+/// A simulated camera's geometry and rate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimCameraSpec {
+    /// Name (for logs).
+    pub name: String,
+    /// Frames per second, Hz.
+    pub rate_hz: f64,
+    /// What it can see (for the oracle detector).
+    pub cone: ViewCone,
+}
+
+/// Makes the image of one camera at one instant.
+pub trait FrameRenderer: Send {
+    /// The frame camera `camera` sees from `world_from_robot` at `stamp`.
+    fn render(
+        &mut self,
+        camera: usize,
+        stamp: Stamp,
+        world_from_robot: &Pose2,
+        world: &SimWorld,
+    ) -> Result<Frame, String>;
+}
+
+/// A renderer of small blank frames, for the oracle detector (which needs no pixels).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct BlankRenderer;
+
+impl FrameRenderer for BlankRenderer {
+    fn render(
+        &mut self,
+        camera: usize,
+        stamp: Stamp,
+        _: &Pose2,
+        _: &SimWorld,
+    ) -> Result<Frame, String> {
+        Frame::mono8(stamp, camera, 8, 8, 8, vec![128; 64]).map_err(|e| e.to_string())
+    }
+}
+
+/// Geometric detections of each simulated frame, keyed by (camera, stamp), filled by the
+/// simulation and taken by the oracle detector.
+#[derive(Clone, Debug, Default)]
+pub struct OracleStore {
+    inner: Arc<Mutex<OracleMap>>,
+}
+
+/// Detections by (camera, stamp ns).
+type OracleMap = BTreeMap<(usize, i64), Vec<RangeBearing>>;
+
+impl OracleStore {
+    fn lock(&self) -> MutexGuard<'_, OracleMap> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+    /// Stores the detections of a frame (and forgets entries more than 60 s older).
+    pub fn put(&self, camera: usize, stamp: Stamp, obs: Vec<RangeBearing>) {
+        let mut m = self.lock();
+        let horizon = stamp.nanos.saturating_sub(60_000_000_000);
+        m.retain(|(_, t), _| *t >= horizon);
+        m.insert((camera, stamp.nanos), obs);
+    }
+    /// Takes the detections of a frame (`None` if this frame is unknown).
+    pub fn take(&self, camera: usize, stamp: Stamp) -> Option<Vec<RangeBearing>> {
+        self.lock().remove(&(camera, stamp.nanos))
+    }
+}
+
+/// The true state, readable while the simulation runs.
+#[derive(Clone, Debug, Default)]
+pub struct TruthHandle {
+    inner: Arc<Mutex<Truth>>,
+}
+
+/// The true state of the simulated robot.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Truth {
+    /// Latest stamp.
+    pub stamp: Stamp,
+    /// True `world_from_robot`.
+    pub world_from_robot: Pose2,
+    /// Simulated motion time, s (excludes clock jumps).
+    pub motion_time_s: f64,
+    /// Path driven, m.
+    pub distance_m: f64,
+    /// Frames published per camera.
+    pub frames_published: Vec<u64>,
+    /// Frames the simulation could not queue (consumer too slow) per camera.
+    pub frames_dropped_at_source: Vec<u64>,
+    /// Odometry readings published.
+    pub odometry_published: u64,
+    /// Steps where the pipeline did not go idle within the stall timeout (not real time).
+    pub stalls: u64,
+    /// Whether `max_duration_s` ran out.
+    pub timed_out: bool,
+}
+
+impl TruthHandle {
+    /// A snapshot.
+    pub fn get(&self) -> Truth {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+    fn update(&self, f: impl FnOnce(&mut Truth)) {
+        f(&mut self.inner.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
+/// Everything the stack sees of the simulated robot.
+pub struct SimParts {
+    /// The loop (run it with [`SimRobot::run`]).
+    pub robot: SimRobot,
+    /// One camera source per camera.
+    pub cameras: Vec<SimCamera>,
+    /// The odometry source.
+    pub odometry: SimOdometry,
+    /// The command sink.
+    pub base: SimBase,
+    /// Geometric detections for the oracle detector.
+    pub oracle: OracleStore,
+    /// The true state.
+    pub truth: TruthHandle,
+    /// The clock (shared with every task).
+    pub clock: SimClock,
+}
+
+/// The simulation loop and its state.
+pub struct SimRobot {
+    params: SimParams,
+    world: SimWorld,
+    cameras: Vec<SimCameraSpec>,
+    renderer: Box<dyn FrameRenderer>,
+    rng: ChaCha8Rng,
+    world_from_robot: Pose2,
+    odom: OdometryIntegrator,
+    last_odom: Option<OdometryReading>,
+    odom_tx: mpsc::Sender<(OdometryReading, Hold)>,
+    cam_txs: Vec<mpsc::Sender<(Frame, Hold)>>,
+    base: SimBase,
+    oracle: OracleStore,
+    truth: TruthHandle,
+    clock: SimClock,
+}
+
+/// Queue depth between the simulation and each source (frames beyond it are dropped and
+/// counted at the source).
+const SOURCE_QUEUE_DEPTH: usize = 4;
+
+impl SimRobot {
+    /// Builds the simulated robot at `world_from_robot_start`, its clock starting at `start`.
+    pub fn build(
+        params: SimParams,
+        world: SimWorld,
+        cameras: Vec<SimCameraSpec>,
+        renderer: Box<dyn FrameRenderer>,
+        world_from_robot_start: Pose2,
+        start: Stamp,
+        seed: u64,
+    ) -> SimParts {
+        let clock = SimClock::new(start);
+        let (odom_tx, odom_rx) = mpsc::channel(SOURCE_QUEUE_DEPTH);
+        let mut cam_txs = Vec::new();
+        let mut sources = Vec::new();
+        for (i, c) in cameras.iter().enumerate() {
+            let (tx, rx) = mpsc::channel(SOURCE_QUEUE_DEPTH);
+            cam_txs.push(tx);
+            sources.push(SimCamera::new(i, c.name.clone(), rx));
+        }
+        let base = SimBase::new();
+        let oracle = OracleStore::default();
+        let truth = TruthHandle::default();
+        truth.update(|t| {
+            t.stamp = start;
+            t.world_from_robot = world_from_robot_start;
+            t.frames_published = vec![0; cameras.len()];
+            t.frames_dropped_at_source = vec![0; cameras.len()];
+        });
+        let robot = SimRobot {
+            params,
+            world,
+            cameras,
+            renderer,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            world_from_robot: world_from_robot_start,
+            odom: OdometryIntegrator::default(),
+            last_odom: None,
+            odom_tx,
+            cam_txs,
+            base: base.clone(),
+            oracle: oracle.clone(),
+            truth: truth.clone(),
+            clock: clock.clone(),
+        };
+        SimParts {
+            robot,
+            cameras: sources,
+            odometry: SimOdometry::new(odom_rx),
+            base,
+            oracle,
+            truth,
+            clock,
+        }
+    }
+
+    fn publish_odometry(&mut self, now: Stamp, motion_s: f64, twist: (f64, f64)) {
+        let nan = self
+            .params
+            .faults
+            .iter()
+            .any(|f| matches!(f, FaultSpec::OdometryNan { .. }) && f.active_at(motion_s));
+        let frozen = self
+            .params
+            .faults
+            .iter()
+            .any(|f| matches!(f, FaultSpec::OdometryFreeze { .. }) && f.active_at(motion_s));
+        let reading = if frozen && self.last_odom.is_some() {
+            self.last_odom.clone()
+        } else if nan {
+            let mut p = self.odom.odom_from_robot;
+            p.translation.vector.x = f64::NAN;
+            p.translation.vector.y = f64::NAN;
+            Some(OdometryReading {
+                sample: OdometrySample {
+                    stamp: now,
+                    odom_from_robot: p,
+                },
+                covariance_body: Matrix3::from_element(f64::NAN),
+                twist: Some(BodyTwist {
+                    linear_mps: f64::NAN,
+                    angular_radps: f64::NAN,
+                }),
+            })
+        } else {
+            let r = OdometryReading {
+                sample: OdometrySample {
+                    stamp: now,
+                    odom_from_robot: self.odom.odom_from_robot,
+                },
+                covariance_body: self.odom.covariance_body,
+                twist: Some(BodyTwist {
+                    linear_mps: twist.0,
+                    angular_radps: twist.1,
+                }),
+            };
+            self.last_odom = Some(r.clone());
+            Some(r)
+        };
+        if let Some(r) = reading
+            && self.odom_tx.try_send((r, self.clock.hold())).is_ok()
+        {
+            self.truth.update(|t| t.odometry_published += 1);
+        }
+    }
+
+    fn publish_frame(&mut self, i: usize, now: Stamp, motion_s: f64) {
+        if self.params.faults.iter().any(|f| f.blacks_out(i, motion_s)) {
+            return;
+        }
+        let Some(spec) = self.cameras.get(i) else {
+            return;
+        };
+        let cone = spec.cone;
+        let frame = match self
+            .renderer
+            .render(i, now, &self.world_from_robot, &self.world)
+        {
+            Ok(f) => f,
+            Err(e) => {
+                tracing::error!(camera = i, "sim: cannot render a frame: {e}");
+                return;
+            }
+        };
+        let o = self.params.oracle;
+        let cov = Matrix2::new(
+            o.range_noise_std_m.powi(2),
+            0.0,
+            0.0,
+            o.bearing_noise_std_rad.powi(2),
+        );
+        let mut obs = self
+            .world
+            .visible(&self.world_from_robot, &cone, i, now, cov);
+        for ob in &mut obs {
+            ob.range_m += gauss(&mut self.rng, o.range_noise_std_m);
+            ob.bearing_rad = crate::geometry::wrap_angle(
+                ob.bearing_rad + gauss(&mut self.rng, o.bearing_noise_std_rad),
+            );
+        }
+        self.oracle.put(i, now, obs);
+        let Some(tx) = self.cam_txs.get(i) else {
+            return;
+        };
+        let sent = tx.try_send((frame, self.clock.hold())).is_ok();
+        self.truth.update(|t| {
+            let v = if sent {
+                &mut t.frames_published
+            } else {
+                &mut t.frames_dropped_at_source
+            };
+            if let Some(c) = v.get_mut(i) {
+                *c += 1;
+            }
+        });
+    }
+
+    /// Runs until `stop` turns true, every sender side is gone, or `max_duration_s` passes.
+    /// `realtime`: pace to the wall clock. Returns the final true state.
+    pub async fn run(mut self, realtime: bool, mut stop: watch::Receiver<bool>) -> Truth {
+        let clock = self.clock.clone();
+        let rate = if self.params.physics_rate_hz.is_finite() && self.params.physics_rate_hz > 0.0 {
+            self.params.physics_rate_hz
+        } else {
+            100.0
+        };
+        let dt = 1.0 / rate;
+        let dt_ns = (dt * 1e9).round() as i64;
+        let odom_period_ns = period_ns(self.params.odometry_rate_hz);
+        let cam_periods: Vec<i64> = self.cameras.iter().map(|c| period_ns(c.rate_hz)).collect();
+        // Spread the cameras over their period so frames do not all land on one step.
+        let n_cam = cam_periods.len().max(1) as i64;
+        let mut next_cam: Vec<i64> = cam_periods
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p * i as i64 / n_cam)
+            .collect();
+        let mut next_odom: i64 = 0;
+        let mut motion_ns: i64 = 0;
+        let mut offset_ns: i64 = clock.now().nanos;
+        let max_ns = (self.params.max_duration_s * 1e9) as i64;
+        let wall0 = tokio::time::Instant::now();
+        let mut twist = (0.0, 0.0);
+        let mut distance = 0.0;
+        loop {
+            if *stop.borrow() {
+                break;
+            }
+            if motion_ns > max_ns {
+                self.truth.update(|t| t.timed_out = true);
+                break;
+            }
+            let now = Stamp {
+                nanos: motion_ns + offset_ns,
+            };
+            let motion_s = motion_ns as f64 * 1e-9;
+            if motion_ns >= next_odom {
+                self.publish_odometry(now, motion_s, twist);
+                next_odom += odom_period_ns;
+            }
+            for i in 0..next_cam.len() {
+                if motion_ns >= next_cam[i] {
+                    self.publish_frame(i, now, motion_s);
+                    next_cam[i] += cam_periods[i];
+                }
+            }
+            clock.fire_due();
+            if realtime {
+                let deadline = wall0 + Duration::from_nanos((motion_ns + dt_ns).max(0) as u64);
+                tokio::select! {
+                    _ = clock.wait_idle() => {}
+                    _ = tokio::time::sleep_until(deadline) => {}
+                    _ = stop.changed() => {}
+                }
+                tokio::select! {
+                    _ = tokio::time::sleep_until(deadline) => {}
+                    _ = stop.changed() => {}
+                }
+            } else {
+                tokio::select! {
+                    r = tokio::time::timeout(Duration::from_secs(20), clock.wait_idle()) => {
+                        if r.is_err() {
+                            tracing::error!(busy = clock.busy(), "sim: the pipeline did not go idle within 20 s; continuing");
+                            self.truth.update(|t| t.stalls += 1);
+                        }
+                    }
+                    _ = stop.changed() => {}
+                }
+            }
+            if self.odom_tx.is_closed() && self.cam_txs.iter().all(|t| t.is_closed()) {
+                break;
+            }
+            // Physics under the command in force at `now`.
+            let cmd = self.base.speeds_at(now);
+            let (v, w) = kinematics::actuate(&self.params.actuation, cmd, &mut self.rng);
+            twist = (v, w);
+            let inc = kinematics::unicycle_increment(v, w, dt);
+            self.world_from_robot *= inc;
+            distance += (v * dt).abs();
+            let odom_noise = self.params.odometry;
+            self.odom.step(&odom_noise, &inc, dt, &mut self.rng);
+            let before_s = motion_s;
+            motion_ns += dt_ns;
+            let after_s = motion_ns as f64 * 1e-9;
+            let mut backwards = false;
+            for f in &self.params.faults {
+                if let FaultSpec::ClockJump { at_s, jump_s } = *f
+                    && at_s > before_s
+                    && at_s <= after_s
+                {
+                    tracing::warn!("sim: injected clock jump of {jump_s} s at {at_s} s");
+                    offset_ns += (jump_s * 1e9).round() as i64;
+                    backwards |= jump_s < 0.0;
+                }
+            }
+            let t = Stamp {
+                nanos: motion_ns + offset_ns,
+            };
+            if backwards {
+                clock.set_time(t);
+            } else {
+                clock.set_time_quiet(t);
+            }
+            let pose = self.world_from_robot;
+            self.truth.update(|tr| {
+                tr.stamp = t;
+                tr.world_from_robot = pose;
+                tr.motion_time_s = after_s;
+                tr.distance_m = distance;
+            });
+        }
+        self.truth.get()
+    }
+}
+
+fn period_ns(rate_hz: f64) -> i64 {
+    if rate_hz.is_finite() && rate_hz > 0.0 {
+        ((1e9 / rate_hz).round() as i64).max(1)
+    } else {
+        i64::MAX / 4
+    }
+}
+
+fn gauss(rng: &mut dyn Rng, std: f64) -> f64 {
+    if std > 0.0 && std.is_finite() {
+        Normal::new(0.0, std).map(|n| n.sample(rng)).unwrap_or(0.0)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::pose;
+    use crate::sensors::{Camera, CommandSink, Odometry, Ticker, VelocityCommand};
+    use nalgebra::Point2;
+
+    fn cone() -> ViewCone {
+        ViewCone {
+            robot_from_camera: Pose2::identity(),
+            half_fov_rad: 0.8,
+            max_range_m: 5.0,
+            max_incidence_rad: 1.4,
+        }
+    }
+
+    fn parts(faults: Vec<FaultSpec>) -> SimParts {
+        let world = SimWorld {
+            tags: vec![SimTag {
+                id: 7,
+                position: Point2::new(3.0, 0.0),
+                facing_rad: std::f64::consts::PI,
+                size_m: 0.2,
+                height_m: 0.5,
+                present: true,
+            }],
+        };
+        let params = SimParams {
+            faults,
+            max_duration_s: 5.0,
+            ..Default::default()
+        };
+        SimRobot::build(
+            params,
+            world,
+            vec![SimCameraSpec {
+                name: "front".into(),
+                rate_hz: 10.0,
+                cone: cone(),
+            }],
+            Box::new(BlankRenderer),
+            pose(0.0, 0.0, 0.0),
+            Stamp::default(),
+            3,
+        )
+    }
+
+    /// A tiny stand-in pipeline: a controller at 20 Hz commanding 0.5 m/s forward, and
+    /// consumers counting odometry and frames. Returns (odometry stamps, frame stamps, truth).
+    async fn drive(
+        faults: Vec<FaultSpec>,
+        duration_s: f64,
+    ) -> (Vec<OdometryReading>, Vec<Stamp>, Truth) {
+        let p = parts(faults);
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let clock: Arc<dyn Clock> = Arc::new(p.clock.clone());
+        let mut base = p.base.clone();
+        let mut t = Ticker::new(clock.clone(), 0.05);
+        let ctl = tokio::spawn({
+            async move {
+                loop {
+                    let now = t.tick().await;
+                    if now.as_secs_f64() >= duration_s {
+                        let _ = stop_tx.send(true);
+                        break;
+                    }
+                    let _ = base.send_velocity(&VelocityCommand {
+                        stamp: now,
+                        expires_at: now.plus_secs(0.6),
+                        linear_mps: 0.5,
+                        angular_radps: 0.0,
+                    });
+                }
+            }
+        });
+        let mut odo = p.odometry;
+        let odo_task = tokio::spawn(async move {
+            let mut v = Vec::new();
+            while let Ok(Some(r)) = odo.next_reading().await {
+                v.push(r);
+            }
+            v
+        });
+        let mut cams = p.cameras;
+        let mut cam = cams.remove(0);
+        let oracle = p.oracle.clone();
+        let cam_task = tokio::spawn(async move {
+            let mut v = Vec::new();
+            while let Ok(Some(f)) = cam.next_frame().await {
+                assert!(oracle.take(f.camera(), f.stamp()).is_some());
+                v.push(f.stamp());
+            }
+            v
+        });
+        let truth = p.robot.run(false, stop_rx).await;
+        ctl.await.unwrap();
+        (odo_task.await.unwrap(), cam_task.await.unwrap(), truth)
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn lock_step_sim_is_deterministic_and_publishes_at_the_configured_rates() {
+        let (odo, frames, truth) = drive(vec![], 2.0).await;
+        // 50 Hz odometry and 10 Hz frames over 2 s (inclusive of t = 0).
+        assert!((100..=102).contains(&odo.len()), "{}", odo.len());
+        assert!((20..=21).contains(&frames.len()), "{}", frames.len());
+        // 0.5 m/s for ~2 s (the first command arrives in the first step), with 5 % noise.
+        assert!(
+            (truth.distance_m - 1.0).abs() < 0.15,
+            "{}",
+            truth.distance_m
+        );
+        let (odo2, _, truth2) = drive(vec![], 2.0).await;
+        assert_eq!(truth, truth2);
+        assert_eq!(odo, odo2);
+        // Odometry stamps strictly increase.
+        assert!(
+            odo.windows(2)
+                .all(|w| w[0].sample.stamp < w[1].sample.stamp)
+        );
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn faults_freeze_nan_blackout_and_clock_jump_show_in_the_streams() {
+        let faults = vec![
+            FaultSpec::OdometryFreeze {
+                start_s: 0.5,
+                duration_s: 0.2,
+            },
+            FaultSpec::OdometryNan {
+                start_s: 1.0,
+                duration_s: 0.1,
+            },
+            FaultSpec::CameraBlackout {
+                camera: None,
+                start_s: 1.2,
+                duration_s: 0.5,
+            },
+            FaultSpec::ClockJump {
+                at_s: 1.8,
+                jump_s: 3.0,
+            },
+        ];
+        let (odo, frames, _) = drive(faults, 5.0).await;
+        let at = |s: f64| Stamp::from_secs_f64(s);
+        // Frozen: readings in [0.5, 0.7) repeat one old stamp.
+        let frozen: Vec<&OdometryReading> = odo
+            .iter()
+            .filter(|r| r.sample.stamp < at(0.5) && r.sample.stamp >= at(0.48))
+            .collect();
+        assert!(frozen.len() >= 10, "{}", frozen.len());
+        // NaN readings around 1.0 s.
+        let nans = odo.iter().filter(|r| !r.is_finite()).count();
+        assert_eq!(nans, 5);
+        // No frames stamped in the blackout.
+        assert!(!frames.iter().any(|s| *s >= at(1.2) && *s < at(1.7)));
+        // Nothing stamped between 1.8 s and 4.8 s: the clock jumped.
+        assert!(
+            !odo.iter()
+                .any(|r| r.sample.stamp > at(1.81) && r.sample.stamp < at(4.79))
+        );
+        assert!(odo.iter().any(|r| r.sample.stamp > at(4.8)));
+    }
+}

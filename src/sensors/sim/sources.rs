@@ -1,0 +1,230 @@
+//! The simulated robot's sources and sink, behind the same traits as the ROS 2 ones: frames
+//! and odometry arrive through bounded queues fed by the simulation loop; commands land in a
+//! shared slot the loop reads every physics step.
+
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use futures::future::BoxFuture;
+use tokio::sync::mpsc;
+
+use crate::sensors::{
+    Camera, CommandSink, Frame, Hold, Odometry, OdometryReading, SensorError, VelocityCommand,
+};
+use crate::types::Stamp;
+
+/// A queue end that keeps the hold of the last item it handed out until asked for the next
+/// one: the consumer asking again means it has finished with (or passed on) the last item, so
+/// the simulated clock never runs ahead of an item in the consumer's hands.
+#[derive(Debug)]
+pub struct HeldQueue<T> {
+    rx: mpsc::Receiver<(T, Hold)>,
+    current: Hold,
+}
+
+impl<T: Send> HeldQueue<T> {
+    /// Wraps the receiving end of a bounded channel of (item, hold).
+    pub fn new(rx: mpsc::Receiver<(T, Hold)>) -> Self {
+        Self {
+            rx,
+            current: Hold::none(),
+        }
+    }
+    /// Releases the previous item's hold and waits for the next item (`None`: closed).
+    pub async fn next(&mut self) -> Option<T> {
+        self.current = Hold::none();
+        let (item, hold) = self.rx.recv().await?;
+        self.current = hold;
+        Some(item)
+    }
+}
+
+/// A simulated camera (frames rendered by the simulation loop).
+#[derive(Debug)]
+pub struct SimCamera {
+    index: usize,
+    name: String,
+    queue: HeldQueue<Frame>,
+}
+
+impl SimCamera {
+    /// A camera reading frames from `rx`.
+    pub fn new(index: usize, name: String, rx: mpsc::Receiver<(Frame, Hold)>) -> Self {
+        Self {
+            index,
+            name,
+            queue: HeldQueue::new(rx),
+        }
+    }
+}
+
+impl Camera for SimCamera {
+    fn index(&self) -> usize {
+        self.index
+    }
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn next_frame(&mut self) -> BoxFuture<'_, Result<Option<Frame>, SensorError>> {
+        Box::pin(async move {
+            match self.queue.next().await {
+                Some(f) => Ok(Some(f)),
+                None => Err(SensorError::Closed {
+                    name: self.name.clone(),
+                }),
+            }
+        })
+    }
+}
+
+/// Simulated odometry.
+#[derive(Debug)]
+pub struct SimOdometry {
+    queue: HeldQueue<OdometryReading>,
+}
+
+impl SimOdometry {
+    /// Odometry reading from `rx`.
+    pub fn new(rx: mpsc::Receiver<(OdometryReading, Hold)>) -> Self {
+        Self {
+            queue: HeldQueue::new(rx),
+        }
+    }
+}
+
+impl Odometry for SimOdometry {
+    fn name(&self) -> &str {
+        "sim/odometry"
+    }
+    fn next_reading(&mut self) -> BoxFuture<'_, Result<Option<OdometryReading>, SensorError>> {
+        Box::pin(async move {
+            match self.queue.next().await {
+                Some(r) => Ok(Some(r)),
+                None => Err(SensorError::Closed {
+                    name: "sim/odometry".into(),
+                }),
+            }
+        })
+    }
+}
+
+/// What the simulated base has been told.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BaseState {
+    /// The latest command (applied until it expires).
+    pub latest: Option<VelocityCommand>,
+    /// Every command received, in order (for tests and summaries; capped at
+    /// [`BaseState::MAX_HISTORY`]).
+    pub history: Vec<VelocityCommand>,
+    /// Number of stop() calls.
+    pub stops: usize,
+}
+
+impl BaseState {
+    /// Cap on the stored command history.
+    pub const MAX_HISTORY: usize = 1_000_000;
+
+    /// The (linear, angular) speeds the base executes at `now`: the latest command unless it
+    /// has expired (then zero: commands carry their own expiry).
+    pub fn speeds_at(&self, now: Stamp) -> (f64, f64) {
+        match self.latest {
+            Some(c)
+                if !c.is_expired(now)
+                    && c.linear_mps.is_finite()
+                    && c.angular_radps.is_finite() =>
+            {
+                (c.linear_mps, c.angular_radps)
+            }
+            _ => (0.0, 0.0),
+        }
+    }
+}
+
+fn lock(m: &Mutex<BaseState>) -> MutexGuard<'_, BaseState> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The simulated base's command input.
+#[derive(Clone, Debug, Default)]
+pub struct SimBase {
+    state: Arc<Mutex<BaseState>>,
+}
+
+impl SimBase {
+    /// A base that has received nothing.
+    pub fn new() -> Self {
+        Self::default()
+    }
+    /// A snapshot of what it has received.
+    pub fn snapshot(&self) -> BaseState {
+        lock(&self.state).clone()
+    }
+    /// The speeds at `now`.
+    pub fn speeds_at(&self, now: Stamp) -> (f64, f64) {
+        lock(&self.state).speeds_at(now)
+    }
+}
+
+impl CommandSink for SimBase {
+    fn name(&self) -> &str {
+        "sim/base"
+    }
+    fn send_velocity(&mut self, cmd: &VelocityCommand) -> Result<(), SensorError> {
+        let mut s = lock(&self.state);
+        s.latest = Some(*cmd);
+        if s.history.len() < BaseState::MAX_HISTORY {
+            s.history.push(*cmd);
+        }
+        Ok(())
+    }
+    fn stop(&mut self, stamp: Stamp) -> Result<(), SensorError> {
+        let mut s = lock(&self.state);
+        let zero = VelocityCommand::zero(stamp, stamp);
+        s.latest = Some(zero);
+        s.stops += 1;
+        if s.history.len() < BaseState::MAX_HISTORY {
+            s.history.push(zero);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::Clock;
+    use crate::sensors::SimClock;
+
+    #[tokio::test]
+    async fn held_queue_keeps_the_clock_until_the_next_request() {
+        let clock = SimClock::new(Stamp::default());
+        let (tx, rx) = mpsc::channel(4);
+        let mut q = HeldQueue::new(rx);
+        tx.send((1, clock.hold())).await.unwrap();
+        tx.send((2, clock.hold())).await.unwrap();
+        assert_eq!(clock.busy(), 2);
+        assert_eq!(q.next().await, Some(1));
+        assert_eq!(clock.busy(), 2);
+        assert_eq!(q.next().await, Some(2));
+        assert_eq!(clock.busy(), 1);
+        drop(tx);
+        assert_eq!(q.next().await, None);
+        assert_eq!(clock.busy(), 0);
+    }
+
+    #[test]
+    fn base_stops_when_the_command_expires() {
+        let mut b = SimBase::new();
+        let c = VelocityCommand {
+            stamp: Stamp { nanos: 0 },
+            expires_at: Stamp { nanos: 600 },
+            linear_mps: 0.4,
+            angular_radps: 0.1,
+        };
+        b.send_velocity(&c).unwrap();
+        assert_eq!(b.speeds_at(Stamp { nanos: 500 }), (0.4, 0.1));
+        assert_eq!(b.speeds_at(Stamp { nanos: 601 }), (0.0, 0.0));
+        b.stop(Stamp { nanos: 10 }).unwrap();
+        assert_eq!(b.speeds_at(Stamp { nanos: 10 }), (0.0, 0.0));
+        assert_eq!(b.snapshot().history.len(), 2);
+    }
+}
