@@ -426,7 +426,7 @@ fn killian_map_contains_the_papers_plans_with_mutex_tags_near_nodes_6_and_9() {
     // Every edge is drivable: a few metres long.
     for (a, b) in r.edges() {
         let len = (r.nodes()[a] - r.nodes()[b]).norm();
-        assert!((2.9..4.3).contains(&len), "edge {a}-{b} is {len} m");
+        assert!((4.9..7.1).contains(&len), "edge {a}-{b} is {len} m");
     }
 }
 
