@@ -125,6 +125,34 @@ impl LandmarkSet {
         (0..self.words.len().min(other.words.len())).all(|i| self.word(i) & other.word(i) == 0)
     }
 
+    /// |self ∩ other|, without allocating (an LEPD's inner loop).
+    pub fn intersection_len(&self, other: &Self) -> usize {
+        self.words
+            .iter()
+            .zip(&other.words)
+            .map(|(a, b)| (a & b).count_ones() as usize)
+            .sum()
+    }
+
+    /// Elements of `self ∩ other` in increasing order, without allocating.
+    pub fn iter_intersection<'a>(
+        &'a self,
+        other: &'a Self,
+    ) -> impl Iterator<Item = LandmarkIndex> + 'a {
+        self.words
+            .iter()
+            .zip(&other.words)
+            .enumerate()
+            .flat_map(|(wi, (&a, &b))| bits_of(wi, a & b))
+    }
+
+    /// The largest element, if any.
+    pub fn max(&self) -> Option<LandmarkIndex> {
+        let wi = self.words.iter().rposition(|&w| w != 0)?;
+        let w = self.words.get(wi).copied().unwrap_or(0);
+        Some(wi * 64 + 63 - w.leading_zeros() as usize)
+    }
+
     fn word(&self, i: usize) -> u64 {
         self.words.get(i).copied().unwrap_or(0)
     }
@@ -134,6 +162,19 @@ impl LandmarkSet {
             self.words.pop();
         }
     }
+}
+
+/// The indices of the set bits of word `wi`.
+fn bits_of(wi: usize, word: u64) -> impl Iterator<Item = LandmarkIndex> {
+    let mut bits = word;
+    std::iter::from_fn(move || {
+        if bits == 0 {
+            return None;
+        }
+        let b = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        Some(wi * 64 + b)
+    })
 }
 
 impl PartialEq for LandmarkSet {
@@ -202,6 +243,12 @@ impl Assignment {
         }
     }
 
+    /// Makes landmark `i` undecided again.
+    pub fn unset(&mut self, i: LandmarkIndex) {
+        self.decided.remove(i);
+        self.present.remove(i);
+    }
+
     /// `Some(presence)` if `i` is decided.
     pub fn get(&self, i: LandmarkIndex) -> Option<bool> {
         self.decided.contains(i).then(|| self.present.contains(i))
@@ -220,6 +267,47 @@ impl Assignment {
     /// The decided landmarks that are absent.
     pub fn absent(&self) -> LandmarkSet {
         self.decided.difference(&self.present)
+    }
+
+    /// Whether some decided-absent landmark lies outside `members` (such an assignment has
+    /// probability 0 under an LEPD with these members). No allocation.
+    pub fn has_absent_outside(&self, members: &LandmarkSet) -> bool {
+        self.decided
+            .words
+            .iter()
+            .enumerate()
+            .any(|(i, &d)| d & !self.present.word(i) & !members.word(i) != 0)
+    }
+
+    /// (number present, number absent) among the decided landmarks in `members`. No
+    /// allocation.
+    pub fn counts_within(&self, members: &LandmarkSet) -> (usize, usize) {
+        let present = self.present.intersection_len(members);
+        let decided = self.decided.intersection_len(members);
+        (present, decided - present)
+    }
+
+    /// Decided-absent landmarks within `members`, increasing, without allocating.
+    pub fn iter_absent_within<'a>(
+        &'a self,
+        members: &'a LandmarkSet,
+    ) -> impl Iterator<Item = LandmarkIndex> + 'a {
+        self.decided
+            .words
+            .iter()
+            .zip(&members.words)
+            .enumerate()
+            .flat_map(|(wi, (&d, &m))| bits_of(wi, d & m & !self.present.word(wi)))
+    }
+
+    /// Number of decided landmarks.
+    pub fn len(&self) -> usize {
+        self.decided.len()
+    }
+
+    /// Whether nothing is decided.
+    pub fn is_empty(&self) -> bool {
+        self.decided.is_empty()
     }
 
     /// Whether the two assignments agree on every landmark both decide.

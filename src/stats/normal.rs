@@ -1,0 +1,809 @@
+//! Univariate, bivariate and trivariate normal probabilities, and the probability of a box
+//! centred on the mean of a trivariate normal (BRULE's uncertainty metric).
+//!
+//! Methods (implemented from the published mathematics, not from any code):
+//! - bivariate: the Drezner-Wesolowsky (1990) integral as refined by Genz (2004): Sheppard's
+//!   formula in `asin(r)` for |r| < 0.925, and for |r| >= 0.925 the `sqrt(1 - r^2)`
+//!   substitution with the leading Taylor terms integrated in closed form; 6/12/20-point
+//!   Gauss-Legendre. Absolute error about 1e-15.
+//! - trivariate: Plackett's (1954) reduction as used by Genz (2004): start from the
+//!   correlation matrix with two of the three correlations set to zero (a product of a 1-D and
+//!   a 2-D probability) and integrate the derivative along the path `r(t) = sin(t asin(r))`,
+//!   which is a straight line in the angle space of correlation matrices and therefore stays
+//!   positive semi-definite. The 1-D integral is adaptive Gauss-Legendre (10/20 points,
+//!   absolute tolerance 1e-14).
+//! - box: the same Plackett path applied directly to the box probability (each derivative is a
+//!   signed sum over the four corners of a face), which avoids the cancellation of an 8-corner
+//!   inclusion-exclusion and needs one 1-D integral instead of eight.
+
+use nalgebra::{Matrix3, Vector3};
+use std::f64::consts::{FRAC_1_SQRT_2, PI};
+
+use super::quadrature::{adaptive, gauss_legendre};
+
+/// Errors of the normal-probability routines (invalid inputs).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StatsError {
+    /// An input is NaN or infinite where a finite value is needed.
+    #[error("`{name}` is not finite")]
+    NotFinite {
+        /// The offending input.
+        name: &'static str,
+    },
+    /// A half-width is negative (zero and +inf are allowed).
+    #[error("half-width {axis} = {value} is negative")]
+    NegativeHalfWidth {
+        /// Axis index 0, 1 or 2.
+        axis: usize,
+        /// The value given.
+        value: f64,
+    },
+    /// The covariance is not symmetric positive semi-definite (beyond rounding).
+    #[error("covariance is not symmetric positive semi-definite: {why}")]
+    NotCovariance {
+        /// What failed.
+        why: &'static str,
+    },
+}
+
+/// Standardised half-widths at or beyond this many standard deviations are treated as
+/// unbounded: the neglected two-sided tail is 2 Phi(-9.5) = 2.1e-21, far below one ulp of any
+/// probability near 1. This makes a 6 rad heading half-width with a heading standard deviation
+/// under 0.63 rad give exactly (bit for bit) the 2-D position answer.
+const UNBOUNDED_SIGMAS: f64 = 9.5;
+
+/// Absolute tolerance of the 1-D Plackett integrals (before the 1/(2 pi) factor).
+const PLACKETT_TOL: f64 = 1e-14;
+
+/// Maximum number of subintervals of the adaptive quadrature (bounds the worst-case cost at
+/// 30 x this many integrand evaluations).
+const MAX_INTERVALS: usize = 64;
+
+/// Standard normal CDF Phi(x) = P(Z <= x); relative accuracy ~1e-15 in both tails (via erfc).
+pub fn normal_cdf(x: f64) -> f64 {
+    0.5 * libm::erfc(-x * FRAC_1_SQRT_2)
+}
+
+/// P(|Z| < h) for a standard normal Z, accurate for small h too (via erf).
+fn central_prob(h: f64) -> f64 {
+    if h <= 0.0 {
+        return 0.0;
+    }
+    if h == f64::INFINITY {
+        return 1.0;
+    }
+    libm::erf(h * FRAC_1_SQRT_2)
+}
+
+/// Standard bivariate normal CDF P(X <= x, Y <= y) with unit variances and correlation `rho`
+/// (clamped to [-1, 1]). Infinite limits are allowed; NaN inputs give NaN.
+/// Absolute error about 1e-15; cost about 0.1-0.3 microseconds.
+pub fn bivariate_normal_cdf(x: f64, y: f64, rho: f64) -> f64 {
+    if x.is_nan() || y.is_nan() || rho.is_nan() {
+        return f64::NAN;
+    }
+    if x == f64::NEG_INFINITY || y == f64::NEG_INFINITY {
+        return 0.0;
+    }
+    if x == f64::INFINITY {
+        return normal_cdf(y);
+    }
+    if y == f64::INFINITY {
+        return normal_cdf(x);
+    }
+    bvn_upper(-x, -y, rho.clamp(-1.0, 1.0)).clamp(0.0, 1.0)
+}
+
+/// Upper orthant P(X > h, Y > k) for finite h, k and r in [-1, 1].
+fn bvn_upper(h: f64, k: f64, r: f64) -> f64 {
+    let rule = if r.abs() < 0.3 {
+        gauss_legendre(6)
+    } else if r.abs() < 0.75 {
+        gauss_legendre(12)
+    } else {
+        gauss_legendre(20)
+    };
+    if r.abs() < 0.925 {
+        // Sheppard: L = Phi(-h)Phi(-k) + 1/(2pi) int_0^asin r exp(-(h^2-2hk sin t+k^2)/(2cos^2 t)) dt
+        let hk = h * k;
+        let hs = 0.5 * (h * h + k * k);
+        let asr = r.asin();
+        let mut sum = 0.0;
+        for (x, w) in rule.nodes.iter().zip(&rule.weights) {
+            let (sn, cs) = (asr * 0.5 * (x + 1.0)).sin_cos();
+            sum += w * ((sn * hk - hs) / (cs * cs)).exp();
+        }
+        return sum * asr / (4.0 * PI) + normal_cdf(-h) * normal_cdf(-k);
+    }
+    // High correlation: fold r < 0 onto r > 0 by negating k.
+    let (k, hk) = if r < 0.0 { (-k, -h * k) } else { (k, h * k) };
+    // t_part = (1/2pi) int_r'^1 phi2(h, k; rho) d rho with r' = |r|, written in x = sqrt(1-rho^2).
+    let mut t_part = 0.0;
+    if r.abs() < 1.0 {
+        let a2 = (1.0 - r) * (1.0 + r);
+        let a = a2.sqrt();
+        let b2 = (h - k) * (h - k);
+        let b = b2.sqrt();
+        let c = (4.0 - hk) / 8.0;
+        let d = (12.0 - hk) / 16.0;
+        // Closed form of int_0^a exp(-b2/(2x^2) - hk/2) (1 + c x^2 + c d x^4) dx.
+        let ex = -0.5 * (b2 / a2 + hk);
+        let mut analytic = 0.0;
+        if ex > -100.0 {
+            analytic = a
+                * ex.exp()
+                * (1.0 - c * (b2 - a2) * (1.0 - d * b2 / 5.0) / 3.0 + c * d * a2 * a2 / 5.0);
+        }
+        if -hk < 100.0 {
+            analytic -= (-0.5 * hk).exp()
+                * (2.0 * PI).sqrt()
+                * normal_cdf(-b / a)
+                * b
+                * (1.0 - c * b2 * (1.0 - d * b2 / 5.0) / 3.0);
+        }
+        // Numerical remainder: the exact integrand minus its Taylor part.
+        let half = 0.5 * a;
+        let mut rem = 0.0;
+        for (x, w) in rule.nodes.iter().zip(&rule.weights) {
+            let xv = half * (x + 1.0);
+            let xs = xv * xv;
+            let rs = (1.0 - xs).sqrt();
+            let ex = -0.5 * (b2 / xs + hk);
+            if ex > -100.0 {
+                let exact = (-hk * (1.0 - rs) / (2.0 * (1.0 + rs))).exp() / rs;
+                let taylor = 1.0 + c * xs * (1.0 + d * xs);
+                rem += w * ex.exp() * (exact - taylor);
+            }
+        }
+        t_part = (analytic + half * rem) / (2.0 * PI);
+    }
+    if r > 0.0 {
+        // L(h, k, r) = Phi(-max(h, k)) - t_part
+        normal_cdf(-h.max(k)) - t_part
+    } else {
+        // L(h, k, r) = Phi(-h) - L(h, -k, -r) = Phi(-h) - Phi(-max(h, k')) + t_part
+        let mut v = t_part;
+        if k > h {
+            v += if h < 0.0 {
+                normal_cdf(k) - normal_cdf(h)
+            } else {
+                normal_cdf(-h) - normal_cdf(-k)
+            };
+        }
+        v
+    }
+}
+
+/// Standardised form of a zero-mean covariance: standard deviations and correlations.
+struct Standardised {
+    sd: [f64; 3],
+    corr: Matrix3<f64>,
+}
+
+fn standardise(cov: &Matrix3<f64>) -> Result<Standardised, StatsError> {
+    if cov.iter().any(|v| !v.is_finite()) {
+        return Err(StatsError::NotFinite { name: "covariance" });
+    }
+    let scale = cov.diagonal().amax().max(f64::MIN_POSITIVE);
+    for i in 0..3 {
+        for j in 0..i {
+            if (cov[(i, j)] - cov[(j, i)]).abs() > 1e-9 * scale {
+                return Err(StatsError::NotCovariance {
+                    why: "not symmetric",
+                });
+            }
+        }
+    }
+    let mut sd = [0.0; 3];
+    for (i, s) in sd.iter_mut().enumerate() {
+        let v = cov[(i, i)];
+        if v < -1e-12 * scale {
+            return Err(StatsError::NotCovariance {
+                why: "negative variance",
+            });
+        }
+        *s = v.max(0.0).sqrt();
+    }
+    let mut corr = Matrix3::identity();
+    for i in 0..3 {
+        for j in 0..3 {
+            if i == j {
+                continue;
+            }
+            let c = 0.5 * (cov[(i, j)] + cov[(j, i)]);
+            let denom = sd[i] * sd[j];
+            corr[(i, j)] = if denom > 0.0 { c / denom } else { 0.0 };
+            if corr[(i, j)].abs() > 1.0 + 1e-6 {
+                return Err(StatsError::NotCovariance {
+                    why: "a correlation exceeds 1 in magnitude",
+                });
+            }
+            corr[(i, j)] = corr[(i, j)].clamp(-1.0, 1.0);
+        }
+    }
+    let det = corr.determinant();
+    if det < -1e-6 {
+        return Err(StatsError::NotCovariance {
+            why: "correlation matrix has a negative determinant",
+        });
+    }
+    Ok(Standardised { sd, corr })
+}
+
+/// Trivariate normal CDF P(X_1 <= u_1, X_2 <= u_2, X_3 <= u_3) for X ~ N(0, cov).
+///
+/// `cov` must be symmetric positive semi-definite (singular and zero-variance cases are
+/// handled: a zero-variance coordinate is the constant 0). Infinite limits are allowed.
+/// Invalid input (NaN, not a covariance) returns NaN; use [`try_trivariate_normal_cdf`] for
+/// the reason. Absolute error about 1e-14.
+pub fn trivariate_normal_cdf(upper: &Vector3<f64>, cov: &Matrix3<f64>) -> f64 {
+    try_trivariate_normal_cdf(upper, cov).unwrap_or(f64::NAN)
+}
+
+/// [`trivariate_normal_cdf`] with the reason for rejecting invalid input.
+pub fn try_trivariate_normal_cdf(
+    upper: &Vector3<f64>,
+    cov: &Matrix3<f64>,
+) -> Result<f64, StatsError> {
+    if upper.iter().any(|v| v.is_nan()) {
+        return Err(StatsError::NotFinite { name: "upper" });
+    }
+    let st = standardise(cov)?;
+    // Standardised limits; dimensions that are certain (prob 1) are dropped, impossible ones
+    // give 0.
+    let mut keep: [usize; 3] = [0; 3];
+    let mut h = [0.0; 3];
+    let mut n = 0;
+    for i in 0..3 {
+        let u = upper[i];
+        let z = if st.sd[i] > 0.0 {
+            u / st.sd[i]
+        } else if u >= 0.0 {
+            f64::INFINITY
+        } else {
+            f64::NEG_INFINITY
+        };
+        if z == f64::NEG_INFINITY || z <= -40.0 {
+            return Ok(0.0);
+        }
+        if z >= 40.0 {
+            continue;
+        }
+        keep[n] = i;
+        h[n] = z;
+        n += 1;
+    }
+    let c = |a: usize, b: usize| st.corr[(keep[a], keep[b])];
+    Ok(match n {
+        0 => 1.0,
+        1 => normal_cdf(h[0]),
+        2 => bivariate_normal_cdf(h[0], h[1], c(0, 1)),
+        _ => orthant3([h[0], h[1], h[2]], [c(0, 1), c(0, 2), c(1, 2)]),
+    })
+}
+
+/// Orders three variables so that the pair (1, 2) has the largest |correlation|.
+/// Input correlations are [r01, r02, r12]; returns the permutation (i, j, k) with j, k the
+/// strongest pair.
+fn strongest_pair_last(r: [f64; 3]) -> [usize; 3] {
+    let (a, b, c) = (r[0].abs(), r[1].abs(), r[2].abs());
+    if c >= a && c >= b {
+        [0, 1, 2]
+    } else if b >= a {
+        [1, 0, 2]
+    } else {
+        [2, 0, 1]
+    }
+}
+
+fn corr_of(r: [f64; 3], i: usize, j: usize) -> f64 {
+    match (i.min(j), i.max(j)) {
+        (0, 1) => r[0],
+        (0, 2) => r[1],
+        _ => r[2],
+    }
+}
+
+/// Conditional standardised distribution of the third variable C given A = ha, B = hb, where
+/// corr(A, B) = sin(theta) (cos^2 theta = `rr`), corr(A, C) = ra, corr(B, C) = rb.
+/// Returns (mean, sd); sd may be 0 for a singular matrix.
+#[inline]
+fn conditional_third(ha: f64, hb: f64, r: f64, rr: f64, ra: f64, rb: f64) -> (f64, f64) {
+    let mean = ((ra - r * rb) * ha + (rb - r * ra) * hb) / rr;
+    let det = rr - ra * ra + 2.0 * r * ra * rb - rb * rb;
+    (mean, (det.max(0.0) / rr).sqrt())
+}
+
+/// P(C <= hc) with C ~ N(mean, sd^2), sd possibly 0.
+#[inline]
+fn cond_cdf(hc: f64, mean: f64, sd: f64) -> f64 {
+    if sd > 0.0 {
+        normal_cdf((hc - mean) / sd)
+    } else if hc >= mean {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// P(|C| < hc) with C ~ N(mean, sd^2), sd possibly 0.
+#[inline]
+fn cond_box(hc: f64, mean: f64, sd: f64) -> f64 {
+    if sd > 0.0 {
+        // Use the smaller tail for accuracy.
+        let (lo, hi) = ((-hc - mean) / sd, (hc - mean) / sd);
+        if lo > 0.0 {
+            normal_cdf(-lo) - normal_cdf(-hi)
+        } else {
+            normal_cdf(hi) - normal_cdf(lo)
+        }
+    } else if mean.abs() < hc {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// Trivariate standard orthant probability P(X <= h) for finite h and correlations
+/// r = [r01, r02, r12] of a PSD correlation matrix.
+fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
+    let [i, j, k] = strongest_pair_last(r);
+    let (h1, h2, h3) = (h[i], h[j], h[k]);
+    let (r12, r13, r23) = (corr_of(r, i, j), corr_of(r, i, k), corr_of(r, j, k));
+    let base = normal_cdf(h1) * bivariate_normal_cdf(h2, h3, r23);
+    let (a12, a13) = (r12.asin(), r13.asin());
+    if a12 == 0.0 && a13 == 0.0 {
+        return base;
+    }
+    let mut f = |t: f64| {
+        let (s12, c12) = (t * a12).sin_cos();
+        let (s13, c13) = (t * a13).sin_cos();
+        let mut v = 0.0;
+        if a12 != 0.0 {
+            let rr = c12 * c12;
+            let q = (h1 * h1 - 2.0 * s12 * h1 * h2 + h2 * h2) / (2.0 * rr);
+            if q < 300.0 {
+                let (m, sd) = conditional_third(h1, h2, s12, rr, s13, r23);
+                v += a12 * (-q).exp() * cond_cdf(h3, m, sd);
+            }
+        }
+        if a13 != 0.0 {
+            let rr = c13 * c13;
+            let q = (h1 * h1 - 2.0 * s13 * h1 * h3 + h3 * h3) / (2.0 * rr);
+            if q < 300.0 {
+                let (m, sd) = conditional_third(h1, h3, s13, rr, s12, r23);
+                v += a13 * (-q).exp() * cond_cdf(h2, m, sd);
+            }
+        }
+        v
+    };
+    let integral = adaptive(&mut f, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS);
+    (base + integral / (2.0 * PI)).clamp(0.0, 1.0)
+}
+
+/// P(|X| < h1, |Y| < h2) for standard X, Y with correlation r (h >= 0 finite).
+fn box2(h1: f64, h2: f64, r: f64) -> f64 {
+    // Sum over the four corners = 2 Phi2(h1,h2) - 2 Phi2(h1,-h2) + Phi(-h2) - Phi(h2).
+    let v = 2.0 * bivariate_normal_cdf(h1, h2, r)
+        - 2.0 * bivariate_normal_cdf(h1, -h2, r)
+        - central_prob(h2);
+    v.clamp(0.0, 1.0)
+}
+
+/// P(|X_1| < h_1, |X_2| < h_2, |X_3| < h_3) for standard variables with correlations
+/// r = [r01, r02, r12] of a PSD correlation matrix and finite h >= 0.
+fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
+    let [i, j, k] = strongest_pair_last(r);
+    let (h1, h2, h3) = (h[i], h[j], h[k]);
+    let (r12, r13, r23) = (corr_of(r, i, j), corr_of(r, i, k), corr_of(r, j, k));
+    let base = central_prob(h1) * box2(h2, h3, r23);
+    let (a12, a13) = (r12.asin(), r13.asin());
+    if a12 == 0.0 && a13 == 0.0 {
+        return base;
+    }
+    // d/dr_ab of the box = sum over corners (sa ha, sb hb) of sa sb phi2 * P(|C| < hc | corner);
+    // the (-,-) corner mirrors (+,+) and (-,+) mirrors (+,-), so each pair costs two terms.
+    let mut f = |t: f64| {
+        let (s12, c12) = (t * a12).sin_cos();
+        let (s13, c13) = (t * a13).sin_cos();
+        let mut v = 0.0;
+        if a12 != 0.0 {
+            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23);
+        }
+        if a13 != 0.0 {
+            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23);
+        }
+        v
+    };
+    let integral = adaptive(&mut f, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS);
+    (base + integral / PI).clamp(0.0, 1.0)
+}
+
+/// Half the corner sum for the pair (A, B) with third variable C: exp-part of phi2 (without
+/// 1/(2 pi cos theta)) at (+,+) times P(|C|<hc | +,+) minus the same at (+,-).
+#[inline]
+fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64) -> f64 {
+    let base = (ha * ha + hb * hb) / (2.0 * rr);
+    let cross = r * ha * hb / rr;
+    let mut v = 0.0;
+    let q_pp = base - cross;
+    if q_pp < 300.0 {
+        let (m, sd) = conditional_third(ha, hb, r, rr, ra, rb);
+        v += (-q_pp).exp() * cond_box(hc, m, sd);
+    }
+    let q_pm = base + cross;
+    if q_pm < 300.0 {
+        let (m, sd) = conditional_third(ha, -hb, r, rr, ra, rb);
+        v -= (-q_pm).exp() * cond_box(hc, m, sd);
+    }
+    v
+}
+
+/// BRULE's uncertainty metric: P(|x_i| < h_i for all i) for x ~ N(0, cov), the probability
+/// mass of a belief inside the axis-aligned box centred on its mean (robot-frame tangent
+/// coordinates: along-track m, cross-track m, heading rad).
+///
+/// Exact to about 1e-13 absolute (checked against an independent 8-corner inclusion-exclusion
+/// of [`trivariate_normal_cdf`], a slow nested adaptive integral, and Monte Carlo).
+/// Singular and near-singular covariances and zero variances are handled (a zero-variance
+/// coordinate is the constant 0, inside any box of positive half-width). A half-width of at
+/// least 9.5 standard deviations (or +inf) drops that coordinate, so the paper's 6 rad heading
+/// half-width with a small heading variance gives bit for bit the 2-D position answer.
+///
+/// Invalid input (NaN, a negative half-width, a non-PSD matrix) returns NaN so a caller that
+/// checks `is_nan` can fail loudly; [`try_box_probability`] gives the reason instead.
+///
+/// Cost: one adaptive 1-D integral of about 30-60 cheap integrand evaluations (the
+/// release timing is measured by `benches/stats_box.rs`).
+pub fn box_probability(cov: &Matrix3<f64>, half_widths: &Vector3<f64>) -> f64 {
+    try_box_probability(cov, half_widths).unwrap_or(f64::NAN)
+}
+
+/// [`box_probability`] with the reason for rejecting invalid input.
+pub fn try_box_probability(
+    cov: &Matrix3<f64>,
+    half_widths: &Vector3<f64>,
+) -> Result<f64, StatsError> {
+    for (axis, &w) in half_widths.iter().enumerate() {
+        if w.is_nan() {
+            return Err(StatsError::NotFinite {
+                name: "half_widths",
+            });
+        }
+        if w < 0.0 {
+            return Err(StatsError::NegativeHalfWidth { axis, value: w });
+        }
+    }
+    let st = standardise(cov)?;
+    let mut keep: [usize; 3] = [0; 3];
+    let mut h = [0.0; 3];
+    let mut n = 0;
+    for i in 0..3 {
+        let w = half_widths[i];
+        if w == 0.0 {
+            return Ok(0.0); // strict inequality |x| < 0 is impossible
+        }
+        let z = if st.sd[i] > 0.0 {
+            w / st.sd[i]
+        } else {
+            f64::INFINITY
+        };
+        if z >= UNBOUNDED_SIGMAS {
+            continue;
+        }
+        keep[n] = i;
+        h[n] = z;
+        n += 1;
+    }
+    let c = |a: usize, b: usize| st.corr[(keep[a], keep[b])];
+    Ok(match n {
+        0 => 1.0,
+        1 => central_prob(h[0]),
+        2 => box2(h[0], h[1], c(0, 1)),
+        _ => box3([h[0], h[1], h[2]], [c(0, 1), c(0, 2), c(1, 2)]),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Standard normal density.
+    fn pdf(x: f64) -> f64 {
+        (-0.5 * x * x).exp() / (2.0 * PI).sqrt()
+    }
+
+    /// Slow reference: Phi2(x, y; r) = int_{-inf}^x phi(s) Phi((y - r s)/sqrt(1-r^2)) ds.
+    fn bvn_slow(x: f64, y: f64, r: f64) -> f64 {
+        let sr = (1.0 - r * r).sqrt();
+        let mut f = |s: f64| pdf(s) * normal_cdf((y - r * s) / sr);
+        let lo = -40.0;
+        // Split at the kink region of the conditional CDF so each piece is smooth.
+        let knot = if r.abs() > 1e-12 {
+            (y / r).clamp(lo, x)
+        } else {
+            x
+        };
+        if knot > lo && knot < x {
+            adaptive(&mut f, lo, knot, 1e-15, 400) + adaptive(&mut f, knot, x, 1e-15, 400)
+        } else {
+            adaptive(&mut f, lo, x, 1e-15, 400)
+        }
+    }
+
+    /// Slow reference for the box: integrate over x_0 the conditional rectangle probability of
+    /// (x_1, x_2), each by four bivariate CDF corners.
+    fn box_slow(cov: &Matrix3<f64>, h: &Vector3<f64>) -> f64 {
+        let s11 = cov[(0, 0)];
+        let s1 = s11.sqrt();
+        let b = nalgebra::Vector2::new(cov[(1, 0)], cov[(2, 0)]);
+        let s22 = nalgebra::Matrix2::new(cov[(1, 1)], cov[(1, 2)], cov[(2, 1)], cov[(2, 2)]);
+        let cond = s22 - b * b.transpose() / s11;
+        let (sa, sb) = (cond[(0, 0)].sqrt(), cond[(1, 1)].sqrt());
+        let rho = cond[(0, 1)] / (sa * sb);
+        let mut f = |x: f64| {
+            let m = b * (x / s11);
+            let (l1, u1) = ((-h[1] - m[0]) / sa, (h[1] - m[0]) / sa);
+            let (l2, u2) = ((-h[2] - m[1]) / sb, (h[2] - m[1]) / sb);
+            let rect = bivariate_normal_cdf(u1, u2, rho)
+                - bivariate_normal_cdf(l1, u2, rho)
+                - bivariate_normal_cdf(u1, l2, rho)
+                + bivariate_normal_cdf(l1, l2, rho);
+            pdf(x / s1) / s1 * rect
+        };
+        let lim = h[0].min(12.0 * s1);
+        adaptive(&mut f, -lim, 0.0, 1e-15, 400) + adaptive(&mut f, 0.0, lim, 1e-15, 400)
+    }
+
+    fn box_by_corners(cov: &Matrix3<f64>, h: &Vector3<f64>) -> f64 {
+        let mut total = 0.0;
+        for mask in 0..8u32 {
+            let mut u = *h;
+            let mut sign = 1.0;
+            for i in 0..3 {
+                if mask & (1 << i) != 0 {
+                    u[i] = -u[i];
+                    sign = -sign;
+                }
+            }
+            total += sign * trivariate_normal_cdf(&u, cov);
+        }
+        total
+    }
+
+    /// A few covariances: well conditioned, strongly correlated, near singular, and typical
+    /// EKF shapes (metres and radians).
+    fn test_covariances() -> Vec<Matrix3<f64>> {
+        let mut out = vec![
+            Matrix3::new(1.0, 0.3, -0.2, 0.3, 2.0, 0.5, -0.2, 0.5, 0.7),
+            Matrix3::new(0.04, 0.0, 0.0, 0.0, 0.25, 0.09, 0.0, 0.09, 0.04),
+            Matrix3::new(1.0, 0.95, 0.9, 0.95, 1.0, 0.97, 0.9, 0.97, 1.0),
+            Matrix3::new(1.0, -0.6, 0.6, -0.6, 1.0, -0.5, 0.6, -0.5, 1.0),
+        ];
+        // Random SPD matrices A A^T + eps I from a seeded generator.
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for _ in 0..6 {
+            let a = Matrix3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let a: Matrix3<f64> = a;
+            out.push(a * a.transpose() * 0.3 + Matrix3::identity() * 0.01);
+        }
+        out
+    }
+
+    #[test]
+    fn normal_cdf_matches_known_values() {
+        assert_eq!(normal_cdf(0.0), 0.5);
+        assert!((normal_cdf(1.959963984540054) - 0.975).abs() < 1e-15);
+        let tail = normal_cdf(-10.0);
+        assert!((tail / 7.619853024160527e-24 - 1.0).abs() < 1e-12, "{tail}");
+    }
+
+    #[test]
+    fn bivariate_at_origin_matches_closed_form() {
+        for r in [-1.0, -0.9999, -0.95, -0.5, 0.0, 0.2, 0.8, 0.93, 0.99, 1.0] {
+            let want = 0.25 + f64::asin(r) / (2.0 * PI);
+            let got = bivariate_normal_cdf(0.0, 0.0, r);
+            assert!((got - want).abs() < 1e-15, "r={r}: {got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn bivariate_matches_slow_integral() {
+        let pts = [-3.0, -1.2, -0.3, 0.0, 0.4, 1.5, 2.7];
+        for r in [-0.999, -0.95, -0.8, -0.4, 0.1, 0.5, 0.9, 0.93, 0.97, 0.999] {
+            for &x in &pts {
+                for &y in &pts {
+                    let got = bivariate_normal_cdf(x, y, r);
+                    let want = bvn_slow(x, y, r);
+                    assert!(
+                        (got - want).abs() < 1e-13,
+                        "x={x} y={y} r={r}: {got} vs {want} (diff {})",
+                        got - want
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bivariate_limits() {
+        assert_eq!(bivariate_normal_cdf(f64::NEG_INFINITY, 0.3, 0.5), 0.0);
+        assert_eq!(
+            bivariate_normal_cdf(f64::INFINITY, 0.3, 0.5),
+            normal_cdf(0.3)
+        );
+        // r = 1: X = Y; r = -1: Y = -X.
+        assert!((bivariate_normal_cdf(0.5, -0.2, 1.0) - normal_cdf(-0.2)).abs() < 1e-15);
+        let anti = normal_cdf(0.5) - normal_cdf(0.2);
+        assert!((bivariate_normal_cdf(0.5, -0.2, -1.0) - anti).abs() < 1e-15);
+        assert!(bivariate_normal_cdf(0.5, 0.1, f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn trivariate_standard_at_mean_is_one_eighth() {
+        let p = trivariate_normal_cdf(&Vector3::zeros(), &Matrix3::identity());
+        assert!((p - 0.125).abs() < 1e-15, "{p}");
+    }
+
+    #[test]
+    fn trivariate_orthant_at_origin_matches_closed_form() {
+        for cov in test_covariances() {
+            let st = standardise(&cov).expect("valid");
+            let c = st.corr;
+            let want =
+                0.125 + (c[(0, 1)].asin() + c[(0, 2)].asin() + c[(1, 2)].asin()) / (4.0 * PI);
+            let got = trivariate_normal_cdf(&Vector3::zeros(), &cov);
+            assert!((got - want).abs() < 1e-13, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn box_of_standard_normal_is_product_of_1d() {
+        let h = Vector3::new(0.5, 1.0, 2.0);
+        let want: f64 = h.iter().map(|&x| 2.0 * normal_cdf(x) - 1.0).product();
+        let got = box_probability(&Matrix3::identity(), &h);
+        assert!((got - want).abs() < 1e-15, "{got} vs {want}");
+        let diag: Matrix3<f64> = Matrix3::from_diagonal(&Vector3::new(0.25, 4.0, 0.01));
+        let want: f64 = (0..3)
+            .map(|i| 2.0 * normal_cdf(h[i] / diag[(i, i)].sqrt()) - 1.0)
+            .product();
+        let got = box_probability(&diag, &h);
+        assert!((got - want).abs() < 1e-15, "{got} vs {want}");
+    }
+
+    #[test]
+    fn box_matches_corner_inclusion_exclusion_and_slow_integral() {
+        for cov in test_covariances() {
+            for h in [
+                Vector3::new(0.5, 0.5, 6.0),
+                Vector3::new(0.5, 0.5, 0.3),
+                Vector3::new(1.5, 0.2, 0.8),
+                Vector3::new(0.05, 0.05, 0.05),
+            ] {
+                let got = box_probability(&cov, &h);
+                let corners = box_by_corners(&cov, &h);
+                let slow = box_slow(&cov, &h);
+                assert!(
+                    (got - corners).abs() < 1e-12,
+                    "corners: {got} vs {corners} {cov} {h}"
+                );
+                assert!(
+                    (got - slow).abs() < 1e-11,
+                    "slow: {got} vs {slow} {cov} {h}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn box_matches_monte_carlo() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let cov = Matrix3::new(0.3, 0.12, -0.05, 0.12, 0.2, 0.08, -0.05, 0.08, 0.1);
+        let h = Vector3::new(0.5, 0.5, 0.4);
+        let l = cov.cholesky().expect("spd").l();
+        let n = 100_000;
+        let mut inside = 0usize;
+        for _ in 0..n {
+            let z = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let x: Vector3<f64> = l * z;
+            if (0..3).all(|i| x[i].abs() < h[i]) {
+                inside += 1;
+            }
+        }
+        let p = box_probability(&cov, &h);
+        let mc = inside as f64 / n as f64;
+        let sigma = (p * (1.0 - p) / n as f64).sqrt();
+        assert!(
+            (mc - p).abs() < 4.0 * sigma,
+            "mc {mc} vs {p} (sigma {sigma})"
+        );
+    }
+
+    #[test]
+    fn huge_heading_half_width_gives_exactly_the_2d_answer() {
+        let cov: Matrix3<f64> = Matrix3::new(0.3, 0.12, 0.05, 0.12, 0.2, 0.08, 0.05, 0.08, 0.1);
+        let h = Vector3::new(0.5, 0.5, 6.0);
+        let r = cov[(0, 1)] / (cov[(0, 0)] * cov[(1, 1)]).sqrt();
+        let want = box2(0.5 / cov[(0, 0)].sqrt(), 0.5 / cov[(1, 1)].sqrt(), r);
+        assert_eq!(box_probability(&cov, &h), want);
+        let inf = Vector3::new(0.5, 0.5, f64::INFINITY);
+        assert_eq!(box_probability(&cov, &inf), want);
+    }
+
+    #[test]
+    fn singular_and_zero_variance_cases_are_finite_and_right() {
+        // x2 = x0 exactly: the box is |x0| < min(h0, h2), |x1| < h1.
+        let cov = Matrix3::new(1.0, 0.3, 1.0, 0.3, 1.0, 0.3, 1.0, 0.3, 1.0);
+        let h = Vector3::new(0.8, 0.6, 0.5);
+        let want = box2(0.5, 0.6, 0.3);
+        let got = box_probability(&cov, &h);
+        assert!((got - want).abs() < 1e-10, "{got} vs {want}");
+        // Zero heading variance: heading is the constant 0, inside any box.
+        let cov = Matrix3::new(0.5, 0.1, 0.0, 0.1, 0.4, 0.0, 0.0, 0.0, 0.0);
+        let got = box_probability(&cov, &Vector3::new(0.5, 0.5, 0.01));
+        let want = box2(
+            0.5 / 0.5f64.sqrt(),
+            0.5 / 0.4f64.sqrt(),
+            0.1 / 0.2f64.sqrt(),
+        );
+        assert_eq!(got, want);
+        // All-zero covariance: certainly inside.
+        assert_eq!(
+            box_probability(&Matrix3::zeros(), &Vector3::new(0.1, 0.1, 0.1)),
+            1.0
+        );
+        // Near singular (rank deficient up to 1e-12).
+        let v = Vector3::new(1.0, 0.5, -0.3);
+        let w = Vector3::new(0.2, -1.0, 0.4);
+        let cov = v * v.transpose() + w * w.transpose() + Matrix3::identity() * 1e-12;
+        let got = box_probability(&cov, &Vector3::new(0.5, 0.5, 0.3));
+        let slow = box_slow(&cov, &Vector3::new(0.5, 0.5, 0.3));
+        assert!(
+            got.is_finite() && (got - slow).abs() < 1e-8,
+            "{got} vs {slow}"
+        );
+    }
+
+    #[test]
+    fn invalid_inputs_are_rejected() {
+        let h = Vector3::new(0.5, 0.5, 0.5);
+        let mut bad = Matrix3::identity();
+        bad[(0, 0)] = f64::NAN;
+        assert!(box_probability(&bad, &h).is_nan());
+        assert!(matches!(
+            try_box_probability(&Matrix3::identity(), &Vector3::new(-1.0, 0.5, 0.5)),
+            Err(StatsError::NegativeHalfWidth { axis: 0, .. })
+        ));
+        let not_psd = Matrix3::new(1.0, 0.9, -0.9, 0.9, 1.0, 0.9, -0.9, 0.9, 1.0);
+        assert!(matches!(
+            try_box_probability(&not_psd, &h),
+            Err(StatsError::NotCovariance { .. })
+        ));
+        assert_eq!(
+            box_probability(&Matrix3::identity(), &Vector3::new(0.0, 1.0, 1.0)),
+            0.0
+        );
+    }
+
+    #[test]
+    fn bivariate_obeys_reflection_and_symmetry_identities() {
+        // Phi2(x, y; r) + Phi2(x, -y; -r) = Phi(x) and Phi2(x, y; r) = Phi2(y, x; r),
+        // across both integration branches (|r| below and above 0.925).
+        let pts = [-3.0, -1.2, -0.3, 0.0, 0.4, 1.5, 2.7];
+        for r in [
+            -0.999, -0.95, -0.93, -0.9, -0.5, 0.0, 0.5, 0.9, 0.93, 0.95, 0.999,
+        ] {
+            for &x in &pts {
+                for &y in &pts {
+                    let a = bivariate_normal_cdf(x, y, r);
+                    let b = normal_cdf(x) - bivariate_normal_cdf(x, -y, -r);
+                    assert!((a - b).abs() < 1e-15, "reflection x={x} y={y} r={r}");
+                    assert!((a - bivariate_normal_cdf(y, x, r)).abs() < 1e-15, "swap");
+                }
+            }
+        }
+    }
+}
