@@ -13,8 +13,13 @@
 
 pub mod cli;
 pub mod config;
+pub mod execution;
+pub mod experiments;
 pub mod geometry;
 pub mod lepd;
+pub mod map;
+pub mod msgs;
 pub mod planning;
+pub mod sensors;
 pub mod stats;
 pub mod types;
