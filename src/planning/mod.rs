@@ -1,6 +1,22 @@
 //! Planning on a belief roadmap: the roadmap itself, the BRM search, BRULE, BRULE-E and the
 //! baselines. Knows nothing of ROS, images or wall-clock time beyond an optional timeout.
+//!
+//! In: a [`PlanProblem`] (landmarks, roadmap, LEPD, start belief, goal, models, metric) and a
+//! [`PlannerKind`]. Out: a [`Plan`] (node sequence, waypoints, belief at every node). Entry
+//! points: [`plan`], [`evaluate_plan`] / [`PlanEvaluator`].
 
+mod brm;
+mod brule;
+mod brule_e;
+pub mod problem;
 pub mod roadmap;
+pub mod search;
+#[cfg(test)]
+mod tests;
 
+pub use problem::{
+    BeliefSummary, Plan, PlanEvaluator, PlanProblem, PlannerKind, PlanningError, evaluate_plan,
+    plan,
+};
 pub use roadmap::{Roadmap, RoadmapError};
+pub use search::{BeliefModel, PlanNode, SearchGraph, SearchOutcome, SearchStats, search};

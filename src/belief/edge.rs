@@ -1,0 +1,309 @@
+//! Simulating one roadmap edge: turn in place toward the target in steps of at most
+//! `max_turn_step_rad`, then drive straight in steps of at most `max_step_m`; every step lasts
+//! `step_dt_s` and is a process update followed by a measurement update at the new mean
+//! (reference section 1, "Edge simulation in planning").
+//!
+//! In: models, landmark positions, the present landmarks near the edge, the start mean pose
+//! and the target point. Out: the end mean pose (the simulated absolute heading, the exact
+//! target position) and the whole edge as one [`Scattering`] transform. [`EdgeCache`] keeps
+//! transforms per (from node, to node, quantised start heading, present set).
+
+use std::collections::HashMap;
+
+use nalgebra::{DMatrix, Matrix3, Point2};
+
+use super::models::PlanningModels;
+use super::scattering::Scattering;
+use crate::geometry::{Pose2, heading, point_segment_distance, pose};
+use crate::lepd::{LandmarkIndex, LandmarkSet};
+
+/// Turning stops when the remaining angle is at most this, rad (as in the reference).
+const TURN_DONE_RAD: f64 = 1e-6;
+/// Driving stops when the remaining distance is at most this, m (as in the reference).
+const DRIVE_DONE_M: f64 = 1e-6;
+/// Heading resolution of the cache key, rad: node headings are edge directions, equal to
+/// rounding error, so any finer quantum only costs cache misses.
+const HEADING_QUANTUM_RAD: f64 = 1e-9;
+/// Safety bound on the number of steps of one edge (NaN or absurd inputs).
+const MAX_STEPS: usize = 1_000_000;
+
+/// The result of simulating an edge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeSimulation {
+    /// Mean pose at the end: the heading the simulated robot ended with (absolute, world
+    /// frame) and exactly the target position.
+    pub end_world_from_robot: Pose2,
+    /// The whole edge as one transform; `transform.apply(cov)` is the end covariance.
+    pub transform: Scattering,
+}
+
+/// Landmarks strictly closer than `range_m` to the segment `a`-`b`, ascending index: the only
+/// ones an edge can observe (reference `find_beacons_along_path`).
+pub fn landmarks_near_segment(
+    landmarks_in_world: &[Point2<f64>],
+    a: &Point2<f64>,
+    b: &Point2<f64>,
+    range_m: f64,
+) -> Vec<LandmarkIndex> {
+    landmarks_in_world
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| point_segment_distance(l, a, b) < range_m)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// Walks the steps of an edge from `start` to `target`, calling `step(increment, new_mean)`
+/// for each (`increment` = old_robot_from_new_robot). Returns the end mean pose.
+pub fn for_each_step(
+    models: &PlanningModels,
+    start: &Pose2,
+    target: &Point2<f64>,
+    mut step: impl FnMut(&Pose2, &Pose2),
+) -> Pose2 {
+    let mut mean = *start;
+    let mut steps = 0;
+    let dist = (target - crate::geometry::position(start)).norm();
+    if dist > DRIVE_DONE_M {
+        loop {
+            let p = mean.inverse_transform_point(target);
+            let angle = p.y.atan2(p.x);
+            if angle.is_nan() || angle.abs() <= TURN_DONE_RAD || steps >= MAX_STEPS {
+                break;
+            }
+            let turn = angle.clamp(-models.max_turn_step_rad, models.max_turn_step_rad);
+            let inc = pose(0.0, 0.0, turn);
+            mean *= inc;
+            step(&inc, &mean);
+            steps += 1;
+        }
+    }
+    loop {
+        let remaining = mean.inverse_transform_point(target).x;
+        if remaining.is_nan() || remaining <= DRIVE_DONE_M || steps >= MAX_STEPS {
+            break;
+        }
+        let inc = pose(remaining.min(models.max_step_m), 0.0, 0.0);
+        mean *= inc;
+        step(&inc, &mean);
+        steps += 1;
+    }
+    pose(target.x, target.y, heading(&mean))
+}
+
+/// Simulates an edge with the landmarks `present` (indices into `landmarks_in_world`; pass
+/// only those near the edge, see [`landmarks_near_segment`]) and composes every step into one
+/// transform with the star product.
+pub fn simulate_edge(
+    models: &PlanningModels,
+    landmarks_in_world: &[Point2<f64>],
+    present: &[LandmarkIndex],
+    start: &Pose2,
+    target: &Point2<f64>,
+) -> EdgeSimulation {
+    let mut acc = Scattering::identity();
+    let end = for_each_step(models, start, target, |inc, mean| {
+        let (f, q) = models.process(inc);
+        acc = acc.star(&Scattering::process(&f, &q));
+        let m = models.measurement_information(mean, landmarks_in_world, present);
+        if m != Matrix3::zeros() {
+            acc = acc.star(&Scattering::measurement(&m));
+        }
+    });
+    EdgeSimulation {
+        end_world_from_robot: end,
+        transform: acc,
+    }
+}
+
+/// The same edge by the textbook iterative EKF (predict `F S F^T + Q`, then the stacked
+/// Kalman update with all visible landmarks, Joseph form `(I-KH) S (I-KH)^T + K R K^T`): the ground truth that the one-step
+/// transform must reproduce. Slow (heap matrices); for tests and benchmarks.
+pub fn iterative_ekf_edge(
+    models: &PlanningModels,
+    landmarks_in_world: &[Point2<f64>],
+    present: &[LandmarkIndex],
+    start: &Pose2,
+    target: &Point2<f64>,
+    start_cov: &Matrix3<f64>,
+) -> (Pose2, Matrix3<f64>) {
+    let mut cov = *start_cov;
+    let end = for_each_step(models, start, target, |inc, mean| {
+        let (f, q) = models.process(inc);
+        cov = f * cov * f.transpose() + q;
+        let visible: Vec<Point2<f64>> = present
+            .iter()
+            .filter_map(|&i| landmarks_in_world.get(i))
+            .filter_map(|l| models.visible_in_robot(mean, l))
+            .collect();
+        if visible.is_empty() {
+            return;
+        }
+        let n = visible.len();
+        let mut h = DMatrix::<f64>::zeros(2 * n, 3);
+        let mut r = DMatrix::<f64>::zeros(2 * n, 2 * n);
+        for (k, p) in visible.iter().enumerate() {
+            let (hr, hb) = PlanningModels::measurement_rows(p);
+            for j in 0..3 {
+                h[(2 * k, j)] = hr[j];
+                h[(2 * k + 1, j)] = hb[j];
+            }
+            r[(2 * k, 2 * k)] = models.range_noise_std_m.powi(2);
+            r[(2 * k + 1, 2 * k + 1)] = models.bearing_noise_std_rad.powi(2);
+        }
+        let c = DMatrix::from_iterator(3, 3, cov.iter().copied());
+        let r_mat = r.clone();
+        let s = &h * &c * h.transpose() + r;
+        if let Some(s_inv) = s.try_inverse() {
+            let k = &c * h.transpose() * s_inv;
+            // Joseph form: the same posterior as (I - K H) S, numerically symmetric.
+            let ikh = DMatrix::identity(3, 3) - &k * &h;
+            let updated = &ikh * &c * ikh.transpose() + &k * r_mat * k.transpose();
+            cov = Matrix3::from_iterator(updated.iter().copied());
+        }
+    });
+    (end, cov)
+}
+
+/// Quantised heading for cache keys.
+fn heading_key(p: &Pose2) -> i64 {
+    (heading(p) / HEADING_QUANTUM_RAD).round() as i64
+}
+
+/// Edge transforms cached per (from node, to node, quantised start heading) and then per set
+/// of present landmarks near the edge. Node ids are whatever the caller uses (the search
+/// graph's indices). One cache serves every belief and every configuration of a plan call.
+#[derive(Debug, Default)]
+pub struct EdgeCache {
+    map: HashMap<(usize, usize, i64), HashMap<LandmarkSet, EdgeSimulation>>,
+    hits: u64,
+    misses: u64,
+}
+
+impl EdgeCache {
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The edge `from -> to` (positions: `start` mean pose, `target`) with exactly the
+    /// landmarks `present_near` present (only landmarks near the edge should be included, so
+    /// that equal keys mean equal transforms).
+    #[allow(clippy::too_many_arguments)]
+    pub fn get(
+        &mut self,
+        models: &PlanningModels,
+        landmarks_in_world: &[Point2<f64>],
+        from: usize,
+        to: usize,
+        start: &Pose2,
+        target: &Point2<f64>,
+        present_near: &LandmarkSet,
+    ) -> EdgeSimulation {
+        let inner = self.map.entry((from, to, heading_key(start))).or_default();
+        if let Some(sim) = inner.get(present_near) {
+            self.hits += 1;
+            return *sim;
+        }
+        self.misses += 1;
+        let present: Vec<LandmarkIndex> = present_near.iter().collect();
+        let sim = simulate_edge(models, landmarks_in_world, &present, start, target);
+        inner.insert(present_near.clone(), sim);
+        sim
+    }
+
+    /// (hits, misses) so far.
+    pub fn stats(&self) -> (u64, u64) {
+        (self.hits, self.misses)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn steps_follow_the_reference_discretisation() {
+        let m = PlanningModels::default();
+        let mut incs = Vec::new();
+        let end = for_each_step(
+            &m,
+            &pose(0.0, 0.0, 0.0),
+            &Point2::new(-2.5, 0.0),
+            |inc, _| incs.push(*inc),
+        );
+        // turn by pi in steps of 1, 1, 1, pi-3; then drive 1, 1, 0.5
+        assert_eq!(incs.len(), 7);
+        for inc in &incs[..3] {
+            assert!((heading(inc) - 1.0).abs() < 1e-12);
+        }
+        assert!((heading(&incs[3]) - (std::f64::consts::PI - 3.0)).abs() < 1e-9);
+        assert!((incs[6].translation.x - 0.5).abs() < 1e-9);
+        assert!((end.translation.vector - nalgebra::Vector2::new(-2.5, 0.0)).norm() == 0.0);
+        assert!((heading(&end).abs() - std::f64::consts::PI).abs() < 1e-9);
+    }
+
+    #[test]
+    fn no_landmarks_means_pure_process_growth() {
+        let m = PlanningModels::default();
+        let sim = simulate_edge(&m, &[], &[], &pose(0.0, 0.0, 0.0), &Point2::new(3.0, 0.0));
+        let cov = sim.transform.apply(&Matrix3::identity());
+        // driving 3 m straight with heading variance 1: lateral variance grows by ~ 3^2
+        assert!(cov[(1, 1)] > 9.0 && cov[(0, 0)] > 1.0);
+    }
+
+    fn arb_case() -> impl Strategy<Value = (Pose2, Point2<f64>, Vec<Point2<f64>>, Vec<bool>)> {
+        (
+            (-5.0..5.0f64, -5.0..5.0f64, -3.1..3.1f64),
+            (-8.0..8.0f64, -8.0..8.0f64),
+            prop::collection::vec((-10.0..10.0f64, -10.0..10.0f64, any::<bool>()), 0..8),
+        )
+            .prop_map(|((x, y, th), (tx, ty), ls)| {
+                let (lm, present): (Vec<_>, Vec<_>) = ls
+                    .into_iter()
+                    .map(|(a, b, p)| (Point2::new(a, b), p))
+                    .unzip();
+                (pose(x, y, th), Point2::new(tx, ty), lm, present)
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn one_step_transfer_matches_iterative_ekf((start, target, lms, present) in arb_case()) {
+            let m = PlanningModels::default();
+            let near = landmarks_near_segment(&lms, &crate::geometry::position(&start), &target,
+                m.max_sensor_range_m);
+            let present: Vec<usize> = near.into_iter().filter(|&i| present[i]).collect();
+            let cov0 = m.initial_covariance();
+            let sim = simulate_edge(&m, &lms, &present, &start, &target);
+            let (end, cov) = iterative_ekf_edge(&m, &lms, &present, &start, &target, &cov0);
+            let fast = sim.transform.apply(&cov0);
+            prop_assert!((end.translation.vector - sim.end_world_from_robot.translation.vector).norm() == 0.0);
+            let err = (fast - cov).amax() / cov.amax();
+            prop_assert!(err < 1e-8, "relative error {err}: {fast} vs {cov}");
+        }
+    }
+
+    #[test]
+    fn cache_reuses_transforms_per_heading_and_present_set() {
+        let m = PlanningModels::default();
+        let lms = [Point2::new(1.0, 1.0), Point2::new(2.0, -1.0)];
+        let mut c = EdgeCache::new();
+        let s = pose(0.0, 0.0, 0.0);
+        let t = Point2::new(3.0, 0.0);
+        let all: LandmarkSet = [0, 1].into_iter().collect();
+        let one: LandmarkSet = [1].into_iter().collect();
+        let a = c.get(&m, &lms, 0, 1, &s, &t, &all);
+        let b = c.get(&m, &lms, 0, 1, &s, &t, &all);
+        assert_eq!(a, b);
+        let d = c.get(&m, &lms, 0, 1, &s, &t, &one);
+        assert_ne!(a.transform, d.transform);
+        let e = c.get(&m, &lms, 0, 1, &pose(0.0, 0.0, 1.0), &t, &all);
+        assert_ne!(a.transform, e.transform);
+        assert_eq!(c.stats(), (1, 3));
+        let direct = simulate_edge(&m, &lms, &[0, 1], &s, &t);
+        assert_eq!(direct, a);
+    }
+}

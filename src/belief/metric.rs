@@ -1,0 +1,224 @@
+//! Uncertainty metrics: the "size" of a belief that the search minimises (lower is better for
+//! every metric; reference section 4).
+//!
+//! In: a covariance (robot body frame, (x_m, y_m, theta_rad)) or a mixture of weighted
+//! covariances. Out: one number.
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::stand_in::box_probability;
+
+/// Which size the planner minimises.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum UncertaintyMetric {
+    /// `1 - P(|dx| < hx, |dy| < hy, |dtheta| < hth)` for each component, weighted sum over a
+    /// mixture. The box is axis-aligned in the robot body frame at the final pose
+    /// (along-track, cross-track, heading), not in world x/y. The paper's metric, with
+    /// half-widths 0.5 m, 0.5 m, 6 rad (6 rad effectively marginalises heading).
+    ProbMassInBox {
+        /// Half-width along the body x axis, m.
+        along_track_half_width_m: f64,
+        /// Half-width along the body y axis, m.
+        cross_track_half_width_m: f64,
+        /// Half-width of the heading interval, rad (not wrapped).
+        heading_half_width_rad: f64,
+    },
+    /// Weighted sum of the covariance traces (of the 2x2 position block if `position_only`).
+    ExpectedTrace {
+        /// Use only the position block (m^2) instead of the whole 3x3 (mixed units).
+        position_only: bool,
+    },
+    /// Weighted sum of the covariance determinants (of the 2x2 position block if
+    /// `position_only`).
+    ExpectedDeterminant {
+        /// Use only the position block.
+        position_only: bool,
+    },
+    /// The determinant of the component at which the cumulative weight, components sorted by
+    /// ascending determinant, first exceeds `percentile` (the Spot runs used 0.95).
+    ValueAtRiskDeterminant {
+        /// In (0, 1).
+        percentile: f64,
+    },
+}
+
+impl Default for UncertaintyMetric {
+    fn default() -> Self {
+        Self::ProbMassInBox {
+            along_track_half_width_m: 0.5,
+            cross_track_half_width_m: 0.5,
+            heading_half_width_rad: 6.0,
+        }
+    }
+}
+
+/// A metric parameter out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("uncertainty metric field `{field}`: {message}")]
+pub struct MetricError {
+    /// The offending field.
+    pub field: &'static str,
+    /// What is wrong.
+    pub message: String,
+}
+
+fn det2(c: &Matrix3<f64>) -> f64 {
+    c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)]
+}
+
+impl UncertaintyMetric {
+    /// Checks the parameters (half-widths positive and finite, percentile in (0, 1)).
+    pub fn validate(&self) -> Result<(), MetricError> {
+        let pos = |field: &'static str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(MetricError {
+                    field,
+                    message: format!("must be a positive finite number, got {v}"),
+                })
+            }
+        };
+        match self {
+            Self::ProbMassInBox {
+                along_track_half_width_m,
+                cross_track_half_width_m,
+                heading_half_width_rad,
+            } => {
+                pos("along_track_half_width_m", *along_track_half_width_m)?;
+                pos("cross_track_half_width_m", *cross_track_half_width_m)?;
+                pos("heading_half_width_rad", *heading_half_width_rad)
+            }
+            Self::ValueAtRiskDeterminant { percentile } => {
+                if *percentile > 0.0 && *percentile < 1.0 {
+                    Ok(())
+                } else {
+                    Err(MetricError {
+                        field: "percentile",
+                        message: format!("must be in (0, 1), got {percentile}"),
+                    })
+                }
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The size of one Gaussian with covariance `cov`.
+    pub fn gaussian_size(&self, cov: &Matrix3<f64>) -> f64 {
+        match self {
+            Self::ProbMassInBox {
+                along_track_half_width_m,
+                cross_track_half_width_m,
+                heading_half_width_rad,
+            } => {
+                let h = Vector3::new(
+                    *along_track_half_width_m,
+                    *cross_track_half_width_m,
+                    *heading_half_width_rad,
+                );
+                1.0 - box_probability(cov, &h)
+            }
+            Self::ExpectedTrace { position_only } => {
+                if *position_only {
+                    cov[(0, 0)] + cov[(1, 1)]
+                } else {
+                    cov.trace()
+                }
+            }
+            Self::ExpectedDeterminant {
+                position_only: true,
+            } => det2(cov),
+            Self::ExpectedDeterminant {
+                position_only: false,
+            }
+            | Self::ValueAtRiskDeterminant { .. } => cov.determinant(),
+        }
+    }
+
+    /// The size of a mixture (shared mean) with normalised `weights` (summing to 1) and
+    /// per-component covariances: the weighted sum of [`gaussian_size`](Self::gaussian_size)
+    /// for the expectation metrics, the determinant at the percentile for value at risk.
+    pub fn mixture_size<'a>(
+        &self,
+        components: impl Iterator<Item = (f64, &'a Matrix3<f64>)>,
+    ) -> f64 {
+        match self {
+            Self::ValueAtRiskDeterminant { percentile } => {
+                let mut dets: Vec<(f64, f64)> =
+                    components.map(|(w, c)| (c.determinant(), w)).collect();
+                dets.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let mut cum = 0.0;
+                for &(d, w) in &dets {
+                    cum += w;
+                    if cum > *percentile {
+                        return d;
+                    }
+                }
+                dets.last().map_or(f64::NAN, |x| x.0)
+            }
+            Self::ProbMassInBox { .. } => {
+                // 1 - sum w (1 - size_c) keeps precision when sizes are near 1.
+                1.0 - components
+                    .map(|(w, c)| w * (1.0 - self.gaussian_size(c)))
+                    .sum::<f64>()
+            }
+            _ => components.map(|(w, c)| w * self.gaussian_size(c)).sum(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prob_mass_of_a_diagonal_gaussian_is_a_product_of_1d_masses() {
+        let m = UncertaintyMetric::default();
+        let cov = Matrix3::from_diagonal(&Vector3::new(0.04, 0.25, 0.01));
+        let phi = |x: f64| 0.5 * statrs::function::erf::erfc(-x / std::f64::consts::SQRT_2);
+        let p1 = |h: f64, s: f64| phi(h / s) - phi(-h / s);
+        let expect = 1.0 - p1(0.5, 0.2) * p1(0.5, 0.5) * p1(6.0, 0.1);
+        assert!((m.gaussian_size(&cov) - expect).abs() < 1e-9);
+    }
+
+    #[test]
+    fn determinant_trace_and_value_at_risk() {
+        let a = Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 3.0));
+        let b = Matrix3::from_diagonal(&Vector3::new(2.0, 2.0, 2.0));
+        let comps = [(0.3, &a), (0.7, &b)];
+        let t = UncertaintyMetric::ExpectedTrace {
+            position_only: false,
+        };
+        assert!((t.mixture_size(comps.iter().copied()) - (0.3 * 6.0 + 0.7 * 6.0)).abs() < 1e-12);
+        let d = UncertaintyMetric::ExpectedDeterminant {
+            position_only: true,
+        };
+        assert!((d.mixture_size(comps.iter().copied()) - (0.3 * 2.0 + 0.7 * 4.0)).abs() < 1e-12);
+        let v = UncertaintyMetric::ValueAtRiskDeterminant { percentile: 0.2 };
+        assert_eq!(v.mixture_size(comps.iter().copied()), 6.0);
+        let v = UncertaintyMetric::ValueAtRiskDeterminant { percentile: 0.5 };
+        assert_eq!(v.mixture_size(comps.iter().copied()), 8.0);
+        assert!(
+            UncertaintyMetric::ValueAtRiskDeterminant { percentile: 1.0 }
+                .validate()
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn metric_yaml_round_trip() {
+        let m: UncertaintyMetric = crate::config::parse_yaml(
+            "kind: expected_trace\nposition_only: true\n",
+            std::path::Path::new("m.yaml"),
+        )
+        .unwrap();
+        assert_eq!(
+            m,
+            UncertaintyMetric::ExpectedTrace {
+                position_only: true
+            }
+        );
+    }
+}

@@ -1,0 +1,335 @@
+//! The BRULE belief: a Gaussian mixture over robot poses in which every component shares one
+//! mean and is keyed by a partial landmark-presence [`Assignment`] (a "consistent set" of
+//! evanescence configurations); reference section 3.
+//!
+//! In: the parent belief, the LEPD, the LEPD members and the always-present landmarks near an
+//! edge, an edge-transform provider (usually an [`EdgeCache`](super::edge::EdgeCache)), an
+//! optional component bound K and an RNG. Out: the child belief at the end of the edge.
+//!
+//! Splitting: every undecided member near the edge is enumerated present/absent for every
+//! parent; each child's weight is the **exact** LEPD probability of its merged partial
+//! assignment (not a running product), renormalised over the kept children; the normaliser
+//! is the tracked prior mass. Zero-probability children are dropped (the reference keeps them
+//! with weight 0). With a bound K, K children are drawn without replacement
+//! (Efraimidis-Spirakis, log keys) before any transform is computed (deferred computation);
+//! when the enumeration itself would exceed [`MAX_ENUMERATED_CANDIDATES`], the reference's
+//! systematic resampling is used instead (K ticks over the parents, one conditioned LEPD
+//! sample each; duplicates merge).
+//!
+//! **Deviation from the reference (section 11.1):** the authors' `TransformComputer` sets the
+//! end heading of an edge to the target's bearing relative to the robot's current heading
+//! instead of the absolute heading. Here the mean after an edge carries the simulated absolute
+//! heading, exactly as the plain BRM does, so BRULE and its evaluation use the same geometry.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use nalgebra::Matrix3;
+use rand::RngExt;
+
+use super::edge::EdgeSimulation;
+use super::metric::UncertaintyMetric;
+use super::stand_in::sample_without_replacement;
+use crate::geometry::Pose2;
+use crate::lepd::{Assignment, LandmarkIndex, LandmarkSet, Lepd};
+
+/// Beyond this many enumerated children (summed over parents) a bounded split switches to
+/// systematic resampling, as the reference does (its threshold: K * 2^k >= 1e5).
+pub const MAX_ENUMERATED_CANDIDATES: usize = 100_000;
+/// An unbounded (exact) split refuses to create more children than this.
+pub const MAX_EXACT_COMPONENTS: usize = 1 << 22;
+
+/// Errors splitting a mixture.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MixtureError {
+    /// The exact mixture would have too many components; bound K (`max_components`).
+    #[error(
+        "the exact mixture would need {needed} components (limit {MAX_EXACT_COMPONENTS}); set a component bound K"
+    )]
+    TooManyComponents {
+        /// How many children the split would create.
+        needed: usize,
+    },
+    /// Every child has probability zero (the LEPD contradicts the parent's assignment).
+    #[error("every child of the split has probability zero")]
+    ZeroProbability,
+    /// Conditioning the LEPD for systematic resampling failed.
+    #[error("conditioning the LEPD failed: {0}")]
+    Lepd(#[from] crate::lepd::LepdError),
+    /// A component bound of zero.
+    #[error("max_components must be at least 1")]
+    ZeroBound,
+}
+
+/// One mixture component.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Component {
+    /// The partial presence assignment over LEPD members this component stands for.
+    pub assignment: Assignment,
+    /// Natural log of the exact prior probability of `assignment` (not normalised).
+    pub log_prob: f64,
+    /// Covariance in the robot body frame at the shared mean, (x_m, y_m, theta_rad).
+    pub cov_in_robot: Matrix3<f64>,
+}
+
+/// The landmarks near one edge, split by role.
+#[derive(Clone, Copy, Debug)]
+pub struct EdgeLandmarks<'a> {
+    /// LEPD members near the edge, ascending.
+    pub near_members: &'a [LandmarkIndex],
+    /// Non-members near the edge (always present).
+    pub near_always_present: &'a LandmarkSet,
+}
+
+/// BRULE's Gaussian-mixture belief with one shared mean.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixtureBelief {
+    world_from_robot: Pose2,
+    components: Vec<Component>,
+    log_mass_tracked: f64,
+}
+
+struct Candidate {
+    parent: usize,
+    /// Presence bits over the parent's undecided near members (bit j = `undecided[j]`).
+    bits: u64,
+    /// Offset into the shared undecided-list buffer, and its length.
+    undecided: (usize, usize),
+    log_prob: f64,
+}
+
+fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
+    let max = values.clone().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + values.map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+impl MixtureBelief {
+    /// The start belief: one component (nothing decided, probability 1).
+    pub fn new(world_from_robot: Pose2, cov_in_robot: Matrix3<f64>) -> Self {
+        Self {
+            world_from_robot,
+            components: vec![Component {
+                assignment: Assignment::new(),
+                log_prob: 0.0,
+                cov_in_robot,
+            }],
+            log_mass_tracked: 0.0,
+        }
+    }
+
+    /// The shared mean pose (world frame).
+    pub fn world_from_robot(&self) -> &Pose2 {
+        &self.world_from_robot
+    }
+
+    /// The components (never empty).
+    pub fn components(&self) -> &[Component] {
+        &self.components
+    }
+
+    /// Natural log of the prior probability mass of the tracked configurations (0 for an
+    /// exact mixture, up to dropped zero-probability children).
+    pub fn log_mass_tracked(&self) -> f64 {
+        self.log_mass_tracked
+    }
+
+    /// Normalised component weights (sum to 1), in component order.
+    pub fn weights(&self) -> impl Iterator<Item = f64> + '_ {
+        self.components
+            .iter()
+            .map(|c| (c.log_prob - self.log_mass_tracked).exp())
+    }
+
+    /// The metric of the mixture (weighted over the normalised components).
+    pub fn size(&self, metric: &UncertaintyMetric) -> f64 {
+        metric.mixture_size(
+            self.weights()
+                .zip(self.components.iter().map(|c| &c.cov_in_robot)),
+        )
+    }
+
+    /// The belief after an edge. `transform(present_near)` must return the edge simulated
+    /// from this belief's mean with exactly `present_near` present (only landmarks near the
+    /// edge). `max_components = None` keeps the exact mixture.
+    pub fn propagate(
+        &self,
+        lepd: &dyn Lepd,
+        edge: EdgeLandmarks<'_>,
+        max_components: Option<usize>,
+        rng: &mut dyn rand::Rng,
+        transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
+    ) -> Result<Self, MixtureError> {
+        if max_components == Some(0) {
+            return Err(MixtureError::ZeroBound);
+        }
+        // Count the children first (2^u per parent).
+        let mut undecided_buf: Vec<LandmarkIndex> = Vec::new();
+        let mut spans = Vec::with_capacity(self.components.len());
+        let mut total: usize = 0;
+        for c in &self.components {
+            let start = undecided_buf.len();
+            undecided_buf.extend(
+                edge.near_members
+                    .iter()
+                    .copied()
+                    .filter(|&l| c.assignment.get(l).is_none()),
+            );
+            let u = undecided_buf.len() - start;
+            spans.push((start, u));
+            total = total.saturating_add(if u >= 63 { usize::MAX } else { 1usize << u });
+        }
+        let chosen: Vec<(usize, Assignment, f64)> = match max_components {
+            None if total > MAX_EXACT_COMPONENTS => {
+                return Err(MixtureError::TooManyComponents { needed: total });
+            }
+            Some(k) if total > MAX_ENUMERATED_CANDIDATES => {
+                self.systematic_children(lepd, &undecided_buf, &spans, k, rng)?
+            }
+            _ => {
+                let cands = self.enumerate(lepd, &undecided_buf, &spans);
+                let picked: Vec<usize> = match max_components {
+                    Some(k) if cands.len() > k => {
+                        let lw: Vec<f64> = cands.iter().map(|c| c.log_prob).collect();
+                        sample_without_replacement(&lw, k, rng)
+                    }
+                    _ => (0..cands.len()).collect(),
+                };
+                picked
+                    .into_iter()
+                    .filter_map(|i| cands.get(i))
+                    .filter_map(|cand| {
+                        let parent = self.components.get(cand.parent)?;
+                        let mut a = parent.assignment.clone();
+                        let (s, u) = cand.undecided;
+                        for (j, &l) in undecided_buf.get(s..s + u)?.iter().enumerate() {
+                            a.set(l, cand.bits >> j & 1 == 1);
+                        }
+                        Some((cand.parent, a, cand.log_prob))
+                    })
+                    .collect()
+            }
+        };
+        if chosen.is_empty() {
+            return Err(MixtureError::ZeroProbability);
+        }
+        let log_mass_tracked = log_sum_exp(chosen.iter().map(|c| c.2));
+        let mut mean = self.world_from_robot;
+        let mut components = Vec::with_capacity(chosen.len());
+        let mut present = LandmarkSet::new();
+        for (parent, assignment, log_prob) in chosen {
+            let Some(p) = self.components.get(parent) else {
+                continue;
+            };
+            present.clone_from(edge.near_always_present);
+            for &l in edge.near_members {
+                if assignment.get(l) == Some(true) {
+                    present.insert(l);
+                }
+            }
+            let sim = transform(&present);
+            mean = sim.end_world_from_robot;
+            components.push(Component {
+                assignment,
+                log_prob,
+                cov_in_robot: sim.transform.apply(&p.cov_in_robot),
+            });
+        }
+        Ok(Self {
+            world_from_robot: mean,
+            components,
+            log_mass_tracked,
+        })
+    }
+
+    fn enumerate(
+        &self,
+        lepd: &dyn Lepd,
+        undecided_buf: &[LandmarkIndex],
+        spans: &[(usize, usize)],
+    ) -> Vec<Candidate> {
+        let mut out = Vec::new();
+        for (pi, (c, &(s, u))) in self.components.iter().zip(spans).enumerate() {
+            if u == 0 {
+                out.push(Candidate {
+                    parent: pi,
+                    bits: 0,
+                    undecided: (s, 0),
+                    log_prob: c.log_prob,
+                });
+                continue;
+            }
+            let und = undecided_buf.get(s..s + u).unwrap_or(&[]);
+            let mut scratch = c.assignment.clone();
+            for bits in 0..(1u64 << u) {
+                for (j, &l) in und.iter().enumerate() {
+                    scratch.set(l, bits >> j & 1 == 1);
+                }
+                let lp = lepd.log_prob(&scratch);
+                if lp > f64::NEG_INFINITY {
+                    out.push(Candidate {
+                        parent: pi,
+                        bits,
+                        undecided: (s, u),
+                        log_prob: lp,
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// The reference's low-dispersion path for huge splits: K evenly spaced ticks over the
+    /// parents' normalised weights, one sample of the undecided near members from the LEPD
+    /// conditioned on the parent's assignment per tick; duplicates merge.
+    fn systematic_children(
+        &self,
+        lepd: &dyn Lepd,
+        undecided_buf: &[LandmarkIndex],
+        spans: &[(usize, usize)],
+        k: usize,
+        rng: &mut dyn rand::Rng,
+    ) -> Result<Vec<(usize, Assignment, f64)>, MixtureError> {
+        let step = 1.0 / k as f64;
+        let mut tick = rng.random::<f64>() * step;
+        let mut cum = 0.0;
+        let mut seen: HashMap<Assignment, usize> = HashMap::new();
+        let mut out: Vec<(usize, Assignment, f64)> = Vec::new();
+        let mut ticks = 0;
+        let n = self.components.len();
+        for (pi, (w, c)) in self.weights().zip(&self.components).enumerate() {
+            cum += w;
+            let last = pi + 1 == n;
+            let mut conditioned: Option<Arc<dyn Lepd>> = None;
+            while ticks < k && (tick < cum || last) {
+                ticks += 1;
+                tick += step;
+                let cond = match &conditioned {
+                    Some(l) => l.clone(),
+                    None => {
+                        let l = lepd.conditioned(&c.assignment)?;
+                        conditioned = Some(l.clone());
+                        l
+                    }
+                };
+                let sample = cond.sample(rng);
+                let (s, u) = spans.get(pi).copied().unwrap_or((0, 0));
+                let mut a = c.assignment.clone();
+                for &l in undecided_buf.get(s..s + u).unwrap_or(&[]) {
+                    a.set(l, sample.contains(l));
+                }
+                if seen.contains_key(&a) {
+                    continue;
+                }
+                let lp = lepd.log_prob(&a);
+                if lp > f64::NEG_INFINITY {
+                    seen.insert(a.clone(), out.len());
+                    out.push((pi, a, lp));
+                }
+            }
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,459 @@
+//! The planner's entry point: a [`PlanProblem`] (map, LEPD, start belief, goal, models,
+//! metric) and a [`PlannerKind`] in, a [`Plan`] out; and [`evaluate_plan`], the deterministic
+//! covariance rollout of a node sequence in one landmark configuration (reference section 8,
+//! "Rollout"), which the experiments' regret uses.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use nalgebra::{Matrix3, Point2};
+use serde::Serialize;
+
+use super::roadmap::Roadmap;
+use super::search::{PlanNode, SearchGraph, SearchStats};
+use crate::belief::{
+    EdgeCache, GaussianBelief, MixtureError, PlanningModels, UncertaintyMetric,
+    landmarks_near_segment,
+};
+use crate::geometry::{Pose2, position};
+use crate::lepd::{LandmarkIndex, LandmarkSet, Lepd};
+
+/// Errors from planning.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanningError {
+    /// No roadmap node is strictly within the connection radius of the start.
+    #[error("no roadmap node is closer than the connection radius ({radius_m} m) to the start")]
+    NoNodeNearStart {
+        /// The connection radius, m.
+        radius_m: f64,
+    },
+    /// No roadmap node is strictly within the connection radius of the goal.
+    #[error("no roadmap node is closer than the connection radius ({radius_m} m) to the goal")]
+    NoNodeNearGoal {
+        /// The connection radius, m.
+        radius_m: f64,
+    },
+    /// The search ended without reaching the goal.
+    #[error("the goal is unreachable from the start on this roadmap")]
+    Unreachable,
+    /// The timeout passed before any goal arrival.
+    #[error("planning timed out before reaching the goal")]
+    Timeout,
+    /// A belief size came out NaN (numerical failure).
+    #[error("the belief size at {node:?} is not a number")]
+    NonFiniteSize {
+        /// Where.
+        node: PlanNode,
+    },
+    /// A problem field is invalid.
+    #[error("invalid planning problem: `{field}`: {message}")]
+    InvalidProblem {
+        /// The offending field of [`PlanProblem`] (or of a nested struct).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A node sequence given to [`evaluate_plan`] is not a path of the search graph.
+    #[error("not a valid plan: {0}")]
+    InvalidPlan(String),
+    /// The mixture could not be split.
+    #[error(transparent)]
+    Mixture(#[from] MixtureError),
+}
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> PlanningError {
+    PlanningError::InvalidProblem {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// Everything a planner needs. Borrowed map data so that many problems share one map.
+#[derive(Clone, Debug)]
+pub struct PlanProblem<'a> {
+    /// Landmark positions, world frame, m; the index is the [`LandmarkIndex`].
+    pub landmarks: &'a [Point2<f64>],
+    /// The roadmap.
+    pub roadmap: &'a Roadmap,
+    /// Which landmarks may be absent. Landmarks outside its members are always present.
+    pub lepd: Arc<dyn Lepd>,
+    /// Start mean pose, world frame (the paper starts with heading 0).
+    pub start_world_from_robot: Pose2,
+    /// Start covariance in the robot body frame, (x_m, y_m, theta_rad).
+    pub start_cov_in_robot: Matrix3<f64>,
+    /// Goal position, world frame, m.
+    pub goal: Point2<f64>,
+    /// Start and goal join every roadmap node strictly closer than this, m (paper: 20).
+    pub connection_radius_m: f64,
+    /// Motion and sensing models.
+    pub models: PlanningModels,
+    /// The size to minimise.
+    pub metric: UncertaintyMetric,
+    /// Wall-clock limit of the search (`None`: no limit).
+    pub timeout: Option<Duration>,
+}
+
+/// Which planner to run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlannerKind {
+    /// BRM assuming every landmark is present.
+    OptimisticBrm,
+    /// BRULE: mixture over landmark configurations, at most `max_components` components
+    /// (`None`: exact), sampling seeded by `seed`.
+    Brule {
+        /// Component bound K (`None` = unbounded, exact).
+        max_components: Option<usize>,
+        /// Seed of the ChaCha8 generator.
+        seed: u64,
+    },
+    /// BRULE-E: a BRM per sampled configuration, the candidate with the best mean size over
+    /// the same samples wins.
+    BruleE {
+        /// Number of sampled configurations N (>= 1).
+        samples: usize,
+        /// Seed of the ChaCha8 generator.
+        seed: u64,
+    },
+    /// BRM knowing which LEPD members are present (the privileged/oracle baseline).
+    /// Non-members are always present whatever this set says.
+    PrivilegedBrm {
+        /// The present LEPD members.
+        present: LandmarkSet,
+    },
+}
+
+/// The belief at one plan node: the mixture's normalised weights and covariances (one
+/// component for the BRM; BRULE-E reports its N sampled rollouts with weight 1/N).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BeliefSummary {
+    /// Mean pose, world frame.
+    pub world_from_robot: Pose2,
+    /// Normalised component weights.
+    pub weights: Vec<f64>,
+    /// Component covariances, robot body frame.
+    pub covariances: Vec<Matrix3<f64>>,
+    /// The metric value at this node.
+    pub size: f64,
+    /// Natural log of the prior mass the components track (0 when exact).
+    pub log_mass_tracked: f64,
+}
+
+impl BeliefSummary {
+    /// Number of mixture components.
+    pub fn component_count(&self) -> usize {
+        self.weights.len()
+    }
+}
+
+/// A plan.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Plan {
+    /// Node sequence, `Start` first, `Goal` last.
+    pub nodes: Vec<PlanNode>,
+    /// World positions of `nodes`, m.
+    pub waypoints: Vec<Point2<f64>>,
+    /// The belief at every node.
+    pub beliefs: Vec<BeliefSummary>,
+    /// The planner's objective at the goal (BRULE-E: the mean size over its samples).
+    pub final_size: f64,
+    /// Wall time of the planner call, s.
+    pub planning_time_s: f64,
+    /// Search counters (BRULE-E: summed over its inner searches).
+    pub stats: SearchStats,
+}
+
+/// Landmarks near one search-graph edge.
+#[derive(Clone, Debug)]
+pub(crate) struct EdgeNear {
+    /// All landmarks near the edge, ascending.
+    pub all: Vec<LandmarkIndex>,
+    /// Those that are LEPD members.
+    pub members: Vec<LandmarkIndex>,
+    /// Those that are not (always present).
+    pub always: LandmarkSet,
+}
+
+/// The validated problem with its search graph and per-edge landmark lists.
+pub(crate) struct Context<'p, 'a> {
+    pub problem: &'p PlanProblem<'a>,
+    pub graph: SearchGraph,
+    pub edges: Vec<EdgeNear>,
+    /// Every landmark that is not an LEPD member.
+    pub non_members: LandmarkSet,
+}
+
+impl<'p, 'a> Context<'p, 'a> {
+    pub fn new(problem: &'p PlanProblem<'a>) -> Result<Self, PlanningError> {
+        problem
+            .models
+            .validate()
+            .map_err(|e| invalid(format!("models.{}", e.field), e.message))?;
+        problem
+            .metric
+            .validate()
+            .map_err(|e| invalid(format!("metric.{}", e.field), e.message))?;
+        let s = &problem.start_world_from_robot;
+        if !(s.translation.vector.iter().all(|v| v.is_finite()) && s.rotation.angle().is_finite()) {
+            return Err(invalid("start_world_from_robot", "must be finite"));
+        }
+        let c = &problem.start_cov_in_robot;
+        if !c.iter().all(|v| v.is_finite()) || (c - c.transpose()).amax() > 1e-9 * c.amax() {
+            return Err(invalid(
+                "start_cov_in_robot",
+                "must be finite and symmetric",
+            ));
+        }
+        if c.cholesky().is_none() {
+            return Err(invalid("start_cov_in_robot", "must be positive definite"));
+        }
+        if !(problem.goal.x.is_finite() && problem.goal.y.is_finite()) {
+            return Err(invalid("goal", "must be finite"));
+        }
+        if !(problem.connection_radius_m.is_finite() && problem.connection_radius_m > 0.0) {
+            return Err(invalid(
+                "connection_radius_m",
+                format!(
+                    "must be a positive finite number, got {}",
+                    problem.connection_radius_m
+                ),
+            ));
+        }
+        if let Some(i) = problem
+            .landmarks
+            .iter()
+            .position(|l| !(l.x.is_finite() && l.y.is_finite()))
+        {
+            return Err(invalid(format!("landmarks[{i}]"), "must be finite"));
+        }
+        let members = problem.lepd.members();
+        if let Some(m) = members.iter().find(|&m| m >= problem.landmarks.len()) {
+            return Err(invalid(
+                "lepd",
+                format!(
+                    "member {m} is not a landmark index (there are {} landmarks)",
+                    problem.landmarks.len()
+                ),
+            ));
+        }
+        let graph = SearchGraph::new(
+            problem.roadmap,
+            position(&problem.start_world_from_robot),
+            problem.goal,
+            problem.connection_radius_m,
+        )?;
+        let range = problem.models.max_sensor_range_m;
+        let edges = graph
+            .edges()
+            .iter()
+            .map(|&(a, b)| {
+                let all = landmarks_near_segment(
+                    problem.landmarks,
+                    &graph.position(a),
+                    &graph.position(b),
+                    range,
+                );
+                let members_near = all
+                    .iter()
+                    .copied()
+                    .filter(|&l| members.contains(l))
+                    .collect();
+                let always = all
+                    .iter()
+                    .copied()
+                    .filter(|&l| !members.contains(l))
+                    .collect();
+                EdgeNear {
+                    all,
+                    members: members_near,
+                    always,
+                }
+            })
+            .collect();
+        let non_members = (0..problem.landmarks.len())
+            .filter(|&l| !members.contains(l))
+            .collect();
+        Ok(Self {
+            problem,
+            graph,
+            edges,
+            non_members,
+        })
+    }
+
+    /// The Gaussian belief after edge `edge` from `from` to `to`, with the landmarks in
+    /// `present` (a full present set: non-members must be included) present.
+    pub fn gaussian_step(
+        &self,
+        cache: &mut EdgeCache,
+        belief: &GaussianBelief,
+        from: usize,
+        to: usize,
+        edge: usize,
+        present: &LandmarkSet,
+    ) -> GaussianBelief {
+        let near: LandmarkSet = self
+            .edges
+            .get(edge)
+            .map(|e| {
+                e.all
+                    .iter()
+                    .copied()
+                    .filter(|&l| present.contains(l))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let sim = cache.get(
+            &self.problem.models,
+            self.problem.landmarks,
+            from,
+            to,
+            &belief.world_from_robot,
+            &self.graph.position(to),
+            &near,
+        );
+        GaussianBelief {
+            world_from_robot: sim.end_world_from_robot,
+            cov_in_robot: sim.transform.apply(&belief.cov_in_robot),
+        }
+    }
+
+    /// The start belief.
+    pub fn start_belief(&self) -> GaussianBelief {
+        GaussianBelief {
+            world_from_robot: self.problem.start_world_from_robot,
+            cov_in_robot: self.problem.start_cov_in_robot,
+        }
+    }
+
+    /// The full present set for a set of present members: members ∩ given, plus non-members.
+    pub fn full_present(&self, present_members: &LandmarkSet) -> LandmarkSet {
+        present_members
+            .intersection(self.problem.lepd.members())
+            .union(&self.non_members)
+    }
+
+    /// Graph indices of a plan's nodes, checking it is a start-to-goal path of adjacent
+    /// nodes; with the edge ids.
+    pub fn indices(&self, nodes: &[PlanNode]) -> Result<Vec<(usize, usize)>, PlanningError> {
+        if nodes.first() != Some(&PlanNode::Start) || nodes.last() != Some(&PlanNode::Goal) {
+            return Err(PlanningError::InvalidPlan(
+                "must begin with Start and end with Goal".into(),
+            ));
+        }
+        let idx: Vec<usize> = nodes
+            .iter()
+            .map(|&p| {
+                self.graph
+                    .index_of(p)
+                    .ok_or_else(|| PlanningError::InvalidPlan(format!("unknown node {p:?}")))
+            })
+            .collect::<Result<_, _>>()?;
+        idx.windows(2)
+            .map(|w| {
+                let (a, b) = (w[0], w[1]);
+                self.graph
+                    .edge_between(a, b)
+                    .map(|e| (b, e))
+                    .ok_or_else(|| {
+                        PlanningError::InvalidPlan(format!(
+                            "{:?} and {:?} are not adjacent",
+                            self.graph.plan_node(a),
+                            self.graph.plan_node(b)
+                        ))
+                    })
+            })
+            .collect()
+    }
+
+    /// The covariance rollout of a validated path (from [`indices`](Self::indices)) in one
+    /// configuration: the Gaussian belief at every node, start included.
+    pub fn rollout(
+        &self,
+        cache: &mut EdgeCache,
+        steps: &[(usize, usize)],
+        present: &LandmarkSet,
+    ) -> Vec<GaussianBelief> {
+        let mut out = Vec::with_capacity(steps.len() + 1);
+        let mut b = self.start_belief();
+        let mut at = self.graph.start();
+        out.push(b);
+        for &(to, edge) in steps {
+            b = self.gaussian_step(cache, &b, at, to, edge, present);
+            at = to;
+            out.push(b);
+        }
+        out
+    }
+
+    /// Positions of the graph indices.
+    pub fn waypoints(&self, path: &[usize]) -> Vec<Point2<f64>> {
+        path.iter().map(|&i| self.graph.position(i)).collect()
+    }
+}
+
+/// Plans with the chosen planner. Seeded planners are reproducible bit for bit.
+pub fn plan(problem: &PlanProblem<'_>, kind: &PlannerKind) -> Result<Plan, PlanningError> {
+    let t0 = Instant::now();
+    let ctx = Context::new(problem)?;
+    let mut plan = match kind {
+        PlannerKind::OptimisticBrm => {
+            let all = LandmarkSet::full(problem.landmarks.len());
+            super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &all)?
+        }
+        PlannerKind::PrivilegedBrm { present } => {
+            let full = ctx.full_present(present);
+            super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &full)?
+        }
+        PlannerKind::Brule {
+            max_components,
+            seed,
+        } => super::brule::plan_brule(&ctx, *max_components, *seed)?,
+        PlannerKind::BruleE { samples, seed } => {
+            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0)?
+        }
+    };
+    plan.planning_time_s = t0.elapsed().as_secs_f64();
+    Ok(plan)
+}
+
+/// The size (problem's metric) of the deterministic covariance rollout of `nodes` from the
+/// problem's start belief, with the LEPD members in `present` present (non-members are
+/// always present). For many evaluations of one problem use [`PlanEvaluator`].
+pub fn evaluate_plan(
+    problem: &PlanProblem<'_>,
+    nodes: &[PlanNode],
+    present: &LandmarkSet,
+) -> Result<f64, PlanningError> {
+    PlanEvaluator::new(problem)?.size(nodes, present)
+}
+
+/// Evaluates many plans and configurations of one problem, reusing edge transforms.
+pub struct PlanEvaluator<'p, 'a> {
+    ctx: Context<'p, 'a>,
+    cache: EdgeCache,
+}
+
+impl<'p, 'a> PlanEvaluator<'p, 'a> {
+    /// Validates the problem and builds its search graph.
+    pub fn new(problem: &'p PlanProblem<'a>) -> Result<Self, PlanningError> {
+        Ok(Self {
+            ctx: Context::new(problem)?,
+            cache: EdgeCache::new(),
+        })
+    }
+
+    /// See [`evaluate_plan`].
+    pub fn size(
+        &mut self,
+        nodes: &[PlanNode],
+        present: &LandmarkSet,
+    ) -> Result<f64, PlanningError> {
+        let steps = self.ctx.indices(nodes)?;
+        let full = self.ctx.full_present(present);
+        let beliefs = self.ctx.rollout(&mut self.cache, &steps, &full);
+        let last = beliefs
+            .last()
+            .map_or(self.ctx.problem.start_cov_in_robot, |b| b.cov_in_robot);
+        Ok(self.ctx.problem.metric.gaussian_size(&last))
+    }
+}

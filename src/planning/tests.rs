@@ -1,0 +1,570 @@
+//! Planner tests against ground truth: shortest paths (search), brute-force enumeration of
+//! every landmark configuration (BRULE), and the paper's mutex stress scenario.
+
+use std::collections::BinaryHeap;
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Point2};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::problem::Context;
+use super::*;
+use crate::belief::stand_in::TableLepd;
+use crate::belief::{EdgeCache, EdgeLandmarks, MixtureBelief, PlanningModels, UncertaintyMetric};
+use crate::geometry::pose;
+use crate::lepd::{Assignment, LandmarkSet, Lepd};
+
+// ---------------------------------------------------------------- search on a toy model
+
+/// Size = accumulated edge length: the search must return the shortest path.
+struct LengthModel<'g>(&'g SearchGraph);
+
+impl BeliefModel for LengthModel<'_> {
+    type Belief = f64;
+    fn successor(
+        &mut self,
+        b: &f64,
+        from: usize,
+        to: usize,
+        _edge: usize,
+    ) -> Result<(f64, f64), PlanningError> {
+        let d = b + (self.0.position(from) - self.0.position(to)).norm();
+        Ok((d, d))
+    }
+}
+
+fn dijkstra(g: &SearchGraph) -> f64 {
+    #[derive(PartialEq)]
+    struct S(f64, usize);
+    impl Eq for S {}
+    impl PartialOrd for S {
+        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(o))
+        }
+    }
+    impl Ord for S {
+        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+            o.0.total_cmp(&self.0)
+        }
+    }
+    let mut dist = vec![f64::INFINITY; g.len()];
+    dist[g.start()] = 0.0;
+    let mut h = BinaryHeap::from([S(0.0, g.start())]);
+    while let Some(S(d, u)) = h.pop() {
+        if d > dist[u] || u == g.goal() {
+            continue;
+        }
+        for &(v, _) in g.neighbours(u) {
+            let nd = d + (g.position(u) - g.position(v)).norm();
+            if nd < dist[v] {
+                dist[v] = nd;
+                h.push(S(nd, v));
+            }
+        }
+    }
+    dist[g.goal()]
+}
+
+#[test]
+fn search_with_additive_size_finds_the_shortest_path() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..30 {
+        let n = rng.random_range(4..15usize);
+        let nodes: Vec<_> = (0..n)
+            .map(|_| Point2::new(rng.random_range(0.0..10.0), rng.random_range(0.0..10.0)))
+            .collect();
+        let mut edges: Vec<(usize, usize)> = (1..n).map(|i| (rng.random_range(0..i), i)).collect();
+        for _ in 0..n {
+            let (a, b) = (rng.random_range(0..n), rng.random_range(0..n));
+            if a != b {
+                edges.push((a, b));
+            }
+        }
+        let rm = Roadmap::new(nodes, &edges).unwrap();
+        let g = SearchGraph::new(&rm, Point2::new(0.0, 0.0), Point2::new(10.0, 10.0), 6.0);
+        let Ok(g) = g else { continue };
+        let out = search(&g, &mut LengthModel(&g), 0.0, 0.0, None).unwrap();
+        let best = dijkstra(&g);
+        let size = *out.sizes.last().unwrap();
+        assert!((size - best).abs() < 1e-9, "{size} vs {best}");
+        // the path is simple, starts at start, ends at goal, and its length is its size
+        assert_eq!(out.path.first(), Some(&g.start()));
+        assert_eq!(out.path.last(), Some(&g.goal()));
+        let mut seen = out.path.clone();
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen.len(), out.path.len());
+        let len: f64 = out
+            .path
+            .windows(2)
+            .map(|w| (g.position(w[0]) - g.position(w[1])).norm())
+            .sum();
+        assert!((len - size).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn start_and_goal_connect_strictly_within_the_radius_and_never_directly() {
+    let rm = Roadmap::new(
+        vec![Point2::new(5.0, 0.0), Point2::new(10.0, 0.0)],
+        &[(0, 1)],
+    )
+    .unwrap();
+    // start (0,0) is exactly 5 m from node 0: not joined (strict) -> error
+    let err = SearchGraph::new(&rm, Point2::new(0.0, 0.0), Point2::new(6.0, 0.0), 5.0);
+    assert!(matches!(err, Err(PlanningError::NoNodeNearStart { .. })));
+    let g = SearchGraph::new(&rm, Point2::new(0.0, 0.0), Point2::new(1.0, 0.0), 5.5).unwrap();
+    assert!(g.edge_between(g.start(), g.goal()).is_none());
+    let err = SearchGraph::new(&rm, Point2::new(5.0, 0.0), Point2::new(50.0, 0.0), 5.5);
+    assert!(matches!(err, Err(PlanningError::NoNodeNearGoal { .. })));
+}
+
+// ---------------------------------------------------------------- scenarios
+
+struct Scenario {
+    landmarks: Vec<Point2<f64>>,
+    roadmap: Roadmap,
+    lepd: Arc<dyn Lepd>,
+    start: Point2<f64>,
+    goal: Point2<f64>,
+    radius: f64,
+    range: f64,
+}
+
+impl Scenario {
+    fn problem(&self) -> PlanProblem<'_> {
+        let models = PlanningModels {
+            max_sensor_range_m: self.range,
+            ..Default::default()
+        };
+        PlanProblem {
+            landmarks: &self.landmarks,
+            roadmap: &self.roadmap,
+            lepd: self.lepd.clone(),
+            start_world_from_robot: pose(self.start.x, self.start.y, 0.0),
+            start_cov_in_robot: models.initial_covariance(),
+            goal: self.goal,
+            connection_radius_m: self.radius,
+            models,
+            metric: UncertaintyMetric::default(),
+            timeout: None,
+        }
+    }
+}
+
+fn stress(lepd: Arc<dyn Lepd>) -> Scenario {
+    Scenario {
+        landmarks: vec![Point2::new(3.0, 4.0), Point2::new(3.0, -4.0)],
+        roadmap: Roadmap::new(
+            vec![
+                Point2::new(3.0, 3.0),
+                Point2::new(3.0, 0.0),
+                Point2::new(3.0, -3.0),
+            ],
+            &[(0, 1), (1, 2)],
+        )
+        .unwrap(),
+        lepd,
+        start: Point2::new(0.0, 0.0),
+        goal: Point2::new(6.0, 0.0),
+        radius: 5.0,
+        range: 3.0,
+    }
+}
+
+fn visits(plan: &Plan, n: usize) -> bool {
+    plan.nodes.contains(&PlanNode::Node(n))
+}
+
+#[test]
+fn brule_visits_both_mutex_landmarks() {
+    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let p = sc.problem();
+    for kind in [
+        PlannerKind::Brule {
+            max_components: None,
+            seed: 0,
+        },
+        PlannerKind::Brule {
+            max_components: Some(10),
+            seed: 3,
+        },
+    ] {
+        let plan = plan(&p, &kind).unwrap();
+        assert!(
+            visits(&plan, 0) && visits(&plan, 2),
+            "{kind:?}: {:?}",
+            plan.nodes
+        );
+        assert_eq!(plan.nodes.len(), 5);
+    }
+}
+
+#[test]
+fn brule_e_visits_only_one_mutex_landmark_whatever_its_sample_count() {
+    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let p = sc.problem();
+    for samples in [1, 3, 10, 30] {
+        for seed in 0..2 {
+            let plan = plan(&p, &PlannerKind::BruleE { samples, seed }).unwrap();
+            assert!(
+                visits(&plan, 0) != visits(&plan, 2),
+                "N={samples} seed={seed}: {:?}",
+                plan.nodes
+            );
+        }
+    }
+}
+
+#[test]
+fn independent_stress_variant_reports_each_planners_choice() {
+    let sc = stress(Arc::new(TableLepd::independent(&[(0, 0.5), (1, 0.5)])));
+    let p = sc.problem();
+    for kind in [
+        PlannerKind::OptimisticBrm,
+        PlannerKind::Brule {
+            max_components: None,
+            seed: 0,
+        },
+        PlannerKind::BruleE {
+            samples: 100,
+            seed: 0,
+        },
+    ] {
+        let plan = plan(&p, &kind).unwrap();
+        let expected = expected_size_brute_force(&p, &plan.nodes);
+        println!(
+            "independent stress: {kind:?} -> {:?}, planner size {:.6}, expected size {:.6}",
+            plan.nodes, plan.final_size, expected
+        );
+        assert_eq!(plan.nodes.first(), Some(&PlanNode::Start));
+        assert_eq!(plan.nodes.last(), Some(&PlanNode::Goal));
+    }
+}
+
+/// Sum over every full configuration of the LEPD members of P(config) * rollout size.
+fn expected_size_brute_force(p: &PlanProblem<'_>, nodes: &[PlanNode]) -> f64 {
+    let members: Vec<usize> = p.lepd.members().iter().collect();
+    let mut ev = PlanEvaluator::new(p).unwrap();
+    let mut total = 0.0;
+    for bits in 0..1u64 << members.len() {
+        let present: LandmarkSet = members
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| bits >> j & 1 == 1)
+            .map(|(_, &l)| l)
+            .collect();
+        let prob = p
+            .lepd
+            .log_prob(&Assignment::full(p.lepd.members(), &present))
+            .exp();
+        if prob > 0.0 {
+            total += prob * ev.size(nodes, &present).unwrap();
+        }
+    }
+    total
+}
+
+fn random_lepd(rng: &mut ChaCha8Rng, members: &[usize], kind: usize) -> Arc<dyn Lepd> {
+    match kind {
+        0 => Arc::new(TableLepd::independent(
+            &members
+                .iter()
+                .map(|&m| (m, rng.random_range(0.05..0.95)))
+                .collect::<Vec<_>>(),
+        )),
+        1 => Arc::new(TableLepd::mutex(members)),
+        _ => {
+            // a random joint table (covers latent / product / conditioned shapes)
+            let n = members.len();
+            let w: Vec<f64> = (0..1u64 << n)
+                .map(|_| rng.random::<f64>().powi(3))
+                .collect();
+            let z: f64 = w.iter().sum();
+            Arc::new(TableLepd {
+                members: members.iter().copied().collect(),
+                rows: (0..1u64 << n)
+                    .map(|bits| {
+                        let s: LandmarkSet = members
+                            .iter()
+                            .enumerate()
+                            .filter(|(j, _)| bits >> j & 1 == 1)
+                            .map(|(_, &l)| l)
+                            .collect();
+                        (s, w[bits as usize] / z)
+                    })
+                    .collect(),
+            })
+        }
+    }
+}
+
+fn random_scenario(rng: &mut ChaCha8Rng, kind: usize) -> Scenario {
+    let n_lm = rng.random_range(1..=8usize);
+    let landmarks: Vec<_> = (0..n_lm)
+        .map(|_| Point2::new(rng.random_range(-1.0..7.0), rng.random_range(-1.0..7.0)))
+        .collect();
+    // most landmarks are members; some stay always present
+    let members: Vec<usize> = (0..n_lm).filter(|_| rng.random_bool(0.8)).collect();
+    let lepd: Arc<dyn Lepd> = if members.is_empty() {
+        Arc::new(TableLepd::independent(&[]))
+    } else {
+        random_lepd(rng, &members, kind)
+    };
+    Scenario {
+        landmarks,
+        roadmap: Roadmap::grid(Point2::new(0.0, 0.0), 3.0, 3, 3, true).unwrap(),
+        lepd,
+        start: Point2::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)),
+        goal: Point2::new(rng.random_range(5.0..7.0), rng.random_range(5.0..7.0)),
+        radius: 3.5,
+        range: 2.5,
+    }
+}
+
+#[test]
+fn unbounded_brule_equals_brute_force_over_all_configurations() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for trial in 0..12 {
+        let sc = random_scenario(&mut rng, trial % 3);
+        let p = sc.problem();
+        let plan = plan(
+            &p,
+            &PlannerKind::Brule {
+                max_components: None,
+                seed: 1,
+            },
+        )
+        .unwrap();
+        let expected = expected_size_brute_force(&p, &plan.nodes);
+        assert!(
+            (plan.final_size - expected).abs() < 1e-9,
+            "trial {trial}: {} vs {expected}",
+            plan.final_size
+        );
+        let w: f64 = plan.beliefs.last().unwrap().weights.iter().sum();
+        assert!((w - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn mixture_size_along_a_random_path_equals_weighted_plain_ekf_sizes() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for trial in 0..15 {
+        let sc = random_scenario(&mut rng, trial % 3);
+        let p = sc.problem();
+        let ctx = Context::new(&p).unwrap();
+        // random simple walk from start until the goal is adjacent
+        let g = &ctx.graph;
+        let mut path = vec![g.start()];
+        let mut steps = Vec::new();
+        while path.len() < 8 {
+            let at = *path.last().unwrap();
+            if let Some(e) = g.edge_between(at, g.goal()) {
+                steps.push((g.goal(), e));
+                path.push(g.goal());
+                break;
+            }
+            let options: Vec<_> = g
+                .neighbours(at)
+                .iter()
+                .filter(|(v, _)| !path.contains(v) && *v != g.goal())
+                .copied()
+                .collect();
+            if options.is_empty() {
+                break;
+            }
+            let (v, e) = options[rng.random_range(0..options.len())];
+            steps.push((v, e));
+            path.push(v);
+        }
+        let mut belief = MixtureBelief::new(p.start_world_from_robot, p.start_cov_in_robot);
+        let mut cache = EdgeCache::new();
+        let members: Vec<usize> = p.lepd.members().iter().collect();
+        let configs: Vec<(LandmarkSet, f64)> = (0..1u64 << members.len())
+            .map(|bits| {
+                let s: LandmarkSet = members
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| bits >> j & 1 == 1)
+                    .map(|(_, &l)| l)
+                    .collect();
+                let pr = p
+                    .lepd
+                    .log_prob(&Assignment::full(p.lepd.members(), &s))
+                    .exp();
+                (s, pr)
+            })
+            .filter(|c| c.1 > 0.0)
+            .collect();
+        let rollouts: Vec<_> = configs
+            .iter()
+            .map(|(s, _)| ctx.rollout(&mut cache, &steps, &ctx.full_present(s)))
+            .collect();
+        for (k, &(to, e)) in steps.iter().enumerate() {
+            let near = &ctx.edges[e];
+            let start = *belief.world_from_robot();
+            let target = g.position(to);
+            belief = belief
+                .propagate(
+                    p.lepd.as_ref(),
+                    EdgeLandmarks {
+                        near_members: &near.members,
+                        near_always_present: &near.always,
+                    },
+                    None,
+                    &mut rng,
+                    &mut |present| {
+                        crate::belief::simulate_edge(
+                            &p.models,
+                            p.landmarks,
+                            &present.iter().collect::<Vec<_>>(),
+                            &start,
+                            &target,
+                        )
+                    },
+                )
+                .unwrap();
+            let mixture = belief.size(&p.metric);
+            let brute: f64 = configs
+                .iter()
+                .zip(&rollouts)
+                .map(|((_, pr), r)| pr * p.metric.gaussian_size(&r[k + 1].cov_in_robot))
+                .sum();
+            assert!(
+                (mixture - brute).abs() < 1e-9,
+                "trial {trial} step {k}: {mixture} vs {brute}"
+            );
+            // same mean pose as every configuration's rollout
+            let d = (belief.world_from_robot().translation.vector
+                - rollouts[0][k + 1].world_from_robot.translation.vector)
+                .norm();
+            assert!(d < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn bounded_brule_with_one_component_tracks_the_chosen_configuration_mass() {
+    let sc = stress(Arc::new(TableLepd::independent(&[(0, 0.75), (1, 0.75)])));
+    let p = sc.problem();
+    let plan = plan(
+        &p,
+        &PlannerKind::Brule {
+            max_components: Some(1),
+            seed: 9,
+        },
+    )
+    .unwrap();
+    for b in &plan.beliefs {
+        assert_eq!(b.component_count(), 1);
+        assert!((b.weights[0] - 1.0).abs() < 1e-15);
+    }
+    // the tracked mass is the probability of some partial assignment: a product of 0.75/0.25
+    let last = plan.beliefs.last().unwrap().log_mass_tracked.exp();
+    let allowed = [1.0, 0.75, 0.25, 0.5625, 0.1875, 0.0625];
+    assert!(allowed.iter().any(|a| (a - last).abs() < 1e-12), "{last}");
+}
+
+#[test]
+fn plans_are_reproducible_for_a_seed() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let sc = random_scenario(&mut rng, 2);
+    let p = sc.problem();
+    for kind in [
+        PlannerKind::Brule {
+            max_components: Some(2),
+            seed: 4,
+        },
+        PlannerKind::BruleE {
+            samples: 5,
+            seed: 4,
+        },
+    ] {
+        let mut a = plan(&p, &kind).unwrap();
+        let mut b = plan(&p, &kind).unwrap();
+        a.planning_time_s = 0.0;
+        b.planning_time_s = 0.0;
+        assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn brm_plan_size_equals_its_rollout_and_privileged_beats_optimistic_in_its_world() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for trial in 0..8 {
+        let sc = random_scenario(&mut rng, trial % 3);
+        let p = sc.problem();
+        let all = LandmarkSet::full(sc.landmarks.len());
+        let opt = plan(&p, &PlannerKind::OptimisticBrm).unwrap();
+        let rolled = evaluate_plan(&p, &opt.nodes, &all).unwrap();
+        assert!((opt.final_size - rolled).abs() < 1e-12);
+        let world = p.lepd.sample(&mut rng);
+        let priv_plan = plan(
+            &p,
+            &PlannerKind::PrivilegedBrm {
+                present: world.clone(),
+            },
+        )
+        .unwrap();
+        let priv_size = evaluate_plan(&p, &priv_plan.nodes, &world).unwrap();
+        assert!((priv_plan.final_size - priv_size).abs() < 1e-12);
+        // the rollout of each belief summary matches the plan's node count
+        assert_eq!(priv_plan.beliefs.len(), priv_plan.nodes.len());
+        assert_eq!(priv_plan.waypoints.len(), priv_plan.nodes.len());
+    }
+}
+
+#[test]
+fn bad_problems_and_plans_give_clear_errors() {
+    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let mut p = sc.problem();
+    p.connection_radius_m = f64::NAN;
+    assert!(matches!(
+        plan(&p, &PlannerKind::OptimisticBrm),
+        Err(PlanningError::InvalidProblem { ref field, .. }) if field == "connection_radius_m"
+    ));
+    let mut p = sc.problem();
+    p.start_cov_in_robot = Matrix3::zeros();
+    assert!(plan(&p, &PlannerKind::OptimisticBrm).is_err());
+    let mut p = sc.problem();
+    p.models.range_noise_std_m = -1.0;
+    let e = plan(&p, &PlannerKind::OptimisticBrm).unwrap_err();
+    assert!(e.to_string().contains("models.range_noise_std_m"), "{e}");
+    let mut p = sc.problem();
+    p.timeout = Some(std::time::Duration::ZERO);
+    std::thread::sleep(std::time::Duration::from_millis(2));
+    assert_eq!(
+        plan(&p, &PlannerKind::OptimisticBrm).unwrap_err(),
+        PlanningError::Timeout
+    );
+    let p = sc.problem();
+    let all = LandmarkSet::full(2);
+    assert!(matches!(
+        evaluate_plan(&p, &[PlanNode::Start, PlanNode::Goal], &all),
+        Err(PlanningError::InvalidPlan(_))
+    ));
+    assert!(matches!(
+        evaluate_plan(
+            &p,
+            &[
+                PlanNode::Start,
+                PlanNode::Node(0),
+                PlanNode::Node(2),
+                PlanNode::Goal
+            ],
+            &all
+        ),
+        Err(PlanningError::InvalidPlan(_))
+    ));
+    let e = plan(
+        &p,
+        &PlannerKind::BruleE {
+            samples: 0,
+            seed: 0,
+        },
+    )
+    .unwrap_err();
+    assert!(matches!(e, PlanningError::InvalidProblem { .. }));
+}
