@@ -14,7 +14,11 @@
 pub mod belief;
 pub mod cli;
 pub mod config;
+pub mod execution;
 pub mod geometry;
 pub mod lepd;
+pub mod map;
+pub mod msgs;
 pub mod planning;
+pub mod sensors;
 pub mod types;
