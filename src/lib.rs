@@ -15,6 +15,7 @@ pub mod belief;
 pub mod cli;
 pub mod config;
 pub mod execution;
+pub mod experiments;
 pub mod geometry;
 pub mod lepd;
 pub mod map;
