@@ -17,5 +17,6 @@ pub mod geometry;
 pub mod lepd;
 pub mod msgs;
 pub mod planning;
+pub mod runlog;
 pub mod sensors;
 pub mod types;

@@ -1,0 +1,213 @@
+//! Run logs: one MCAP file per run, readable by ROS 2 tools and by [`read_run_log`].
+//!
+//! What flows in: everything the runtime sees and decides (odometry, every tag detection with
+//! its masked flag, the estimate, the plan, commands, executor state, watchdog events, health,
+//! optionally raw images) plus the run's metadata (config, map, LEPD, presence configuration,
+//! seeds, crate version). What flows out: a chunked MCAP file, and on reading, typed
+//! [`RunLogData`] for the offline analysis.
+//!
+//! File layout (the `ros2` MCAP profile, as `rosbag2_storage_mcap` writes it):
+//! - every message is CDR (`cdr` message encoding, `CDR_LE` header) with a `ros2msg` schema
+//!   carrying its dependency sections, standard types where one exists and `brule_msgs/*`
+//!   otherwise (see [`crate::msgs`]), so Foxglove, `ros2 bag`, rerun and Python `rosbags` decode
+//!   every topic from the schemas embedded in the file;
+//! - the run metadata is an MCAP Metadata record named [`METADATA_NAME`] (string map: the whole
+//!   [`RunMetadata`] as JSON under `json`, plus the raw config and map texts under their own
+//!   keys so `mcap info`-style tools show them), and the same JSON once on
+//!   [`topics::RUN_METADATA`] as `std_msgs/String` for readers that ignore metadata records;
+//! - chunks are zstd-compressed, closed when they exceed `chunk_size_bytes` or when
+//!   `flush_interval_s` of wall time has passed since the last flush, and written through to the
+//!   OS at each close: a run killed with SIGKILL leaves a file that [`read_run_log`] reads back
+//!   up to its last complete chunk (at most ~`flush_interval_s` of data lost).
+//!
+//! Topics and types are listed in [`topics`].
+
+mod reader;
+mod writer;
+
+pub use reader::{
+    LoggedMessage, LoggedPlan, RawLog, RunLogData, parse_raw, read_raw, read_run_log, topic_types,
+};
+pub use writer::{ExecutorStateRecord, LogSummary, RunLog, RunLogOptions, WatchdogRecord};
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::msgs::MsgError;
+
+/// Name of the MCAP Metadata record holding the [`RunMetadata`].
+pub const METADATA_NAME: &str = "brule_run";
+
+/// Topic names and the message type each carries.
+pub mod topics {
+    /// `nav_msgs/msg/Odometry`: `odom -> base_link` with body-frame covariance and twist.
+    pub const ODOMETRY: &str = "/odom";
+    /// `brule_msgs/msg/TagDetection`: every detection, with its masked flag.
+    pub const DETECTIONS: &str = "/brule/detections";
+    /// `geometry_msgs/msg/PoseWithCovarianceStamped`: the online estimate, map frame,
+    /// body-frame (x, y, yaw) covariance.
+    pub const ESTIMATE: &str = "/estimate";
+    /// `tf2_msgs/msg/TFMessage`: `map -> odom` from the estimate (REP-105).
+    pub const TF: &str = "/tf";
+    /// `nav_msgs/msg/Path`: the plan's node poses in the map frame.
+    pub const PLAN_PATH: &str = "/plan";
+    /// `brule_msgs/msg/PlanInfo`: the plan's node ids, positions and planner.
+    pub const PLAN_INFO: &str = "/brule/plan";
+    /// `geometry_msgs/msg/TwistStamped`: velocity commands sent to the base.
+    pub const COMMAND: &str = "/cmd_vel";
+    /// `geometry_msgs/msg/PoseStamped`: body-relative pose goals (frame `base_link`).
+    pub const POSE_GOAL: &str = "/brule/pose_goal";
+    /// `brule_msgs/msg/ExecutorState`.
+    pub const EXECUTOR: &str = "/brule/executor";
+    /// `brule_msgs/msg/WatchdogEvent`.
+    pub const WATCHDOG: &str = "/brule/watchdog";
+    /// `diagnostic_msgs/msg/DiagnosticArray`.
+    pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// `brule_msgs/msg/LandmarkArray`: the online landmark estimates.
+    pub const LANDMARKS: &str = "/brule/landmarks";
+    /// `geometry_msgs/msg/PoseStamped`: the simulator's true robot pose, map frame (sim only).
+    pub const GROUND_TRUTH: &str = "/brule/ground_truth";
+    /// `std_msgs/msg/String`: the [`super::RunMetadata`] as JSON, once at the start.
+    pub const RUN_METADATA: &str = "/brule/run_metadata";
+
+    /// `sensor_msgs/msg/Image` topic of camera `index` (mono8), logged only when enabled.
+    pub fn image(index: usize) -> String {
+        format!("/camera{index}/image_raw")
+    }
+}
+
+/// A landmark of the run's map and whether it was physically present in this run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LandmarkInfo {
+    /// The tag id.
+    pub tag_id: u32,
+    /// Mapped position, map frame, metres.
+    pub x_m: f64,
+    /// Mapped position, map frame, metres.
+    pub y_m: f64,
+    /// True when the landmark existed in the (simulated) world of this run.
+    pub present: bool,
+}
+
+/// Everything needed to interpret and reproduce a run, stored once per log.
+///
+/// `estimator` and `prior` hold the estimator's configuration and prior map as JSON (the
+/// serde form of `crate::estimation`'s types), so the offline re-estimate runs the same filter
+/// from the same prior; `Value::Null` when the runtime did not provide them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RunMetadata {
+    /// `CARGO_PKG_VERSION` of the binary that wrote the log.
+    pub crate_version: String,
+    /// A name for the run (unique within a trial), e.g. `brule-present206-r0`.
+    pub run_id: String,
+    /// Planner that made the plan: `brule`, `brule-e`, `brm`, ...
+    pub planner: String,
+    /// Path of the launch config as given, and its full text.
+    pub config_path: String,
+    /// Full text of the launch config.
+    pub config_yaml: String,
+    /// Path of the map file, and its full text.
+    pub map_path: String,
+    /// Full text of the map file.
+    pub map_yaml: String,
+    /// The LEPD over landmark presence (its description or YAML).
+    pub lepd: String,
+    /// Tag ids physically present in this run's world.
+    pub present_tag_ids: Vec<u32>,
+    /// Tag ids physically absent in this run's world.
+    pub absent_tag_ids: Vec<u32>,
+    /// Tag ids the online estimator ignored (masked), e.g. the planner's sampled absent set.
+    pub ignored_tag_ids: Vec<u32>,
+    /// Every seed used, by role (`world`, `planner`, `odometry_noise`, ...).
+    pub seeds: BTreeMap<String, u64>,
+    /// The map's landmarks with their presence in this run.
+    pub landmarks: Vec<LandmarkInfo>,
+    /// The goal position, map frame, metres, when known.
+    pub goal_xy_m: Option<[f64; 2]>,
+    /// Estimator configuration (serde JSON of `estimation::EstimatorConfig`).
+    pub estimator: serde_json::Value,
+    /// The estimator's prior map (serde JSON of `estimation::PriorMap`).
+    pub prior: serde_json::Value,
+    /// Anything else worth keeping (free-form key/value).
+    pub extra: BTreeMap<String, String>,
+}
+
+impl RunMetadata {
+    /// Metadata with this crate's version filled in and everything else empty.
+    pub fn new(run_id: impl Into<String>, planner: impl Into<String>) -> Self {
+        Self {
+            crate_version: env!("CARGO_PKG_VERSION").to_string(),
+            run_id: run_id.into(),
+            planner: planner.into(),
+            ..Self::default()
+        }
+    }
+}
+
+/// Errors writing or reading a run log. Each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum RunLogError {
+    /// The file could not be created, read or written.
+    #[error("{}: {what}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        what: &'static str,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The MCAP layer failed while writing.
+    #[error("{}: writing MCAP: {message}", path.display())]
+    Write { path: PathBuf, message: String },
+    /// The file is empty.
+    #[error("{}: empty file (0 bytes): not an MCAP run log", path.display())]
+    Empty { path: PathBuf },
+    /// The file does not start with the MCAP magic bytes.
+    #[error("{}: not an MCAP file (the first bytes are not the MCAP magic)", path.display())]
+    NotMcap { path: PathBuf },
+    /// The file is cut off before any message could be recovered.
+    #[error(
+        "{}: truncated MCAP ({len} bytes): nothing recoverable before the cut ({reason})",
+        path.display()
+    )]
+    Truncated {
+        path: PathBuf,
+        len: u64,
+        reason: String,
+    },
+    /// A valid MCAP file that this project did not write (no `brule_run` metadata).
+    #[error("{}: an MCAP file but not a brule run log: {reason}", path.display())]
+    NotRunLog { path: PathBuf, reason: String },
+    /// A message on a known topic failed to decode.
+    #[error("{}: message {sequence} on {topic}: {source}", path.display())]
+    Decode {
+        path: PathBuf,
+        topic: String,
+        sequence: u32,
+        #[source]
+        source: MsgError,
+    },
+    /// The metadata record is present but not valid.
+    #[error("{}: run metadata: {message}", path.display())]
+    BadMetadata { path: PathBuf, message: String },
+    /// A stamp before the epoch cannot be an MCAP log time.
+    #[error("{}: negative stamp {nanos} ns on {topic}", path.display())]
+    NegativeStamp {
+        path: PathBuf,
+        topic: String,
+        nanos: i64,
+    },
+    /// A message could not be encoded.
+    #[error("{}: encoding a message for {topic}: {source}", path.display())]
+    Encode {
+        path: PathBuf,
+        topic: String,
+        #[source]
+        source: MsgError,
+    },
+}
+
+#[cfg(test)]
+mod tests;
