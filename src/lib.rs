@@ -13,8 +13,10 @@
 
 pub mod cli;
 pub mod config;
+pub mod execution;
 pub mod geometry;
 pub mod lepd;
+pub mod map;
 pub mod msgs;
 pub mod planning;
 pub mod runlog;
