@@ -14,6 +14,7 @@
 pub mod cli;
 pub mod config;
 pub mod execution;
+pub mod experiments;
 pub mod geometry;
 pub mod lepd;
 pub mod map;
