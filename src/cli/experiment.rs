@@ -5,12 +5,122 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use crate::experiments::generate::{self, ClusterBox, GeneratorOptions, SemanticVariant};
+use crate::experiments::run::{self, PlannerSpec, RunConfig, Shard, Tier};
+use crate::experiments::{merge, report};
 
 /// The experiment subcommands.
 #[derive(clap::Subcommand, Debug)]
 pub enum Command {
     /// Generate the paper's 66 environments (map files + manifest.yaml) into a directory.
     Generate(GenerateArgs),
+    /// Run (or resume) the planners on the environments' trials; one CSV row per trial and planner.
+    Run(RunArgs),
+    /// Join shard outputs into one results.csv (refuses mismatched run configurations).
+    Merge(MergeArgs),
+    /// Box plots of regret and planning time against planner size, and the Markdown table.
+    Report(ReportArgs),
+}
+
+/// Arguments of `brule experiment run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Tier: smoke (CI, minutes), reduced (all 66 environments, about an hour on 2 cores) or
+    /// paper (200 trials x 1000 samples).
+    #[arg(long, value_enum, default_value = "smoke")]
+    pub tier: Tier,
+    /// Environment directory from `brule experiment generate` (default: OUT/envs, generated
+    /// with --seed if missing).
+    #[arg(long)]
+    pub envs: Option<PathBuf>,
+    /// Seed for generating OUT/envs when --envs is not given.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output directory: run.json and results[-shard-I-of-N].csv. Re-running resumes.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Run only slice I of N (0 <= I < N) of the (environment, trial) units.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Override the tier's trials per environment.
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Override the tier's evaluation configurations per plan.
+    #[arg(long)]
+    pub eval_samples: Option<usize>,
+    /// Override the planner sizes (K = N), comma separated, e.g. `1,10`.
+    #[arg(long, value_delimiter = ',')]
+    pub sizes: Option<Vec<usize>>,
+    /// Only environments whose name contains one of these (comma separated).
+    #[arg(long, value_delimiter = ',')]
+    pub only: Option<Vec<String>>,
+    /// Override the tier's limit of environments per family (0: no limit).
+    #[arg(long)]
+    pub max_envs_per_family: Option<usize>,
+    /// Override the per-plan timeout, seconds.
+    #[arg(long)]
+    pub plan_timeout_s: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `brule experiment merge`.
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// Directories holding run.json and results*.csv (one or more).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output directory for the merged run.json and results.csv.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Arguments of `brule experiment report`.
+#[derive(clap::Args, Debug)]
+pub struct ReportArgs {
+    /// A results.csv (merged or unsharded), or a directory whose results*.csv are all read.
+    #[arg(long = "in")]
+    pub input: PathBuf,
+    /// Output directory for the SVG figures and report.md.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// The run configuration from a tier and the command-line overrides.
+pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
+    let mut c = RunConfig::tier(a.tier);
+    if let Some(t) = a.trials {
+        c.trials_per_env = t;
+    }
+    if let Some(m) = a.eval_samples {
+        anyhow::ensure!(m > 0, "--eval-samples must be at least 1");
+        c.eval_samples = m;
+    }
+    if let Some(sizes) = &a.sizes {
+        anyhow::ensure!(
+            !sizes.is_empty() && sizes.iter().all(|&k| k > 0),
+            "--sizes must list positive sizes"
+        );
+        c.planners = run::paper_planners(sizes);
+    }
+    if let Some(only) = &a.only {
+        c.env_filter = only.clone();
+    }
+    if let Some(m) = a.max_envs_per_family {
+        c.max_envs_per_family = (m > 0).then_some(m);
+    }
+    if let Some(t) = a.plan_timeout_s {
+        anyhow::ensure!(
+            t.is_finite() && t > 0.0,
+            "--plan-timeout-s must be positive"
+        );
+        c.plan_timeout_s = t;
+    }
+    debug_assert!(c.planners.contains(&PlannerSpec::Privileged));
+    Ok(c)
 }
 
 /// Arguments of `brule experiment generate`.
@@ -45,6 +155,64 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             generate::write(&a.out, &opts, &envs)
                 .with_context(|| format!("writing environments to {}", a.out.display()))?;
             println!("wrote {} environments to {}", envs.len(), a.out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Run(a) => {
+            let config = run_config(&a)?;
+            let shard = match &a.shard {
+                Some(s) => Shard::parse(s)?,
+                None => Shard::ALL,
+            };
+            let envs = match &a.envs {
+                Some(dir) => dir.clone(),
+                None => {
+                    let dir = a.out.join("envs");
+                    if !dir.join(generate::MANIFEST_FILE).exists() {
+                        let opts = GeneratorOptions::paper(a.seed);
+                        generate::write(&dir, &opts, &generate::generate(&opts))
+                            .with_context(|| format!("generating {}", dir.display()))?;
+                    }
+                    dir
+                }
+            };
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(a.threads.unwrap_or(0))
+                .build()
+                .context("starting the worker threads")?;
+            let summary = pool.install(|| run::run(&envs, &a.out, config, shard, !a.quiet))?;
+            println!(
+                "{}: wrote {} rows, skipped {} already done, {:.1} s",
+                summary.results.display(),
+                summary.rows_written,
+                summary.rows_skipped,
+                summary.elapsed_s
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Merge(a) => {
+            let s = merge::merge(&a.inputs, &a.out)?;
+            println!(
+                "merged {} files into {}: {} rows ({} duplicate rows dropped)",
+                s.files.len(),
+                a.out.join("results.csv").display(),
+                s.rows,
+                s.duplicates
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Report(a) => {
+            let files = if a.input.is_dir() {
+                merge::result_files(&a.input)?
+            } else {
+                vec![a.input.clone()]
+            };
+            let mut rows = Vec::new();
+            for f in &files {
+                rows.extend(run::read_rows(f, false)?);
+            }
+            anyhow::ensure!(!rows.is_empty(), "no result rows in {}", a.input.display());
+            let written = report::write_report(&rows, &a.out)?;
+            println!("wrote {} files to {}", written.len(), a.out.display());
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -1,9 +1,379 @@
-//! `brule plan` (placeholder until its issue lands: it exits with an error, never pretends).
+//! `brule plan`: load a map, plan with BRULE, BRULE-E or the optimistic BRM, print the plan
+//! (node ids and the belief at every node), optionally as JSON and as an SVG picture.
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
+use anyhow::Context;
+use nalgebra::{Matrix3, Point2};
+use serde::Serialize;
+
+use crate::belief::{PlanningModels, UncertaintyMetric};
+use crate::geometry;
+use crate::map::{Map, svg};
+use crate::planning::{self, Plan, PlanNode, PlanProblem, PlannerKind};
+
+/// Default start/goal connection radius when neither the map nor the command line gives one,
+/// metres (the paper's simulation value).
+pub const DEFAULT_CONNECTION_RADIUS_M: f64 = 20.0;
+/// Default BRULE-E sample count.
+pub const DEFAULT_BRULE_E_SAMPLES: usize = 100;
+
+/// Which planner `brule plan` runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlannerChoice {
+    /// BRULE: the Gaussian mixture over landmark configurations.
+    Brule,
+    /// BRULE-E: one BRM per sampled configuration, best in expectation.
+    BruleE,
+    /// The BRM assuming every mapped landmark is present.
+    BrmOptimistic,
+}
+
+/// Arguments of `brule plan`.
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// The map file (see maps/mutex-stress.yaml for the format).
+    #[arg(long)]
+    pub map: PathBuf,
+    /// The planner.
+    #[arg(long, value_enum, default_value = "brule")]
+    pub planner: PlannerChoice,
+    /// BRULE: maximum number of mixture components K (default: unbounded, exact).
+    /// BRULE-E: number of sampled configurations N (default 100). Ignored by brm-optimistic.
+    #[arg(long)]
+    pub size: Option<usize>,
+    /// Start position `X,Y` in metres, map frame (default: the map's scenario.start).
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    pub start: Option<Point2<f64>>,
+    /// Goal position `X,Y` in metres, map frame (default: the map's scenario.goal).
+    #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
+    pub goal: Option<Point2<f64>>,
+    /// Start heading, radians (default: the map's scenario.start_heading_rad, else 0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start_heading_rad: Option<f64>,
+    /// Landmark detection range, metres (default: the map's scenario, else 5 m).
+    #[arg(long)]
+    pub max_sensor_range_m: Option<f64>,
+    /// Start/goal connection radius, metres (default: the map's scenario, else 20 m).
+    #[arg(long)]
+    pub connection_radius_m: Option<f64>,
+    /// Seed of the planner's random generator (BRULE with a bound, BRULE-E).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Wall-clock limit of the search, seconds (default: none).
+    #[arg(long)]
+    pub timeout_s: Option<f64>,
+    /// Print the plan as JSON on stdout instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Also write a picture of the roadmap, landmarks (coloured by LEPD group) and the path.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+}
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`brule plan` is not built yet")
+/// Parses `X,Y` (metres) into a point.
+fn parse_point(text: &str) -> Result<Point2<f64>, String> {
+    let (x, y) = text
+        .split_once(',')
+        .ok_or_else(|| format!("expected X,Y in metres, got `{text}`"))?;
+    let parse = |s: &str| -> Result<f64, String> {
+        let v: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{s}` is not a number"))?;
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(format!("`{s}` is not finite"))
+        }
+    };
+    Ok(Point2::new(parse(x)?, parse(y)?))
+}
+
+/// The belief at one plan node, as printed and as JSON.
+#[derive(Debug, Serialize)]
+pub struct NodeReport {
+    /// "start", "goal" or the roadmap node index as a string.
+    pub node: String,
+    /// Roadmap node index (`None` for start and goal).
+    pub index: Option<usize>,
+    /// Mean position, map frame, metres.
+    pub x_m: f64,
+    /// Mean position, map frame, metres.
+    pub y_m: f64,
+    /// Mean heading, radians.
+    pub heading_rad: f64,
+    /// Number of mixture components.
+    pub components: usize,
+    /// Normalised component weights.
+    pub weights: Vec<f64>,
+    /// Component covariances in the robot frame (x_m, y_m, theta_rad), row-major 3x3.
+    pub covariances: Vec<[[f64; 3]; 3]>,
+    /// The mixture's covariance (components share the mean: sum of weight x covariance).
+    pub mixture_covariance: [[f64; 3]; 3],
+    /// The uncertainty metric (size, lower is better).
+    pub size: f64,
+    /// Natural log of the prior mass the components track (0 when exact).
+    pub log_mass_tracked: f64,
+}
+
+/// The whole `brule plan` output.
+#[derive(Debug, Serialize)]
+pub struct PlanReport {
+    /// Map file.
+    pub map: String,
+    /// Map name.
+    pub map_name: String,
+    /// Planner name.
+    pub planner: String,
+    /// K or N, if bounded.
+    pub size: Option<usize>,
+    /// Seed.
+    pub seed: u64,
+    /// Roadmap node indices of the path, in order (start and goal excluded).
+    pub roadmap_nodes: Vec<usize>,
+    /// The belief at every node, start first, goal last.
+    pub nodes: Vec<NodeReport>,
+    /// The planner's objective at the goal.
+    pub final_size: f64,
+    /// Wall time of the planner call, seconds.
+    pub planning_time_s: f64,
+    /// Search states expanded.
+    pub expansions: usize,
+}
+
+fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    [
+        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+    ]
+}
+
+fn node_name(n: &PlanNode) -> (String, Option<usize>) {
+    match n {
+        PlanNode::Start => ("start".to_string(), None),
+        PlanNode::Goal => ("goal".to_string(), None),
+        PlanNode::Node(i) => (i.to_string(), Some(*i)),
+    }
+}
+
+/// Builds the report of `plan`.
+pub fn report(map: &Map, planner: &str, size: Option<usize>, seed: u64, plan: &Plan) -> PlanReport {
+    let nodes = plan
+        .nodes
+        .iter()
+        .zip(&plan.beliefs)
+        .map(|(n, b)| {
+            let (node, index) = node_name(n);
+            let mixture = b
+                .weights
+                .iter()
+                .zip(&b.covariances)
+                .fold(Matrix3::zeros(), |acc, (w, c)| acc + c * *w);
+            let t = b.world_from_robot.translation.vector;
+            NodeReport {
+                node,
+                index,
+                x_m: t.x,
+                y_m: t.y,
+                heading_rad: b.world_from_robot.rotation.angle(),
+                components: b.component_count(),
+                weights: b.weights.clone(),
+                covariances: b.covariances.iter().map(rows).collect(),
+                mixture_covariance: rows(&mixture),
+                size: b.size,
+                log_mass_tracked: b.log_mass_tracked,
+            }
+        })
+        .collect();
+    PlanReport {
+        map: map.file().display().to_string(),
+        map_name: map.name().to_string(),
+        planner: planner.to_string(),
+        size,
+        seed,
+        roadmap_nodes: plan
+            .nodes
+            .iter()
+            .filter_map(|n| match n {
+                PlanNode::Node(i) => Some(*i),
+                _ => None,
+            })
+            .collect(),
+        nodes,
+        final_size: plan.final_size,
+        planning_time_s: plan.planning_time_s,
+        expansions: plan.stats.expansions,
+    }
+}
+
+/// Formats the report as text for a terminal.
+pub fn format_text(r: &PlanReport) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let path: Vec<&str> = r.nodes.iter().map(|n| n.node.as_str()).collect();
+    let _ = writeln!(
+        s,
+        "map {} ({}), planner {}{}, seed {}",
+        r.map,
+        r.map_name,
+        r.planner,
+        r.size.map(|k| format!(" size {k}")).unwrap_or_default(),
+        r.seed
+    );
+    let _ = writeln!(s, "plan: {}", path.join(" -> "));
+    let _ = writeln!(
+        s,
+        "final size {:.6}, planning time {:.3} s, {} expansions",
+        r.final_size, r.planning_time_s, r.expansions
+    );
+    for n in &r.nodes {
+        let _ = writeln!(
+            s,
+            "\nnode {:>5}  at ({:8.3}, {:8.3}) m, heading {:7.4} rad   size {:.6}",
+            n.node, n.x_m, n.y_m, n.heading_rad, n.size
+        );
+        let shown: Vec<String> = n
+            .weights
+            .iter()
+            .take(8)
+            .map(|w| format!("{w:.4}"))
+            .collect();
+        let more = if n.weights.len() > 8 { ", ..." } else { "" };
+        let _ = writeln!(
+            s,
+            "  {} component{}, weights [{}{}], log mass tracked {:.4}",
+            n.components,
+            if n.components == 1 { "" } else { "s" },
+            shown.join(", "),
+            more,
+            n.log_mass_tracked
+        );
+        let _ = writeln!(
+            s,
+            "  covariance (mixture, robot frame x_m, y_m, theta_rad):"
+        );
+        for row in &n.mixture_covariance {
+            let _ = writeln!(
+                s,
+                "    [{:12.6e} {:12.6e} {:12.6e}]",
+                row[0], row[1], row[2]
+            );
+        }
+    }
+    s
+}
+
+/// Runs `brule plan`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let map = Map::load(&args.map)?;
+    let sc = map.scenario();
+    let file = args.map.display();
+    let start = args
+        .start
+        .or(sc.start)
+        .with_context(|| format!("no start: give --start X,Y or scenario.start in {file}"))?;
+    let goal = args
+        .goal
+        .or(sc.goal)
+        .with_context(|| format!("no goal: give --goal X,Y or scenario.goal in {file}"))?;
+    let heading = args.start_heading_rad.unwrap_or(sc.start_heading_rad);
+    let mut models = PlanningModels::default();
+    if let Some(r) = args.max_sensor_range_m.or(sc.max_sensor_range_m) {
+        models.max_sensor_range_m = r;
+    }
+    let timeout = match args.timeout_s {
+        Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
+        Some(t) => anyhow::bail!("--timeout-s must be a positive number of seconds, got {t}"),
+        None => None,
+    };
+    let start_cov_in_robot = models.initial_covariance();
+    let positions = map.landmark_positions();
+    let problem = PlanProblem {
+        landmarks: positions,
+        roadmap: map.roadmap(),
+        lepd: map.lepd(),
+        start_world_from_robot: geometry::pose(start.x, start.y, heading),
+        start_cov_in_robot,
+        goal,
+        connection_radius_m: args
+            .connection_radius_m
+            .or(sc.connection_radius_m)
+            .unwrap_or(DEFAULT_CONNECTION_RADIUS_M),
+        models,
+        metric: UncertaintyMetric::default(),
+        timeout,
+    };
+    let (kind, name, size) = match args.planner {
+        PlannerChoice::Brule => (
+            PlannerKind::Brule {
+                max_components: args.size,
+                seed: args.seed,
+            },
+            if args.size.is_some() {
+                "brule"
+            } else {
+                "brule (exact)"
+            },
+            args.size,
+        ),
+        PlannerChoice::BruleE => {
+            let n = args.size.unwrap_or(DEFAULT_BRULE_E_SAMPLES);
+            (
+                PlannerKind::BruleE {
+                    samples: n,
+                    seed: args.seed,
+                },
+                "brule-e",
+                Some(n),
+            )
+        }
+        PlannerChoice::BrmOptimistic => (PlannerKind::OptimisticBrm, "brm-optimistic", None),
+    };
+    let plan = planning::plan(&problem, &kind)
+        .with_context(|| format!("planning on {file} with {name}"))?;
+    let rep = report(&map, name, size, args.seed, &plan);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+    } else {
+        print!("{}", format_text(&rep));
+    }
+    if let Some(out) = &args.svg {
+        let overlay = svg::Overlay {
+            title: format!(
+                "{}: {} plan {}, size {:.4}",
+                map.name(),
+                name,
+                rep.nodes
+                    .iter()
+                    .map(|n| n.node.as_str())
+                    .collect::<Vec<_>>()
+                    .join("-"),
+                rep.final_size
+            ),
+            start: Some(start),
+            goal: Some(goal),
+            path: plan.waypoints.clone(),
+            sensor_range_m: Some(problem.models.max_sensor_range_m),
+        };
+        std::fs::write(out, svg::render(&map, &overlay))
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_parse_and_bad_ones_are_explained() {
+        assert_eq!(parse_point("1.5,-2").unwrap(), Point2::new(1.5, -2.0));
+        assert_eq!(parse_point(" 3 , 4 ").unwrap(), Point2::new(3.0, 4.0));
+        assert!(parse_point("1.5").unwrap_err().contains("X,Y"));
+        assert!(parse_point("a,2").unwrap_err().contains("not a number"));
+        assert!(parse_point("inf,2").unwrap_err().contains("not finite"));
+    }
 }

@@ -7,3 +7,8 @@
 //! ROS, images or the robot stack.
 
 pub mod generate;
+pub mod merge;
+pub mod report;
+pub mod run;
+#[cfg(test)]
+mod tests;

@@ -16,6 +16,7 @@ pub mod svg;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use nalgebra::Point2;
 
@@ -25,7 +26,7 @@ pub use spec::{
 };
 
 use crate::config::{self, ConfigError};
-use crate::lepd::{LandmarkIndex, LandmarkSet};
+use crate::lepd::{LandmarkIndex, LandmarkSet, Lepd};
 use crate::planning::{Roadmap, RoadmapError};
 
 /// Rows of a table group must sum to 1 within this tolerance (rounding in hand-written files).
@@ -122,6 +123,7 @@ pub struct Map {
     group_of: Vec<Option<usize>>,
     roadmap: Roadmap,
     groups: Vec<LepdGroup>,
+    lepd: Arc<dyn Lepd>,
     scenario: Scenario,
 }
 
@@ -156,6 +158,9 @@ impl Map {
         }
         let roadmap = build_roadmap(&spec.roadmap, file)?;
         let (groups, group_of) = validate_groups(&spec.lepd, &index_of_id, landmarks.len(), file)?;
+        let lepd = build_lepd(&groups).map_err(|e| {
+            ConfigError::invalid(file, "lepd.groups", format!("cannot build the LEPD: {e}"))
+        })?;
         let scenario = validate_scenario(&spec.scenario, file)?;
         let positions = landmarks.iter().map(|l| l.position).collect();
         Ok(Self {
@@ -167,6 +172,7 @@ impl Map {
             group_of,
             roadmap,
             groups,
+            lepd,
             scenario,
         })
     }
@@ -219,6 +225,12 @@ impl Map {
     /// The group (index into [`Map::groups`]) of landmark `index`; `None` = always present.
     pub fn group_of(&self, index: LandmarkIndex) -> Option<usize> {
         self.group_of.get(index).copied().flatten()
+    }
+
+    /// The landmark evanescence distribution over all landmarks: the product of the groups;
+    /// landmarks in no group are always present.
+    pub fn lepd(&self) -> Arc<dyn Lepd> {
+        Arc::clone(&self.lepd)
     }
 
     /// Scenario defaults.
@@ -554,6 +566,35 @@ fn validate_scenario(spec: &ScenarioSpec, file: &Path) -> Result<Scenario, Confi
         max_sensor_range_m: positive("scenario.max_sensor_range_m", spec.max_sensor_range_m)?,
         connection_radius_m: positive("scenario.connection_radius_m", spec.connection_radius_m)?,
     })
+}
+
+/// Builds the product LEPD of the groups (landmarks in no group are always present).
+fn build_lepd(groups: &[LepdGroup]) -> Result<Arc<dyn Lepd>, crate::lepd::LepdError> {
+    use crate::lepd::{Independent, Latent, Mutex, Product, Table};
+    let mut parts: Vec<Arc<dyn Lepd>> = Vec::with_capacity(groups.len());
+    for g in groups {
+        let part: Arc<dyn Lepd> = match &g.kind {
+            GroupKind::Independent { p_present } => Arc::new(Independent::new(
+                g.members
+                    .iter()
+                    .copied()
+                    .zip(p_present.iter().copied())
+                    .collect(),
+            )?),
+            GroupKind::Latent {
+                p_no_landmarks,
+                p_present_given_any,
+            } => Arc::new(Latent::new(
+                g.member_set(),
+                *p_no_landmarks,
+                *p_present_given_any,
+            )?),
+            GroupKind::Mutex => Arc::new(Mutex::new(g.member_set())?),
+            GroupKind::Table { rows } => Arc::new(Table::new(g.member_set(), rows.clone())?),
+        };
+        parts.push(part);
+    }
+    Ok(Arc::new(Product::new(parts)?))
 }
 
 #[cfg(test)]

@@ -477,3 +477,35 @@ fn svg_draws_every_landmark_node_edge_and_the_path_in_the_right_place() {
     assert!(((pts[1].0 - pts[0].0) - (pts[0].1 - pts[1].1)).abs() < 0.02);
     assert!(pts[1].1 < pts[2].1);
 }
+
+#[test]
+fn lepd_is_the_product_of_the_groups() {
+    let m = parse(BASE).unwrap();
+    let lepd = m.lepd();
+    assert_eq!(lepd.members().len(), 5);
+    let p = |pairs: &[(u32, bool)]| {
+        let mut a = crate::lepd::Assignment::new();
+        for &(id, present) in pairs {
+            a.set(m.index_of_id(id).unwrap(), present);
+        }
+        lepd.log_prob(&a).exp()
+    };
+    // mutex {10, 11}: exactly one present
+    assert!((p(&[(10, true)]) - 0.5).abs() < 1e-12);
+    assert_eq!(p(&[(10, true), (11, true)]), 0.0);
+    assert_eq!(p(&[(10, false), (11, false)]), 0.0);
+    // independent {12}: 0.25
+    assert!((p(&[(12, true)]) - 0.25).abs() < 1e-12);
+    // table {13, 14}: both or neither, 0.5 each
+    assert!((p(&[(13, true), (14, true)]) - 0.5).abs() < 1e-12);
+    assert_eq!(p(&[(13, true), (14, false)]), 0.0);
+    // groups are independent of each other
+    assert!((p(&[(10, true), (12, true), (13, false)]) - 0.5 * 0.25 * 0.5).abs() < 1e-12);
+    // a landmark in no group is always present
+    let text = BASE.replace("    - kind: mutex\n      members: [10, 11]\n", "");
+    let m = parse(&text).unwrap();
+    assert!(!m.lepd().members().contains(0));
+    let mut a = crate::lepd::Assignment::new();
+    a.set(0, false);
+    assert_eq!(m.lepd().log_prob(&a), f64::NEG_INFINITY);
+}

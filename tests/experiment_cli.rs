@@ -1,0 +1,119 @@
+//! `brule experiment run` killed halfway and resumed, through the built binary.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A manifest over copies of the shipped stress maps (fast to plan on).
+fn tiny_envs(dir: &Path) -> PathBuf {
+    let envs = dir.join("envs");
+    std::fs::create_dir_all(envs.join("env")).unwrap();
+    let maps = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let mut manifest =
+        String::from("generator_seed: 0\nsemantic: paper\ncluster_box: centered\nenvironments:\n");
+    for (i, (file, family)) in [
+        ("mutex-stress.yaml", "mutex"),
+        ("independent-stress.yaml", "independent"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        std::fs::copy(maps.join(file), envs.join("env").join(file)).unwrap();
+        manifest.push_str(&format!(
+            "  - name: {i:02}-{family}\n    family: {family}\n    map: env/{file}\n    num_landmarks: 2\n    start_goal_seed: {}\n    evaluation_seed: {}\n    params: {{}}\n",
+            7 + i,
+            9 + i
+        ));
+    }
+    std::fs::write(envs.join("manifest.yaml"), manifest).unwrap();
+    envs
+}
+
+fn run_cmd(envs: &Path, out: &Path) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_brule"));
+    c.args(["experiment", "run", "--tier", "smoke", "--envs"])
+        .arg(envs)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--only",
+            "mutex,independent",
+            "--max-envs-per-family",
+            "0",
+            "--trials",
+            "15",
+            "--sizes",
+            "1,2",
+            "--eval-samples",
+            "8",
+            "--threads",
+            "1",
+            "--quiet",
+        ]);
+    c
+}
+
+fn complete_lines(text: &str) -> Vec<String> {
+    let end = text.rfind('\n').map_or(0, |i| i + 1);
+    text[..end].lines().map(str::to_string).collect()
+}
+
+#[test]
+fn a_killed_run_resumes_without_recomputing_finished_rows() {
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    let out = tmp.path().join("out");
+    let results = out.join("results.csv");
+    let total_rows = 2 * 15 * 6; // optimistic, BRULE K = 1, 2, BRULE-E N = 1, 2, privileged
+    let mut child = run_cmd(&envs, &out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    loop {
+        let n = std::fs::read_to_string(&results)
+            .map(|t| complete_lines(&t).len())
+            .unwrap_or(0);
+        if n > 10 || t0.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let at_kill = complete_lines(&std::fs::read_to_string(&results).unwrap());
+    let done = at_kill.len() - 1;
+    assert!(
+        done > 0 && done < total_rows,
+        "the run should be interrupted halfway ({done} of {total_rows} rows)"
+    );
+    let out_text = run_cmd(&envs, &out).output().unwrap();
+    assert!(
+        out_text.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out_text.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out_text.stdout);
+    assert!(
+        stdout.contains(&format!(
+            "wrote {} rows, skipped {done} already done",
+            total_rows - done
+        )),
+        "{stdout}"
+    );
+    let after = complete_lines(&std::fs::read_to_string(&results).unwrap());
+    assert_eq!(
+        &after[..at_kill.len()],
+        &at_kill[..],
+        "finished rows changed"
+    );
+    assert_eq!(after.len() - 1, total_rows);
+    let mut keys: Vec<String> = after[1..]
+        .iter()
+        .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+        .collect();
+    keys.sort();
+    keys.dedup();
+    assert_eq!(keys.len(), total_rows, "duplicate rows after resume");
+}
