@@ -464,7 +464,8 @@ pub fn run_trial(
         }
     };
     // The privileged BRM once per distinct configuration: its size there, and its time.
-    let mut oracle: HashMap<LandmarkSet, Option<f64>> = HashMap::new();
+    type Oracle = Option<(Vec<PlanNode>, f64)>;
+    let mut oracle: HashMap<LandmarkSet, Oracle> = HashMap::new();
     let mut oracle_time = 0.0;
     let mut oracle_calls = 0usize;
     for c in &env.configs {
@@ -475,17 +476,20 @@ pub fn run_trial(
         let result = planning::plan(&problem, &PlannerKind::PrivilegedBrm { present: c.clone() });
         oracle_time += t0.elapsed().as_secs_f64();
         oracle_calls += 1;
-        let size = result
-            .ok()
-            .and_then(|p| evaluator.size(&p.nodes, c).ok())
-            .filter(|s| s.is_finite());
-        oracle.insert(c.clone(), size);
+        let found = result.ok().and_then(|p| {
+            let size = evaluator.size(&p.nodes, c).ok().filter(|s| s.is_finite())?;
+            Some((p.nodes, size))
+        });
+        oracle.insert(c.clone(), found);
     }
     // Configurations (with multiplicity) where the privileged plan exists.
-    let usable: Vec<(&LandmarkSet, f64)> = env
+    let usable: Vec<(&LandmarkSet, &[PlanNode], f64)> = env
         .configs
         .iter()
-        .filter_map(|c| oracle.get(c).copied().flatten().map(|s| (c, s)))
+        .filter_map(|c| match oracle.get(c) {
+            Some(Some((nodes, size))) => Some((c, nodes.as_slice(), *size)),
+            _ => None,
+        })
         .collect();
     for &spec in todo {
         let kind = match spec {
@@ -500,13 +504,15 @@ pub fn run_trial(
             },
             PlannerSpec::Privileged => {
                 let n = usable.len().max(1) as f64;
-                let mean_size = usable.iter().map(|(_, s)| s).sum::<f64>() / n;
-                // Regret of the privileged plan against itself, computed like the others.
-                let regret = usable
-                    .iter()
-                    .map(|(_, s)| (1.0 - s) - (1.0 - s))
-                    .sum::<f64>()
-                    / n;
+                let mean_size = usable.iter().map(|(_, _, s)| s).sum::<f64>() / n;
+                // Regret of each privileged plan against itself, rolled out again like the
+                // other planners' plans: 0 unless the evaluation or the bookkeeping is off.
+                let mut regret = 0.0;
+                for (c, nodes, oracle_size) in &usable {
+                    let again = evaluator.size(nodes, c).unwrap_or(f64::NAN);
+                    regret += (1.0 - again) - (1.0 - oracle_size);
+                }
+                let regret = regret / n;
                 emit(row(
                     spec,
                     "ok".to_string(),
@@ -528,7 +534,7 @@ pub fn run_trial(
                 let mut sum_regret = 0.0;
                 let mut n = 0usize;
                 let mut failed = None;
-                for (c, oracle_size) in &usable {
+                for (c, _, oracle_size) in &usable {
                     match evaluator.size(&plan.nodes, c) {
                         Ok(s) => {
                             sum_size += s;
