@@ -16,4 +16,5 @@ pub mod config;
 pub mod geometry;
 pub mod lepd;
 pub mod planning;
+pub mod ros;
 pub mod types;
