@@ -15,6 +15,8 @@ pub mod cli;
 pub mod config;
 pub mod geometry;
 pub mod lepd;
+pub mod msgs;
 pub mod planning;
 pub mod ros;
+pub mod sensors;
 pub mod types;
