@@ -18,10 +18,18 @@
 
 pub mod config;
 pub mod context;
+pub mod image;
+pub mod inputs;
 pub mod netns;
+pub mod outputs;
+pub mod robot;
 
 pub use config::{CmdVelKind, RosCameraTopics, RosConfig, RosDistroFamily, SensorReliability};
 pub use context::RosNode;
+pub use image::ImageError;
+pub use inputs::{InputCounters, InputCounts, RosCamera, RosOdometry};
+pub use outputs::{RosCommandSink, RosTelemetry};
+pub use robot::{RosRobot, connect};
 
 /// Errors of the ROS 2 interface (set-up, names, publishing).
 #[derive(Debug, thiserror::Error)]

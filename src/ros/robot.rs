@@ -1,0 +1,143 @@
+//! `connect`: one ROS 2 node with every subscription and publisher of the robot binary,
+//! handed out as the runtime's seams (`Odometry`, `Camera`s, `CommandSink`, `Telemetry`).
+//!
+//! What flows in: a validated [`RosConfig`] and the runtime's [`Clock`]. What flows out:
+//! [`RosRobot`]. The adapters share the node; it lives until the last of them is dropped.
+
+use std::sync::Arc;
+
+use super::RosError;
+use super::config::{CmdVelKind, RosConfig, SensorReliability};
+use super::context::RosNode;
+use super::inputs::{RosCamera, RosOdometry};
+use super::outputs::{
+    CmdPublisher, RosCommandSink, RosTelemetry, TelemetryPublishers, latched_qos, publisher_qos,
+};
+use crate::msgs::RosMessage;
+use crate::msgs::brule_msgs::TagDetection;
+use crate::msgs::diagnostic_msgs::DiagnosticArray;
+use crate::msgs::geometry_msgs::{PoseWithCovarianceStamped, Twist, TwistStamped};
+use crate::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
+use crate::msgs::sensor_msgs::{CameraInfo, Image};
+use crate::msgs::tf2_msgs::TfMessage;
+use crate::sensors::Clock;
+use ros2_client::ros2::QosProfile;
+
+/// The ROS 2 robot: sources and sinks for the runtime, all on one node.
+pub struct RosRobot {
+    /// `nav_msgs/Odometry` on `odom_topic`.
+    pub odometry: RosOdometry,
+    /// One per configured camera, in config order (index = camera id).
+    pub cameras: Vec<RosCamera>,
+    /// `cmd_vel`.
+    pub commands: RosCommandSink,
+    /// Estimate, TF, plan, detections, diagnostics.
+    pub telemetry: RosTelemetry,
+    /// The DDS domain the node joined.
+    pub domain_id: u16,
+}
+
+/// QoS of our subscriptions: the configured reliability, volatile, keep-last `depth`.
+pub fn subscription_qos(reliability: SensorReliability, depth: usize) -> QosProfile {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    let q = QosProfile::subscription_default()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth });
+    match reliability {
+        SensorReliability::BestEffort => q.reliability_best_effort(),
+        SensorReliability::Reliable => q.reliability_reliable(WhenFull::Fail),
+    }
+}
+
+/// Creates the node (see [`RosNode::new`]: only `config.networks`, domain from the config or
+/// `ROS_DOMAIN_ID`) and every subscription and publisher. Call inside a tokio runtime.
+/// `config` must have been validated ([`RosConfig::validate`]).
+pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, RosError> {
+    let mut node = RosNode::new(config)?;
+    let sub_qos = subscription_qos(config.sensor_reliability, config.sensor_queue_depth);
+    let odom_sub =
+        node.subscription::<OdometryMsg>(&config.odom_topic, OdometryMsg::type_name(), &sub_qos)?;
+    let mut camera_subs = Vec::with_capacity(config.cameras.len());
+    for cam in &config.cameras {
+        let image = node.subscription::<Image>(&cam.image_topic, Image::type_name(), &sub_qos)?;
+        let info = node.subscription::<CameraInfo>(
+            &cam.camera_info_topic,
+            CameraInfo::type_name(),
+            &sub_qos,
+        )?;
+        camera_subs.push((cam.image_topic.clone(), image, info));
+    }
+    let cmd_qos = publisher_qos(10);
+    let cmd = match config.cmd_vel_kind {
+        CmdVelKind::Twist => CmdPublisher::Twist(node.publisher(
+            &config.cmd_vel_topic,
+            Twist::type_name(),
+            &cmd_qos,
+        )?),
+        CmdVelKind::TwistStamped => CmdPublisher::Stamped(node.publisher(
+            &config.cmd_vel_topic,
+            TwistStamped::type_name(),
+            &cmd_qos,
+        )?),
+    };
+    let tf = if config.publish_tf {
+        Some(node.publisher::<TfMessage>(
+            &config.tf_topic,
+            TfMessage::type_name(),
+            &publisher_qos(100),
+        )?)
+    } else {
+        None
+    };
+    let pubs = TelemetryPublishers {
+        estimate: node.publisher::<PoseWithCovarianceStamped>(
+            &config.estimate_topic,
+            PoseWithCovarianceStamped::type_name(),
+            &publisher_qos(10),
+        )?,
+        tf,
+        plan: node.publisher::<Path>(&config.plan_topic, Path::type_name(), &latched_qos())?,
+        detections: node.publisher::<TagDetection>(
+            &config.detections_topic,
+            TagDetection::type_name(),
+            &publisher_qos(50),
+        )?,
+        diagnostics: node.publisher::<DiagnosticArray>(
+            &config.diagnostics_topic,
+            DiagnosticArray::type_name(),
+            &publisher_qos(10),
+        )?,
+    };
+    let domain_id = node.domain_id();
+    let node = Arc::new(node);
+    let odometry = RosOdometry::new(
+        &config.odom_topic,
+        odom_sub,
+        &config.odom_frame,
+        &config.base_frame,
+        node.clone(),
+    );
+    let cameras = camera_subs
+        .into_iter()
+        .enumerate()
+        .map(|(i, (topic, image, info))| {
+            RosCamera::new(i, &topic, image, info, config.max_image_bytes, node.clone())
+        })
+        .collect();
+    let commands = RosCommandSink::new(cmd, config, clock, node.clone());
+    let telemetry = RosTelemetry::new(pubs, config, node);
+    tracing::info!(
+        "ROS 2 node {}/{} on domain {domain_id}, interfaces {:?}, {} camera(s)",
+        config.namespace.trim_end_matches('/'),
+        config.node_name,
+        config.networks,
+        config.cameras.len()
+    );
+    Ok(RosRobot {
+        odometry,
+        cameras,
+        commands,
+        telemetry,
+        domain_id,
+    })
+}

@@ -1,0 +1,428 @@
+//! ROS 2 over loopback, inside a private network namespace: a test node (its own DDS
+//! participant) publishes `nav_msgs/Odometry` and `sensor_msgs/Image` + `CameraInfo`; the
+//! robot binary's node (`brule::ros::connect`) consumes them through the runtime's `Odometry`
+//! and `Camera` seams and publishes `geometry_msgs/Twist` on `cmd_vel` and `nav_msgs/Path`;
+//! the test node receives those and checks every field.
+//!
+//! Outside a private network namespace the tests print why and return (they never open a
+//! participant there). Run them for real with
+//! `unshare -n bash -c 'ip link set lo up; cargo test --test ros_loopback'` (as `.ci/test` does).
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use brule::geometry::{heading, pose};
+use brule::msgs::RosMessage;
+use brule::msgs::convert::{covariance36_from_planar, pose2_from_pose, quaternion_from_yaw};
+use brule::msgs::geometry_msgs::{Twist, TwistStamped};
+use brule::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
+use brule::msgs::sensor_msgs::{CameraInfo, Image};
+use brule::msgs::std_msgs::Header;
+use brule::ros::outputs::publisher_qos;
+use brule::ros::robot::subscription_qos;
+use brule::ros::{CmdVelKind, RosCameraTopics, RosConfig, RosNode, SensorReliability, connect};
+use brule::sensors::{
+    Camera, Clock, CommandSink, Odometry, PlanReport, Telemetry, VelocityCommand, WallClock,
+};
+use brule::types::Stamp;
+use futures::StreamExt;
+use nalgebra::Matrix3;
+
+fn in_private_netns(test: &str) -> bool {
+    match brule::ros::netns::check_private_loopback_netns() {
+        Ok(()) => true,
+        Err(why) => {
+            eprintln!("SKIPPED {test}: {why}");
+            false
+        }
+    }
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime")
+}
+
+const W: u32 = 320;
+const H: u32 = 240;
+
+/// An rgb8 test image (230 KB: DDS fragments it) whose pixel (u, v) encodes u, v and `seq`.
+fn test_image(seq: u32, stamp: Stamp) -> Image {
+    let mut data = Vec::with_capacity((W * H * 3) as usize);
+    for v in 0..H {
+        for u in 0..W {
+            data.extend([(u % 256) as u8, (v % 256) as u8, (seq % 256) as u8]);
+        }
+    }
+    Image {
+        header: Header::new(stamp, "cam0_optical"),
+        height: H,
+        width: W,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: W * 3,
+        data,
+    }
+}
+
+fn test_info(stamp: Stamp) -> CameraInfo {
+    CameraInfo {
+        header: Header::new(stamp, "cam0_optical"),
+        height: H,
+        width: W,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.01, -0.02, 0.0, 0.0, 0.0],
+        k: [400.0, 0.0, 160.0, 0.0, 400.0, 120.0, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [
+            400.0, 0.0, 160.0, 0.0, 0.0, 400.0, 120.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+        ..CameraInfo::default()
+    }
+}
+
+/// The odometry message number `k`: a known pose, yaw and covariance.
+fn test_odometry(k: u32) -> OdometryMsg {
+    let mut m = OdometryMsg {
+        header: Header::new(
+            Stamp {
+                nanos: 1_000_000_000 + k as i64 * 20_000_000,
+            },
+            "odom",
+        ),
+        child_frame_id: "base_link".into(),
+        ..OdometryMsg::default()
+    };
+    m.pose.pose.position.x = 0.1 * k as f64;
+    m.pose.pose.position.y = -0.05 * k as f64;
+    m.pose.pose.orientation = quaternion_from_yaw(0.01 * k as f64);
+    m.pose.covariance = covariance36_from_planar(&Matrix3::from_diagonal(&nalgebra::Vector3::new(
+        0.04, 0.04, 0.01,
+    )));
+    m.twist.twist.linear.x = 0.5;
+    m.twist.twist.angular.z = 0.25;
+    m
+}
+
+fn robot_config(domain_id: u16) -> RosConfig {
+    RosConfig {
+        domain_id: Some(domain_id),
+        node_name: "brule".into(),
+        cameras: vec![RosCameraTopics {
+            image_topic: "/cam0/image_raw".into(),
+            camera_info_topic: "/cam0/camera_info".into(),
+        }],
+        ..RosConfig::default()
+    }
+}
+
+#[test]
+fn robot_node_consumes_odometry_and_images_and_publishes_twist_and_path() {
+    if !in_private_netns("robot_node_consumes_odometry_and_images_and_publishes_twist_and_path") {
+        return;
+    }
+    let rt = runtime();
+    rt.block_on(async {
+        let domain = 211;
+        let config = robot_config(domain);
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        let mut robot = connect(&config, clock.clone()).expect("robot node");
+        assert_eq!(robot.domain_id, domain);
+
+        // The test node: its own participant, publishing sensors and listening to commands.
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "sensor_sim".into(),
+            ..config.clone()
+        })
+        .expect("test node");
+        let pq = publisher_qos(10);
+        let odom_pub = tester
+            .publisher::<OdometryMsg>("/odom", OdometryMsg::type_name(), &pq)
+            .unwrap();
+        let image_pub = tester
+            .publisher::<Image>("/cam0/image_raw", Image::type_name(), &pq)
+            .unwrap();
+        let info_pub = tester
+            .publisher::<CameraInfo>("/cam0/camera_info", CameraInfo::type_name(), &pq)
+            .unwrap();
+        let sq = subscription_qos(SensorReliability::Reliable, 50);
+        let twist_sub = tester
+            .subscription::<Twist>("/cmd_vel", Twist::type_name(), &sq)
+            .unwrap();
+        let path_sub = tester
+            .subscription::<Path>(
+                "/brule/plan",
+                Path::type_name(),
+                &brule::ros::outputs::latched_qos(),
+            )
+            .unwrap();
+
+        let publisher = async move {
+            let mut k = 0u32;
+            loop {
+                let stamp = Stamp {
+                    nanos: 2_000_000_000 + k as i64 * 50_000_000,
+                };
+                let _ = odom_pub.async_publish(test_odometry(k)).await;
+                let _ = info_pub.async_publish(test_info(stamp)).await;
+                let _ = image_pub.async_publish(test_image(k, stamp)).await;
+                k += 1;
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        };
+        let publisher = tokio::spawn(publisher);
+
+        let checks = async {
+            // Odometry: pose, yaw, covariance (rotated into the body frame), twist, stamp.
+            let mut got_odom = 0;
+            while got_odom < 5 {
+                let r = robot
+                    .odometry
+                    .next_reading()
+                    .await
+                    .expect("odometry")
+                    .expect("a valid reading");
+                let k = ((r.sample.stamp.nanos - 1_000_000_000) / 20_000_000) as u32;
+                let want = test_odometry(k);
+                let p = r.sample.odom_from_robot;
+                assert!((p.translation.vector.x - want.pose.pose.position.x).abs() < 1e-12);
+                assert!((p.translation.vector.y - want.pose.pose.position.y).abs() < 1e-12);
+                assert!((heading(&p) - 0.01 * k as f64).abs() < 1e-12);
+                let c = r.covariance_body;
+                assert!(
+                    (c[(0, 0)] - 0.04).abs() < 1e-12 && (c[(2, 2)] - 0.01).abs() < 1e-12,
+                    "{c}"
+                );
+                let t = r.twist.expect("twist");
+                assert_eq!((t.linear_mps, t.angular_radps), (0.5, 0.25));
+                got_odom += 1;
+            }
+            // Images: rgb8 -> mono8 luma, stamp and camera index kept, camera info latched.
+            let cam = robot.cameras.first_mut().expect("one camera");
+            let frame = loop {
+                if let Some(f) = cam.next_frame().await.expect("camera") {
+                    break f;
+                }
+            };
+            assert_eq!(
+                (
+                    frame.width(),
+                    frame.height(),
+                    frame.stride(),
+                    frame.camera()
+                ),
+                (W, H, W, 0)
+            );
+            let seq = ((frame.stamp().nanos - 2_000_000_000) / 50_000_000) as u32;
+            for (v, u) in [(0u32, 0u32), (10, 300), (239, 319), (128, 64)] {
+                let want =
+                    brule::ros::image::luma((u % 256) as u8, (v % 256) as u8, (seq % 256) as u8);
+                assert_eq!(frame.pixel(u, v), Some(want), "pixel ({u}, {v})");
+            }
+            let info = cam.camera_info().expect("camera info kept");
+            assert_eq!((info.width, info.height, info.k[0]), (W, H, 400.0));
+
+            // Outputs: a Twist with its values, then a zero Twist from the expiry task.
+            let now = clock.now();
+            let cmd = VelocityCommand {
+                stamp: now,
+                expires_at: now.plus_secs(0.3),
+                linear_mps: 0.3,
+                angular_radps: -0.2,
+            };
+            let plan = PlanReport {
+                stamp: now,
+                node_ids: vec![0, 3, 7],
+                map_from_waypoints: vec![
+                    pose(0.0, 0.0, 0.0),
+                    pose(2.0, 0.0, 0.5),
+                    pose(2.0, 3.0, 1.5),
+                ],
+            };
+            let twists = twist_sub.async_stream();
+            futures::pin_mut!(twists);
+            let sent_at = Instant::now();
+            // Publish until the subscriber has matched and received one (volatile QoS).
+            let first = loop {
+                robot
+                    .commands
+                    .send_velocity(&VelocityCommand {
+                        expires_at: clock.now().plus_secs(0.3),
+                        ..cmd
+                    })
+                    .expect("send");
+                match tokio::time::timeout(Duration::from_millis(200), twists.next()).await {
+                    Ok(Some(Ok((t, _)))) => break t,
+                    Ok(other) => panic!("twist stream: {other:?}"),
+                    Err(_) => continue,
+                }
+            };
+            assert_eq!((first.linear.x, first.angular.z), (0.3, -0.2));
+            assert_eq!(
+                (
+                    first.linear.y,
+                    first.linear.z,
+                    first.angular.x,
+                    first.angular.y
+                ),
+                (0.0, 0.0, 0.0, 0.0)
+            );
+            let last_send = Instant::now();
+            let zero = loop {
+                match twists.next().await {
+                    Some(Ok((t, _))) if t.linear.x == 0.0 && t.angular.z == 0.0 => {
+                        break Instant::now();
+                    }
+                    Some(Ok(_)) => continue, // duplicates of the command sent while matching
+                    other => panic!("twist stream: {other:?}"),
+                }
+            };
+            let after = zero.duration_since(last_send).as_secs_f64();
+            assert!(
+                (0.25..0.6).contains(&after),
+                "zero command {after:.3} s after the last command (expiry 0.3 s)"
+            );
+            eprintln!(
+                "first Twist after {:.0} ms; expiry stop after {:.0} ms",
+                last_send.duration_since(sent_at).as_secs_f64() * 1e3,
+                after * 1e3
+            );
+
+            robot.telemetry.publish_plan(&plan).expect("plan");
+            let paths = path_sub.async_stream();
+            futures::pin_mut!(paths);
+            let (path, _) = tokio::time::timeout(Duration::from_secs(5), paths.next())
+                .await
+                .expect("a Path within 5 s")
+                .expect("stream")
+                .expect("path");
+            assert_eq!(path.header.frame_id, "map");
+            assert_eq!(path.poses.len(), 3);
+            for (ps, w) in path.poses.iter().zip(&plan.map_from_waypoints) {
+                let q = pose2_from_pose(&ps.pose).expect("finite pose");
+                assert!((q.translation.vector - w.translation.vector).norm() < 1e-12);
+                assert!((heading(&q) - heading(w)).abs() < 1e-12);
+            }
+            assert_eq!(Stamp::from(path.header.stamp), now);
+        };
+        tokio::time::timeout(Duration::from_secs(30), checks)
+            .await
+            .expect("loopback checks within 30 s");
+        publisher.abort();
+        let counts = robot
+            .cameras
+            .first()
+            .map(|c| c.counters().snapshot())
+            .unwrap_or_default();
+        assert!(
+            counts.accepted >= 1 && counts.received >= counts.accepted,
+            "{counts:?}"
+        );
+    });
+}
+
+#[test]
+fn oversized_images_are_refused_and_twist_stamped_is_offered() {
+    if !in_private_netns("oversized_images_are_refused_and_twist_stamped_is_offered") {
+        return;
+    }
+    let rt = runtime();
+    rt.block_on(async {
+        let config = RosConfig {
+            max_image_bytes: 100_000, // the 230 KB rgb8 test image is over it
+            cmd_vel_kind: CmdVelKind::TwistStamped,
+            ..robot_config(212)
+        };
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        let mut robot = connect(&config, clock.clone()).expect("robot node");
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "sensor_sim".into(),
+            ..config.clone()
+        })
+        .expect("test node");
+        let pq = publisher_qos(10);
+        let image_pub = tester
+            .publisher::<Image>("/cam0/image_raw", Image::type_name(), &pq)
+            .unwrap();
+        let info_pub = tester
+            .publisher::<CameraInfo>("/cam0/camera_info", CameraInfo::type_name(), &pq)
+            .unwrap();
+        let sq = subscription_qos(SensorReliability::Reliable, 50);
+        let twist_sub = tester
+            .subscription::<TwistStamped>("/cmd_vel", TwistStamped::type_name(), &sq)
+            .unwrap();
+        let publisher = tokio::spawn(async move {
+            let mut k = 0u32;
+            loop {
+                let stamp = Stamp {
+                    nanos: 5_000_000_000 + k as i64,
+                };
+                let _ = info_pub.async_publish(test_info(stamp)).await;
+                let _ = image_pub.async_publish(test_image(k, stamp)).await;
+                k += 1;
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        });
+        let checks = async {
+            let cam = robot.cameras.first_mut().expect("one camera");
+            let counters = cam.counters();
+            for _ in 0..3 {
+                let r = cam.next_frame().await.expect("camera alive");
+                assert!(
+                    r.is_none(),
+                    "an image over max_image_bytes must not become a frame"
+                );
+            }
+            let c = counters.snapshot();
+            assert!(c.rejected >= 3 && c.accepted == 0, "{c:?}");
+
+            let twists = twist_sub.async_stream();
+            futures::pin_mut!(twists);
+            let t = loop {
+                let now = clock.now();
+                let cmd = VelocityCommand {
+                    stamp: now,
+                    expires_at: now.plus_secs(1.0),
+                    linear_mps: -0.1,
+                    angular_radps: 0.4,
+                };
+                robot.commands.send_velocity(&cmd).expect("send");
+                match tokio::time::timeout(Duration::from_millis(200), twists.next()).await {
+                    Ok(Some(Ok((t, _)))) => break (t, now),
+                    Ok(other) => panic!("twist stream: {other:?}"),
+                    Err(_) => continue,
+                }
+            };
+            let (msg, _) = t;
+            assert_eq!(msg.header.frame_id, "base_link");
+            assert_eq!((msg.twist.linear.x, msg.twist.angular.z), (-0.1, 0.4));
+            // A NaN command is never forwarded: the sink stops the robot and reports it.
+            let now = clock.now();
+            let bad = VelocityCommand {
+                stamp: now,
+                expires_at: now.plus_secs(1.0),
+                linear_mps: f64::NAN,
+                angular_radps: 0.0,
+            };
+            assert!(robot.commands.send_velocity(&bad).is_err());
+            loop {
+                match twists.next().await {
+                    Some(Ok((t, _))) if t.twist.linear.x == 0.0 && t.twist.angular.z == 0.0 => {
+                        break;
+                    }
+                    Some(Ok((t, _))) => {
+                        assert!(t.twist.linear.x.is_finite(), "NaN reached the wire")
+                    }
+                    other => panic!("twist stream: {other:?}"),
+                }
+            }
+        };
+        tokio::time::timeout(Duration::from_secs(30), checks)
+            .await
+            .expect("checks within 30 s");
+        publisher.abort();
+    });
+}
