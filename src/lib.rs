@@ -22,5 +22,6 @@ pub mod map;
 pub mod msgs;
 pub mod planning;
 pub mod ros;
+pub mod runlog;
 pub mod sensors;
 pub mod types;
