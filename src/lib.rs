@@ -24,4 +24,5 @@ pub mod planning;
 pub mod ros;
 pub mod runlog;
 pub mod sensors;
+pub mod stats;
 pub mod types;
