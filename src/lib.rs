@@ -21,6 +21,7 @@ pub mod lepd;
 pub mod map;
 pub mod msgs;
 pub mod planning;
+pub mod ros;
 pub mod runlog;
 pub mod sensors;
 pub mod stats;
