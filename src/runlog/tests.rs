@@ -451,3 +451,212 @@ fn a_writer_killed_with_sigkill_leaves_every_flushed_message() {
     }
     assert_eq!(data.metadata, metadata());
 }
+
+/// The Python interpreter that has `rosbags`, if any: `$BRULE_ROSBAGS_PYTHON`, the venv
+/// `target/rosbags-venv` (`python3 -m venv target/rosbags-venv && target/rosbags-venv/bin/pip
+/// install rosbags`), or `python3`.
+fn python_with_rosbags() -> Result<std::path::PathBuf, String> {
+    let mut candidates = Vec::new();
+    if let Ok(p) = std::env::var("BRULE_ROSBAGS_PYTHON") {
+        candidates.push(std::path::PathBuf::from(p));
+    }
+    candidates.push(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/rosbags-venv/bin/python"),
+    );
+    candidates.push("python3".into());
+    for c in &candidates {
+        let ok = Command::new(c)
+            .args(["-c", "import rosbags.highlevel"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        if ok {
+            return Ok(c.clone());
+        }
+    }
+    Err(format!("no python with `rosbags` among {candidates:?}"))
+}
+
+/// Python `rosbags` opens a run log as a bare MCAP and decodes every topic (ours included)
+/// from the embedded schemas, with the values we wrote.
+#[test]
+fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
+    let python = match python_with_rosbags() {
+        Ok(p) => p,
+        Err(reason) => {
+            println!("SKIPPED rosbags compatibility: {reason}");
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let mut log = RunLog::create_with(
+        &path,
+        &metadata(),
+        RunLogOptions {
+            log_images: true,
+            chunk_size_bytes: 4096,
+            ..RunLogOptions::default()
+        },
+    )
+    .unwrap();
+    for i in 0..30 {
+        log.log_odometry(&odo(i)).unwrap();
+    }
+    log.log_detection(&DetectionReport {
+        observation: RangeBearing {
+            stamp: ms(40),
+            camera: 4,
+            tag_id: 209,
+            range_m: 2.75,
+            bearing_rad: -0.5,
+            covariance: Matrix2::new(0.01, 0.0, 0.0, 0.0004),
+        },
+        masked: true,
+    })
+    .unwrap();
+    log.log_estimate(&EstimateReport {
+        stamp: ms(41),
+        map_from_robot: pose(1.0, 2.0, 0.3),
+        covariance_body: Matrix3::identity() * 0.5,
+        map_from_odom: pose(0.25, 0.0, 0.0),
+    })
+    .unwrap();
+    log.log_plan(
+        &PlanReport {
+            stamp: ms(42),
+            node_ids: vec![16, 0, 5],
+            map_from_waypoints: vec![
+                pose(0.0, 0.0, 0.0),
+                pose(1.0, 0.0, 0.0),
+                pose(2.0, 1.0, 0.5),
+            ],
+        },
+        Some(0.5),
+    )
+    .unwrap();
+    log.log_command(&VelocityCommand {
+        stamp: ms(43),
+        expires_at: ms(643),
+        linear_mps: 0.2,
+        angular_radps: -0.3,
+    })
+    .unwrap();
+    log.log_executor_state(&ExecutorStateRecord {
+        stamp: ms(44),
+        state: "turning".into(),
+        target_index: Some(1),
+        plan_node_count: 3,
+        distance_to_target_m: Some(1.0),
+        heading_error_rad: Some(0.2),
+        detail: String::new(),
+    })
+    .unwrap();
+    log.log_event(&WatchdogRecord {
+        stamp: ms(45),
+        source: "camera".into(),
+        kind: "stale".into(),
+        age_s: Some(1.5),
+        detail: "blackout".into(),
+    })
+    .unwrap();
+    log.log_health(&[HealthReport {
+        stamp: ms(46),
+        name: "executor".into(),
+        level: HealthLevel::Error,
+        message: "held".into(),
+    }])
+    .unwrap();
+    log.log_landmarks(
+        ms(47),
+        &[(206, Vector2::new(1.0, 2.0), Matrix2::identity())],
+    )
+    .unwrap();
+    log.log_ground_truth(ms(48), &pose(1.0, 2.0, 0.3)).unwrap();
+    log.log_image(&Frame::mono8(ms(49), 0, 4, 2, 4, vec![9, 8, 7, 6, 5, 4, 3, 2]).unwrap())
+        .unwrap();
+    let summary = log.close().unwrap();
+
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scripts/rosbags_dump.py");
+    let out = Command::new(&python)
+        .arg(&script)
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "rosbags failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(
+        lines.len() as u64,
+        summary.messages,
+        "rosbags saw every message"
+    );
+    let by_topic = |topic: &str| -> Vec<&serde_json::Value> {
+        lines
+            .iter()
+            .filter(|l| l["topic"] == topic)
+            .map(|l| &l["msg"])
+            .collect()
+    };
+    let odom = by_topic(topics::ODOMETRY);
+    assert_eq!(odom.len(), 30);
+    assert_eq!(odom[7]["pose"]["pose"]["position"]["x"], 0.07);
+    assert_eq!(odom[7]["pose"]["covariance"][35], 0.003);
+    assert_eq!(odom[7]["child_frame_id"], "base_link");
+    assert_eq!(odom[7]["header"]["stamp"]["nanosec"], 7_000_000);
+    let det = by_topic(topics::DETECTIONS)[0];
+    assert_eq!(det["tag_id"], 209);
+    assert_eq!(det["camera_index"], 4);
+    assert_eq!(det["range_m"], 2.75);
+    assert_eq!(det["masked"], true);
+    assert_eq!(det["covariance"][3], 0.0004);
+    let est = by_topic(topics::ESTIMATE)[0];
+    assert_eq!(est["pose"]["covariance"][0], 0.5);
+    assert_eq!(est["header"]["frame_id"], "map");
+    assert_eq!(
+        by_topic(topics::TF)[0]["transforms"][0]["transform"]["translation"]["x"],
+        0.25
+    );
+    assert_eq!(
+        by_topic(topics::PLAN_PATH)[0]["poses"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    let info = by_topic(topics::PLAN_INFO)[0];
+    assert_eq!(info["node_ids"], serde_json::json!([16, 0, 5]));
+    assert_eq!(info["waypoints"][2]["y"], 1.0);
+    assert_eq!(info["planner"], "brule");
+    assert_eq!(by_topic(topics::COMMAND)[0]["twist"]["angular"]["z"], -0.3);
+    assert_eq!(by_topic(topics::EXECUTOR)[0]["state"], "turning");
+    assert_eq!(by_topic(topics::EXECUTOR)[0]["target_index"], 1);
+    assert_eq!(by_topic(topics::WATCHDOG)[0]["age_s"], 1.5);
+    assert_eq!(by_topic(topics::DIAGNOSTICS)[0]["status"][0]["level"], 2);
+    assert_eq!(
+        by_topic(topics::LANDMARKS)[0]["tag_ids"],
+        serde_json::json!([206])
+    );
+    assert_eq!(
+        by_topic(topics::GROUND_TRUTH)[0]["pose"]["position"]["y"],
+        2.0
+    );
+    let img = by_topic("/camera0/image_raw")[0];
+    assert_eq!(img["data"], serde_json::json!([9, 8, 7, 6, 5, 4, 3, 2]));
+    assert_eq!(img["encoding"], "mono8");
+    let meta: RunMetadata =
+        serde_json::from_str(by_topic(topics::RUN_METADATA)[0]["data"].as_str().unwrap()).unwrap();
+    assert_eq!(meta, metadata());
+    let types: std::collections::BTreeSet<&str> =
+        lines.iter().map(|l| l["type"].as_str().unwrap()).collect();
+    assert!(types.contains("brule_msgs/msg/TagDetection"), "{types:?}");
+}
