@@ -1,0 +1,405 @@
+//! SVG plots of an analysis (plotters, SVG backend, text in the embedded DejaVu Sans so no
+//! system font is needed):
+//! - `trajectories.svg`: each run's reference trajectory over the map, coloured by planner,
+//!   the plans dashed, landmarks marked present (filled) or absent in some run (hollow, red);
+//! - `cross_track.svg`: cross-track error against arc length, one panel per planner, every run
+//!   thin, the mean across runs bold and the mean +- 2 sigma band shaded;
+//! - `goal_error.svg`: box plots of the goal error per planner (box = quartiles, whiskers =
+//!   the extreme values within 1.5 IQR, every run a dot).
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+
+use super::stats::percentile_sorted;
+use super::{AnalysisError, PlannerSummary, RunAnalysis};
+use crate::runlog::LandmarkInfo;
+
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+/// Registers the embedded font as `sans-serif` (once per process).
+pub fn register_font() {
+    REGISTER.call_once(|| {
+        // The font is a known-good file embedded at compile time; a failure would only lose
+        // text, so it is logged rather than propagated.
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            tracing::error!("embedded DejaVuSans.ttf was rejected by plotters: plots lack text");
+        }
+    });
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+];
+
+fn color(i: usize) -> RGBColor {
+    PALETTE.get(i % PALETTE.len()).copied().unwrap_or(BLACK)
+}
+
+fn plot_err(path: &Path, e: impl std::fmt::Display) -> AnalysisError {
+    AnalysisError::Output {
+        path: path.to_path_buf(),
+        message: format!("plotting: {e}"),
+    }
+}
+
+fn planner_index(planners: &[PlannerSummary], name: &str) -> usize {
+    planners.iter().position(|p| p.planner == name).unwrap_or(0)
+}
+
+fn padded(lo: f64, hi: f64, frac: f64, min_span: f64) -> (f64, f64) {
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() && lo <= hi {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    };
+    let span = (hi - lo).max(min_span);
+    let mid = 0.5 * (lo + hi);
+    (mid - span * (0.5 + frac), mid + span * (0.5 + frac))
+}
+
+/// Writes the three plots; returns their paths.
+pub fn write_plots(
+    out_dir: &Path,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    landmarks: &[LandmarkInfo],
+) -> Result<Vec<PathBuf>, AnalysisError> {
+    register_font();
+    let a = out_dir.join("trajectories.svg");
+    trajectories(&a, runs, planners, landmarks)?;
+    let b = out_dir.join("cross_track.svg");
+    cross_track(&b, runs, planners)?;
+    let c = out_dir.join("goal_error.svg");
+    goal_error(&c, planners)?;
+    Ok(vec![a, b, c])
+}
+
+/// Landmark presence over all runs: present in every run, absent in every run, or mixed.
+fn landmark_style(l: &LandmarkInfo, runs: &[RunAnalysis]) -> (bool, bool) {
+    let absent_somewhere = runs.iter().any(|r| r.absent_tag_ids.contains(&l.tag_id)) || !l.present;
+    let present_somewhere = runs.iter().any(|r| r.present_tag_ids.contains(&l.tag_id)) || l.present;
+    (present_somewhere, absent_somewhere)
+}
+
+fn trajectories(
+    path: &Path,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    landmarks: &[LandmarkInfo],
+) -> Result<(), AnalysisError> {
+    let xs = runs
+        .iter()
+        .flat_map(|r| {
+            r.reference_trajectory
+                .iter()
+                .map(|p| p.map_from_robot.translation.vector.x)
+                .chain(r.plan_xy_m.iter().map(|p| p[0]))
+        })
+        .chain(landmarks.iter().map(|l| l.x_m));
+    let ys = runs
+        .iter()
+        .flat_map(|r| {
+            r.reference_trajectory
+                .iter()
+                .map(|p| p.map_from_robot.translation.vector.y)
+                .chain(r.plan_xy_m.iter().map(|p| p[1]))
+        })
+        .chain(landmarks.iter().map(|l| l.y_m));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let (x0, x1) = padded(x0, x1, 0.05, 2.0);
+    let (y0, y1) = padded(y0, y1, 0.05, 2.0);
+    // Equal axis scales: 1000 px for the larger span.
+    let scale = 1000.0 / (x1 - x0).max(y1 - y0);
+    let w = ((x1 - x0) * scale) as u32 + 120;
+    let h = ((y1 - y0) * scale) as u32 + 100;
+    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Trajectories (reference = offline re-estimate)",
+            ("sans-serif", 22),
+        )
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let mut labelled: Vec<String> = Vec::new();
+    for r in runs {
+        let c = color(planner_index(planners, &r.planner));
+        let plan: Vec<(f64, f64)> = r.plan_xy_m.iter().map(|p| (p[0], p[1])).collect();
+        chart
+            .draw_series(DashedLineSeries::new(
+                plan,
+                6,
+                4,
+                c.mix(0.6).stroke_width(1),
+            ))
+            .map_err(|e| plot_err(path, e))?;
+        let traj: Vec<(f64, f64)> = r
+            .reference_trajectory
+            .iter()
+            .map(|p| {
+                let t = p.map_from_robot.translation.vector;
+                (t.x, t.y)
+            })
+            .collect();
+        let series = chart
+            .draw_series(LineSeries::new(traj, c.mix(0.8).stroke_width(2)))
+            .map_err(|e| plot_err(path, e))?;
+        if !labelled.contains(&r.planner) {
+            labelled.push(r.planner.clone());
+            series.label(r.planner.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+            });
+        }
+        let g = (r.goal_xy_m[0], r.goal_xy_m[1]);
+        chart
+            .draw_series(std::iter::once(Cross::new(g, 8, BLACK.stroke_width(2))))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    for l in landmarks {
+        let (present, absent) = landmark_style(l, runs);
+        let p = (l.x_m, l.y_m);
+        let style = if absent {
+            RED.stroke_width(2)
+        } else {
+            GREEN.mix(0.8).filled()
+        };
+        chart
+            .draw_series(std::iter::once(Circle::new(p, 6, style)))
+            .map_err(|e| plot_err(path, e))?;
+        let label = match (present, absent) {
+            (true, true) => format!("{} (present in some runs)", l.tag_id),
+            (false, true) => format!("{} (absent)", l.tag_id),
+            _ => l.tag_id.to_string(),
+        };
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label,
+                (l.x_m + 0.15, l.y_m + 0.15),
+                ("sans-serif", 12),
+            )))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))
+}
+
+fn cross_track(
+    path: &Path,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+) -> Result<(), AnalysisError> {
+    let panels = planners.len().max(1);
+    let root = SVGBackend::new(path, (1000, 320 * panels as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let areas = root.split_evenly((panels, 1));
+    let all: Vec<f64> = runs
+        .iter()
+        .flat_map(|r| r.cross_track_m.iter().copied())
+        .chain(planners.iter().flat_map(|p| {
+            p.band_mean_m
+                .iter()
+                .zip(&p.band_std_m)
+                .flat_map(|(m, s)| [m + 2.0 * s, m - 2.0 * s])
+        }))
+        .filter(|v| v.is_finite())
+        .collect();
+    let ymax = all.iter().fold(0.1f64, |a, v| a.max(v.abs())) * 1.1;
+    for (i, (p, area)) in planners.iter().zip(areas.iter()).enumerate() {
+        let c = color(i);
+        let smax = runs
+            .iter()
+            .filter(|r| r.planner == p.planner)
+            .flat_map(|r| r.sample_arc_length_m.last().copied())
+            .fold(1.0f64, f64::max);
+        let mut chart = ChartBuilder::on(area)
+            .caption(
+                format!(
+                    "{}: cross-track error (mean ± 2σ over {} runs; + = left of path)",
+                    p.planner, p.runs
+                ),
+                ("sans-serif", 18),
+            )
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(55)
+            .build_cartesian_2d(0.0..smax, -ymax..ymax)
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("distance along path (m)")
+            .y_desc("cross-track (m)")
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        let band: Vec<(f64, f64)> = p
+            .band_arc_length_m
+            .iter()
+            .zip(p.band_mean_m.iter().zip(&p.band_std_m))
+            .map(|(s, (m, sd))| (*s, m + 2.0 * sd))
+            .chain(
+                p.band_arc_length_m
+                    .iter()
+                    .zip(p.band_mean_m.iter().zip(&p.band_std_m))
+                    .rev()
+                    .map(|(s, (m, sd))| (*s, m - 2.0 * sd)),
+            )
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, c.mix(0.2).filled())))
+            .map_err(|e| plot_err(path, e))?;
+        for r in runs.iter().filter(|r| r.planner == p.planner) {
+            chart
+                .draw_series(LineSeries::new(
+                    r.sample_arc_length_m
+                        .iter()
+                        .copied()
+                        .zip(r.cross_track_m.iter().copied()),
+                    c.mix(0.45).stroke_width(1),
+                ))
+                .map_err(|e| plot_err(path, e))?;
+        }
+        chart
+            .draw_series(LineSeries::new(
+                p.band_arc_length_m
+                    .iter()
+                    .copied()
+                    .zip(p.band_mean_m.iter().copied()),
+                c.stroke_width(3),
+            ))
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(LineSeries::new([(0.0, 0.0), (smax, 0.0)], BLACK.mix(0.5)))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}
+
+/// Quartiles and whiskers of a sample (Tukey: whiskers at the extreme data within 1.5 IQR).
+pub fn box_stats(values: &[f64]) -> Option<[f64; 5]> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let q1 = percentile_sorted(&v, 0.25);
+    let q2 = percentile_sorted(&v, 0.5);
+    let q3 = percentile_sorted(&v, 0.75);
+    let iqr = q3 - q1;
+    let lo = v
+        .iter()
+        .copied()
+        .find(|x| *x >= q1 - 1.5 * iqr)
+        .unwrap_or(q1);
+    let hi = v
+        .iter()
+        .rev()
+        .copied()
+        .find(|x| *x <= q3 + 1.5 * iqr)
+        .unwrap_or(q3);
+    Some([lo, q1, q2, q3, hi])
+}
+
+fn goal_error(path: &Path, planners: &[PlannerSummary]) -> Result<(), AnalysisError> {
+    let n = planners.len().max(1);
+    let root = SVGBackend::new(path, (220 * n as u32 + 200, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let ymax = planners
+        .iter()
+        .flat_map(|p| p.goal_errors_m.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(0.1f64, f64::max)
+        * 1.15;
+    let names: Vec<String> = planners.iter().map(|p| p.planner.clone()).collect();
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Goal error per planner", ("sans-serif", 22))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5..(n as f64 - 0.5), 0.0..ymax)
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                names.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("|final position - goal| (m)")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    for (i, p) in planners.iter().enumerate() {
+        let c = color(i);
+        let x = i as f64;
+        let Some([lo, q1, q2, q3, hi]) = box_stats(&p.goal_errors_m) else {
+            continue;
+        };
+        let hw = 0.25;
+        chart
+            .draw_series([
+                Rectangle::new([(x - hw, q1), (x + hw, q3)], c.mix(0.3).filled()),
+                Rectangle::new([(x - hw, q1), (x + hw, q3)], c.stroke_width(2)),
+            ])
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series([
+                PathElement::new(vec![(x - hw, q2), (x + hw, q2)], c.stroke_width(3)),
+                PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(1)),
+                PathElement::new(vec![(x, q1), (x, lo)], c.stroke_width(1)),
+                PathElement::new(
+                    vec![(x - hw / 2.0, hi), (x + hw / 2.0, hi)],
+                    c.stroke_width(1),
+                ),
+                PathElement::new(
+                    vec![(x - hw / 2.0, lo), (x + hw / 2.0, lo)],
+                    c.stroke_width(1),
+                ),
+            ])
+            .map_err(|e| plot_err(path, e))?;
+        chart
+            .draw_series(p.goal_errors_m.iter().enumerate().map(|(k, v)| {
+                Circle::new(
+                    (
+                        x - 0.1 + 0.2 * (k as f64 + 0.5) / p.goal_errors_m.len() as f64,
+                        *v,
+                    ),
+                    4,
+                    BLACK.filled(),
+                )
+            }))
+            .map_err(|e| plot_err(path, e))?;
+    }
+    root.present().map_err(|e| plot_err(path, e))
+}

@@ -1,0 +1,423 @@
+//! Writing the analysis: Markdown and CSV tables, JSON with the raw arrays and stamps, TUM
+//! trajectories, and the plots (through [`super::plots`]).
+//!
+//! Layout of the output directory:
+//! - `summary.md`: per-planner and per-run tables (cross-track mean, std, RMSE, max, p95; goal
+//!   error; time), the table the paper reports.
+//! - `runs.csv`, `planners.csv`: the same numbers, one row per run / planner.
+//! - `analysis.json`: every run's raw arrays (arc length, cross-track error, sample positions)
+//!   and trajectories with stamps, plus the planner aggregates and their bands.
+//! - `tum/<run>.online.tum`, `tum/<run>.reference.tum`, `tum/<run>.truth.tum` (when logged):
+//!   `timestamp tx ty tz qx qy qz qw`, seconds and metres, for `evo_ape tum a.tum b.tum`.
+//! - `trajectories.svg`, `cross_track.svg`, `goal_error.svg`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::{AnalysisError, PlannerSummary, RunAnalysis, TrajectoryPoint};
+use crate::runlog::LandmarkInfo;
+
+/// What [`write_report`] wrote.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReportFiles {
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+}
+
+fn out_err(path: &Path, e: impl std::fmt::Display) -> AnalysisError {
+    AnalysisError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+fn write_file(path: &Path, text: &str, files: &mut ReportFiles) -> Result<(), AnalysisError> {
+    std::fs::write(path, text).map_err(|e| out_err(path, e))?;
+    files.files.push(path.to_path_buf());
+    Ok(())
+}
+
+/// A file-name-safe form of a run id.
+pub fn file_stem(run_id: &str) -> String {
+    let s: String = run_id
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() { "run".into() } else { s }
+}
+
+/// TUM trajectory text: one line `t x y z qx qy qz qw` per pose (z = 0, yaw-only quaternion).
+pub fn tum_text(trajectory: &[TrajectoryPoint]) -> String {
+    let mut out = String::with_capacity(trajectory.len() * 80);
+    for p in trajectory {
+        let t = p.map_from_robot.translation.vector;
+        let half = p.map_from_robot.rotation.angle() * 0.5;
+        let _ = writeln!(
+            out,
+            "{:.9} {:.6} {:.6} 0 0 0 {:.9} {:.9}",
+            p.stamp.as_secs_f64(),
+            t.x,
+            t.y,
+            half.sin(),
+            half.cos()
+        );
+    }
+    out
+}
+
+fn cm(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.1}", x * 100.0)
+    } else {
+        "-".into()
+    }
+}
+
+fn opt_cm(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".into(), cm)
+}
+
+/// The Markdown summary (centimetres, like the paper).
+pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "## Per planner\n");
+    let _ = writeln!(
+        s,
+        "| planner | runs | goal error mean ± std (cm) | true goal error mean ± std (cm) | cross-track mean (cm) | std | RMSE | max abs | p95 abs | time (s) |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
+    for p in planners {
+        let ct = p.cross_track.unwrap_or_default();
+        let truth = match (p.goal_error_true_mean_m, p.goal_error_true_std_m) {
+            (Some(m), Some(sd)) => format!("{} ± {}", cm(m), cm(sd)),
+            _ => "-".into(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} ± {} | {} | {} | {} | {} | {} | {} | {:.1} |",
+            p.planner,
+            p.runs,
+            cm(p.goal_error_mean_m),
+            cm(p.goal_error_std_m),
+            truth,
+            cm(ct.mean),
+            cm(ct.std),
+            cm(ct.rmse),
+            cm(ct.max_abs),
+            cm(ct.p95_abs),
+            p.duration_mean_s
+        );
+    }
+    let _ = writeln!(s, "\n## Per run\n");
+    let _ = writeln!(
+        s,
+        "| run | planner | world | samples | cross-track mean (cm) | std | RMSE | max abs | p95 abs | goal error (cm) | true goal error (cm) | online goal error (cm) | time (s) | detections (masked / used offline) | NEES online vs ref | final state |"
+    );
+    let _ = writeln!(
+        s,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for r in runs {
+        let c = &r.cross_track;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} ({} / {}) | {} | {}{} |",
+            r.run_id,
+            r.planner,
+            r.presence_label(),
+            c.n,
+            cm(c.mean),
+            cm(c.std),
+            cm(c.rmse),
+            cm(c.max_abs),
+            cm(c.p95_abs),
+            cm(r.goal_error_m),
+            opt_cm(r.goal_error_true_m),
+            opt_cm(r.goal_error_online_m),
+            r.duration_s,
+            r.detections,
+            r.detections_masked,
+            r.detections_used_offline,
+            r.nees_online_vs_reference
+                .map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+            r.final_state.as_deref().unwrap_or("-"),
+            if r.truncated.is_some() {
+                " (log truncated)"
+            } else {
+                ""
+            },
+        );
+    }
+    s
+}
+
+fn csv_err(path: &Path, e: csv::Error) -> AnalysisError {
+    out_err(path, e)
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map_or_else(String::new, |v| format!("{v}"))
+}
+
+fn write_runs_csv(path: &Path, runs: &[RunAnalysis]) -> Result<(), AnalysisError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| csv_err(path, e))?;
+    w.write_record([
+        "run_id",
+        "planner",
+        "present_tag_ids",
+        "absent_tag_ids",
+        "samples",
+        "cross_track_mean_m",
+        "cross_track_std_m",
+        "cross_track_rmse_m",
+        "cross_track_max_abs_m",
+        "cross_track_p95_abs_m",
+        "goal_error_m",
+        "goal_error_true_m",
+        "goal_error_online_m",
+        "duration_s",
+        "detections",
+        "detections_masked",
+        "detections_used_offline",
+        "nees_online_vs_reference",
+        "nees_online_vs_truth",
+        "final_state",
+        "truncated",
+        "log_path",
+    ])
+    .map_err(|e| csv_err(path, e))?;
+    let ids = |v: &[u32]| {
+        v.iter()
+            .map(|i| i.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for r in runs {
+        let c = &r.cross_track;
+        w.write_record([
+            r.run_id.clone(),
+            r.planner.clone(),
+            ids(&r.present_tag_ids),
+            ids(&r.absent_tag_ids),
+            c.n.to_string(),
+            c.mean.to_string(),
+            c.std.to_string(),
+            c.rmse.to_string(),
+            c.max_abs.to_string(),
+            c.p95_abs.to_string(),
+            r.goal_error_m.to_string(),
+            opt(r.goal_error_true_m),
+            opt(r.goal_error_online_m),
+            r.duration_s.to_string(),
+            r.detections.to_string(),
+            r.detections_masked.to_string(),
+            r.detections_used_offline.to_string(),
+            opt(r.nees_online_vs_reference),
+            opt(r.nees_online_vs_truth),
+            r.final_state.clone().unwrap_or_default(),
+            r.truncated.clone().unwrap_or_default(),
+            r.log_path.display().to_string(),
+        ])
+        .map_err(|e| csv_err(path, e))?;
+    }
+    w.flush().map_err(|e| out_err(path, e))
+}
+
+fn write_planners_csv(path: &Path, planners: &[PlannerSummary]) -> Result<(), AnalysisError> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| csv_err(path, e))?;
+    w.write_record([
+        "planner",
+        "runs",
+        "goal_error_mean_m",
+        "goal_error_std_m",
+        "goal_error_true_mean_m",
+        "goal_error_true_std_m",
+        "cross_track_mean_m",
+        "cross_track_std_m",
+        "cross_track_rmse_m",
+        "cross_track_max_abs_m",
+        "cross_track_p95_abs_m",
+        "duration_mean_s",
+    ])
+    .map_err(|e| csv_err(path, e))?;
+    for p in planners {
+        let c = p.cross_track.unwrap_or_default();
+        w.write_record([
+            p.planner.clone(),
+            p.runs.to_string(),
+            p.goal_error_mean_m.to_string(),
+            p.goal_error_std_m.to_string(),
+            opt(p.goal_error_true_mean_m),
+            opt(p.goal_error_true_std_m),
+            c.mean.to_string(),
+            c.std.to_string(),
+            c.rmse.to_string(),
+            c.max_abs.to_string(),
+            c.p95_abs.to_string(),
+            p.duration_mean_s.to_string(),
+        ])
+        .map_err(|e| csv_err(path, e))?;
+    }
+    w.flush().map_err(|e| out_err(path, e))
+}
+
+/// A trajectory as parallel arrays, for JSON.
+#[derive(Serialize)]
+struct TrajectoryJson {
+    stamp_s: Vec<f64>,
+    x_m: Vec<f64>,
+    y_m: Vec<f64>,
+    theta_rad: Vec<f64>,
+}
+
+impl TrajectoryJson {
+    fn of(t: &[TrajectoryPoint]) -> Self {
+        Self {
+            stamp_s: t.iter().map(|p| p.stamp.as_secs_f64()).collect(),
+            x_m: t
+                .iter()
+                .map(|p| p.map_from_robot.translation.vector.x)
+                .collect(),
+            y_m: t
+                .iter()
+                .map(|p| p.map_from_robot.translation.vector.y)
+                .collect(),
+            theta_rad: t
+                .iter()
+                .map(|p| p.map_from_robot.rotation.angle())
+                .collect(),
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct RunJson<'a> {
+    run_id: &'a str,
+    planner: &'a str,
+    log_path: String,
+    present_tag_ids: &'a [u32],
+    absent_tag_ids: &'a [u32],
+    plan_node_ids: &'a [usize],
+    plan_xy_m: &'a [[f64; 2]],
+    reference: super::ReferenceKind,
+    sample_arc_length_m: &'a [f64],
+    sample_xy_m: &'a [[f64; 2]],
+    cross_track_m: &'a [f64],
+    cross_track: &'a super::stats::ErrorStats,
+    cross_track_true_m: Option<&'a [f64]>,
+    goal_xy_m: [f64; 2],
+    goal_error_m: f64,
+    goal_error_true_m: Option<f64>,
+    goal_error_online_m: Option<f64>,
+    duration_s: f64,
+    nees_online_vs_reference: Option<f64>,
+    nees_online_vs_truth: Option<f64>,
+    truncated: &'a Option<String>,
+    online: TrajectoryJson,
+    reference_trajectory: TrajectoryJson,
+    ground_truth: TrajectoryJson,
+}
+
+#[derive(Serialize)]
+struct AnalysisJson<'a> {
+    crate_version: &'static str,
+    convention: &'static str,
+    runs: Vec<RunJson<'a>>,
+    planners: &'a [PlannerSummary],
+}
+
+/// JSON with every run's raw arrays and trajectories, and the planner aggregates.
+pub fn json(
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+) -> Result<String, serde_json::Error> {
+    let doc = AnalysisJson {
+        crate_version: env!("CARGO_PKG_VERSION"),
+        convention: "metres, seconds, radians, map frame; cross-track error positive = robot left of the nominal path (Nav2)",
+        runs: runs
+            .iter()
+            .map(|r| RunJson {
+                run_id: &r.run_id,
+                planner: &r.planner,
+                log_path: r.log_path.display().to_string(),
+                present_tag_ids: &r.present_tag_ids,
+                absent_tag_ids: &r.absent_tag_ids,
+                plan_node_ids: &r.plan_node_ids,
+                plan_xy_m: &r.plan_xy_m,
+                reference: r.reference,
+                sample_arc_length_m: &r.sample_arc_length_m,
+                sample_xy_m: &r.sample_xy_m,
+                cross_track_m: &r.cross_track_m,
+                cross_track: &r.cross_track,
+                cross_track_true_m: r.cross_track_true_m.as_deref(),
+                goal_xy_m: r.goal_xy_m,
+                goal_error_m: r.goal_error_m,
+                goal_error_true_m: r.goal_error_true_m,
+                goal_error_online_m: r.goal_error_online_m,
+                duration_s: r.duration_s,
+                nees_online_vs_reference: r.nees_online_vs_reference,
+                nees_online_vs_truth: r.nees_online_vs_truth,
+                truncated: &r.truncated,
+                online: TrajectoryJson::of(&r.online),
+                reference_trajectory: TrajectoryJson::of(&r.reference_trajectory),
+                ground_truth: TrajectoryJson::of(&r.ground_truth),
+            })
+            .collect(),
+        planners,
+    };
+    serde_json::to_string_pretty(&doc)
+}
+
+/// Writes every output into `out_dir` (created if needed). `landmarks` are drawn on the
+/// trajectory plot (from the first run's metadata).
+pub fn write_report(
+    out_dir: &Path,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    landmarks: &[LandmarkInfo],
+) -> Result<ReportFiles, AnalysisError> {
+    let mut files = ReportFiles::default();
+    std::fs::create_dir_all(out_dir).map_err(|e| out_err(out_dir, e))?;
+    let md = format!(
+        "# Run analysis\n\nCross-track error of the reference trajectory (the estimator re-run offline with every detection) against the nominal path sampled every metre; positive = robot left of the path. Goal error = |final reference position - goal node|.\n\n{}",
+        markdown(runs, planners)
+    );
+    write_file(&out_dir.join("summary.md"), &md, &mut files)?;
+    let p = out_dir.join("runs.csv");
+    write_runs_csv(&p, runs)?;
+    files.files.push(p);
+    let p = out_dir.join("planners.csv");
+    write_planners_csv(&p, planners)?;
+    files.files.push(p);
+    let p = out_dir.join("analysis.json");
+    let text = json(runs, planners).map_err(|e| out_err(&p, e))?;
+    write_file(&p, &text, &mut files)?;
+    let tum_dir = out_dir.join("tum");
+    std::fs::create_dir_all(&tum_dir).map_err(|e| out_err(&tum_dir, e))?;
+    for r in runs {
+        let stem = file_stem(&r.run_id);
+        for (suffix, t) in [
+            ("online", &r.online),
+            ("reference", &r.reference_trajectory),
+            ("truth", &r.ground_truth),
+        ] {
+            if t.is_empty() {
+                continue;
+            }
+            let p = tum_dir.join(format!("{stem}.{suffix}.tum"));
+            write_file(&p, &tum_text(t), &mut files)?;
+        }
+    }
+    for p in super::plots::write_plots(out_dir, runs, planners, landmarks)? {
+        files.files.push(p);
+    }
+    Ok(files)
+}
