@@ -1,1 +1,67 @@
-fn main() {}
+//! Build script: generates Rust bindings for the few libapriltag items brule uses and links the
+//! library (Debian's `libapriltag-dev`, found through pkg-config as `apriltag`).
+//!
+//! Facts this relies on (measured on Debian 12, libapriltag 3.3; see toolchain notes):
+//! - `apriltag.pc` links only `-lapriltag`; `image_u8_destroy` (needed to free the image that
+//!   `apriltag_to_image` returns) lives in `libapriltag-utils`, so that is linked explicitly.
+//! - `zarray_get`/`zarray_size`/`apriltag_detector_add_family` are `static inline`; bindgen emits
+//!   nothing for them and the Rust side reads the structs directly instead.
+//! - `matd_destroy` is not exported; nothing here needs it (homographies are copied out and
+//!   freed by `apriltag_detections_destroy`).
+
+use std::env;
+use std::path::PathBuf;
+
+const HEADER: &str = "src/perception/apriltag_wrapper.h";
+
+fn main() {
+    println!("cargo:rerun-if-changed={HEADER}");
+    println!("cargo:rerun-if-changed=build.rs");
+
+    let lib = match pkg_config::Config::new()
+        .atleast_version("3.1")
+        .probe("apriltag")
+    {
+        Ok(lib) => lib,
+        Err(e) => {
+            eprintln!(
+                "libapriltag not found through pkg-config ({e}); install it with \
+                 `apt-get install libapriltag-dev`"
+            );
+            std::process::exit(1);
+        }
+    };
+    // image_u8_* live in libapriltag-utils, which apriltag.pc does not list.
+    println!("cargo:rustc-link-lib=apriltag-utils");
+
+    let mut builder = bindgen::Builder::default()
+        .header(HEADER)
+        .allowlist_function(
+            "apriltag_detector_(create|destroy|add_family_bits|detect)|apriltag_detections_destroy\
+             |apriltag_to_image|image_u8_destroy\
+             |tag(16h5|25h9|36h11|Circle21h7|Standard41h12|Standard52h13)_(create|destroy)",
+        )
+        .allowlist_type("(apriltag_detector|apriltag_detection|apriltag_family|image_u8|zarray)(_t)?|matd_t|pthread_mutex_t")
+        // Internal bookkeeping the Rust side never touches: keep them opaque.
+        .opaque_type("workerpool|timeprofile|pthread_mutex_t")
+        .derive_default(false)
+        .derive_debug(false)
+        .layout_tests(false)
+        .generate_comments(false)
+        .parse_callbacks(Box::new(bindgen::CargoCallbacks::new()));
+    for path in &lib.include_paths {
+        builder = builder.clang_arg(format!("-I{}", path.display()));
+    }
+    let bindings = match builder.generate() {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("bindgen failed on {HEADER}: {e}");
+            std::process::exit(1);
+        }
+    };
+    let out = PathBuf::from(env::var("OUT_DIR").unwrap_or_else(|_| ".".into()));
+    if let Err(e) = bindings.write_to_file(out.join("apriltag_bindings.rs")) {
+        eprintln!("cannot write the apriltag bindings: {e}");
+        std::process::exit(1);
+    }
+}

@@ -15,5 +15,6 @@ pub mod cli;
 pub mod config;
 pub mod geometry;
 pub mod lepd;
+pub mod perception;
 pub mod planning;
 pub mod types;

@@ -1,0 +1,776 @@
+//! Calibration and rig files.
+//!
+//! - Camera calibrations in the ROS `camera_calibration_parsers` YAML (what ROS calibration
+//!   tools write and `camera_info` carries: `image_width`, `image_height`, `camera_name`,
+//!   `camera_matrix`, `distortion_model`, `distortion_coefficients`, `rectification_matrix`,
+//!   `projection_matrix`), or in OpenCV `FileStorage` YAML (`%YAML:1.0`, `!!opencv-matrix`,
+//!   keys `image_width`, `image_height`, `camera_matrix`, `distortion_coefficients`, optional
+//!   `distortion_model`), read with OpenCV itself.
+//! - Rig files (brule's own): the cameras with their calibration file and mounting, the tag
+//!   sizes and the measurement noise model. See `calib/spot-rig.yaml` for a documented example.
+//!
+//! The intrinsics K and distortion D apply to the raw (distorted) image, which is what the
+//! detector should see; `rectification_matrix` and `projection_matrix` are checked but not
+//! used. For an already rectified image, give a calibration with zero distortion.
+//!
+//! Every error names the file and the key ([`ConfigError`]).
+
+use std::path::{Path, PathBuf};
+
+use opencv::core::{FileNode, FileStorage, FileStorage_READ, Mat};
+use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::camera::{CameraModel, Distortion};
+use super::pose::MeasurementNoise;
+use super::rig::{CameraRig, RigCamera, mount_from_xyz_rpy};
+use super::tags::TagSizes;
+use crate::config::{ConfigError, load_yaml, parse_yaml, require_finite};
+
+/// Calibration errors are configuration errors: they name the file and the key.
+pub type CalibError = ConfigError;
+
+/// A matrix as ROS writes it: `{rows, cols, data}` in row-major order.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RosMatrix {
+    /// Number of rows.
+    pub rows: usize,
+    /// Number of columns.
+    pub cols: usize,
+    /// Row-major values.
+    pub data: Vec<f64>,
+}
+
+/// The ROS camera calibration YAML.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RosCalibration {
+    /// Image width, pixels.
+    pub image_width: u32,
+    /// Image height, pixels.
+    pub image_height: u32,
+    /// Camera name.
+    #[serde(default)]
+    pub camera_name: Option<String>,
+    /// K, 3x3.
+    pub camera_matrix: RosMatrix,
+    /// `plumb_bob`, `rational_polynomial` or `equidistant`.
+    pub distortion_model: String,
+    /// D, 1xN (5, 8 or 4 values for the three models).
+    pub distortion_coefficients: RosMatrix,
+    /// R, 3x3 (stereo rectification; checked, not used).
+    #[serde(default)]
+    pub rectification_matrix: Option<RosMatrix>,
+    /// P, 3x4 (checked, not used).
+    #[serde(default)]
+    pub projection_matrix: Option<RosMatrix>,
+}
+
+fn check_matrix(
+    file: &Path,
+    key: &str,
+    m: &RosMatrix,
+    rows: usize,
+    cols: usize,
+) -> Result<(), ConfigError> {
+    if m.rows != rows || m.cols != cols || m.data.len() != rows * cols {
+        return Err(ConfigError::invalid(
+            file,
+            key,
+            format!(
+                "expected a {rows}x{cols} matrix with {} values, got rows: {}, cols: {} and {} values",
+                rows * cols,
+                m.rows,
+                m.cols,
+                m.data.len()
+            ),
+        ));
+    }
+    for (i, v) in m.data.iter().enumerate() {
+        require_finite(file, &format!("{key}.data[{i}]"), *v)?;
+    }
+    Ok(())
+}
+
+/// Builds the distortion of `model` from `coeffs`, naming `model_key`/`coeffs_key` on error.
+fn distortion_from(
+    file: &Path,
+    model_key: &str,
+    model: &str,
+    coeffs_key: &str,
+    coeffs: &[f64],
+) -> Result<Distortion, ConfigError> {
+    let wrong = |expected: &str| {
+        ConfigError::invalid(
+            file,
+            coeffs_key,
+            format!(
+                "distortion model `{model}` needs {expected} coefficients, got {}",
+                coeffs.len()
+            ),
+        )
+    };
+    for (i, v) in coeffs.iter().enumerate() {
+        require_finite(file, &format!("{coeffs_key}[{i}]"), *v)?;
+    }
+    match model {
+        "plumb_bob" | "radtan" => match coeffs {
+            [k1, k2, p1, p2] => Ok(Distortion::PlumbBob([*k1, *k2, *p1, *p2, 0.0])),
+            [k1, k2, p1, p2, k3] => Ok(Distortion::PlumbBob([*k1, *k2, *p1, *p2, *k3])),
+            [] => Ok(Distortion::None),
+            _ => Err(wrong("5 (or 4)")),
+        },
+        "rational_polynomial" => match coeffs {
+            [a, b, c, d, e, f, g, h] => Ok(Distortion::RationalPolynomial([
+                *a, *b, *c, *d, *e, *f, *g, *h,
+            ])),
+            _ => Err(wrong("8")),
+        },
+        "equidistant" | "fisheye" => match coeffs {
+            [a, b, c, d] => Ok(Distortion::Equidistant([*a, *b, *c, *d])),
+            _ => Err(wrong("4")),
+        },
+        other => Err(ConfigError::invalid(
+            file,
+            model_key,
+            format!(
+                "unknown distortion model `{other}` (known: plumb_bob, rational_polynomial, equidistant)"
+            ),
+        )),
+    }
+}
+
+/// Checks K and builds the model, naming `k_key` on error.
+#[allow(clippy::too_many_arguments)]
+fn model_from(
+    file: &Path,
+    k_key: &str,
+    name: String,
+    width: u32,
+    height: u32,
+    k: &[f64],
+    distortion: Distortion,
+) -> Result<CameraModel, ConfigError> {
+    let [fx, skew, cx, z1, fy, cy, z2, z3, one] = k else {
+        return Err(ConfigError::invalid(file, k_key, "expected 9 values"));
+    };
+    if *fx == 0.0 {
+        return Err(ConfigError::invalid(
+            file,
+            format!("{k_key}.data[0]"),
+            "fx = K[0] is 0: the camera is uncalibrated",
+        ));
+    }
+    if *fy == 0.0 {
+        return Err(ConfigError::invalid(
+            file,
+            format!("{k_key}.data[4]"),
+            "fy = K[4] is 0: the camera is uncalibrated",
+        ));
+    }
+    if *z1 != 0.0 || *z2 != 0.0 || *z3 != 0.0 || *one != 1.0 {
+        return Err(ConfigError::invalid(
+            file,
+            k_key,
+            "K must have the form [fx s cx; 0 fy cy; 0 0 1]",
+        ));
+    }
+    if width == 0 || height == 0 {
+        return Err(ConfigError::invalid(
+            file,
+            "image_width/image_height",
+            "image size must be positive",
+        ));
+    }
+    let mut model = CameraModel::new(name, width, height, *fx, *fy, *cx, *cy, distortion).ok_or_else(|| {
+        ConfigError::invalid(
+            file,
+            k_key,
+            "intrinsics are not usable: focal lengths must be positive and the distortion invertible over the image",
+        )
+    })?;
+    model.skew = *skew;
+    Ok(model)
+}
+
+impl RosCalibration {
+    /// Validates and converts to a camera model; `file` is named in errors.
+    pub fn to_model(&self, file: &Path) -> Result<CameraModel, ConfigError> {
+        check_matrix(file, "camera_matrix", &self.camera_matrix, 3, 3)?;
+        let d = &self.distortion_coefficients;
+        if d.rows * d.cols != d.data.len() {
+            return Err(ConfigError::invalid(
+                file,
+                "distortion_coefficients",
+                format!(
+                    "rows x cols = {}x{} but {} values",
+                    d.rows,
+                    d.cols,
+                    d.data.len()
+                ),
+            ));
+        }
+        if let Some(r) = &self.rectification_matrix {
+            check_matrix(file, "rectification_matrix", r, 3, 3)?;
+        }
+        if let Some(p) = &self.projection_matrix {
+            check_matrix(file, "projection_matrix", p, 3, 4)?;
+        }
+        let distortion = distortion_from(
+            file,
+            "distortion_model",
+            &self.distortion_model,
+            "distortion_coefficients.data",
+            &d.data,
+        )?;
+        let name = self
+            .camera_name
+            .clone()
+            .unwrap_or_else(|| default_name(file));
+        model_from(
+            file,
+            "camera_matrix",
+            name,
+            self.image_width,
+            self.image_height,
+            &self.camera_matrix.data,
+            distortion,
+        )
+    }
+
+    /// The ROS calibration of a model (R = I, P = [K | 0] for a monocular camera).
+    pub fn from_model(model: &CameraModel) -> Self {
+        let k = model.k();
+        let kd: Vec<f64> = (0..3)
+            .flat_map(|r| (0..3).map(move |c| k[(r, c)]))
+            .collect();
+        let coeffs = match model.distortion {
+            Distortion::None => vec![0.0; 5],
+            _ => model.distortion.coefficients(),
+        };
+        let mut p = Vec::new();
+        for r in 0..3 {
+            for c in 0..3 {
+                p.push(k[(r, c)]);
+            }
+            p.push(0.0);
+        }
+        RosCalibration {
+            image_width: model.width,
+            image_height: model.height,
+            camera_name: Some(model.name.clone()),
+            camera_matrix: RosMatrix {
+                rows: 3,
+                cols: 3,
+                data: kd,
+            },
+            distortion_model: model.distortion.model_name().to_string(),
+            distortion_coefficients: RosMatrix {
+                rows: 1,
+                cols: coeffs.len(),
+                data: coeffs,
+            },
+            rectification_matrix: Some(RosMatrix {
+                rows: 3,
+                cols: 3,
+                data: vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            }),
+            projection_matrix: Some(RosMatrix {
+                rows: 3,
+                cols: 4,
+                data: p,
+            }),
+        }
+    }
+}
+
+/// Writes `model` as a ROS calibration YAML file.
+pub fn write_ros_calibration(model: &CameraModel, path: &Path) -> Result<(), ConfigError> {
+    let cal = RosCalibration::from_model(model);
+    let text = serde_saphyr::to_string(&cal).map_err(|e| ConfigError::Parse {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    std::fs::write(path, text).map_err(|source| ConfigError::Io {
+        file: path.to_path_buf(),
+        source,
+    })
+}
+
+fn default_name(file: &Path) -> String {
+    file.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "camera".to_string())
+}
+
+/// True if the text looks like OpenCV FileStorage YAML rather than ROS YAML.
+fn is_opencv_yaml(text: &str) -> bool {
+    text.trim_start().starts_with("%YAML:1.0") || text.contains("!!opencv-matrix")
+}
+
+/// Loads a camera calibration (ROS or OpenCV YAML, detected from the content).
+pub fn load_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    if is_opencv_yaml(&text) {
+        load_opencv_calibration(path)
+    } else {
+        let cal: RosCalibration = parse_yaml(&text, path)?;
+        cal.to_model(path)
+    }
+}
+
+fn cv_err(file: &Path, key: &str, e: opencv::Error) -> ConfigError {
+    ConfigError::invalid(file, key, format!("OpenCV: {}", e.message))
+}
+
+fn node(fs: &FileStorage, file: &Path, key: &str) -> Result<FileNode, ConfigError> {
+    let n = fs.get(key).map_err(|e| cv_err(file, key, e))?;
+    if n.empty().map_err(|e| cv_err(file, key, e))? {
+        return Err(ConfigError::invalid(file, key, "missing"));
+    }
+    Ok(n)
+}
+
+fn node_matrix(
+    fs: &FileStorage,
+    file: &Path,
+    key: &str,
+) -> Result<(usize, usize, Vec<f64>), ConfigError> {
+    let n = node(fs, file, key)?;
+    let m = n.mat().map_err(|e| cv_err(file, key, e))?;
+    let mut m64 = Mat::default();
+    m.convert_to_def(&mut m64, opencv::core::CV_64F)
+        .map_err(|e| cv_err(file, key, e))?;
+    let (rows, cols) = (m64.rows().max(0) as usize, m64.cols().max(0) as usize);
+    let m64 = if m64.is_continuous() {
+        m64
+    } else {
+        m64.try_clone().map_err(|e| cv_err(file, key, e))?
+    };
+    let data = m64
+        .data_typed::<f64>()
+        .map_err(|e| cv_err(file, key, e))?
+        .to_vec();
+    Ok((rows, cols, data))
+}
+
+fn node_int(fs: &FileStorage, file: &Path, key: &str) -> Result<u32, ConfigError> {
+    let n = node(fs, file, key)?;
+    let v = n.to_i32().map_err(|e| cv_err(file, key, e))?;
+    u32::try_from(v)
+        .map_err(|_| ConfigError::invalid(file, key, format!("must be positive, got {v}")))
+}
+
+/// Loads an OpenCV FileStorage YAML calibration.
+pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
+    let path_str = path.to_string_lossy();
+    let fs = FileStorage::new(path_str.as_ref(), FileStorage_READ, "").map_err(|e| {
+        ConfigError::Parse {
+            file: path.to_path_buf(),
+            message: format!("OpenCV FileStorage: {}", e.message),
+        }
+    })?;
+    if !fs.is_opened().unwrap_or(false) {
+        return Err(ConfigError::Parse {
+            file: path.to_path_buf(),
+            message: "OpenCV FileStorage could not open the file".into(),
+        });
+    }
+    let width = node_int(&fs, path, "image_width")?;
+    let height = node_int(&fs, path, "image_height")?;
+    let (rows, cols, k) = node_matrix(&fs, path, "camera_matrix")?;
+    if rows != 3 || cols != 3 {
+        return Err(ConfigError::invalid(
+            path,
+            "camera_matrix",
+            format!("expected a 3x3 matrix, got {rows}x{cols}"),
+        ));
+    }
+    let (drows, dcols, d) = node_matrix(&fs, path, "distortion_coefficients")?;
+    if drows != 1 && dcols != 1 {
+        return Err(ConfigError::invalid(
+            path,
+            "distortion_coefficients",
+            format!("expected a 1xN or Nx1 matrix, got {drows}x{dcols}"),
+        ));
+    }
+    let model_name = match fs.get("distortion_model") {
+        Ok(n) if !n.empty().unwrap_or(true) => n
+            .to_string()
+            .map_err(|e| cv_err(path, "distortion_model", e))?,
+        _ => match d.len() {
+            8 | 12 | 14 => "rational_polynomial".to_string(),
+            _ => "plumb_bob".to_string(),
+        },
+    };
+    let d = if model_name == "rational_polynomial" && d.len() > 8 {
+        // Thin-prism / tilt terms beyond k6 must be zero to be representable.
+        if d.iter().skip(8).any(|v| *v != 0.0) {
+            return Err(ConfigError::invalid(
+                path,
+                "distortion_coefficients",
+                "thin-prism or tilt coefficients (beyond 8) are not supported",
+            ));
+        }
+        d[..8].to_vec()
+    } else {
+        d
+    };
+    let distortion = distortion_from(
+        path,
+        "distortion_model",
+        &model_name,
+        "distortion_coefficients",
+        &d,
+    )?;
+    model_from(
+        path,
+        "camera_matrix",
+        default_name(path),
+        width,
+        height,
+        &k,
+        distortion,
+    )
+}
+
+/// A camera's mounting in a rig file: `base_link_from_camera_link` (camera_link: x forward,
+/// y left, z up; the optical frame is derived from it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountConfig {
+    /// Translation of the camera in `base_link`, metres.
+    pub xyz_m: [f64; 3],
+    /// Roll, pitch, yaw of `camera_link` in `base_link`, radians (URDF convention).
+    pub rpy_rad: [f64; 3],
+}
+
+/// One camera of a rig file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigCameraConfig {
+    /// Unique camera name.
+    pub name: String,
+    /// Calibration file, relative to the rig file's directory.
+    pub calibration: PathBuf,
+    /// Optical frame id of its images (default `<name>_optical`).
+    #[serde(default)]
+    pub frame_id: Option<String>,
+    /// Mounting on the robot.
+    pub mount: MountConfig,
+}
+
+/// A rig file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    /// The cameras, in the order `RangeBearing::camera` indexes.
+    pub cameras: Vec<RigCameraConfig>,
+    /// Tag sizes.
+    #[serde(default)]
+    pub tags: TagSizes,
+    /// Measurement noise model (defaults documented in [`MeasurementNoise`]).
+    #[serde(default)]
+    pub noise: MeasurementNoise,
+}
+
+/// Loads a rig file and every calibration it names.
+pub fn load_rig(path: &Path) -> Result<CameraRig, ConfigError> {
+    let cfg: RigConfig = load_yaml(path)?;
+    if cfg.cameras.is_empty() {
+        return Err(ConfigError::invalid(
+            path,
+            "cameras",
+            "at least one camera is needed",
+        ));
+    }
+    let dir = path.parent().unwrap_or_else(|| Path::new("."));
+    let mut cameras = Vec::new();
+    for (i, c) in cfg.cameras.iter().enumerate() {
+        let key = format!("cameras[{i}]");
+        if cfg.cameras.iter().take(i).any(|o| o.name == c.name) {
+            return Err(ConfigError::invalid(
+                path,
+                format!("{key}.name"),
+                format!("duplicate camera name `{}`", c.name),
+            ));
+        }
+        for (j, v) in c
+            .mount
+            .xyz_m
+            .iter()
+            .chain(c.mount.rpy_rad.iter())
+            .enumerate()
+        {
+            let field = if j < 3 {
+                format!("{key}.mount.xyz_m[{j}]")
+            } else {
+                format!("{key}.mount.rpy_rad[{}]", j - 3)
+            };
+            require_finite(path, &field, *v)?;
+        }
+        let cal_path = dir.join(&c.calibration);
+        if !cal_path.is_file() {
+            return Err(ConfigError::invalid(
+                path,
+                format!("{key}.calibration"),
+                format!("calibration file {} does not exist", cal_path.display()),
+            ));
+        }
+        let mut model = load_calibration(&cal_path)?;
+        model.name = c.name.clone();
+        let mut cam = RigCamera::new(
+            c.name.clone(),
+            model,
+            mount_from_xyz_rpy(c.mount.xyz_m, c.mount.rpy_rad),
+        );
+        if let Some(f) = &c.frame_id {
+            cam.frame_id = f.clone();
+        }
+        cameras.push(cam);
+    }
+    cfg.tags.validate(path, "tags")?;
+    cfg.noise.validate(path, "noise")?;
+    Ok(CameraRig {
+        cameras,
+        tag_sizes: cfg.tags,
+        noise: cfg.noise,
+    })
+}
+
+/// Loads either a rig file (it has a `cameras:` key) or a single calibration (ROS or OpenCV),
+/// which becomes a one-camera rig with the camera at the `base_link` origin looking along +x,
+/// no tag sizes and the default noise model.
+pub fn load_rig_or_calibration(path: &Path) -> Result<CameraRig, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let is_rig = !is_opencv_yaml(&text) && text.lines().any(|l| l.starts_with("cameras:"));
+    if is_rig {
+        return load_rig(path);
+    }
+    let model = load_calibration(path)?;
+    Ok(CameraRig {
+        cameras: vec![RigCamera::forward_at_origin(model.name.clone(), model)],
+        tag_sizes: TagSizes::default(),
+        noise: MeasurementNoise::default(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ROS: &str = "image_width: 640
+image_height: 480
+camera_name: test
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [-0.1, 0.01, 0.0, 0.0, 0.0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [500.0, 0.0, 319.5, 0.0, 0.0, 500.0, 239.5, 0.0, 0.0, 0.0, 1.0, 0.0]
+";
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    fn err_of(text: &str) -> String {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), "cam.yaml", text);
+        load_calibration(&p).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn ros_calibration_loads() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), "cam.yaml", ROS);
+        let m = load_calibration(&p).unwrap();
+        assert_eq!(
+            (m.width, m.height, m.fx, m.cx, m.name.as_str()),
+            (640, 480, 500.0, 319.5, "test")
+        );
+        assert_eq!(
+            m.distortion,
+            Distortion::PlumbBob([-0.1, 0.01, 0.0, 0.0, 0.0])
+        );
+    }
+
+    #[test]
+    fn wrong_matrix_size_names_file_and_key() {
+        let e = err_of(&ROS.replace(
+            "  rows: 3\n  cols: 3\n  data: [500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0]",
+            "  rows: 2\n  cols: 3\n  data: [500.0, 0.0, 319.5, 0.0, 500.0, 239.5]",
+        ));
+        assert!(
+            e.contains("cam.yaml") && e.contains("`camera_matrix`") && e.contains("3x3"),
+            "{e}"
+        );
+        let e = err_of(&ROS.replace("  cols: 4\n", "  cols: 3\n"));
+        assert!(
+            e.contains("cam.yaml") && e.contains("`projection_matrix`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_distortion_model_names_file_and_key() {
+        let e = err_of(&ROS.replace("distortion_model: plumb_bob", "distortion_model: fov"));
+        assert!(
+            e.contains("cam.yaml") && e.contains("`distortion_model`") && e.contains("fov"),
+            "{e}"
+        );
+        let e = err_of(&ROS.replace(
+            "distortion_model: plumb_bob",
+            "distortion_model: equidistant",
+        ));
+        assert!(
+            e.contains("`distortion_coefficients.data`") && e.contains("needs 4"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn uncalibrated_k0_zero_names_file_and_key() {
+        let e = err_of(&ROS.replace(
+            "data: [500.0, 0.0, 319.5, 0.0, 500.0",
+            "data: [0.0, 0.0, 319.5, 0.0, 500.0",
+        ));
+        assert!(
+            e.contains("cam.yaml")
+                && e.contains("`camera_matrix.data[0]`")
+                && e.contains("uncalibrated"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_key_and_nan_are_named() {
+        let e = err_of(&format!("{ROS}lens: wide\n"));
+        assert!(e.contains("cam.yaml") && e.contains("lens"), "{e}");
+        let e = err_of(&ROS.replace("[-0.1, 0.01", "[.nan, 0.01"));
+        assert!(e.contains("distortion_coefficients.data[0]"), "{e}");
+    }
+
+    const OPENCV: &str = "%YAML:1.0
+---
+image_width: 1280
+image_height: 720
+camera_matrix: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ 900., 0., 640., 0., 905., 360., 0., 0., 1. ]
+distortion_coefficients: !!opencv-matrix
+   rows: 1
+   cols: 5
+   dt: d
+   data: [ -0.2, 0.05, 0.001, 0.0, 0.0 ]
+";
+
+    #[test]
+    fn opencv_filestorage_calibration_loads_and_names_keys() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = write(dir.path(), "cv.yaml", OPENCV);
+        let m = load_calibration(&p).unwrap();
+        assert_eq!(
+            (m.width, m.height, m.fx, m.fy, m.cy),
+            (1280, 720, 900.0, 905.0, 360.0)
+        );
+        assert_eq!(
+            m.distortion,
+            Distortion::PlumbBob([-0.2, 0.05, 0.001, 0.0, 0.0])
+        );
+
+        let bad = OPENCV.replace("   rows: 3\n   cols: 3\n   dt: d\n   data: [ 900., 0., 640., 0., 905., 360., 0., 0., 1. ]", "   rows: 2\n   cols: 3\n   dt: d\n   data: [ 900., 0., 640., 0., 905., 360. ]");
+        let p = write(dir.path(), "bad.yaml", &bad);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("bad.yaml") && e.contains("`camera_matrix`") && e.contains("2x3"),
+            "{e}"
+        );
+
+        let fish = format!("{OPENCV}distortion_model: fisheye\n");
+        let p = write(dir.path(), "fish.yaml", &fish);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(e.contains("fish.yaml") && e.contains("needs 4"), "{e}");
+
+        let k0 = OPENCV.replace("[ 900., 0., 640.", "[ 0., 0., 640.");
+        let p = write(dir.path(), "k0.yaml", &k0);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("k0.yaml") && e.contains("camera_matrix.data[0]"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn ros_yaml_round_trips_through_the_writer() {
+        let m = CameraModel::new(
+            "fe",
+            640,
+            480,
+            230.0,
+            231.0,
+            320.5,
+            240.5,
+            Distortion::Equidistant([-0.02, 0.004, -0.001, 0.0002]),
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("fe.yaml");
+        write_ros_calibration(&m, &p).unwrap();
+        assert_eq!(load_calibration(&p).unwrap(), m);
+    }
+
+    #[test]
+    fn rig_file_with_missing_calibration_names_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        write(dir.path(), "cam.yaml", ROS);
+        let rig = "cameras:\n  - name: front\n    calibration: cam.yaml\n    mount: {xyz_m: [0.3, 0.0, 0.5], rpy_rad: [0.0, 0.0, 0.0]}\n  - name: back\n    calibration: nope.yaml\n    mount: {xyz_m: [-0.3, 0.0, 0.5], rpy_rad: [0.0, 0.0, 3.14159]}\n";
+        let p = write(dir.path(), "rig.yaml", rig);
+        let e = load_rig(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("rig.yaml") && e.contains("cameras[1].calibration"),
+            "{e}"
+        );
+        let p = write(
+            dir.path(),
+            "rig2.yaml",
+            &rig.replace("nope.yaml", "cam.yaml")
+                .replace("name: back", "name: front"),
+        );
+        let e = load_rig(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("cameras[1].name") && e.contains("duplicate"),
+            "{e}"
+        );
+        let p = write(
+            dir.path(),
+            "rig3.yaml",
+            &rig.replace("nope.yaml", "cam.yaml"),
+        );
+        let r = load_rig_or_calibration(&p).unwrap();
+        assert_eq!(r.cameras.len(), 2);
+        assert_eq!(r.index_of("back"), Some(1));
+    }
+}

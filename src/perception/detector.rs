@@ -1,0 +1,305 @@
+//! The safe AprilTag detector over libapriltag.
+//!
+//! In: a validated [`ImageView`] (mono8). Out: [`Detection`]s with corners and centre in
+//! **OpenCV's pixel convention** (the centre of pixel (x, y) is at (x, y)); libapriltag itself
+//! puts pixel centres at +0.5, so 0.5 px is subtracted here, once, and the homography is
+//! shifted to match.
+
+use nalgebra::{Matrix3, Point2};
+use serde::{Deserialize, Serialize};
+
+use super::family::FamilyKind;
+use super::ffi::{FfiError, RawDetection, RawDetector, RawParams};
+use super::image::{ImageError, ImageView, MIN_IMAGE_SIDE_PX};
+
+/// Default quad decimation: 2.0 halves the image for quad finding (corners are then refined on
+/// the full image when `refine_edges` is on); the Spot experiments used 2.0.
+pub const DEFAULT_DECIMATE: f64 = 2.0;
+/// Default max corrected bits: 2, as in the Spot experiments (libapriltag's own default).
+pub const DEFAULT_MAX_HAMMING: u32 = 2;
+/// Default decode sharpening: libapriltag's default (0.25).
+pub const DEFAULT_DECODE_SHARPENING: f64 = 0.25;
+/// The largest thread count accepted (a sanity bound; the machine has far fewer cores).
+pub const MAX_THREADS: u32 = 64;
+
+/// Detector settings. Field names follow `apriltag_ros`/the `apriltag` command where they exist.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectorConfig {
+    /// Tag family to look for.
+    pub family: FamilyKind,
+    /// Quad decimation factor (>= 1). Larger is faster but loses small tags.
+    pub decimate: f64,
+    /// Gaussian blur sigma in pixels applied before quad finding (0 = none, negative sharpens).
+    pub blur_sigma_px: f64,
+    /// Refine quad edges on the full-resolution image (recommended with decimation).
+    pub refine_edges: bool,
+    /// Worker threads inside libapriltag (1..=64).
+    pub threads: u32,
+    /// Max corrected bits, 0..=[`FamilyKind::max_safe_hamming`].
+    pub max_hamming: u32,
+    /// Decode sharpening (libapriltag's `decode_sharpening`, >= 0).
+    pub decode_sharpening: f64,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            family: FamilyKind::Tag36h11,
+            decimate: DEFAULT_DECIMATE,
+            blur_sigma_px: 0.0,
+            refine_edges: true,
+            threads: 1,
+            max_hamming: DEFAULT_MAX_HAMMING,
+            decode_sharpening: DEFAULT_DECODE_SHARPENING,
+        }
+    }
+}
+
+impl DetectorConfig {
+    /// The settings of the paper's Spot experiments (`apriltag_settings.yaml`):
+    /// tagStandard41h12, decimate 2, 2 threads, max hamming 2, refine edges.
+    pub fn spot() -> Self {
+        DetectorConfig {
+            family: FamilyKind::TagStandard41h12,
+            decimate: 2.0,
+            threads: 2,
+            max_hamming: 2,
+            refine_edges: true,
+            ..Default::default()
+        }
+    }
+
+    /// Checks every field's range.
+    pub fn validate(&self) -> Result<(), DetectorError> {
+        let bad = |field: &'static str, value: f64, expected: &'static str| {
+            Err(DetectorError::InvalidConfig {
+                field,
+                value,
+                expected,
+            })
+        };
+        if !(self.decimate.is_finite() && self.decimate >= 1.0 && self.decimate <= 64.0) {
+            return bad("decimate", self.decimate, "a finite number in [1, 64]");
+        }
+        if !(self.blur_sigma_px.is_finite() && self.blur_sigma_px.abs() <= 100.0) {
+            return bad(
+                "blur_sigma_px",
+                self.blur_sigma_px,
+                "a finite number in [-100, 100]",
+            );
+        }
+        if !(1..=MAX_THREADS).contains(&self.threads) {
+            return bad("threads", self.threads as f64, "an integer in [1, 64]");
+        }
+        if !(self.decode_sharpening.is_finite() && self.decode_sharpening >= 0.0) {
+            return bad(
+                "decode_sharpening",
+                self.decode_sharpening,
+                "a finite number >= 0",
+            );
+        }
+        let max_safe = self.family.max_safe_hamming();
+        if self.max_hamming > max_safe {
+            return Err(DetectorError::MaxHammingTooLarge {
+                family: self.family,
+                max_hamming: self.max_hamming,
+                max_safe,
+            });
+        }
+        Ok(())
+    }
+
+    /// The smallest image side this configuration accepts: [`MIN_IMAGE_SIDE_PX`], also after
+    /// decimation (libapriltag decimates to `floor(side / decimate)`).
+    pub fn min_image_side_px(&self) -> usize {
+        let d = self.decimate.max(1.0);
+        ((MIN_IMAGE_SIDE_PX as f64) * d).ceil() as usize
+    }
+}
+
+/// Errors of the detector.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectorError {
+    /// A configuration field is out of range.
+    #[error("detector config: `{field}` = {value} is invalid: expected {expected}")]
+    InvalidConfig {
+        field: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+    /// The max hamming would make libapriltag allocate a huge decode table.
+    #[error(
+        "detector config: max_hamming {max_hamming} is too large for {family} (at most {max_safe})"
+    )]
+    MaxHammingTooLarge {
+        family: FamilyKind,
+        max_hamming: u32,
+        max_safe: u32,
+    },
+    /// The image was refused before reaching C.
+    #[error("invalid image: {0}")]
+    Image(#[from] ImageError),
+    /// libapriltag failed.
+    #[error("libapriltag: {0}")]
+    Library(#[from] FfiError),
+}
+
+/// One detected tag. Pixel coordinates use OpenCV's convention (pixel centres at integers).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    /// The family the tag belongs to.
+    pub family: FamilyKind,
+    /// The tag id within its family.
+    pub id: u32,
+    /// Bits corrected to decode it (0 = exact match).
+    pub hamming: u32,
+    /// libapriltag's decision margin: mean contrast of the data bits against the threshold;
+    /// low values (< ~30) suggest a false positive.
+    pub decision_margin: f64,
+    /// Tag centre in pixels.
+    pub centre_px: Point2<f64>,
+    /// Corners in pixels, in the order of tag coordinates (-1, +1), (+1, +1), (+1, -1),
+    /// (-1, -1): for an upright tag seen from the front, bottom-left, bottom-right, top-right,
+    /// top-left. This is the object-point order of OpenCV's `SOLVEPNP_IPPE_SQUARE`.
+    pub corners_px: [Point2<f64>; 4],
+    /// Homography from tag coordinates (x, y in [-1, 1], as in `corners_px`) to pixels.
+    pub homography: Matrix3<f64>,
+}
+
+/// libapriltag's pixel centres are at +0.5 relative to OpenCV's.
+const APRILTAG_PIXEL_OFFSET: f64 = 0.5;
+
+impl Detection {
+    fn from_raw(family: FamilyKind, r: &RawDetection) -> Option<Self> {
+        let o = APRILTAG_PIXEL_OFFSET;
+        let p = |xy: [f64; 2]| Point2::new(xy[0] - o, xy[1] - o);
+        let h = Matrix3::from_row_slice(&r.homography);
+        let shift = Matrix3::new(1.0, 0.0, -o, 0.0, 1.0, -o, 0.0, 0.0, 1.0);
+        let finite = r
+            .centre
+            .iter()
+            .chain(r.corners.iter().flatten())
+            .all(|v| v.is_finite())
+            && r.homography.iter().all(|v| v.is_finite());
+        if !finite || r.id < 0 || r.hamming < 0 {
+            return None;
+        }
+        Some(Detection {
+            family,
+            id: r.id as u32,
+            hamming: r.hamming as u32,
+            decision_margin: f64::from(r.decision_margin),
+            centre_px: p(r.centre),
+            corners_px: [
+                p(r.corners[0]),
+                p(r.corners[1]),
+                p(r.corners[2]),
+                p(r.corners[3]),
+            ],
+            homography: shift * h,
+        })
+    }
+
+    /// The shortest side of the corner quadrilateral, in pixels (how large the tag appears).
+    pub fn min_side_px(&self) -> f64 {
+        (0..4)
+            .map(|i| (self.corners_px[(i + 1) % 4] - self.corners_px[i]).norm())
+            .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// A libapriltag detector for one family, with its buffers reused across frames.
+/// `Send` but not `Sync`: use one per thread (detection needs `&mut self`).
+pub struct Detector {
+    config: DetectorConfig,
+    raw: RawDetector,
+    raw_out: Vec<RawDetection>,
+}
+
+impl std::fmt::Debug for Detector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Detector")
+            .field("config", &self.config)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Detector {
+    /// Validates `config` and creates the detector (building the family's decode table).
+    pub fn new(config: DetectorConfig) -> Result<Self, DetectorError> {
+        config.validate()?;
+        let mut raw = RawDetector::new(raw_params(&config))?;
+        raw.add_family(config.family, config.max_hamming)?;
+        Ok(Detector {
+            config,
+            raw,
+            raw_out: Vec::new(),
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &DetectorConfig {
+        &self.config
+    }
+
+    /// Changes decimate, blur, refine edges, threads or sharpening without rebuilding the decode
+    /// table. The family and max hamming cannot change (create a new detector for that).
+    pub fn set_tuning(&mut self, config: DetectorConfig) -> Result<(), DetectorError> {
+        config.validate()?;
+        if config.family != self.config.family || config.max_hamming != self.config.max_hamming {
+            return Err(DetectorError::InvalidConfig {
+                field: "family/max_hamming",
+                value: f64::from(config.max_hamming),
+                expected: "the values the detector was created with",
+            });
+        }
+        self.raw.set_params(raw_params(&config));
+        self.config = config;
+        Ok(())
+    }
+
+    /// Detects tags in `image`.
+    pub fn detect(&mut self, image: &ImageView<'_>) -> Result<Vec<Detection>, DetectorError> {
+        let mut out = Vec::new();
+        self.detect_into(image, &mut out)?;
+        Ok(out)
+    }
+
+    /// Detects tags in `image`, replacing the contents of `out` (so its allocation is reused).
+    pub fn detect_into(
+        &mut self,
+        image: &ImageView<'_>,
+        out: &mut Vec<Detection>,
+    ) -> Result<(), DetectorError> {
+        out.clear();
+        let min_side = self.config.min_image_side_px();
+        if image.width() < min_side || image.height() < min_side {
+            return Err(ImageError::TooSmall {
+                width: image.width(),
+                height: image.height(),
+                min_side,
+            }
+            .into());
+        }
+        self.raw_out.clear();
+        self.raw.detect(image, &mut self.raw_out)?;
+        let family = self.config.family;
+        out.extend(
+            self.raw_out
+                .iter()
+                .filter_map(|r| Detection::from_raw(family, r)),
+        );
+        Ok(())
+    }
+}
+
+fn raw_params(c: &DetectorConfig) -> RawParams {
+    RawParams {
+        nthreads: c.threads as i32,
+        quad_decimate: c.decimate as f32,
+        quad_sigma: c.blur_sigma_px as f32,
+        refine_edges: c.refine_edges,
+        decode_sharpening: c.decode_sharpening,
+    }
+}
