@@ -773,4 +773,46 @@ distortion_coefficients: !!opencv-matrix
         assert_eq!(r.cameras.len(), 2);
         assert_eq!(r.index_of("back"), Some(1));
     }
+
+    fn calib_dir() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("calib")
+    }
+
+    #[test]
+    fn every_shipped_calibration_and_rig_loads() {
+        let mut n = 0;
+        for dir in [calib_dir(), calib_dir().join("spot")] {
+            for entry in std::fs::read_dir(&dir).unwrap() {
+                let p = entry.unwrap().path();
+                if p.extension().and_then(|e| e.to_str()) != Some("yaml") {
+                    continue;
+                }
+                let rig = load_rig_or_calibration(&p).unwrap_or_else(|e| panic!("{e}"));
+                assert!(!rig.cameras.is_empty());
+                n += 1;
+            }
+        }
+        assert!(n >= 11, "{n} files");
+        let ros = load_calibration(&calib_dir().join("pinhole-640x480.yaml")).unwrap();
+        let cv = load_calibration(&calib_dir().join("opencv-640x480.yaml")).unwrap();
+        assert_eq!(
+            (ros.fx, ros.cx, &ros.distortion),
+            (cv.fx, cv.cx, &cv.distortion)
+        );
+    }
+
+    #[test]
+    fn spot_rig_has_five_cameras_looking_where_spot_looks() {
+        let rig = load_rig(&calib_dir().join("spot-rig.yaml")).unwrap();
+        let names: Vec<&str> = rig.cameras.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["frontleft", "frontright", "left", "right", "back"]);
+        let forward = |i: usize| rig.cameras[i].base_from_optical.rotation * nalgebra::Vector3::z();
+        // Front cameras look forward and down (crossed), sides sideways, back backwards.
+        assert!(forward(0).x > 0.5 && forward(0).y < 0.0 && forward(0).z < 0.0);
+        assert!(forward(1).x > 0.5 && forward(1).y > 0.0);
+        assert!(forward(2).y > 0.9 && forward(3).y < -0.9 && forward(4).x < -0.9);
+        assert!(rig.cameras.iter().all(|c| c.model.distortion.is_fisheye()));
+        assert_eq!(rig.tag_sizes.size_m(206), Some(0.072));
+        assert_eq!(rig.cameras[0].frame_id, "frontleft_fisheye");
+    }
 }

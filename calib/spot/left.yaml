@@ -1,0 +1,22 @@
+# Spot `left` body camera: 640x480 greyscale fisheye, equidistant model. Plausible values
+# (not from a real robot): replace them with your robot's calibration.
+image_width: 640
+image_height: 480
+camera_name: left
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [329.9, 0.0, 320.4, 0.0, 329.6, 236.9, 0.0, 0.0, 1.0]
+distortion_model: equidistant
+distortion_coefficients:
+  rows: 1
+  cols: 4
+  data: [-0.0201, 0.0035, -0.0012, 0.0002]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [329.9, 0.0, 320.4, 0.0, 0.0, 329.6, 236.9, 0.0, 0.0, 0.0, 1.0, 0.0]
