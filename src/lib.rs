@@ -22,6 +22,8 @@ pub mod map;
 pub mod msgs;
 pub mod perception;
 pub mod planning;
+pub mod ros;
 pub mod runlog;
 pub mod sensors;
+pub mod stats;
 pub mod types;
