@@ -1,0 +1,228 @@
+//! Interoperability with a third-party DDS: Eclipse Cyclone DDS (PyPI `cyclonedds`, the DDS
+//! of most ROS 2 installs) runs `tests/interop/cyclone_peer.py`, which publishes Odometry and
+//! a fragmented 230 KB Image + CameraInfo with its own IDL definitions and listens for our
+//! Twist and Path. Our node (`brule::ros::connect`) must decode what Cyclone sends and Cyclone
+//! must decode what we send.
+//!
+//! Runs only inside a private network namespace (like `tests/ros_loopback.rs`) and when a
+//! Python with `cyclonedds` is found: `$BRULE_CYCLONEDDS_PYTHON`, else
+//! `target/pyvenv-cyclonedds/bin/python`. Create it (network needed, once) with
+//! `python3 -m venv target/pyvenv-cyclonedds && target/pyvenv-cyclonedds/bin/pip install cyclonedds`.
+//! Otherwise the test prints why and returns.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use brule::geometry::{heading, pose};
+use brule::ros::{RosCameraTopics, RosConfig, connect};
+use brule::sensors::{
+    Camera, Clock, CommandSink, Odometry, PlanReport, Telemetry, VelocityCommand, WallClock,
+};
+
+/// Cyclone restricted to the loopback interface (in a private namespace there is nothing else;
+/// this keeps it so if the test is ever run elsewhere).
+const CYCLONE_LOOPBACK_ONLY: &str = r#"<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>"#;
+
+fn python_with_cyclonedds() -> Result<PathBuf, String> {
+    let py = std::env::var_os("BRULE_CYCLONEDDS_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/pyvenv-cyclonedds/bin/python")
+        });
+    if !py.exists() {
+        return Err(format!(
+            "no Python with cyclonedds at {} (create it: python3 -m venv target/pyvenv-cyclonedds && \
+             target/pyvenv-cyclonedds/bin/pip install cyclonedds, or set BRULE_CYCLONEDDS_PYTHON)",
+            py.display()
+        ));
+    }
+    let ok = Command::new(&py)
+        .args(["-c", "import cyclonedds.domain"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if ok {
+        Ok(py)
+    } else {
+        Err(format!("{} cannot import cyclonedds", py.display()))
+    }
+}
+
+#[test]
+fn cyclone_dds_peer_and_our_node_understand_each_other() {
+    let test = "cyclone_dds_peer_and_our_node_understand_each_other";
+    if let Err(why) = brule::ros::netns::check_private_loopback_netns() {
+        eprintln!("SKIPPED {test}: {why}");
+        return;
+    }
+    let py = match python_with_cyclonedds() {
+        Ok(p) => p,
+        Err(why) => {
+            eprintln!("SKIPPED {test}: {why}");
+            return;
+        }
+    };
+    let domain = 213u16;
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/interop/cyclone_peer.py");
+    let mut child = Command::new(&py)
+        .arg(&script)
+        .args([domain.to_string(), "25".to_string()])
+        .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK_ONLY)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start the Cyclone peer");
+    let stdout = child.stdout.take().expect("peer stdout");
+    let lines = std::thread::spawn(move || {
+        BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+            .collect::<Vec<String>>()
+    });
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let started = Instant::now();
+    let outcome = rt.block_on(async {
+        let config = RosConfig {
+            domain_id: Some(domain),
+            cameras: vec![RosCameraTopics {
+                image_topic: "/cam0/image_raw".into(),
+                camera_info_topic: "/cam0/camera_info".into(),
+            }],
+            ..RosConfig::default()
+        };
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        let mut robot = connect(&config, clock.clone()).expect("robot node");
+        let odometry = &mut robot.odometry;
+        let camera = robot.cameras.first_mut().expect("camera");
+        let commands = &mut robot.commands;
+        let telemetry = &mut robot.telemetry;
+        let odom_check = async {
+            let mut first_ms = None;
+            for _ in 0..3 {
+                let r = odometry
+                    .next_reading()
+                    .await
+                    .expect("odometry")
+                    .expect("valid reading");
+                first_ms.get_or_insert(started.elapsed().as_millis());
+                let k = (r.sample.stamp.nanos / 1_000_000_000 - 100) as f64;
+                assert_eq!(r.sample.stamp.nanos % 1_000_000_000, 250_000_000);
+                let p = r.sample.odom_from_robot;
+                assert!((p.translation.vector.x - 0.5 * k).abs() < 1e-12);
+                assert!((p.translation.vector.y - (1.0 - 0.25 * k)).abs() < 1e-12);
+                assert!((heading(&p) - 0.02 * k).abs() < 1e-9);
+                // Odom-frame diag (0.09, 0.04, 0.01) seen from a body rotated by yaw.
+                let c = r.covariance_body;
+                let (s, co) = (0.02 * k).sin_cos();
+                assert!(
+                    (c[(0, 0)] - (0.09 * co * co + 0.04 * s * s)).abs() < 1e-12,
+                    "{c}"
+                );
+                assert!((c[(2, 2)] - 0.01).abs() < 1e-12);
+                let t = r.twist.expect("twist");
+                assert_eq!((t.linear_mps, t.angular_radps), (0.75, -0.5));
+            }
+            first_ms
+        };
+        let camera_check = async {
+            let frame = loop {
+                if let Some(f) = camera.next_frame().await.expect("camera") {
+                    break f;
+                }
+            };
+            assert_eq!((frame.width(), frame.height()), (320, 240));
+            let k = (frame.stamp().nanos / 1_000_000_000 - 200) % 4;
+            for (u, v) in [(0u32, 0u32), (319, 239), (100, 50)] {
+                let want = brule::ros::image::luma((u % 256) as u8, (v % 256) as u8, k as u8);
+                assert_eq!(frame.pixel(u, v), Some(want), "pixel ({u}, {v})");
+            }
+            started.elapsed().as_millis()
+        };
+        let talk = async {
+            let plan = PlanReport {
+                stamp: clock.now(),
+                node_ids: vec![1, 2],
+                map_from_waypoints: vec![pose(1.0, 2.0, 0.0), pose(4.0, 6.0, 0.9)],
+            };
+            loop {
+                let now = clock.now();
+                commands
+                    .send_velocity(&VelocityCommand {
+                        stamp: now,
+                        expires_at: now.plus_secs(1.0),
+                        linear_mps: 0.2,
+                        angular_radps: 0.1,
+                    })
+                    .expect("send");
+                telemetry.publish_plan(&plan).expect("plan");
+                if child.try_wait().expect("peer status").is_some() {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        };
+        // Receive first, then talk: the peer exits as soon as it has our messages.
+        tokio::time::timeout(Duration::from_secs(40), async {
+            let (o, c) = tokio::join!(odom_check, camera_check);
+            talk.await;
+            (o, c, ())
+        })
+        .await
+    });
+    let (odom_ms, frame_ms, ()) = match outcome {
+        Ok(v) => v,
+        Err(_) => {
+            let alive = matches!(child.try_wait(), Ok(None));
+            let _ = child.kill();
+            let status = child.wait();
+            let out = lines.join().unwrap_or_default();
+            panic!(
+                "interop did not finish within 40 s (peer alive: {alive}, exit: {status:?}, output: {out:?})"
+            );
+        }
+    };
+    let status = child.wait().expect("peer exit");
+    let lines = lines.join().expect("peer output");
+    assert!(
+        status.success(),
+        "Cyclone peer failed ({status}); output: {lines:?}"
+    );
+    let twist = lines
+        .iter()
+        .find(|l| l.contains("\"twist\""))
+        .expect("peer saw a Twist");
+    let v: serde_json::Value = serde_json::from_str(twist).expect("json");
+    assert_eq!(
+        v["twist"],
+        serde_json::json!([0.2, 0.0, 0.0, 0.0, 0.0, 0.1])
+    );
+    let path = lines
+        .iter()
+        .find(|l| l.contains("\"path\""))
+        .expect("peer saw a Path");
+    let v: serde_json::Value = serde_json::from_str(path).expect("json");
+    assert_eq!(v["frame_id"], "map");
+    let poses = v["path"].as_array().expect("poses");
+    assert_eq!(poses.len(), 2);
+    let last: Vec<f64> = poses[1]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!((last[0], last[1]), (4.0, 6.0));
+    assert!((2.0 * last[2].atan2(last[3]) - 0.9).abs() < 1e-12);
+    eprintln!(
+        "Cyclone -> brule: first odometry after {odom_ms:?} ms, first 230 KB image after {frame_ms} ms"
+    );
+}
