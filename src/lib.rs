@@ -13,6 +13,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod estimation;
 pub mod geometry;
 pub mod lepd;
 pub mod planning;
