@@ -11,10 +11,16 @@
 //! The math modules (`geometry`, `lepd`, `belief`, `planning`) know nothing of time, ROS or
 //! images; the same planner serves the robot binary and the paper's experiments.
 
+pub mod belief;
 pub mod cli;
 pub mod config;
 pub mod estimation;
+pub mod execution;
+pub mod experiments;
 pub mod geometry;
 pub mod lepd;
+pub mod map;
+pub mod msgs;
 pub mod planning;
+pub mod sensors;
 pub mod types;
