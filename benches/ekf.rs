@@ -49,10 +49,14 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn time_update(n: usize) -> f64 {
+fn time_update(n: usize, smoke: bool) -> f64 {
     let (mut ekf, obs) = filter(n);
-    let iters = (2_000_000 / (n * n)).clamp(200, 20_000);
-    let batches = (0..7)
+    let iters = if smoke {
+        10
+    } else {
+        (2_000_000 / (n * n)).clamp(200, 20_000)
+    };
+    let batches = (0..if smoke { 1 } else { 7 })
         .map(|_| {
             let start = Instant::now();
             for i in 0..iters {
@@ -65,11 +69,11 @@ fn time_update(n: usize) -> f64 {
     median(batches)
 }
 
-fn time_predict(n: usize) -> f64 {
+fn time_predict(n: usize, smoke: bool) -> f64 {
     let (mut ekf, _) = filter(n);
     let step = pose(0.01, 0.0, 0.001);
-    let iters = 20_000;
-    let batches = (0..7)
+    let iters = if smoke { 10 } else { 20_000 };
+    let batches = (0..if smoke { 1 } else { 7 })
         .map(|_| {
             let start = Instant::now();
             for _ in 0..iters {
@@ -83,13 +87,19 @@ fn time_predict(n: usize) -> f64 {
 }
 
 fn main() {
+    // `cargo bench` passes --bench; under `cargo test --all-targets` this is a smoke run.
+    let smoke = !std::env::args().any(|a| a == "--bench");
     let sizes = [10usize, 40, 100];
     let rows: Vec<(usize, f64, f64)> = sizes
         .iter()
-        .map(|&n| (n, time_update(n), time_predict(n)))
+        .map(|&n| (n, time_update(n, smoke), time_predict(n, smoke)))
         .collect();
     let (u10, p10) = (rows[0].1, rows[0].2);
-    println!("EKF-SLAM step time (release, median of 7 batches)");
+    if smoke {
+        println!("EKF bench smoke run (use `cargo bench --bench ekf` for numbers)");
+    } else {
+        println!("EKF-SLAM step time (release, median of 7 batches)");
+    }
     println!("landmarks | state dim | update (us) | x vs 10 | predict (us) | x vs 10");
     println!("----------|-----------|-------------|---------|--------------|--------");
     for (n, u, p) in rows {
