@@ -22,5 +22,8 @@ pub mod lepd;
 pub mod map;
 pub mod msgs;
 pub mod planning;
+pub mod ros;
+pub mod runlog;
 pub mod sensors;
+pub mod stats;
 pub mod types;
