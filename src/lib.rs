@@ -15,6 +15,7 @@ pub mod analysis;
 pub mod belief;
 pub mod cli;
 pub mod config;
+pub mod estimation;
 pub mod execution;
 pub mod experiments;
 pub mod geometry;
