@@ -22,4 +22,5 @@ pub mod map;
 pub mod msgs;
 pub mod planning;
 pub mod sensors;
+pub mod stats;
 pub mod types;
