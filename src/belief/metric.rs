@@ -7,7 +7,7 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::stand_in::box_probability;
+use crate::stats::box_probability;
 
 /// Which size the planner minimises.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

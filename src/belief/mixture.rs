@@ -29,7 +29,7 @@ use rand::RngExt;
 
 use super::edge::EdgeSimulation;
 use super::metric::UncertaintyMetric;
-use super::stand_in::sample_without_replacement;
+use crate::stats::sample_without_replacement;
 use crate::geometry::Pose2;
 use crate::lepd::{Assignment, LandmarkIndex, LandmarkSet, Lepd};
 

@@ -10,7 +10,6 @@ pub mod metric;
 pub mod mixture;
 pub mod models;
 pub mod scattering;
-pub(crate) mod stand_in;
 
 pub use edge::{
     EdgeCache, EdgeSimulation, iterative_ekf_edge, landmarks_near_segment, simulate_edge,

@@ -10,10 +10,11 @@ use rand_chacha::ChaCha8Rng;
 
 use super::problem::Context;
 use super::*;
-use crate::belief::stand_in::TableLepd;
 use crate::belief::{EdgeCache, EdgeLandmarks, MixtureBelief, PlanningModels, UncertaintyMetric};
 use crate::geometry::pose;
-use crate::lepd::{Assignment, LandmarkSet, Lepd};
+use crate::lepd::{
+    Assignment, Conditioned, Independent, LandmarkSet, Latent, Lepd, Mutex, Product, Table,
+};
 
 // ---------------------------------------------------------------- search on a toy model
 
@@ -179,7 +180,7 @@ fn visits(plan: &Plan, n: usize) -> bool {
 
 #[test]
 fn brule_visits_both_mutex_landmarks() {
-    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let sc = stress(mutex(&[0, 1]));
     let p = sc.problem();
     for kind in [
         PlannerKind::Brule {
@@ -203,7 +204,7 @@ fn brule_visits_both_mutex_landmarks() {
 
 #[test]
 fn brule_e_visits_only_one_mutex_landmark_whatever_its_sample_count() {
-    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let sc = stress(mutex(&[0, 1]));
     let p = sc.problem();
     for samples in [1, 3, 10, 30] {
         for seed in 0..2 {
@@ -219,7 +220,7 @@ fn brule_e_visits_only_one_mutex_landmark_whatever_its_sample_count() {
 
 #[test]
 fn independent_stress_variant_reports_each_planners_choice() {
-    let sc = stress(Arc::new(TableLepd::independent(&[(0, 0.5), (1, 0.5)])));
+    let sc = stress(independent(&[(0, 0.5), (1, 0.5)]));
     let p = sc.problem();
     for kind in [
         PlannerKind::OptimisticBrm,
@@ -266,49 +267,86 @@ fn expected_size_brute_force(p: &PlanProblem<'_>, nodes: &[PlanNode]) -> f64 {
     total
 }
 
+fn mutex(members: &[usize]) -> Arc<dyn Lepd> {
+    Arc::new(Mutex::new(members.iter().copied().collect()).unwrap())
+}
+
+fn independent(ps: &[(usize, f64)]) -> Arc<dyn Lepd> {
+    Arc::new(Independent::new(ps.to_vec()).unwrap())
+}
+
+fn random_table(rng: &mut ChaCha8Rng, members: &[usize]) -> Arc<dyn Lepd> {
+    let n = members.len();
+    let w: Vec<f64> = (0..1u64 << n).map(|_| rng.random::<f64>().powi(3)).collect();
+    let z: f64 = w.iter().sum();
+    let rows = (0..1u64 << n)
+        .map(|bits| {
+            let s: LandmarkSet = members
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| bits >> j & 1 == 1)
+                .map(|(_, &l)| l)
+                .collect();
+            (s, w[bits as usize] / z)
+        })
+        .collect();
+    Arc::new(Table::new(members.iter().copied().collect(), rows).unwrap())
+}
+
+/// One LEPD of every kind, by `kind % 6`: independent, latent, mutex, product of a latent and
+/// a mutex group, conditioned, explicit table.
 fn random_lepd(rng: &mut ChaCha8Rng, members: &[usize], kind: usize) -> Arc<dyn Lepd> {
-    match kind {
-        0 => Arc::new(TableLepd::independent(
+    let set: LandmarkSet = members.iter().copied().collect();
+    match kind % 6 {
+        0 => independent(
             &members
                 .iter()
                 .map(|&m| (m, rng.random_range(0.05..0.95)))
                 .collect::<Vec<_>>(),
-        )),
-        1 => Arc::new(TableLepd::mutex(members)),
-        _ => {
-            // a random joint table (covers latent / product / conditioned shapes)
-            let n = members.len();
-            let w: Vec<f64> = (0..1u64 << n)
-                .map(|_| rng.random::<f64>().powi(3))
-                .collect();
-            let z: f64 = w.iter().sum();
-            Arc::new(TableLepd {
-                members: members.iter().copied().collect(),
-                rows: (0..1u64 << n)
-                    .map(|bits| {
-                        let s: LandmarkSet = members
-                            .iter()
-                            .enumerate()
-                            .filter(|(j, _)| bits >> j & 1 == 1)
-                            .map(|(_, &l)| l)
-                            .collect();
-                        (s, w[bits as usize] / z)
-                    })
-                    .collect(),
-            })
+        ),
+        1 => Arc::new(
+            Latent::new(set, rng.random_range(0.1..0.9), rng.random_range(0.1..0.9)).unwrap(),
+        ),
+        2 => mutex(members),
+        3 => {
+            let cut = members.len() / 2;
+            let (a, b) = members.split_at(cut);
+            let mut parts: Vec<Arc<dyn Lepd>> = Vec::new();
+            if !a.is_empty() {
+                parts.push(Arc::new(
+                    Latent::new(a.iter().copied().collect(), 0.3, 0.6).unwrap(),
+                ));
+            }
+            if !b.is_empty() {
+                parts.push(mutex(b));
+            }
+            Arc::new(Product::new(parts).unwrap())
         }
+        4 => {
+            // a random table conditioned on its first member's presence
+            let base = random_table(rng, members);
+            let mut on = Assignment::new();
+            if let Some(&m) = members.first() {
+                on.set(m, rng.random_bool(0.5));
+            }
+            match Conditioned::new(base.clone(), on) {
+                Ok(c) => Arc::new(c),
+                Err(_) => base,
+            }
+        }
+        _ => random_table(rng, members),
     }
 }
 
 fn random_scenario(rng: &mut ChaCha8Rng, kind: usize) -> Scenario {
-    let n_lm = rng.random_range(1..=8usize);
+    let n_lm = rng.random_range(1..=10usize);
     let landmarks: Vec<_> = (0..n_lm)
         .map(|_| Point2::new(rng.random_range(-1.0..7.0), rng.random_range(-1.0..7.0)))
         .collect();
     // most landmarks are members; some stay always present
     let members: Vec<usize> = (0..n_lm).filter(|_| rng.random_bool(0.8)).collect();
     let lepd: Arc<dyn Lepd> = if members.is_empty() {
-        Arc::new(TableLepd::independent(&[]))
+        Arc::new(Product::new(vec![]).unwrap())
     } else {
         random_lepd(rng, &members, kind)
     };
@@ -326,8 +364,9 @@ fn random_scenario(rng: &mut ChaCha8Rng, kind: usize) -> Scenario {
 #[test]
 fn unbounded_brule_equals_brute_force_over_all_configurations() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    for trial in 0..12 {
-        let sc = random_scenario(&mut rng, trial % 3);
+    let mut components = 0;
+    for trial in 0..18 {
+        let sc = random_scenario(&mut rng, trial);
         let p = sc.problem();
         let plan = plan(
             &p,
@@ -345,14 +384,17 @@ fn unbounded_brule_equals_brute_force_over_all_configurations() {
         );
         let w: f64 = plan.beliefs.last().unwrap().weights.iter().sum();
         assert!((w - 1.0).abs() < 1e-12);
+        components += plan.beliefs.last().unwrap().component_count();
     }
+    // the comparison is not vacuous: the mixtures really split
+    assert!(components > 40, "{components}");
 }
 
 #[test]
 fn mixture_size_along_a_random_path_equals_weighted_plain_ekf_sizes() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for trial in 0..15 {
-        let sc = random_scenario(&mut rng, trial % 3);
+    for trial in 0..18 {
+        let sc = random_scenario(&mut rng, trial);
         let p = sc.problem();
         let ctx = Context::new(&p).unwrap();
         // random simple walk from start until the goal is adjacent
@@ -447,7 +489,7 @@ fn mixture_size_along_a_random_path_equals_weighted_plain_ekf_sizes() {
 
 #[test]
 fn bounded_brule_with_one_component_tracks_the_chosen_configuration_mass() {
-    let sc = stress(Arc::new(TableLepd::independent(&[(0, 0.75), (1, 0.75)])));
+    let sc = stress(independent(&[(0, 0.75), (1, 0.75)]));
     let p = sc.problem();
     let plan = plan(
         &p,
@@ -470,7 +512,7 @@ fn bounded_brule_with_one_component_tracks_the_chosen_configuration_mass() {
 #[test]
 fn plans_are_reproducible_for_a_seed() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let sc = random_scenario(&mut rng, 2);
+    let sc = random_scenario(&mut rng, 5);
     let p = sc.problem();
     for kind in [
         PlannerKind::Brule {
@@ -494,7 +536,7 @@ fn plans_are_reproducible_for_a_seed() {
 fn brm_plan_size_equals_its_rollout_and_privileged_beats_optimistic_in_its_world() {
     let mut rng = ChaCha8Rng::seed_from_u64(21);
     for trial in 0..8 {
-        let sc = random_scenario(&mut rng, trial % 3);
+        let sc = random_scenario(&mut rng, trial);
         let p = sc.problem();
         let all = LandmarkSet::full(sc.landmarks.len());
         let opt = plan(&p, &PlannerKind::OptimisticBrm).unwrap();
@@ -518,7 +560,7 @@ fn brm_plan_size_equals_its_rollout_and_privileged_beats_optimistic_in_its_world
 
 #[test]
 fn bad_problems_and_plans_give_clear_errors() {
-    let sc = stress(Arc::new(TableLepd::mutex(&[0, 1])));
+    let sc = stress(mutex(&[0, 1]));
     let mut p = sc.problem();
     p.connection_radius_m = f64::NAN;
     assert!(matches!(
