@@ -56,6 +56,11 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(5);
     let quick = args.iter().any(|a| a == "--quick");
+    let only: Option<String> = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
 
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
     let landmarks: Vec<Point2<f64>> = (0..100)
@@ -117,13 +122,18 @@ fn main() {
         ));
     }
 
-    println!("paper-sized environment: 121 nodes (8-connected), 100 independent landmarks p=0.5, range 5 m, radius 20 m");
+    println!(
+        "paper-sized environment: 121 nodes (8-connected), 100 independent landmarks p=0.5, range 5 m, radius 20 m"
+    );
     println!(
         "{:<16} {:>6} {:>12} {:>12} {:>12} {:>12} {:>10}",
         "planner", "pairs", "median [s]", "max [s]", "expansions", "successors", "final size"
     );
     let mut medians = std::collections::HashMap::new();
     for (name, kind, reps) in &planners {
+        if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
         let mut times = Vec::new();
         let mut exp = 0usize;
         let mut succ = 0usize;
@@ -157,22 +167,40 @@ fn main() {
         );
     }
     if let (Some(e), Some(b)) = (medians.get("BRULE-E N=1000"), medians.get("BRULE K=1000")) {
-        println!("ratio BRULE-E(1000) / BRULE(1000) median plan time: {:.1}x", e / b);
+        println!(
+            "ratio BRULE-E(1000) / BRULE(1000) median plan time: {:.1}x",
+            e / b
+        );
     }
     if let (Some(e), Some(b)) = (medians.get("BRULE-E N=100"), medians.get("BRULE K=100")) {
-        println!("ratio BRULE-E(100) / BRULE(100) median plan time: {:.1}x", e / b);
+        println!(
+            "ratio BRULE-E(100) / BRULE(100) median plan time: {:.1}x",
+            e / b
+        );
     }
 
     // One edge: composed transform (build once, apply many) vs the iterative EKF.
-    let a = Point2::new(40.0, 40.0);
-    let b = Point2::new(50.0, 50.0);
-    let near = brule::belief::landmarks_near_segment(&landmarks, &a, &b, 5.0);
+    // the grid edge with the most landmarks near it
+    let (a, b, near) = roadmap
+        .edges()
+        .map(|(i, j)| {
+            let (a, b) = (roadmap.nodes()[i], roadmap.nodes()[j]);
+            (
+                a,
+                b,
+                brule::belief::landmarks_near_segment(&landmarks, &a, &b, 5.0),
+            )
+        })
+        .max_by_key(|x| x.2.len())
+        .expect("edges");
     let start = pose(a.x, a.y, 0.0);
     let cov = models.initial_covariance();
     let reps = 2000;
     let t = Instant::now();
     for _ in 0..reps {
-        black_box(iterative_ekf_edge(&models, &landmarks, &near, &start, &b, &cov));
+        black_box(iterative_ekf_edge(
+            &models, &landmarks, &near, &start, &b, &cov,
+        ));
     }
     let ekf = t.elapsed().as_secs_f64() / reps as f64;
     let t = Instant::now();
@@ -191,7 +219,8 @@ fn main() {
     black_box(acc);
     let apply = t.elapsed().as_secs_f64() / reps_apply as f64;
     println!(
-        "one edge (14.1 m diagonal, {} landmarks near): iterative EKF {:.2} us, build transform {:.2} us, apply cached transform {:.3} us; EKF / apply = {:.0}x",
+        "one edge ({:.1} m, {} landmarks near): iterative EKF {:.2} us, build transform {:.2} us, apply cached transform {:.3} us; EKF / apply = {:.0}x",
+        (b - a).norm(),
         near.len(),
         ekf * 1e6,
         build * 1e6,

@@ -104,10 +104,13 @@ pub fn simulate_edge(
     let mut acc = Scattering::identity();
     let end = for_each_step(models, start, target, |inc, mean| {
         let (f, q) = models.process(inc);
-        acc = acc.star(&Scattering::process(&f, &q));
+        acc = acc.then_process(&f, &q);
+        if present.is_empty() {
+            return;
+        }
         let m = models.measurement_information(mean, landmarks_in_world, present);
         if m != Matrix3::zeros() {
-            acc = acc.star(&Scattering::measurement(&m));
+            acc = acc.then_measurement(&m);
         }
     });
     EdgeSimulation {

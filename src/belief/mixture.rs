@@ -29,13 +29,15 @@ use rand::RngExt;
 
 use super::edge::EdgeSimulation;
 use super::metric::UncertaintyMetric;
-use crate::stats::sample_without_replacement;
 use crate::geometry::Pose2;
 use crate::lepd::{Assignment, LandmarkIndex, LandmarkSet, Lepd};
+use crate::stats::sample_without_replacement;
 
 /// Beyond this many enumerated children (summed over parents) a bounded split switches to
 /// systematic resampling, as the reference does (its threshold: K * 2^k >= 1e5).
 pub const MAX_ENUMERATED_CANDIDATES: usize = 100_000;
+/// Distinct present sets memoised per split before falling back to the provider.
+const LOCAL_MEMO: usize = 32;
 /// An unbounded (exact) split refuses to create more children than this.
 pub const MAX_EXACT_COMPONENTS: usize = 1 << 22;
 
@@ -219,6 +221,7 @@ impl MixtureBelief {
         let mut mean = self.world_from_robot;
         let mut components = Vec::with_capacity(chosen.len());
         let mut present = LandmarkSet::new();
+        let mut local: Vec<(LandmarkSet, EdgeSimulation)> = Vec::new();
         for (parent, assignment, log_prob) in chosen {
             let Some(p) = self.components.get(parent) else {
                 continue;
@@ -229,7 +232,18 @@ impl MixtureBelief {
                     present.insert(l);
                 }
             }
-            let sim = transform(&present);
+            // Siblings share few distinct present sets: memoise them locally before asking
+            // the (hashing) provider.
+            let sim = match local.iter().find(|(k, _)| *k == present) {
+                Some((_, sim)) => *sim,
+                None => {
+                    let sim = transform(&present);
+                    if local.len() < LOCAL_MEMO {
+                        local.push((present.clone(), sim));
+                    }
+                    sim
+                }
+            };
             mean = sim.end_world_from_robot;
             components.push(Component {
                 assignment,

@@ -79,6 +79,36 @@ impl Scattering {
         }
     }
 
+    /// `self ⋆ process(f, q)` without the general inverses (the process block's lower-left is
+    /// zero): `[[F A, Q + F B F^T], [C, D F^T]]`. Equal to `self.star(&Scattering::process(f, q))`.
+    pub fn then_process(&self, f: &M3, q: &M3) -> Self {
+        Self {
+            a: f * self.a,
+            b: q + f * self.b * f.transpose(),
+            c: self.c,
+            d: self.d * f.transpose(),
+        }
+    }
+
+    /// `self ⋆ measurement(m)` with one 3x3 inverse: with `G = (I + B M)^-1`,
+    /// `[[G A, G B], [C - D G^T M A, D G^T]]` (using `(I + M B)^-1 = G^T` for symmetric `B`
+    /// and `M`, which holds for every covariance-form transform built from process and
+    /// measurement steps). Equal to `self.star(&Scattering::measurement(m))` for those.
+    pub fn then_measurement(&self, information: &M3) -> Self {
+        let g = (M3::identity() + self.b * information)
+            .try_inverse()
+            .unwrap_or_else(|| M3::from_element(f64::NAN));
+        let gt = g.transpose();
+        let d_gt = self.d * gt;
+        let gb = g * self.b;
+        Self {
+            a: g * self.a,
+            b: (gb + gb.transpose()) * 0.5,
+            c: self.c - d_gt * information * self.a,
+            d: d_gt,
+        }
+    }
+
     /// The covariance after this transform from `sigma`: the top-right block of
     /// `[[I, Sigma], [0, I]] ⋆ self`, i.e. `X + W (I - Sigma Y)^-1 Sigma Z`. Symmetrised.
     pub fn apply(&self, sigma: &M3) -> M3 {
@@ -139,6 +169,25 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn specialised_steps_equal_the_general_star(
+            steps in prop::collection::vec(arb_step(), 0..6),
+            q in prop::array::uniform6(-1.0..1.0f64),
+            m in prop::array::uniform6(-3.0..3.0f64),
+            (th, x, y) in (-3.0..3.0f64, -2.0..2.0f64, -2.0..2.0f64),
+        ) {
+            let acc = steps.iter().fold(Scattering::identity(), |a, s| a.star(s));
+            let (f, q, m) = (rot(th, x, y), spd(q, 1e-6), spd(m, 0.0));
+            let p1 = acc.then_process(&f, &q);
+            let p2 = acc.star(&Scattering::process(&f, &q));
+            let scale = 1.0 + p2.a.amax().max(p2.b.amax()).max(p2.c.amax()).max(p2.d.amax());
+            prop_assert!(p1.max_abs_diff(&p2) < 1e-12 * scale);
+            let m1 = acc.then_measurement(&m);
+            let m2 = acc.star(&Scattering::measurement(&m));
+            let scale = 1.0 + m2.a.amax().max(m2.b.amax()).max(m2.c.amax()).max(m2.d.amax());
+            prop_assert!(m1.max_abs_diff(&m2) < 1e-9 * scale, "{}", m1.max_abs_diff(&m2));
+        }
+
         #[test]
         fn star_is_associative(a in arb_step(), b in arb_step(), c in arb_step()) {
             let left = a.star(&b).star(&c);

@@ -277,7 +277,9 @@ fn independent(ps: &[(usize, f64)]) -> Arc<dyn Lepd> {
 
 fn random_table(rng: &mut ChaCha8Rng, members: &[usize]) -> Arc<dyn Lepd> {
     let n = members.len();
-    let w: Vec<f64> = (0..1u64 << n).map(|_| rng.random::<f64>().powi(3)).collect();
+    let w: Vec<f64> = (0..1u64 << n)
+        .map(|_| rng.random::<f64>().powi(3))
+        .collect();
     let z: f64 = w.iter().sum();
     let rows = (0..1u64 << n)
         .map(|bits| {
