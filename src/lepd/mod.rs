@@ -62,7 +62,13 @@ pub enum LepdError {
 
 /// A distribution over which landmarks are present.
 ///
-/// All probabilities are natural logs; `f64::NEG_INFINITY` means impossible.
+/// All probabilities are natural logs; `f64::NEG_INFINITY` means impossible. Every method is
+/// exact (no sampling, no size limit on landmark indices). Implementations in this module:
+/// [`Independent`], [`Latent`], [`Mutex`], [`Table`] (single groups), [`Product`]
+/// (independent groups: a map's LEPD) and [`Conditioned`] (generic exact conditioning).
+///
+/// `log_prob` is BRULE's inner loop (one call per mixture component per edge): the
+/// group types answer it with popcounts of bitset intersections and no allocation.
 pub trait Lepd: Send + Sync + Debug {
     /// The landmarks this distribution can make absent. Every other landmark is always present.
     fn members(&self) -> &LandmarkSet;
@@ -88,7 +94,10 @@ pub trait Lepd: Send + Sync + Debug {
     /// Draws the set of present **members** (non-members are implicitly present).
     fn sample(&self, rng: &mut dyn rand::Rng) -> LandmarkSet;
 
-    /// The distribution conditioned on `assignment` (exact Bayesian conditioning).
+    /// The distribution conditioned on `assignment` (exact Bayesian conditioning), with the
+    /// same members. Types return a specialised form where one exists (a latent group
+    /// conditioned on a present member becomes independent) or the generic [`Conditioned`]
+    /// wrapper. Error `ImpossibleCondition` if the assignment has probability 0.
     fn conditioned(&self, assignment: &Assignment) -> Result<Arc<dyn Lepd>, LepdError>;
 }
 

@@ -371,4 +371,31 @@ mod tests {
         c.set(1, false);
         assert!(a.merged(&c).is_none());
     }
+
+    #[test]
+    fn allocation_free_queries_match_the_set_operations() {
+        let a: LandmarkSet = [1, 5, 64, 70, 190].into_iter().collect();
+        let b: LandmarkSet = [5, 64, 71, 190, 300].into_iter().collect();
+        let both = a.intersection(&b);
+        assert_eq!(a.intersection_len(&b), both.len());
+        assert_eq!(
+            a.iter_intersection(&b).collect::<Vec<_>>(),
+            both.iter().collect::<Vec<_>>()
+        );
+        assert_eq!(b.max(), Some(300));
+        assert_eq!(LandmarkSet::new().max(), None);
+
+        let mut q = Assignment::new();
+        q.set(5, true);
+        q.set(64, false);
+        q.set(190, false);
+        q.set(2, false);
+        assert_eq!(q.counts_within(&a), (1, 2));
+        assert!(q.has_absent_outside(&a)); // landmark 2
+        q.unset(2);
+        assert!(!q.has_absent_outside(&a));
+        assert_eq!(q.iter_absent_within(&a).collect::<Vec<_>>(), vec![64, 190]);
+        assert_eq!(q.get(2), None);
+        assert_eq!(q.len(), 3);
+    }
 }

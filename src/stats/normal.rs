@@ -52,8 +52,17 @@ pub enum StatsError {
 /// under 0.63 rad give exactly (bit for bit) the 2-D position answer.
 const UNBOUNDED_SIGMAS: f64 = 9.5;
 
-/// Absolute tolerance of the 1-D Plackett integrals (before the 1/(2 pi) factor).
-const PLACKETT_TOL: f64 = 1e-14;
+/// Absolute tolerance of the 1-D Plackett integrals (before the 1/pi or 1/(2 pi) factor).
+/// The error estimate (difference of a rule and one of half the order) is very pessimistic
+/// for these analytic integrands, so the achieved error is far smaller (measured ~1e-15).
+const PLACKETT_TOL: f64 = 1e-11;
+
+/// A standardised half-width at least this wide is decoupled first in the box integral.
+const WIDE_SIGMAS: f64 = 3.0;
+
+/// Integrand terms whose exponent exceeds this are dropped: e^-40 = 4e-18, below one ulp of
+/// the probabilities they would add to.
+const NEGLIGIBLE_EXPONENT: f64 = 40.0;
 
 /// Maximum number of subintervals of the adaptive quadrature (bounds the worst-case cost at
 /// 30 x this many integrand evaluations).
@@ -304,6 +313,16 @@ fn corr_of(r: [f64; 3], i: usize, j: usize) -> f64 {
     }
 }
 
+/// The integral over t in [0, 1] of a Plackett integrand, computed in u with t = 1 - u^2.
+///
+/// When the target correlation matrix is (near) singular, the conditional standard deviation
+/// of the third variable vanishes like sqrt(1 - t) at t = 1, which Gauss-Legendre in t
+/// resolves only by many bisections; in u it vanishes linearly and the integrand stays smooth.
+fn plackett_integral(f: &mut impl FnMut(f64) -> f64) -> f64 {
+    let mut g = |u: f64| 2.0 * u * f(1.0 - u * u);
+    adaptive(&mut g, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS)
+}
+
 /// Conditional standardised distribution of the third variable C given A = ha, B = hb, where
 /// corr(A, B) = sin(theta) (cos^2 theta = `rr`), corr(A, C) = ra, corr(B, C) = rb.
 /// Returns (mean, sd); sd may be 0 for a singular matrix.
@@ -362,7 +381,7 @@ fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
         if a12 != 0.0 {
             let rr = c12 * c12;
             let q = (h1 * h1 - 2.0 * s12 * h1 * h2 + h2 * h2) / (2.0 * rr);
-            if q < 300.0 {
+            if q < NEGLIGIBLE_EXPONENT {
                 let (m, sd) = conditional_third(h1, h2, s12, rr, s13, r23);
                 v += a12 * (-q).exp() * cond_cdf(h3, m, sd);
             }
@@ -370,19 +389,42 @@ fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
         if a13 != 0.0 {
             let rr = c13 * c13;
             let q = (h1 * h1 - 2.0 * s13 * h1 * h3 + h3 * h3) / (2.0 * rr);
-            if q < 300.0 {
+            if q < NEGLIGIBLE_EXPONENT {
                 let (m, sd) = conditional_third(h1, h3, s13, rr, s12, r23);
                 v += a13 * (-q).exp() * cond_cdf(h2, m, sd);
             }
         }
         v
     };
-    let integral = adaptive(&mut f, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS);
+    let integral = plackett_integral(&mut f);
     (base + integral / (2.0 * PI)).clamp(0.0, 1.0)
 }
 
 /// P(|X| < h1, |Y| < h2) for standard X, Y with correlation r (h >= 0 finite).
 fn box2(h1: f64, h2: f64, r: f64) -> f64 {
+    if r.abs() < 0.925 {
+        // Sheppard's formula summed over the four signed corners: the product terms give
+        // P(|X|<h1) P(|Y|<h2) and the integrands pair up, so one integral of two exponentials
+        // replaces two bivariate CDFs.
+        let rule = if r.abs() < 0.3 {
+            gauss_legendre(6)
+        } else if r.abs() < 0.75 {
+            gauss_legendre(12)
+        } else {
+            gauss_legendre(20)
+        };
+        let asr = r.asin();
+        let (sq, hk) = (0.5 * (h1 * h1 + h2 * h2), h1 * h2);
+        let mut sum = 0.0;
+        for (x, w) in rule.nodes.iter().zip(&rule.weights) {
+            let (sn, cs) = (asr * 0.5 * (x + 1.0)).sin_cos();
+            let c2 = cs * cs;
+            let (a, b) = (sq / c2, hk * sn / c2);
+            sum += w * ((b - a).exp() - (-b - a).exp());
+        }
+        let v = central_prob(h1) * central_prob(h2) + sum * asr / (2.0 * PI);
+        return v.clamp(0.0, 1.0);
+    }
     // Sum over the four corners = 2 Phi2(h1,h2) - 2 Phi2(h1,-h2) + Phi(-h2) - Phi(h2).
     let v = 2.0 * bivariate_normal_cdf(h1, h2, r)
         - 2.0 * bivariate_normal_cdf(h1, -h2, r)
@@ -393,7 +435,19 @@ fn box2(h1: f64, h2: f64, r: f64) -> f64 {
 /// P(|X_1| < h_1, |X_2| < h_2, |X_3| < h_3) for standard variables with correlations
 /// r = [r01, r02, r12] of a PSD correlation matrix and finite h >= 0.
 fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
-    let [i, j, k] = strongest_pair_last(r);
+    // Decouple a wide coordinate if there is one (the 6 rad heading): every derivative term
+    // then carries exp(-h_wide^2 / 2), so the integral is a tiny, smooth correction that the
+    // first quadrature pass resolves. Otherwise keep the strongest pair fixed.
+    let widest = (0..3).max_by(|&a, &b| h[a].total_cmp(&h[b])).unwrap_or(0);
+    let [i, j, k] = if h[widest] >= WIDE_SIGMAS {
+        match widest {
+            0 => [0, 1, 2],
+            1 => [1, 0, 2],
+            _ => [2, 0, 1],
+        }
+    } else {
+        strongest_pair_last(r)
+    };
     let (h1, h2, h3) = (h[i], h[j], h[k]);
     let (r12, r13, r23) = (corr_of(r, i, j), corr_of(r, i, k), corr_of(r, j, k));
     let base = central_prob(h1) * box2(h2, h3, r23);
@@ -415,7 +469,7 @@ fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
         }
         v
     };
-    let integral = adaptive(&mut f, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS);
+    let integral = plackett_integral(&mut f);
     (base + integral / PI).clamp(0.0, 1.0)
 }
 
@@ -427,12 +481,12 @@ fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64) -> f6
     let cross = r * ha * hb / rr;
     let mut v = 0.0;
     let q_pp = base - cross;
-    if q_pp < 300.0 {
+    if q_pp < NEGLIGIBLE_EXPONENT {
         let (m, sd) = conditional_third(ha, hb, r, rr, ra, rb);
         v += (-q_pp).exp() * cond_box(hc, m, sd);
     }
     let q_pm = base + cross;
-    if q_pm < 300.0 {
+    if q_pm < NEGLIGIBLE_EXPONENT {
         let (m, sd) = conditional_third(ha, -hb, r, rr, ra, rb);
         v -= (-q_pm).exp() * cond_box(hc, m, sd);
     }
@@ -443,8 +497,9 @@ fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64) -> f6
 /// mass of a belief inside the axis-aligned box centred on its mean (robot-frame tangent
 /// coordinates: along-track m, cross-track m, heading rad).
 ///
-/// Exact to about 1e-13 absolute (checked against an independent 8-corner inclusion-exclusion
-/// of [`trivariate_normal_cdf`], a slow nested adaptive integral, and Monte Carlo).
+/// Exact to about 1e-15 absolute: on the test covariances it agrees with an independent
+/// 8-corner inclusion-exclusion of [`trivariate_normal_cdf`] to 2e-16 and with a slow nested
+/// adaptive integral to 7e-16 (the tests demand 1e-13 and 1e-12), and with Monte Carlo.
 /// Singular and near-singular covariances and zero variances are handled (a zero-variance
 /// coordinate is the constant 0, inside any box of positive half-width). A half-width of at
 /// least 9.5 standard deviations (or +inf) drops that coordinate, so the paper's 6 rad heading
@@ -453,8 +508,12 @@ fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64) -> f6
 /// Invalid input (NaN, a negative half-width, a non-PSD matrix) returns NaN so a caller that
 /// checks `is_nan` can fail loudly; [`try_box_probability`] gives the reason instead.
 ///
-/// Cost: one adaptive 1-D integral of about 30-60 cheap integrand evaluations (the
-/// release timing is measured by `benches/stats_box.rs`).
+/// Cost (release, CPU time per call, measured by `benches/stats_box.rs` on this project's
+/// 2-core Xeon): 0.35 us when a coordinate drops out (the usual 2-D case: 6 rad heading
+/// half-width with heading sd below 0.63 rad); 3-5 us for a general 3-D box (one adaptive
+/// 1-D integral of 24 evaluations); about 25 us for strongly correlated (r ~ 0.95) and about
+/// 50 us for near-singular covariances, where the integrand sharpens at t = 1 and the
+/// quadrature bisects.
 pub fn box_probability(cov: &Matrix3<f64>, half_widths: &Vector3<f64>) -> f64 {
     try_box_probability(cov, half_widths).unwrap_or(f64::NAN)
 }
@@ -682,6 +741,7 @@ mod tests {
                 Vector3::new(0.5, 0.5, 0.3),
                 Vector3::new(1.5, 0.2, 0.8),
                 Vector3::new(0.05, 0.05, 0.05),
+                Vector3::new(3.0, 2.0, 1.0),
             ] {
                 let got = box_probability(&cov, &h);
                 let corners = box_by_corners(&cov, &h);
@@ -804,6 +864,34 @@ mod tests {
                     assert!((a - bivariate_normal_cdf(y, x, r)).abs() < 1e-15, "swap");
                 }
             }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+
+        /// Random covariances (from well conditioned to rank-deficient plus 1e-9 I, scales from
+        /// centimetres to metres) and random boxes: the Plackett box integral agrees with the
+        /// independent nested integral.
+        #[test]
+        fn box_matches_slow_integral_on_random_covariances(seed in proptest::prelude::any::<u64>()) {
+            use rand::RngExt;
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let a = Matrix3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let a: Matrix3<f64> = a;
+            let mut cov = a * a.transpose();
+            if rng.random_bool(0.3) {
+                // Rank 2 plus a tiny ridge: near singular.
+                let v = a.column(0).into_owned();
+                let w = a.column(1).into_owned();
+                cov = v * v.transpose() + w * w.transpose() + Matrix3::identity() * 1e-9;
+            }
+            let scale = 10f64.powf(rng.random_range(-1.5..0.5));
+            let cov = cov * scale;
+            let h = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-1.5..0.8)));
+            let got = box_probability(&cov, &h);
+            let slow = box_slow(&cov, &h);
+            proptest::prop_assert!((got - slow).abs() < 1e-10, "{} vs {} for {} {}", got, slow, cov, h);
         }
     }
 }

@@ -69,18 +69,24 @@ fn legendre_and_derivative(n: usize, x: f64) -> (f64, f64) {
     (p1, nf * (x * p1 - p0) / (x * x - 1.0))
 }
 
-/// The n-point rule for the few sizes this crate uses (6, 10, 12, 20, 40; any other n gets
+/// The n-point rule for the few sizes this crate uses (4, 6, 8, 10, 12, 16, 20, 40; any other n gets
 /// the 20-point rule), computed once.
 pub(crate) fn gauss_legendre(n: usize) -> &'static GaussLegendre {
+    static G4: OnceLock<GaussLegendre> = OnceLock::new();
     static G6: OnceLock<GaussLegendre> = OnceLock::new();
+    static G8: OnceLock<GaussLegendre> = OnceLock::new();
+    static G16: OnceLock<GaussLegendre> = OnceLock::new();
     static G10: OnceLock<GaussLegendre> = OnceLock::new();
     static G12: OnceLock<GaussLegendre> = OnceLock::new();
     static G20: OnceLock<GaussLegendre> = OnceLock::new();
     static G40: OnceLock<GaussLegendre> = OnceLock::new();
     let (cell, size) = match n {
+        4 => (&G4, 4),
         6 => (&G6, 6),
+        8 => (&G8, 8),
         10 => (&G10, 10),
         12 => (&G12, 12),
+        16 => (&G16, 16),
         40 => (&G40, 40),
         _ => (&G20, 20),
     };
@@ -88,8 +94,9 @@ pub(crate) fn gauss_legendre(n: usize) -> &'static GaussLegendre {
 }
 
 /// Adaptive integral of a smooth `f` over [a, b] to absolute tolerance `tol` (globally
-/// adaptive, as in QUADPACK and Genz's ADONET): each interval carries a 20-point
-/// Gauss-Legendre estimate and the error estimate |G20 - G10|; the interval with the largest
+/// adaptive, as in QUADPACK and Genz's ADONET): each interval carries a 16-point
+/// Gauss-Legendre estimate and the error estimate |G16 - G8| (24 evaluations); the interval
+/// with the largest
 /// error is bisected until the summed error is below `tol` or `max_intervals` intervals exist.
 /// The interval cap bounds the cost even when rounding keeps the error above `tol`.
 pub(crate) fn adaptive(
@@ -99,12 +106,12 @@ pub(crate) fn adaptive(
     tol: f64,
     max_intervals: usize,
 ) -> f64 {
-    let g10 = gauss_legendre(10);
-    let g20 = gauss_legendre(20);
+    let coarse_rule = gauss_legendre(8);
+    let fine_rule = gauss_legendre(16);
     let estimate = |lo: f64, hi: f64, f: &mut dyn FnMut(f64) -> f64| {
         let mut f = f;
-        let coarse = g10.integrate(lo, hi, &mut f);
-        let fine = g20.integrate(lo, hi, &mut f);
+        let coarse = coarse_rule.integrate(lo, hi, &mut f);
+        let fine = fine_rule.integrate(lo, hi, &mut f);
         (lo, hi, fine, (fine - coarse).abs())
     };
     let mut intervals = Vec::with_capacity(8);
@@ -134,7 +141,7 @@ mod tests {
 
     #[test]
     fn rules_integrate_polynomials_exactly() {
-        for n in [6, 10, 12, 20, 40] {
+        for n in [4, 6, 8, 10, 12, 16, 20, 40] {
             let g = gauss_legendre(n);
             assert_eq!(g.nodes.len(), n);
             let wsum: f64 = g.weights.iter().sum();
