@@ -11,6 +11,7 @@
 //! The math modules (`geometry`, `lepd`, `belief`, `planning`) know nothing of time, ROS or
 //! images; the same planner serves the robot binary and the paper's experiments.
 
+pub mod analysis;
 pub mod belief;
 pub mod cli;
 pub mod config;
@@ -21,6 +22,7 @@ pub mod lepd;
 pub mod map;
 pub mod msgs;
 pub mod planning;
+pub mod ros;
 pub mod runlog;
 pub mod sensors;
 pub mod stats;
