@@ -19,5 +19,6 @@ pub mod lepd;
 pub mod map;
 pub mod msgs;
 pub mod planning;
+pub mod runtime;
 pub mod sensors;
 pub mod types;

@@ -1,9 +1,57 @@
-//! `brule run` (placeholder until its issue lands: it exits with an error, never pretends).
+//! `brule run CONFIG [--planner ...] [--seed ...] [--log PATH] [--realtime true|false]`: runs
+//! the robot stack from a launch config, prints progress (plan, nodes reached with pose and
+//! uncertainty, watchdog holds) and a final summary, and exits non-zero unless the goal was
+//! reached. Ctrl-C commands the robot to stop, closes the log and exits non-zero.
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-#[derive(clap::Args, Debug)]
-pub struct Args {}
+use crate::runtime::{Launch, PlannerChoice, RunOptions};
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`brule run` is not built yet")
+/// Arguments of `brule run`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The launch config (launch-configs/*.yaml).
+    pub config: PathBuf,
+    /// Planner: brule, brule-e or brm-optimistic (default: the config's planner.kind).
+    #[arg(long)]
+    pub planner: Option<PlannerChoice>,
+    /// Seed of the simulation noise and presence draw (default: the config's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Write an MCAP run log here (default: the config's run.log).
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Pace to the wall clock (true) or run the simulated robot as fast as it goes (false).
+    #[arg(long)]
+    pub realtime: Option<bool>,
+}
+
+/// Runs `brule run`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let launch = Launch::load(&args.config)?;
+    let options = RunOptions {
+        planner: args.planner,
+        seed: args.seed,
+        log: args.log,
+        realtime: args.realtime,
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let summary = rt.block_on(async move {
+        let (cancel_tx, cancel_rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                eprintln!("Ctrl-C: stopping the robot");
+                let _ = cancel_tx.send(true);
+            }
+        });
+        crate::runtime::run_launch(launch, options, cancel_rx, true).await
+    })?;
+    println!("{summary}");
+    Ok(if summary.reached {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

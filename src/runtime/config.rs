@@ -1,0 +1,769 @@
+//! The launch config: one YAML file saying which map, which robot (simulated or ROS 2), which
+//! cameras, how to detect, plan, estimate and execute. Typed, `deny_unknown_fields` at every
+//! level, validated once at load; every error names the file and the key
+//! (`launch-configs/x.yaml: field `execution.limits.max_linear_mps`: ...`). Relative paths are
+//! relative to the config file's directory. The shipped files in `launch-configs/` document
+//! every key in place.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{
+    ConfigError, load_yaml, require_finite, require_non_negative, require_positive,
+};
+use crate::execution::ExecutorParams;
+use crate::sensors::sim::SimParams;
+
+/// Which planner makes the plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PlannerChoice {
+    /// BRULE (the mixture belief over landmark presence).
+    #[serde(rename = "brule")]
+    Brule,
+    /// BRULE-E (expected BRM over sampled presence configurations).
+    #[serde(rename = "brule-e")]
+    BruleE,
+    /// The optimistic BRM (every landmark assumed present).
+    #[serde(rename = "brm-optimistic")]
+    BrmOptimistic,
+}
+
+impl std::str::FromStr for PlannerChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "brule" => Ok(Self::Brule),
+            "brule-e" => Ok(Self::BruleE),
+            "brm-optimistic" => Ok(Self::BrmOptimistic),
+            other => Err(format!(
+                "unknown planner `{other}` (expected brule, brule-e or brm-optimistic)"
+            )),
+        }
+    }
+}
+
+/// A planar pose in the map frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    /// x, m.
+    pub x_m: f64,
+    /// y, m.
+    pub y_m: f64,
+    /// Heading, rad.
+    #[serde(default)]
+    pub heading_rad: f64,
+}
+
+/// The `planner:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSection {
+    /// Which planner (the `--planner` flag overrides).
+    pub kind: PlannerChoice,
+    /// Components kept by BRULE (K), or samples drawn by BRULE-E.
+    pub max_components: usize,
+    /// Planner RNG seed.
+    pub seed: u64,
+    /// Give up planning after this long, s (null: no limit).
+    pub timeout_s: Option<f64>,
+    /// Goal, map frame (null: the map's scenario goal).
+    pub goal: Option<PoseSpec>,
+    /// Replan during the run when a landmark's presence is observed (a step beyond the paper).
+    pub replan_on_observation: bool,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        Self {
+            kind: PlannerChoice::Brule,
+            max_components: 128,
+            seed: 0,
+            timeout_s: None,
+            goal: None,
+            replan_on_observation: false,
+        }
+    }
+}
+
+/// Which robot runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotKind {
+    /// The simulated robot (built in).
+    Sim,
+    /// A robot on ROS 2.
+    Ros,
+}
+
+/// The `robot:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotSection {
+    /// `sim` or `ros`.
+    pub kind: RobotKind,
+    /// Where the robot starts, map frame (sim: the true start; both: the estimator's prior
+    /// mean). Null: the map's scenario start.
+    #[serde(default)]
+    pub start: Option<PoseSpec>,
+    /// Prior position std at the start, m.
+    #[serde(default = "default_start_pos_std")]
+    pub start_position_std_m: f64,
+    /// Prior heading std at the start, rad.
+    #[serde(default = "default_start_heading_std")]
+    pub start_heading_std_rad: f64,
+}
+
+fn default_start_pos_std() -> f64 {
+    0.1
+}
+fn default_start_heading_std() -> f64 {
+    0.05
+}
+
+/// Mount of a camera on the body (planar part; the full extrinsics live in the calibration).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountSpec {
+    /// Forward offset from base_link, m.
+    pub x_m: f64,
+    /// Left offset, m.
+    pub y_m: f64,
+    /// Yaw of the optical axis from body x, rad.
+    pub yaw_rad: f64,
+}
+
+/// One camera (an entry of `cameras:`; its index in the list is its camera id).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSection {
+    /// Name (`frontleft`), for logs and topics.
+    pub name: String,
+    /// Calibration file (ROS camera_info YAML with extrinsics); required for the apriltag
+    /// detector, optional for the oracle.
+    #[serde(default)]
+    pub calibration: Option<PathBuf>,
+    /// Frame rate, Hz (sim: frames rendered per second; ROS: expected rate).
+    #[serde(default = "default_camera_rate")]
+    pub rate_hz: f64,
+    /// Planar mount (sim and oracle); with a calibration, its extrinsics win.
+    pub mount: MountSpec,
+    /// Horizontal field of view, rad (oracle visibility).
+    #[serde(default = "default_hfov")]
+    pub hfov_rad: f64,
+    /// ROS image topic (ros robots).
+    #[serde(default)]
+    pub image_topic: Option<String>,
+    /// ROS camera_info topic (ros robots).
+    #[serde(default)]
+    pub camera_info_topic: Option<String>,
+}
+
+fn default_camera_rate() -> f64 {
+    5.0
+}
+fn default_hfov() -> f64 {
+    1.2
+}
+
+/// Which detector turns frames into range/bearing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DetectorKind {
+    /// libapriltag on the pixels.
+    Apriltag,
+    /// The simulation's geometric detections (no pixels; sim only).
+    Oracle,
+}
+
+/// The `detection:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionSection {
+    /// `apriltag` or `oracle`.
+    pub kind: DetectorKind,
+    /// Tag family (`tag36h11`, `tagStandard41h12`).
+    pub family: String,
+    /// Tag size (black border edge), m.
+    pub tag_size_m: f64,
+    /// Decimation of the detector's quad search.
+    pub decimate: f64,
+    /// Detector threads.
+    pub threads: usize,
+    /// Ignore detections farther than this, m.
+    pub max_range_m: f64,
+    /// A frame older than this when a detector is free is dropped as late, s.
+    pub max_frame_age_s: f64,
+    /// Frames queued per camera waiting for a detector (more are dropped and counted).
+    pub queue_depth: usize,
+}
+
+impl Default for DetectionSection {
+    fn default() -> Self {
+        Self {
+            kind: DetectorKind::Oracle,
+            family: "tag36h11".into(),
+            tag_size_m: 0.2,
+            decimate: 1.0,
+            threads: 1,
+            max_range_m: 2.5,
+            max_frame_age_s: 0.5,
+            queue_depth: 1,
+        }
+    }
+}
+
+/// The `estimation:` section (what the runtime needs; the EKF's own noise settings follow the
+/// estimation module's defaults).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimationSection {
+    /// Tag ids whose detections are ignored (the reference's ignore list: "absent" by fiat).
+    pub masked_ids: Vec<u32>,
+    /// Publish the estimate at this rate, Hz.
+    pub publish_rate_hz: f64,
+    /// Use the Spot noise preset instead of the simulation defaults.
+    pub spot_noise: bool,
+}
+
+impl Default for EstimationSection {
+    fn default() -> Self {
+        Self {
+            masked_ids: Vec::new(),
+            publish_rate_hz: 20.0,
+            spot_noise: false,
+        }
+    }
+}
+
+/// How the simulated world decides which tags are there.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PresenceSpec {
+    /// Every tag present.
+    AllPresent,
+    /// These tag ids present, every other absent.
+    Given {
+        /// Present tag ids.
+        present_ids: Vec<u32>,
+    },
+    /// Drawn from the map's LEPD with this seed.
+    Sample {
+        /// Seed of the draw.
+        seed: u64,
+    },
+}
+
+/// One tag's facing override.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TagFacing {
+    /// Tag id.
+    pub id: u32,
+    /// Direction the tag's face looks, map frame, rad.
+    pub facing_rad: f64,
+}
+
+/// The `sim:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSection {
+    /// Which tags are there.
+    pub presence: PresenceSpec,
+    /// Height of tag centres above the floor, m.
+    #[serde(default = "default_tag_height")]
+    pub tag_height_m: f64,
+    /// Facing overrides (default: each tag faces its nearest roadmap node).
+    #[serde(default)]
+    pub tag_facings: Vec<TagFacing>,
+    /// Physics, noise and faults.
+    #[serde(default)]
+    pub physics: SimParams,
+}
+
+fn default_tag_height() -> f64 {
+    0.5
+}
+
+/// The `ros:` section (ROS 2 robots).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RosSection {
+    /// DDS domain (null: `ROS_DOMAIN_ID`, else 0).
+    pub domain_id: Option<u16>,
+    /// Node name.
+    pub node_name: String,
+    /// Node namespace.
+    pub namespace: String,
+    /// Interoperate with ROS 2 Humble and older peers (type-hash-free discovery).
+    pub humble_compatible: bool,
+    /// Odometry topic (`nav_msgs/Odometry`).
+    pub odometry_topic: String,
+    /// Velocity command topic.
+    pub cmd_vel_topic: String,
+    /// Publish `TwistStamped` instead of `Twist`.
+    pub cmd_vel_stamped: bool,
+    /// Largest image accepted, bytes (bigger ones are rejected and counted).
+    pub max_image_bytes: usize,
+}
+
+impl Default for RosSection {
+    fn default() -> Self {
+        Self {
+            domain_id: None,
+            node_name: "brule".into(),
+            namespace: "/".into(),
+            humble_compatible: false,
+            odometry_topic: "/odom".into(),
+            cmd_vel_topic: "/cmd_vel".into(),
+            cmd_vel_stamped: false,
+            max_image_bytes: 8 << 20,
+        }
+    }
+}
+
+/// The `run:` section.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSection {
+    /// Pace to the wall clock (`--realtime` overrides). Only the simulated robot can run
+    /// faster; a ROS robot is always real time.
+    pub realtime: bool,
+    /// Seed of the simulation's noise (`--seed` overrides).
+    pub seed: u64,
+    /// Run log path (null: no log; `--log` overrides).
+    pub log: Option<PathBuf>,
+    /// Print a progress line at most this often, s of run time.
+    pub progress_interval_s: f64,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self {
+            realtime: true,
+            seed: 0,
+            log: None,
+            progress_interval_s: 5.0,
+        }
+    }
+}
+
+/// A launch config as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchConfig {
+    /// A name for logs.
+    pub name: String,
+    /// The map file.
+    pub map: PathBuf,
+    /// The robot.
+    pub robot: RobotSection,
+    /// The cameras, in camera-id order.
+    pub cameras: Vec<CameraSection>,
+    /// Detection.
+    #[serde(default)]
+    pub detection: DetectionSection,
+    /// Planning.
+    #[serde(default)]
+    pub planner: PlannerSection,
+    /// Estimation.
+    #[serde(default)]
+    pub estimation: EstimationSection,
+    /// Execution.
+    #[serde(default)]
+    pub execution: ExecutorParams,
+    /// Simulated robot (required when `robot.kind` is `sim`).
+    #[serde(default)]
+    pub sim: Option<SimSection>,
+    /// ROS 2 (used when `robot.kind` is `ros`).
+    #[serde(default)]
+    pub ros: Option<RosSection>,
+    /// Run options.
+    #[serde(default)]
+    pub run: RunSection,
+}
+
+/// A loaded, validated launch config with paths resolved against its directory.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Launch {
+    /// The file it came from.
+    pub file: PathBuf,
+    /// The config, paths resolved.
+    pub config: LaunchConfig,
+}
+
+fn resolve(base: &Path, p: &Path) -> PathBuf {
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        base.join(p)
+    }
+}
+
+impl Launch {
+    /// Loads and validates `path`.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let config: LaunchConfig = load_yaml(path)?;
+        Self::from_config(config, path)
+    }
+
+    /// Validates a parsed config that came from `file` (used for paths and messages).
+    pub fn from_config(mut config: LaunchConfig, file: &Path) -> Result<Self, ConfigError> {
+        let base = file.parent().unwrap_or(Path::new("."));
+        config.map = resolve(base, &config.map);
+        if !config.map.is_file() {
+            return Err(ConfigError::invalid(
+                file,
+                "map",
+                format!("map file {} does not exist", config.map.display()),
+            ));
+        }
+        let r = &config.robot;
+        if let Some(s) = &r.start {
+            require_finite(file, "robot.start.x_m", s.x_m)?;
+            require_finite(file, "robot.start.y_m", s.y_m)?;
+            require_finite(file, "robot.start.heading_rad", s.heading_rad)?;
+        }
+        require_positive(file, "robot.start_position_std_m", r.start_position_std_m)?;
+        require_positive(file, "robot.start_heading_std_rad", r.start_heading_std_rad)?;
+        if config.cameras.is_empty() {
+            return Err(ConfigError::invalid(
+                file,
+                "cameras",
+                "at least one camera is needed",
+            ));
+        }
+        let robot_kind = config.robot.kind;
+        let detector = config.detection.kind;
+        for (i, c) in config.cameras.iter_mut().enumerate() {
+            let k = |f: &str| format!("cameras[{i}].{f}");
+            if c.name.trim().is_empty() {
+                return Err(ConfigError::invalid(file, k("name"), "must not be empty"));
+            }
+            require_positive(file, &k("rate_hz"), c.rate_hz)?;
+            require_finite(file, &k("mount.x_m"), c.mount.x_m)?;
+            require_finite(file, &k("mount.y_m"), c.mount.y_m)?;
+            require_finite(file, &k("mount.yaw_rad"), c.mount.yaw_rad)?;
+            require_positive(file, &k("hfov_rad"), c.hfov_rad)?;
+            if let Some(cal) = &c.calibration {
+                let p = resolve(base, cal);
+                if !p.is_file() {
+                    return Err(ConfigError::invalid(
+                        file,
+                        k("calibration"),
+                        format!("calibration file {} does not exist", p.display()),
+                    ));
+                }
+                c.calibration = Some(p);
+            } else if detector == DetectorKind::Apriltag {
+                return Err(ConfigError::invalid(
+                    file,
+                    k("calibration"),
+                    "the apriltag detector needs a calibration file for every camera",
+                ));
+            }
+            if robot_kind == RobotKind::Ros && c.image_topic.is_none() {
+                return Err(ConfigError::invalid(
+                    file,
+                    k("image_topic"),
+                    "a ROS robot needs an image topic for every camera",
+                ));
+            }
+        }
+        let d = &config.detection;
+        if d.family.trim().is_empty() {
+            return Err(ConfigError::invalid(
+                file,
+                "detection.family",
+                "must not be empty",
+            ));
+        }
+        require_positive(file, "detection.tag_size_m", d.tag_size_m)?;
+        require_positive(file, "detection.decimate", d.decimate)?;
+        if d.threads == 0 {
+            return Err(ConfigError::invalid(
+                file,
+                "detection.threads",
+                "must be at least 1",
+            ));
+        }
+        require_positive(file, "detection.max_range_m", d.max_range_m)?;
+        require_positive(file, "detection.max_frame_age_s", d.max_frame_age_s)?;
+        if d.queue_depth == 0 {
+            return Err(ConfigError::invalid(
+                file,
+                "detection.queue_depth",
+                "must be at least 1",
+            ));
+        }
+        if d.kind == DetectorKind::Oracle && robot_kind != RobotKind::Sim {
+            return Err(ConfigError::invalid(
+                file,
+                "detection.kind",
+                "the oracle detector exists only on the simulated robot",
+            ));
+        }
+        let p = &config.planner;
+        if p.max_components == 0 {
+            return Err(ConfigError::invalid(
+                file,
+                "planner.max_components",
+                "must be at least 1",
+            ));
+        }
+        if let Some(t) = p.timeout_s {
+            require_positive(file, "planner.timeout_s", t)?;
+        }
+        if let Some(g) = &p.goal {
+            require_finite(file, "planner.goal.x_m", g.x_m)?;
+            require_finite(file, "planner.goal.y_m", g.y_m)?;
+        }
+        require_positive(
+            file,
+            "estimation.publish_rate_hz",
+            config.estimation.publish_rate_hz,
+        )?;
+        config.execution.validate(file, "execution")?;
+        match (robot_kind, &config.sim) {
+            (RobotKind::Sim, None) => {
+                return Err(ConfigError::invalid(
+                    file,
+                    "sim",
+                    "a simulated robot needs a `sim:` section",
+                ));
+            }
+            (_, Some(s)) => {
+                require_non_negative(file, "sim.tag_height_m", s.tag_height_m)?;
+                for (i, f) in s.tag_facings.iter().enumerate() {
+                    require_finite(
+                        file,
+                        &format!("sim.tag_facings[{i}].facing_rad"),
+                        f.facing_rad,
+                    )?;
+                }
+                validate_sim(&s.physics, config.cameras.len(), file)?;
+            }
+            _ => {}
+        }
+        if robot_kind == RobotKind::Ros && config.ros.is_none() {
+            config.ros = Some(RosSection::default());
+        }
+        require_positive(
+            file,
+            "run.progress_interval_s",
+            config.run.progress_interval_s,
+        )?;
+        if let Some(l) = &config.run.log {
+            config.run.log = Some(resolve(base, l));
+        }
+        Ok(Self {
+            file: file.to_path_buf(),
+            config,
+        })
+    }
+}
+
+fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
+    let k = |f: &str| format!("sim.physics.{f}");
+    require_positive(file, &k("physics_rate_hz"), p.physics_rate_hz)?;
+    require_positive(file, &k("odometry_rate_hz"), p.odometry_rate_hz)?;
+    require_positive(file, &k("max_duration_s"), p.max_duration_s)?;
+    let a = &p.actuation;
+    require_non_negative(file, &k("actuation.linear_scale_std"), a.linear_scale_std)?;
+    require_non_negative(file, &k("actuation.linear_std_mps"), a.linear_std_mps)?;
+    require_non_negative(file, &k("actuation.angular_scale_std"), a.angular_scale_std)?;
+    require_non_negative(file, &k("actuation.angular_std_radps"), a.angular_std_radps)?;
+    let o = &p.odometry;
+    require_non_negative(
+        file,
+        &k("odometry.along_track_noise_m_per_sqrt_m"),
+        o.along_track_noise_m_per_sqrt_m,
+    )?;
+    require_non_negative(
+        file,
+        &k("odometry.cross_track_noise_m_per_sqrt_m"),
+        o.cross_track_noise_m_per_sqrt_m,
+    )?;
+    require_non_negative(
+        file,
+        &k("odometry.heading_noise_rad_per_sqrt_m"),
+        o.heading_noise_rad_per_sqrt_m,
+    )?;
+    require_non_negative(
+        file,
+        &k("odometry.heading_noise_rad_per_sqrt_s"),
+        o.heading_noise_rad_per_sqrt_s,
+    )?;
+    require_positive(
+        file,
+        &k("oracle.range_noise_std_m"),
+        p.oracle.range_noise_std_m,
+    )?;
+    require_positive(
+        file,
+        &k("oracle.bearing_noise_std_rad"),
+        p.oracle.bearing_noise_std_rad,
+    )?;
+    for (i, f) in p.faults.iter().enumerate() {
+        let fk = |x: &str| format!("sim.physics.faults[{i}].{x}");
+        use crate::sensors::sim::FaultSpec as F;
+        if let F::CameraBlackout {
+            camera: Some(c), ..
+        } = *f
+            && c >= n_cameras
+        {
+            return Err(ConfigError::invalid(
+                file,
+                fk("camera"),
+                format!("camera {c} does not exist ({n_cameras} cameras)"),
+            ));
+        }
+        match *f {
+            F::CameraBlackout {
+                start_s,
+                duration_s,
+                ..
+            }
+            | F::OdometryFreeze {
+                start_s,
+                duration_s,
+            }
+            | F::OdometryNan {
+                start_s,
+                duration_s,
+            } => {
+                require_non_negative(file, &fk("start_s"), start_s)?;
+                require_positive(file, &fk("duration_s"), duration_s)?;
+            }
+            F::ClockJump { at_s, jump_s } => {
+                require_non_negative(file, &fk("at_s"), at_s)?;
+                require_finite(file, &fk("jump_s"), jump_s)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("launch-configs")
+    }
+
+    fn load_text(name: &str, text: &str) -> Result<Launch, ConfigError> {
+        let file = dir().join(name);
+        let c: LaunchConfig = crate::config::parse_yaml(text, &file)?;
+        Launch::from_config(c, &file)
+    }
+
+    fn killian_text() -> String {
+        std::fs::read_to_string(dir().join("sim-killian.yaml")).unwrap()
+    }
+
+    #[test]
+    fn every_shipped_launch_config_loads() {
+        let mut n = 0;
+        for entry in std::fs::read_dir(dir()).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "yaml") {
+                let l = Launch::load(&p).unwrap_or_else(|e| panic!("{e}"));
+                assert!(l.config.map.is_file());
+                n += 1;
+            }
+        }
+        assert!(n >= 2, "only {n} launch configs");
+    }
+
+    #[test]
+    fn an_unknown_key_is_named_with_the_file() {
+        let text = killian_text().replace(
+            "  control_rate_hz: 20\n",
+            "  control_rate_hz: 20\n  contrl_gain: 3\n",
+        );
+        let e = load_text("typo.yaml", &text).unwrap_err().to_string();
+        assert!(e.contains("typo.yaml") && e.contains("contrl_gain"), "{e}");
+        let text = killian_text().replace("name: sim-killian\n", "name: sim-killian\nspeed: 1\n");
+        let e = load_text("typo2.yaml", &text).unwrap_err().to_string();
+        assert!(e.contains("typo2.yaml") && e.contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_calibration_file_is_named_with_the_key() {
+        let text = killian_text().replacen(
+            "{name: frontleft, rate_hz: 4,",
+            "{name: frontleft, calibration: ../calib/no-such-camera.yaml, rate_hz: 4,",
+            1,
+        );
+        let e = load_text("cal.yaml", &text).unwrap_err().to_string();
+        assert!(
+            e.contains("cal.yaml")
+                && e.contains("cameras[0].calibration")
+                && e.contains("no-such-camera.yaml"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_negative_speed_limit_is_named_with_the_key() {
+        let text =
+            killian_text().replace("    max_linear_mps: 0.5\n", "    max_linear_mps: -0.5\n");
+        let e = load_text("neg.yaml", &text).unwrap_err().to_string();
+        assert!(
+            e.contains("neg.yaml") && e.contains("execution.limits.max_linear_mps"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn other_bad_values_are_named() {
+        let cases = [
+            ("map: ../maps/killian.yaml", "map: ../maps/nope.yaml", "map"),
+            (
+                "rate_hz: 4, mount: {x_m: 0.40, y_m: 0.05",
+                "rate_hz: -4, mount: {x_m: 0.40, y_m: 0.05",
+                "cameras[0].rate_hz",
+            ),
+            (
+                "  max_range_m: 2.5\n",
+                "  max_range_m: .nan\n",
+                "detection.max_range_m",
+            ),
+            (
+                "    physics_rate_hz: 100\n",
+                "    physics_rate_hz: 0\n",
+                "sim.physics.physics_rate_hz",
+            ),
+            (
+                "    max_odometry_age_s: 0.5\n",
+                "    max_odometry_age_s: -1\n",
+                "execution.watchdog.max_odometry_age_s",
+            ),
+            (
+                "    faults: []\n",
+                "    faults: [{kind: odometry_nan, start_s: 1, duration_s: -2}]\n",
+                "sim.physics.faults[0].duration_s",
+            ),
+            (
+                "    faults: []\n",
+                "    faults: [{kind: camera_blackout, camera: 9, start_s: 1, duration_s: 2}]\n",
+                "sim.physics.faults[0].camera",
+            ),
+            (
+                "  kind: oracle\n",
+                "  kind: apriltag\n",
+                "cameras[0].calibration",
+            ),
+        ];
+        for (from, to, key) in cases {
+            let text = killian_text();
+            assert!(text.contains(from), "{from}");
+            let e = load_text("bad.yaml", &text.replacen(from, to, 1))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("bad.yaml") && e.contains(key), "{key}: {e}");
+        }
+    }
+}

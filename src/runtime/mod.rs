@@ -1,0 +1,614 @@
+//! The runtime of `brule run`: builds the robot (simulated or ROS 2) from a launch config,
+//! wires the tokio pipeline ([`pipeline`]) and reports a [`RunSummary`].
+//!
+//! In: a [`Launch`] (validated config) and [`RunOptions`] (command-line overrides), an e-stop
+//! `watch` (Ctrl-C). Out: commands to the robot while it runs; a summary when it ends (reached
+//! or not, errors, counts of every dropped, masked or rejected input).
+
+pub mod config;
+pub mod estimator;
+pub mod pipeline;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Point2, Vector3};
+use tokio::sync::watch;
+
+use crate::config::ConfigError;
+use crate::execution::ExecState;
+use crate::geometry::{Pose2, pose};
+use crate::map::Map;
+use crate::sensors::sim::{
+    BlankRenderer, OracleStore, SimCameraSpec, SimParts, SimRobot, SimTag, SimWorld, Truth,
+    ViewCone, default_facing,
+};
+use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanReport};
+use crate::types::{RangeBearing, Stamp};
+
+pub use config::{Launch, LaunchConfig, PlannerChoice, RobotKind};
+pub use estimator::{DeadReckoning, EstimatorCounts, StateEstimator};
+pub use pipeline::{
+    FrameDetector, NoObserver, PipelineCounts, PipelineOutcome, PipelineParams, PlanFn, RobotIo,
+    RunEvent, RunEventKind, RunObserver, run_pipeline,
+};
+
+/// Errors that stop a run before it starts.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    /// A config, map or calibration file is wrong.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The launch asks for something this build cannot do.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// Command-line overrides of the launch config.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunOptions {
+    /// `--planner`.
+    pub planner: Option<PlannerChoice>,
+    /// `--seed` (simulation noise and presence draw).
+    pub seed: Option<u64>,
+    /// `--log`.
+    pub log: Option<PathBuf>,
+    /// `--realtime`.
+    pub realtime: Option<bool>,
+}
+
+/// What happened, for the final summary and for tests.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// The launch's name.
+    pub name: String,
+    /// The planner used.
+    pub planner: PlannerChoice,
+    /// Goal reached?
+    pub reached: bool,
+    /// The executor's final state.
+    pub state: ExecState,
+    /// Why it failed.
+    pub failure: Option<String>,
+    /// The plan (roadmap node ids; start and goal are `n` and `n + 1`, as in the reference).
+    pub plan_nodes: Vec<usize>,
+    /// Plan nodes reached in order.
+    pub nodes_reached: Vec<usize>,
+    /// Goal position, map frame.
+    pub goal: Point2<f64>,
+    /// Estimated distance to the goal at the end, m.
+    pub final_error_estimated_m: Option<f64>,
+    /// True distance to the goal at the end (simulation only), m.
+    pub final_error_true_m: Option<f64>,
+    /// Run time on the run clock, s.
+    pub run_time_s: f64,
+    /// Wall time, s.
+    pub wall_time_s: f64,
+    /// Pipeline counters.
+    pub counts: PipelineCounts,
+    /// Estimator counters.
+    pub estimator_counts: EstimatorCounts,
+    /// Every event.
+    pub events: Vec<RunEvent>,
+    /// The final estimate.
+    pub final_estimate: Option<EstimateReport>,
+    /// The simulation's truth at the end (simulation only).
+    pub truth: Option<Truth>,
+    /// The tags present in the simulated world.
+    pub present_tags: Vec<u32>,
+    /// Every command the simulated base received (simulation only).
+    pub commands: Vec<crate::sensors::VelocityCommand>,
+}
+
+impl std::fmt::Display for RunSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let c = &self.counts;
+        let e = &self.estimator_counts;
+        writeln!(f, "== {} ({:?}) ==", self.name, self.planner)?;
+        writeln!(
+            f,
+            "result: {} ({:?}){}",
+            if self.reached {
+                "goal reached"
+            } else {
+                "goal NOT reached"
+            },
+            self.state,
+            self.failure
+                .as_ref()
+                .map(|r| format!(": {r}"))
+                .unwrap_or_default()
+        )?;
+        writeln!(
+            f,
+            "plan: {:?}; reached: {:?}",
+            self.plan_nodes, self.nodes_reached
+        )?;
+        let fmt_err = |x: Option<f64>| {
+            x.map(|v| format!("{v:.3} m"))
+                .unwrap_or_else(|| "n/a".into())
+        };
+        writeln!(
+            f,
+            "final error to goal: estimated {}, true {}",
+            fmt_err(self.final_error_estimated_m),
+            fmt_err(self.final_error_true_m)
+        )?;
+        let speed = if self.wall_time_s > 0.0 {
+            self.run_time_s / self.wall_time_s
+        } else {
+            0.0
+        };
+        writeln!(
+            f,
+            "time: {:.1} s run clock, {:.2} s wall ({speed:.1}x real time)",
+            self.run_time_s, self.wall_time_s
+        )?;
+        let sum = |v: &[u64]| v.iter().sum::<u64>();
+        writeln!(
+            f,
+            "odometry: {} received, {} rejected before the estimator, {} rejected by it",
+            c.odometry_received, c.odometry_rejected, e.odometry_rejected
+        )?;
+        writeln!(
+            f,
+            "frames: {} received, {} dropped (queue full), {} dropped (late), {} detector errors",
+            sum(&c.frames_received),
+            sum(&c.frames_dropped_queue_full),
+            sum(&c.frames_dropped_late),
+            c.detector_errors
+        )?;
+        writeln!(
+            f,
+            "detections: {} produced, {} used, {} masked, {} rejected",
+            c.detections, e.detections_used, e.detections_masked, e.detections_rejected
+        )?;
+        write!(
+            f,
+            "commands: {} sent ({} held by the watchdog, {} watchdog trips), {} sink errors",
+            c.commands_sent, c.held_commands, c.watchdog_trips, c.sink_errors
+        )
+    }
+}
+
+/// The oracle detector: the simulation's geometric detections of each frame, cut at a range.
+#[derive(Clone, Debug)]
+pub struct OracleDetector {
+    store: OracleStore,
+    max_range_m: f64,
+}
+
+impl OracleDetector {
+    /// Reads from `store`, dropping detections beyond `max_range_m`.
+    pub fn new(store: OracleStore, max_range_m: f64) -> Self {
+        Self { store, max_range_m }
+    }
+}
+
+impl FrameDetector for OracleDetector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
+        let obs = self
+            .store
+            .take(frame.camera(), frame.stamp())
+            .ok_or_else(|| {
+                format!(
+                    "oracle: no detections recorded for camera {} at {:?}",
+                    frame.camera(),
+                    frame.stamp()
+                )
+            })?;
+        Ok(obs
+            .into_iter()
+            .filter(|o| o.range_m <= self.max_range_m)
+            .collect())
+    }
+}
+
+/// The start pose (launch `robot.start`, else the map's scenario start).
+pub fn start_pose(launch: &Launch, map: &Map) -> Result<Pose2, ConfigError> {
+    if let Some(s) = &launch.config.robot.start {
+        return Ok(pose(s.x_m, s.y_m, s.heading_rad));
+    }
+    let sc = map.scenario();
+    match sc.start {
+        Some(p) => Ok(pose(p.x, p.y, sc.start_heading_rad)),
+        None => Err(ConfigError::invalid(
+            &launch.file,
+            "robot.start",
+            format!(
+                "no start given, and the map {} has no scenario start",
+                map.file().display()
+            ),
+        )),
+    }
+}
+
+/// The goal (launch `planner.goal`, else the map's scenario goal).
+pub fn goal_point(launch: &Launch, map: &Map) -> Result<Point2<f64>, ConfigError> {
+    if let Some(g) = &launch.config.planner.goal {
+        return Ok(Point2::new(g.x_m, g.y_m));
+    }
+    map.scenario().goal.ok_or_else(|| {
+        ConfigError::invalid(
+            &launch.file,
+            "planner.goal",
+            format!(
+                "no goal given, and the map {} has no scenario goal",
+                map.file().display()
+            ),
+        )
+    })
+}
+
+/// The simulated world of a launch: the map's landmarks as tags, with the presence
+/// configuration and facings of the `sim:` section.
+pub fn build_world(launch: &Launch, map: &Map, present: &dyn Fn(u32) -> bool) -> SimWorld {
+    let sim = launch.config.sim.as_ref();
+    let nodes = map.roadmap().nodes();
+    SimWorld {
+        tags: map
+            .landmarks()
+            .iter()
+            .map(|l| {
+                let facing = sim
+                    .and_then(|s| s.tag_facings.iter().find(|f| f.id == l.id))
+                    .map(|f| f.facing_rad)
+                    .unwrap_or_else(|| default_facing(&l.position, nodes));
+                SimTag {
+                    id: l.id,
+                    position: l.position,
+                    facing_rad: facing,
+                    size_m: launch.config.detection.tag_size_m,
+                    height_m: sim.map_or(0.5, |s| s.tag_height_m),
+                    present: present(l.id),
+                }
+            })
+            .collect(),
+    }
+}
+
+/// The start covariance of the launch (body frame).
+pub fn start_covariance(launch: &Launch) -> Matrix3<f64> {
+    let r = &launch.config.robot;
+    Matrix3::from_diagonal(&Vector3::new(
+        r.start_position_std_m.powi(2),
+        r.start_position_std_m.powi(2),
+        r.start_heading_std_rad.powi(2),
+    ))
+}
+
+/// The pipeline parameters of a launch.
+pub fn pipeline_params(launch: &Launch) -> PipelineParams {
+    let c = &launch.config;
+    PipelineParams {
+        executor: c.execution,
+        max_frame_age_s: c.detection.max_frame_age_s,
+        queue_depth: c.detection.queue_depth,
+        startup_timeout_s: 10.0,
+        progress_interval_s: c.run.progress_interval_s,
+        masked_ids: c.estimation.masked_ids.clone(),
+    }
+}
+
+/// Everything needed to run a launch on the simulated robot, with the parts that differ by
+/// build (planner, estimator, detectors) injected.
+pub struct SimRun {
+    /// The validated launch.
+    pub launch: Launch,
+    /// Its map.
+    pub map: Map,
+    /// Present tag ids of this run's world.
+    pub present: Vec<u32>,
+    /// Makes the plan from the first estimate.
+    pub plan: PlanFn,
+    /// The estimator.
+    pub estimator: Box<dyn StateEstimator>,
+    /// Overrides.
+    pub options: RunOptions,
+    /// Records the run.
+    pub observer: Box<dyn RunObserver>,
+}
+
+/// Runs a launch on the simulated robot until the executor finishes (or `cancel`).
+pub async fn run_sim(
+    run: SimRun,
+    cancel: watch::Receiver<bool>,
+) -> Result<RunSummary, RuntimeError> {
+    let SimRun {
+        launch,
+        map,
+        present,
+        plan,
+        estimator,
+        options,
+        observer,
+    } = run;
+    let c = &launch.config;
+    let Some(sim) = &c.sim else {
+        return Err(ConfigError::invalid(&launch.file, "sim", "missing").into());
+    };
+    let start = start_pose(&launch, &map)?;
+    let goal = goal_point(&launch, &map)?;
+    let world = build_world(&launch, &map, &|id| present.contains(&id));
+    let cams: Vec<SimCameraSpec> = c
+        .cameras
+        .iter()
+        .map(|cam| SimCameraSpec {
+            name: cam.name.clone(),
+            rate_hz: cam.rate_hz,
+            cone: ViewCone {
+                robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
+                half_fov_rad: 0.5 * cam.hfov_rad,
+                max_range_m: c.detection.max_range_m,
+                max_incidence_rad: 1.3,
+            },
+        })
+        .collect();
+    if c.detection.kind != config::DetectorKind::Oracle {
+        return Err(RuntimeError::Unsupported(
+            "the apriltag detector on rendered images is not wired in this build; use detection.kind: oracle".into(),
+        ));
+    }
+    let seed = options.seed.unwrap_or(c.run.seed);
+    let realtime = options.realtime.unwrap_or(c.run.realtime);
+    let SimParts {
+        robot,
+        cameras,
+        odometry,
+        base,
+        oracle,
+        truth,
+        clock,
+    } = SimRobot::build(
+        sim.physics.clone(),
+        world,
+        cams,
+        Box::new(BlankRenderer),
+        start,
+        Stamp::default(),
+        seed,
+    );
+    let detectors: Vec<Box<dyn FrameDetector>> = (0..cameras.len())
+        .map(|_| {
+            Box::new(OracleDetector::new(oracle.clone(), c.detection.max_range_m))
+                as Box<dyn FrameDetector>
+        })
+        .collect();
+    let clock_dyn: Arc<dyn Clock> = Arc::new(clock.clone());
+    let base_view = base.clone();
+    let io = RobotIo {
+        clock: clock_dyn,
+        cameras: cameras
+            .into_iter()
+            .map(|c| Box::new(c) as Box<dyn Camera>)
+            .collect(),
+        odometry: Box::new(odometry),
+        sink: Box::new(base),
+        telemetry: Box::new(NoTelemetry),
+    };
+    let params = pipeline_params(&launch);
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let wall = std::time::Instant::now();
+    let sim_task = tokio::spawn(robot.run(realtime, stop_rx));
+    let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
+    let _ = stop_tx.send(true);
+    let final_truth = sim_task.await.unwrap_or_else(|_| truth.get());
+    let wall_time_s = wall.elapsed().as_secs_f64();
+    let true_err = (Point2::from(final_truth.world_from_robot.translation.vector) - goal).norm();
+    let mut summary = summarise(
+        &launch,
+        options.planner.unwrap_or(c.planner.kind),
+        outcome,
+        goal,
+        Some(true_err),
+        Some(final_truth),
+        wall_time_s,
+        present,
+    );
+    summary.commands = base_view.snapshot().history;
+    Ok(summary)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    launch: &Launch,
+    planner: PlannerChoice,
+    o: PipelineOutcome,
+    goal: Point2<f64>,
+    final_error_true_m: Option<f64>,
+    truth: Option<Truth>,
+    wall_time_s: f64,
+    present_tags: Vec<u32>,
+) -> RunSummary {
+    let est_err = o
+        .final_estimate
+        .as_ref()
+        .map(|e| (Point2::from(e.map_from_robot.translation.vector) - goal).norm());
+    RunSummary {
+        name: launch.config.name.clone(),
+        planner,
+        reached: o.state == ExecState::Succeeded,
+        state: o.state,
+        failure: o.failure,
+        plan_nodes: o
+            .plan
+            .as_ref()
+            .map(|p| p.node_ids.clone())
+            .unwrap_or_default(),
+        nodes_reached: o.nodes_reached,
+        goal,
+        final_error_estimated_m: est_err,
+        final_error_true_m,
+        run_time_s: o.ended.seconds_since(o.started),
+        wall_time_s,
+        counts: o.counts,
+        estimator_counts: o.estimator_counts,
+        events: o.events,
+        final_estimate: o.final_estimate,
+        truth,
+        present_tags,
+        commands: Vec::new(),
+    }
+}
+
+/// A plan through fixed roadmap nodes (start -> nodes -> goal): for tests and for replaying a
+/// published plan (`--plan` style). Waypoint headings follow the edges.
+pub fn fixed_plan(
+    map: &Map,
+    nodes: &[usize],
+    start: Point2<f64>,
+    goal: Point2<f64>,
+) -> Result<PlanReport, String> {
+    let n = map.roadmap().len();
+    let mut pts = vec![start];
+    let mut ids = vec![n];
+    for &i in nodes {
+        let p = map
+            .roadmap()
+            .nodes()
+            .get(i)
+            .ok_or_else(|| format!("roadmap node {i} does not exist (the roadmap has {n})"))?;
+        pts.push(*p);
+        ids.push(i);
+    }
+    pts.push(goal);
+    ids.push(n + 1);
+    Ok(PlanReport {
+        stamp: Stamp::default(),
+        node_ids: ids,
+        map_from_waypoints: waypoint_poses(&pts),
+    })
+}
+
+/// Poses through `points`, each heading along the edge leaving it (the last keeps the previous).
+pub fn waypoint_poses(points: &[Point2<f64>]) -> Vec<Pose2> {
+    let mut out = Vec::with_capacity(points.len());
+    let mut heading = 0.0;
+    for (i, p) in points.iter().enumerate() {
+        if let Some(next) = points.get(i + 1) {
+            let d = next - p;
+            if d.norm() > 1e-9 {
+                heading = d.y.atan2(d.x);
+            }
+        }
+        out.push(pose(p.x, p.y, heading));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;
+
+/// Prints progress lines (plan, nodes reached with pose and uncertainty, watchdog holds, goal)
+/// to stdout, and passes every call on to an inner observer (the run log).
+pub struct PrintObserver {
+    inner: Box<dyn RunObserver>,
+    started: Option<Stamp>,
+}
+
+impl PrintObserver {
+    /// Prints, then forwards to `inner`.
+    pub fn new(inner: Box<dyn RunObserver>) -> Self {
+        Self {
+            inner,
+            started: None,
+        }
+    }
+}
+
+impl RunObserver for PrintObserver {
+    fn on_event(&mut self, e: &RunEvent) {
+        let t0 = *self.started.get_or_insert(e.stamp);
+        println!("[{:8.2} s] {}", e.stamp.seconds_since(t0), e.message);
+        self.inner.on_event(e);
+    }
+    fn on_odometry(&mut self, r: &crate::sensors::OdometryReading, accepted: bool) {
+        self.inner.on_odometry(r, accepted);
+    }
+    fn on_detections(&mut self, d: &[crate::sensors::DetectionReport]) {
+        self.inner.on_detections(d);
+    }
+    fn on_estimate(&mut self, e: &EstimateReport) {
+        self.inner.on_estimate(e);
+    }
+    fn on_plan(&mut self, p: &PlanReport) {
+        self.inner.on_plan(p);
+    }
+    fn on_command(&mut self, c: &crate::sensors::VelocityCommand, s: ExecState) {
+        self.inner.on_command(c, s);
+    }
+}
+
+/// The present tag ids of a simulated world (`sim.presence`).
+pub fn presence(launch: &Launch, map: &Map, seed: Option<u64>) -> Result<Vec<u32>, RuntimeError> {
+    use config::PresenceSpec;
+    let Some(sim) = &launch.config.sim else {
+        return Ok(map.landmarks().iter().map(|l| l.id).collect());
+    };
+    match &sim.presence {
+        PresenceSpec::AllPresent => Ok(map.landmarks().iter().map(|l| l.id).collect()),
+        PresenceSpec::Given { present_ids } => {
+            for (i, id) in present_ids.iter().enumerate() {
+                if map.index_of_id(*id).is_none() {
+                    return Err(ConfigError::invalid(
+                        &launch.file,
+                        format!("sim.presence.present_ids[{i}]"),
+                        format!("tag {id} is not a landmark of {}", map.file().display()),
+                    )
+                    .into());
+                }
+            }
+            Ok(present_ids.clone())
+        }
+        PresenceSpec::Sample { seed: s } => {
+            let _ = (s, seed);
+            Err(RuntimeError::Unsupported(
+                "sim.presence kind `sample` needs the map's LEPD, not available in this build"
+                    .into(),
+            ))
+        }
+    }
+}
+
+/// Runs a launch with this build's planner and estimator: what `brule run` does.
+pub async fn run_launch(
+    launch: Launch,
+    options: RunOptions,
+    cancel: watch::Receiver<bool>,
+    print: bool,
+) -> Result<RunSummary, RuntimeError> {
+    if launch.config.robot.kind != RobotKind::Sim {
+        return Err(RuntimeError::Unsupported(
+            "robot.kind `ros` is not wired into `brule run` in this build".into(),
+        ));
+    }
+    let map = Map::load(&launch.config.map)?;
+    let present = presence(&launch, &map, options.seed)?;
+    let start = start_pose(&launch, &map)?;
+    let _ = goal_point(&launch, &map)?;
+    let planner = options.planner.unwrap_or(launch.config.planner.kind);
+    let plan: PlanFn = Box::new(move |_| {
+        Err(format!(
+            "planner {planner:?} is not available in this build"
+        ))
+    });
+    let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
+    let observer: Box<dyn RunObserver> = if print {
+        Box::new(PrintObserver::new(Box::new(NoObserver)))
+    } else {
+        Box::new(NoObserver)
+    };
+    run_sim(
+        SimRun {
+            launch,
+            map,
+            present,
+            plan,
+            estimator,
+            options,
+            observer,
+        },
+        cancel,
+    )
+    .await
+}

@@ -1,0 +1,217 @@
+//! End-to-end runs of the pipeline on the simulated robot (lock step, faster than real time).
+
+use std::path::Path;
+
+use super::*;
+use crate::sensors::sim::FaultSpec;
+
+fn killian() -> Launch {
+    Launch::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/launch-configs/sim-killian.yaml"
+    )))
+    .unwrap()
+}
+
+/// The reference's BRULE plan on the Killian replica: [16, 0, 1, 6, 9, 14, 15, 17].
+const BRULE_NODES: [usize; 6] = [0, 1, 6, 9, 14, 15];
+
+fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> SimRun {
+    if let Some(s) = launch.config.sim.as_mut() {
+        s.physics.faults = faults;
+    }
+    let map = Map::load(&launch.config.map).unwrap();
+    let start = start_pose(&launch, &map).unwrap();
+    let goal = goal_point(&launch, &map).unwrap();
+    let plan = fixed_plan(&map, nodes, Point2::from(start.translation.vector), goal).unwrap();
+    let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
+    SimRun {
+        present: map.landmarks().iter().map(|l| l.id).collect(),
+        launch,
+        map,
+        plan: Box::new(move |_| Ok(plan)),
+        estimator,
+        options: RunOptions {
+            realtime: Some(false),
+            ..Default::default()
+        },
+        observer: Box::new(NoObserver),
+    }
+}
+
+fn run_blocking(run: SimRun) -> RunSummary {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    rt.block_on(run_sim(run, cancel_rx)).unwrap()
+}
+
+#[test]
+fn fixed_brule_plan_is_followed_to_the_goal_faster_than_real_time() {
+    let s = run_blocking(sim_run(killian(), vec![], &BRULE_NODES));
+    println!("{s}");
+    assert!(s.reached, "{s}");
+    assert_eq!(s.nodes_reached, vec![0, 1, 6, 9, 14, 15, 17]);
+    assert!(s.run_time_s > 10.0 * s.wall_time_s, "{s}");
+    assert_eq!(s.counts.watchdog_trips, 0, "{s}");
+    // Dead reckoning with 2 cm/sqrt(m) odometry over ~35 m: the true error stays well under a metre.
+    assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
+}
+
+/// The first zero command at or after `t_s`, s.
+fn first_zero_after(s: &RunSummary, t_s: f64) -> Option<f64> {
+    s.commands
+        .iter()
+        .find(|c| c.stamp.as_secs_f64() >= t_s && c.is_zero())
+        .map(|c| c.stamp.as_secs_f64())
+}
+
+fn events_of(s: &RunSummary, kind: RunEventKind) -> Vec<&RunEvent> {
+    s.events.iter().filter(|e| e.kind == kind).collect()
+}
+
+/// Checks a fault run: no zero command between the start and the fault, the first zero
+/// command within one control period of the moment an input went stale (from the ages the
+/// watchdog logged), the reason logged with it naming the input, a resume, and the goal.
+fn check_fault_resumes(s: &RunSummary, fault_s: f64, input: &str) {
+    let period = 1.0 / 20.0;
+    let z = first_zero_after(s, 1.0).unwrap_or_else(|| panic!("no zero command: {s}"));
+    assert!(
+        z >= fault_s,
+        "zero command at {z} s, before the fault at {fault_s} s: {s}"
+    );
+    let trips = events_of(s, RunEventKind::WatchdogTripped);
+    let first = trips
+        .first()
+        .unwrap_or_else(|| panic!("no watchdog event: {s}"));
+    assert!(first.message.contains(input), "{}", first.message);
+    assert!(
+        (first.stamp.as_secs_f64() - z).abs() < 1e-9,
+        "reason logged at {:?}, zero at {z}",
+        first.stamp
+    );
+    assert!(!first.faults.is_empty());
+    for f in &first.faults {
+        if let crate::execution::Staleness::TooOld { age_s, max_s } = f.staleness {
+            // It went stale (age_s - max_s) seconds before this zero command.
+            assert!(
+                age_s - max_s <= period + 1e-6,
+                "{f} held {} s late",
+                age_s - max_s - period
+            );
+        }
+    }
+    assert!(
+        !events_of(s, RunEventKind::WatchdogCleared).is_empty(),
+        "never resumed: {s}"
+    );
+    assert!(s.reached, "{s}");
+}
+
+fn with_faults(faults: Vec<FaultSpec>) -> RunSummary {
+    run_blocking(sim_run(killian(), faults, &BRULE_NODES))
+}
+
+#[test]
+fn camera_blackout_holds_the_robot_then_it_resumes() {
+    let s = with_faults(vec![FaultSpec::CameraBlackout {
+        camera: Some(2),
+        start_s: 20.0,
+        duration_s: 3.0,
+    }]);
+    check_fault_resumes(&s, 20.0, "camera 2");
+}
+
+#[test]
+fn odometry_freeze_holds_the_robot_then_it_resumes() {
+    let s = with_faults(vec![FaultSpec::OdometryFreeze {
+        start_s: 20.0,
+        duration_s: 2.0,
+    }]);
+    check_fault_resumes(&s, 20.0, "odometry");
+    assert!(s.counts.odometry_rejected >= 99, "{s}");
+    assert!(
+        events_of(&s, RunEventKind::InputRejected)
+            .iter()
+            .any(|e| e.message.contains("not increasing"))
+    );
+}
+
+#[test]
+fn odometry_nan_holds_the_robot_then_it_resumes() {
+    let s = with_faults(vec![FaultSpec::OdometryNan {
+        start_s: 20.0,
+        duration_s: 2.0,
+    }]);
+    check_fault_resumes(&s, 20.0, "odometry");
+    assert_eq!(s.counts.odometry_rejected, 100, "{s}");
+    assert!(
+        events_of(&s, RunEventKind::InputRejected)
+            .iter()
+            .any(|e| e.message.contains("NaN"))
+    );
+}
+
+#[test]
+fn clock_jump_holds_the_robot_within_one_period_then_it_resumes() {
+    let s = with_faults(vec![FaultSpec::ClockJump {
+        at_s: 20.0,
+        jump_s: 5.0,
+    }]);
+    // After the jump the clock reads 25 s: the odometry and camera 0 publish at once, the
+    // other cameras' last frames are 5 s old. The first tick after the jump holds the robot.
+    let z = first_zero_after(&s, 1.0).unwrap();
+    assert!((25.0..=25.0 + 0.05 + 1e-6).contains(&z), "zero at {z}: {s}");
+    let trips = events_of(&s, RunEventKind::WatchdogTripped);
+    assert!(
+        trips[0].message.contains("stale (5."),
+        "{}",
+        trips[0].message
+    );
+    assert!((trips[0].stamp.as_secs_f64() - z).abs() < 1e-9);
+    assert!(!events_of(&s, RunEventKind::WatchdogCleared).is_empty());
+    assert!(s.reached, "{s}");
+}
+
+#[test]
+fn a_fault_longer_than_abort_after_aborts_the_run_with_the_reason() {
+    let mut launch = killian();
+    launch.config.execution.watchdog.abort_after_s = Some(3.0);
+    let s = run_blocking(sim_run(
+        launch,
+        vec![FaultSpec::OdometryFreeze {
+            start_s: 20.0,
+            duration_s: 10.0,
+        }],
+        &BRULE_NODES,
+    ));
+    assert!(!s.reached);
+    assert_eq!(s.state, ExecState::Aborted);
+    let why = s.failure.clone().unwrap_or_default();
+    assert!(why.contains("odometry"), "{why}");
+    // Aborted about 3 s after the hold began (20 + 0.5 s).
+    let aborted = events_of(&s, RunEventKind::Aborted)[0].stamp.as_secs_f64();
+    assert!((aborted - 23.5).abs() < 0.15, "aborted at {aborted}");
+    // The robot is stopped at the end.
+    assert!(s.commands.last().is_some_and(|c| c.is_zero()));
+}
+
+#[test]
+fn cancel_stops_the_robot_and_ends_the_run() {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (cancel_tx, cancel_rx) = watch::channel(false);
+    let _ = cancel_tx.send(true);
+    let s = rt
+        .block_on(run_sim(sim_run(killian(), vec![], &BRULE_NODES), cancel_rx))
+        .unwrap();
+    assert_eq!(s.state, ExecState::Cancelled);
+    assert!(!s.reached);
+    assert!(s.commands.iter().all(|c| c.is_zero()));
+}
