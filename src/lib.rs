@@ -21,6 +21,7 @@ pub mod geometry;
 pub mod lepd;
 pub mod map;
 pub mod msgs;
+pub mod perception;
 pub mod planning;
 pub mod ros;
 pub mod runlog;
