@@ -426,3 +426,146 @@ fn oversized_images_are_refused_and_twist_stamped_is_offered() {
         publisher.abort();
     });
 }
+
+#[test]
+fn estimate_tf_detections_and_diagnostics_reach_ros_subscribers() {
+    use brule::msgs::brule_msgs::TagDetection;
+    use brule::msgs::convert::{planar_from_covariance36, pose2_from_transform};
+    use brule::msgs::diagnostic_msgs::DiagnosticArray;
+    use brule::msgs::geometry_msgs::PoseWithCovarianceStamped;
+    use brule::msgs::tf2_msgs::TfMessage;
+    use brule::sensors::{DetectionReport, EstimateReport, HealthLevel, HealthReport};
+    use brule::types::RangeBearing;
+
+    if !in_private_netns("estimate_tf_detections_and_diagnostics_reach_ros_subscribers") {
+        return;
+    }
+    let rt = runtime();
+    rt.block_on(async {
+        let config = robot_config(214);
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        let mut robot = connect(&config, clock.clone()).expect("robot node");
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "viewer".into(),
+            ..config.clone()
+        })
+        .expect("test node");
+        let sq = subscription_qos(SensorReliability::Reliable, 50);
+        let est_sub = tester
+            .subscription::<PoseWithCovarianceStamped>(
+                "/brule/estimate",
+                PoseWithCovarianceStamped::type_name(),
+                &sq,
+            )
+            .unwrap();
+        let tf_sub = tester
+            .subscription::<TfMessage>("/tf", TfMessage::type_name(), &sq)
+            .unwrap();
+        let det_sub = tester
+            .subscription::<TagDetection>("/brule/tag_detections", TagDetection::type_name(), &sq)
+            .unwrap();
+        let diag_sub = tester
+            .subscription::<DiagnosticArray>("/diagnostics", DiagnosticArray::type_name(), &sq)
+            .unwrap();
+        let stamp = Stamp {
+            nanos: 7_000_000_123,
+        };
+        let estimate = EstimateReport {
+            stamp,
+            map_from_robot: pose(3.0, -1.0, 0.4),
+            covariance_body: Matrix3::from_diagonal(&nalgebra::Vector3::new(0.5, 0.2, 0.05)),
+            map_from_odom: pose(0.25, 0.5, -0.1),
+        };
+        let detection = DetectionReport {
+            observation: RangeBearing {
+                stamp,
+                camera: 2,
+                tag_id: 17,
+                range_m: 4.5,
+                bearing_rad: -0.3,
+                covariance: nalgebra::Matrix2::new(0.01, 0.001, 0.001, 0.002),
+            },
+            masked: true,
+        };
+        let health = HealthReport {
+            stamp,
+            name: "watchdog".into(),
+            level: HealthLevel::Error,
+            message: "odometry stale for 0.6 s".into(),
+        };
+        let checks = async {
+            let est = est_sub.async_stream();
+            let tf = tf_sub.async_stream();
+            let det = det_sub.async_stream();
+            let diag = diag_sub.async_stream();
+            futures::pin_mut!(est, tf, det, diag);
+            let (mut e, mut t, mut d, mut g) = (None, None, None, None);
+            // Volatile QoS: publish until every subscriber has matched and received one.
+            while e.is_none() || t.is_none() || d.is_none() || g.is_none() {
+                robot
+                    .telemetry
+                    .publish_estimate(&estimate)
+                    .expect("estimate");
+                robot
+                    .telemetry
+                    .publish_detections(std::slice::from_ref(&detection))
+                    .expect("detections");
+                robot
+                    .telemetry
+                    .publish_health(std::slice::from_ref(&health))
+                    .expect("health");
+                let window = tokio::time::sleep(Duration::from_millis(100));
+                tokio::pin!(window);
+                loop {
+                    tokio::select! {
+                        Some(Ok((m, _))) = est.next(), if e.is_none() => e = Some(m),
+                        Some(Ok((m, _))) = tf.next(), if t.is_none() => t = Some(m),
+                        Some(Ok((m, _))) = det.next(), if d.is_none() => d = Some(m),
+                        Some(Ok((m, _))) = diag.next(), if g.is_none() => g = Some(m),
+                        _ = &mut window => break,
+                    }
+                }
+            }
+            (e, t, d, g)
+        };
+        let (e, t, d, g) = tokio::time::timeout(Duration::from_secs(30), checks)
+            .await
+            .expect("all four topics within 30 s");
+        let (e, t, d, g) = (e.unwrap(), t.unwrap(), d.unwrap(), g.unwrap());
+
+        assert_eq!(e.header.frame_id, "map");
+        assert_eq!(Stamp::from(e.header.stamp), stamp);
+        let p = pose2_from_pose(&e.pose.pose).unwrap();
+        assert!((p.translation.vector.x - 3.0).abs() < 1e-12 && (heading(&p) - 0.4).abs() < 1e-12);
+        // Body covariance rotated by the heading into the map frame: trace and theta kept.
+        let c = planar_from_covariance36(&e.pose.covariance).unwrap();
+        let (s, co) = 0.4f64.sin_cos();
+        assert!(
+            (c[(0, 0)] - (0.5 * co * co + 0.2 * s * s)).abs() < 1e-12,
+            "{c}"
+        );
+        assert!((c[(0, 1)] - (0.5 - 0.2) * s * co).abs() < 1e-12, "{c}");
+        assert!((c[(2, 2)] - 0.05).abs() < 1e-12);
+
+        let tr = t.transforms.first().expect("one transform");
+        assert_eq!(
+            (tr.header.frame_id.as_str(), tr.child_frame_id.as_str()),
+            ("map", "odom")
+        );
+        let mo = pose2_from_transform(&tr.transform).unwrap();
+        assert!(
+            (mo.translation.vector.y - 0.5).abs() < 1e-12 && (heading(&mo) + 0.1).abs() < 1e-12
+        );
+
+        assert_eq!((d.tag_id, d.camera_index, d.masked), (17, 2, true));
+        assert_eq!((d.range_m, d.bearing_rad), (4.5, -0.3));
+        assert_eq!(d.covariance, [0.01, 0.001, 0.001, 0.002]);
+        assert_eq!(d.header.frame_id, "base_link");
+
+        let st = g.status.first().expect("one status");
+        assert_eq!(st.level, 2);
+        assert_eq!(st.name, "brule/watchdog");
+        assert_eq!(st.message, "odometry stale for 0.6 s");
+        assert_eq!(st.hardware_id, "/brule");
+    });
+}

@@ -64,7 +64,9 @@ pub fn topic_name(topic: &str) -> Result<Name, RosError> {
 pub struct RosNode {
     node: Node,
     domain_id: u16,
-    spinner: Option<tokio::task::JoinHandle<()>>,
+    /// The spinner task; it ends by itself when `node` is dropped (ros2-client's `Node`
+    /// signals it), so it is neither aborted nor awaited here.
+    _spinner: tokio::task::JoinHandle<()>,
 }
 
 impl RosNode {
@@ -116,7 +118,7 @@ impl RosNode {
         Ok(Self {
             node,
             domain_id,
-            spinner: Some(task),
+            _spinner: task,
         })
     }
 
@@ -177,15 +179,6 @@ impl RosNode {
                 what: format!("topic {topic} ({ros_type})"),
                 message: e.to_string(),
             })
-    }
-}
-
-impl Drop for RosNode {
-    fn drop(&mut self) {
-        self.node.stop_spinner();
-        if let Some(t) = self.spinner.take() {
-            t.abort();
-        }
     }
 }
 
