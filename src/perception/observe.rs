@@ -130,8 +130,31 @@ impl TagObserver {
             });
         }
         self.detector.detect_into(image, &mut self.detections)?;
+        let detections = std::mem::take(&mut self.detections);
+        let out = self.observations_from(camera, stamp, detections.iter().cloned());
+        self.detections = detections;
+        out
+    }
+
+    /// Turns detections made on a frame of camera `camera` into observations (size lookup,
+    /// pose, range/bearing): the part of [`Self::observe`] after detection.
+    pub fn observations_from(
+        &self,
+        camera: usize,
+        stamp: Stamp,
+        detections: impl IntoIterator<Item = Detection>,
+    ) -> Result<FrameObservations, ObserveError> {
+        let count = self.rig.cameras.len();
+        let cam = self
+            .rig
+            .cameras
+            .get(camera)
+            .ok_or(ObserveError::NoSuchCamera {
+                index: camera,
+                count,
+            })?;
         let mut out = FrameObservations::default();
-        for det in self.detections.drain(..) {
+        for det in detections {
             if det.decision_margin < self.min_decision_margin {
                 out.skipped.push((det, SkipReason::LowMargin));
                 continue;

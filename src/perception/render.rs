@@ -295,31 +295,47 @@ pub fn render(
     let mut radiance = vec![options.background; w * h];
     let s = options.supersampling as usize;
     let inv_s = 1.0 / s as f64;
+    // Rays through pixel corners, unprojected once each (lazily) and interpolated bilinearly for
+    // the sub-samples inside a pixel: the camera model is smooth at pixel scale, so this is
+    // accurate to far below a pixel and saves (s^2 - 1) of every s^2 unprojections.
+    let mut corners = CornerRays::new(w, h);
+    let mut active: Vec<&PreparedTag> = Vec::with_capacity(prepared.len());
+    let mut here: Vec<&PreparedTag> = Vec::with_capacity(prepared.len());
     for (y, row) in radiance.chunks_exact_mut(w).enumerate() {
-        let active: Vec<&PreparedTag> = prepared
-            .iter()
-            .filter(|t| t.bbox.2 <= y && y < t.bbox.3)
-            .collect();
+        active.clear();
+        active.extend(prepared.iter().filter(|t| t.bbox.2 <= y && y < t.bbox.3));
         if active.is_empty() {
             continue;
         }
         let x0 = active.iter().map(|t| t.bbox.0).min().unwrap_or(0);
         let x1 = active.iter().map(|t| t.bbox.1).max().unwrap_or(0);
         for (x, px) in row.iter_mut().enumerate().take(x1).skip(x0) {
-            let here: Vec<&&PreparedTag> = active
-                .iter()
-                .filter(|t| t.bbox.0 <= x && x < t.bbox.1)
-                .collect();
+            here.clear();
+            here.extend(active.iter().filter(|t| t.bbox.0 <= x && x < t.bbox.1));
             if here.is_empty() {
                 continue;
             }
+            let quad = [
+                corners.get(model, x, y),
+                corners.get(model, x + 1, y),
+                corners.get(model, x, y + 1),
+                corners.get(model, x + 1, y + 1),
+            ];
             let mut sum = 0.0;
             for sy in 0..s {
                 for sx in 0..s {
-                    let u = x as f64 - 0.5 + (sx as f64 + 0.5) * inv_s;
-                    let v = y as f64 - 0.5 + (sy as f64 + 0.5) * inv_s;
-                    let value = model
-                        .unproject(Point2::new(u, v))
+                    let fx = (sx as f64 + 0.5) * inv_s;
+                    let fy = (sy as f64 + 0.5) * inv_s;
+                    let ray = match quad {
+                        [Some(a), Some(b), Some(c), Some(d)] => Some(
+                            a * ((1.0 - fx) * (1.0 - fy))
+                                + b * (fx * (1.0 - fy))
+                                + c * ((1.0 - fx) * fy)
+                                + d * (fx * fy),
+                        ),
+                        _ => model.unproject(Point2::new(x as f64 - 0.5 + fx, y as f64 - 0.5 + fy)),
+                    };
+                    let value = ray
                         .and_then(|ray| {
                             here.iter()
                                 .filter_map(|t| t.hit(&ray))
@@ -403,6 +419,32 @@ fn tag_bbox(
         clamp((y1 + pad).ceil() + 1.0, h),
     );
     (bbox.0 < bbox.1 && bbox.2 < bbox.3).then_some(bbox)
+}
+
+/// Unit rays through the pixel corners (corner (i, j) is at pixel coordinates
+/// (i - 0.5, j - 0.5)), computed on first use.
+struct CornerRays {
+    stride: usize,
+    rays: Vec<Option<Option<Vector3<f64>>>>,
+}
+
+impl CornerRays {
+    fn new(w: usize, h: usize) -> Self {
+        CornerRays {
+            stride: w + 1,
+            rays: vec![None; (w + 1) * (h + 1)],
+        }
+    }
+
+    fn get(
+        &mut self,
+        model: &super::camera::CameraModel,
+        i: usize,
+        j: usize,
+    ) -> Option<Vector3<f64>> {
+        let slot = self.rays.get_mut(j * self.stride + i)?;
+        *slot.get_or_insert_with(|| model.unproject(Point2::new(i as f64 - 0.5, j as f64 - 0.5)))
+    }
 }
 
 /// Separable Gaussian blur in place (edges clamped).
