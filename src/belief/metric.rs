@@ -137,6 +137,71 @@ impl UncertaintyMetric {
         }
     }
 
+    /// The mixture size if it is strictly below `bound`, else `None`, computed lazily: for
+    /// the box metric each component's mass is first bounded above by its smallest 1-D
+    /// marginal mass (`erf`, cheap), which bounds the size below; exact masses are then
+    /// computed heaviest component first, stopping as soon as the size provably reaches
+    /// `bound`. The search discards such successors anyway, so results are unchanged (a
+    /// margin of 1e-12 keeps near-ties exact). Other metrics are computed in full.
+    pub fn mixture_size_below(
+        &self,
+        components: &[(f64, &Matrix3<f64>)],
+        bound: f64,
+    ) -> Option<f64> {
+        let Self::ProbMassInBox {
+            along_track_half_width_m,
+            cross_track_half_width_m,
+            heading_half_width_rad,
+        } = self
+        else {
+            let s = self.mixture_size(components.iter().copied());
+            return (s < bound).then_some(s);
+        };
+        let h = [
+            *along_track_half_width_m,
+            *cross_track_half_width_m,
+            *heading_half_width_rad,
+        ];
+        let prune_at = bound + 1e-12;
+        if bound.is_finite() {
+            let mut ub_sum = 0.0;
+            let mut ubs = Vec::with_capacity(components.len());
+            for &(w, c) in components {
+                let ub = (0..3)
+                    .map(|i| {
+                        let v = c[(i, i)];
+                        if v > 0.0 {
+                            statrs::function::erf::erf(h[i] / (2.0 * v).sqrt())
+                        } else {
+                            1.0
+                        }
+                    })
+                    .fold(1.0, f64::min);
+                ub_sum += w * ub;
+                ubs.push(ub);
+            }
+            if 1.0 - ub_sum > prune_at {
+                return None;
+            }
+            let mut order: Vec<usize> = (0..components.len()).collect();
+            order.sort_by(|&a, &b| components[b].0.total_cmp(&components[a].0));
+            let mut exact = 0.0;
+            let mut rest = ub_sum;
+            for i in order {
+                let (w, c) = components[i];
+                exact += w * (1.0 - self.gaussian_size(c));
+                rest -= w * ubs[i];
+                if 1.0 - exact - rest.max(0.0) > prune_at {
+                    return None;
+                }
+            }
+            let s = 1.0 - exact;
+            return (s < bound).then_some(s);
+        }
+        let s = self.mixture_size(components.iter().copied());
+        (s < bound).then_some(s)
+    }
+
     /// The size of a mixture (shared mean) with normalised `weights` (summing to 1) and
     /// per-component covariances: the weighted sum of [`gaussian_size`](Self::gaussian_size)
     /// for the expectation metrics, the determinant at the percentile for value at risk.
@@ -205,6 +270,51 @@ mod tests {
                 .validate()
                 .is_err()
         );
+    }
+
+    #[test]
+    fn bounded_mixture_size_prunes_exactly_when_the_size_reaches_the_bound() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let m = UncertaintyMetric::default();
+        for _ in 0..200 {
+            let n = rng.random_range(1..6);
+            let covs: Vec<Matrix3<f64>> = (0..n)
+                .map(|_| {
+                    let l = Matrix3::from_fn(|i, j| {
+                        if j <= i {
+                            rng.random_range(-0.6..0.6)
+                        } else {
+                            0.0
+                        }
+                    });
+                    l * l.transpose() + Matrix3::identity() * 1e-3
+                })
+                .collect();
+            let w: Vec<f64> = (0..n).map(|_| rng.random::<f64>()).collect();
+            let z: f64 = w.iter().sum();
+            let comps: Vec<(f64, &Matrix3<f64>)> =
+                w.iter().map(|x| x / z).zip(covs.iter()).collect();
+            let exact = m.mixture_size(comps.iter().copied());
+            for bound in [
+                exact - 0.1,
+                exact - 1e-6,
+                exact + 1e-6,
+                exact + 0.1,
+                f64::INFINITY,
+            ] {
+                match m.mixture_size_below(&comps, bound) {
+                    Some(s) => {
+                        assert!((s - exact).abs() < 1e-14);
+                        assert!(exact < bound);
+                    }
+                    None => assert!(exact >= bound - 1e-12, "{exact} {bound}"),
+                }
+                if exact < bound - 1e-9 {
+                    assert!(m.mixture_size_below(&comps, bound).is_some());
+                }
+            }
+        }
     }
 
     #[test]

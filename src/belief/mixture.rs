@@ -153,6 +153,15 @@ impl MixtureBelief {
         )
     }
 
+    /// The size if strictly below `bound` (see [`UncertaintyMetric::mixture_size_below`]).
+    pub fn size_below(&self, metric: &UncertaintyMetric, bound: f64) -> Option<f64> {
+        let comps: Vec<(f64, &Matrix3<f64>)> = self
+            .weights()
+            .zip(self.components.iter().map(|c| &c.cov_in_robot))
+            .collect();
+        metric.mixture_size_below(&comps, bound)
+    }
+
     /// The belief after an edge. `transform(present_near)` must return the edge simulated
     /// from this belief's mean with exactly `present_near` present (only landmarks near the
     /// edge). `max_components = None` keeps the exact mixture.

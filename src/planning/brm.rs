@@ -22,12 +22,17 @@ impl BeliefModel for BrmModel<'_, '_, '_> {
         from: usize,
         to: usize,
         edge: usize,
-    ) -> Result<(GaussianBelief, f64), PlanningError> {
+        bound: f64,
+    ) -> Result<Option<(GaussianBelief, f64)>, PlanningError> {
         let b = self
             .ctx
             .gaussian_step(self.cache, belief, from, to, edge, self.present);
-        let s = self.ctx.problem.metric.gaussian_size(&b.cov_in_robot);
-        Ok((b, s))
+        let s = self
+            .ctx
+            .problem
+            .metric
+            .mixture_size_below(&[(1.0, &b.cov_in_robot)], bound);
+        Ok(s.map(|s| (b, s)))
     }
 }
 

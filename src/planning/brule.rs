@@ -26,7 +26,8 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
         from: usize,
         to: usize,
         edge: usize,
-    ) -> Result<(MixtureBelief, f64), PlanningError> {
+        bound: f64,
+    ) -> Result<Option<(MixtureBelief, f64)>, PlanningError> {
         let ctx = self.ctx;
         let Some(near) = ctx.edges.get(edge) else {
             return Err(PlanningError::InvalidPlan(format!("unknown edge {edge}")));
@@ -55,8 +56,7 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
                 )
             },
         )?;
-        let s = next.size(&problem.metric);
-        Ok((next, s))
+        Ok(next.size_below(&problem.metric, bound).map(|s| (next, s)))
     }
 }
 

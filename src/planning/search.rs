@@ -173,14 +173,17 @@ impl SearchGraph {
 pub trait BeliefModel {
     /// The belief type.
     type Belief;
-    /// The belief after edge `edge` from node `from` to node `to`, with its size.
+    /// The belief after edge `edge` from node `from` to node `to`, with its size, or `None`
+    /// if its size is provably not strictly below `bound` (the search would discard it; this
+    /// lets a model skip exact work). Returning the size always is also correct.
     fn successor(
         &mut self,
         belief: &Self::Belief,
         from: usize,
         to: usize,
         edge: usize,
-    ) -> Result<(Self::Belief, f64), PlanningError>;
+        bound: f64,
+    ) -> Result<Option<(Self::Belief, f64)>, PlanningError>;
 }
 
 /// Counters from one search.
@@ -277,8 +280,10 @@ pub fn search<M: BeliefModel>(
             let Some(belief) = tree.get(t).and_then(|e| e.belief.as_ref()) else {
                 break;
             };
-            let (b, s) = model.successor(belief, node, v, edge)?;
+            let bound = best.get(v).copied().unwrap_or(f64::INFINITY);
+            let next = model.successor(belief, node, v, edge, bound)?;
             stats.successors += 1;
+            let Some((b, s)) = next else { continue };
             if s.is_nan() {
                 return Err(PlanningError::NonFiniteSize {
                     node: graph.plan_node(v),

@@ -29,9 +29,10 @@ impl BeliefModel for LengthModel<'_> {
         from: usize,
         to: usize,
         _edge: usize,
-    ) -> Result<(f64, f64), PlanningError> {
+        _bound: f64,
+    ) -> Result<Option<(f64, f64)>, PlanningError> {
         let d = b + (self.0.position(from) - self.0.position(to)).norm();
-        Ok((d, d))
+        Ok(Some((d, d)))
     }
 }
 
