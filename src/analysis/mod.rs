@@ -14,8 +14,8 @@
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
 pub mod crosstrack;
+// `pipeline`, `reestimate` and `tests_e2e` need `crate::estimation`: declared once it is in main.
 pub mod plots;
-// pub mod reestimate; (wired when crate::estimation lands in main)
 pub mod report;
 pub mod stats;
 
