@@ -226,13 +226,13 @@ pub fn format_text(r: &PlanReport) -> String {
     let _ = writeln!(s, "plan: {}", path.join(" -> "));
     let _ = writeln!(
         s,
-        "final size {:.6}, planning time {:.3} s, {} expansions",
+        "final size {:.6e}, planning time {:.3} s, {} expansions",
         r.final_size, r.planning_time_s, r.expansions
     );
     for n in &r.nodes {
         let _ = writeln!(
             s,
-            "\nnode {:>5}  at ({:8.3}, {:8.3}) m, heading {:7.4} rad   size {:.6}",
+            "\nnode {:>5}  at ({:8.3}, {:8.3}) m, heading {:7.4} rad   size {:.6e}",
             n.node, n.x_m, n.y_m, n.heading_rad, n.size
         );
         let shown: Vec<String> = n

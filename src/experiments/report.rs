@@ -293,9 +293,12 @@ pub fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| family | planner | size | trials | failed | regret p25 | regret p50 | regret p75 | regret mean ± s.e. | time p50 (s) | time p95 (s) |"
+        "| family | planner | size | trials | failed | timed out | regret p25 | regret p50 | regret p75 | regret mean ± s.e. | time p50 (s) | time p95 (s) |"
     );
-    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(
+        s,
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    );
     let mut families: Vec<String> = rows.iter().map(|r| r.family.clone()).collect();
     families.sort();
     families.dedup();
@@ -328,9 +331,10 @@ pub fn table(rows: &[Row]) -> String {
             let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
             let _ = writeln!(
                 s,
-                "| {fam} | {planner} | {size} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {fam} | {planner} | {size} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 sel.len(),
                 sel.len() - ok.len(),
+                sel.iter().filter(|r| r.timed_out).count(),
                 fmt(rb.map(|b| b.p25)),
                 fmt(rb.map(|b| b.p50)),
                 fmt(rb.map(|b| b.p75)),
@@ -407,7 +411,7 @@ pub fn write_report(rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, RunError> 
     let _ = writeln!(md, "# Experiment report\n");
     let _ = writeln!(
         md,
-        "{} rows. Regret = mean over the evaluation configurations of (plan mass - privileged mass); 0 is oracle-level, lower is worse. Boxes: p25..p75, line: median, whiskers: p5..p95, diamond: mean.\n",
+        "{} rows. \"timed out\": the search hit --plan-timeout-s and returned its best goal arrival so far. Regret = mean over the evaluation configurations of (plan mass - privileged mass); 0 is oracle-level, lower is worse. Boxes: p25..p75, line: median, whiskers: p5..p95, diamond: mean.\n",
         rows.len()
     );
     let _ = writeln!(md, "![regret](regret.svg)\n\n![time](time.svg)\n");

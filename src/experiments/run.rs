@@ -245,6 +245,10 @@ pub struct Row {
     pub size: usize,
     /// "ok", or why there is no plan ("timeout", "unreachable", ...).
     pub status: String,
+    /// The timeout stopped the search; the plan is the best goal arrival found by then
+    /// (privileged: any of its searches).
+    #[serde(default)]
+    pub timed_out: bool,
     /// Wall time of the planner call, seconds (privileged: mean per configuration).
     pub plan_time_s: f64,
     /// Mean over the configurations of the plan's size (1 - mass) at the goal.
@@ -436,6 +440,7 @@ pub fn run_trial(
         planner: spec.name().to_string(),
         size: spec.size(),
         status,
+        timed_out: false,
         plan_time_s: time,
         expected_size: size,
         regret,
@@ -468,6 +473,7 @@ pub fn run_trial(
     let mut oracle: HashMap<LandmarkSet, Oracle> = HashMap::new();
     let mut oracle_time = 0.0;
     let mut oracle_calls = 0usize;
+    let mut oracle_timed_out = false;
     for c in &env.configs {
         if oracle.contains_key(c) {
             continue;
@@ -476,6 +482,7 @@ pub fn run_trial(
         let result = planning::plan(&problem, &PlannerKind::PrivilegedBrm { present: c.clone() });
         oracle_time += t0.elapsed().as_secs_f64();
         oracle_calls += 1;
+        oracle_timed_out |= result.as_ref().is_ok_and(|p| p.stats.timed_out);
         let found = result.ok().and_then(|p| {
             let size = evaluator.size(&p.nodes, c).ok().filter(|s| s.is_finite())?;
             Some((p.nodes, size))
@@ -513,7 +520,7 @@ pub fn run_trial(
                     regret += (1.0 - again) - (1.0 - oracle_size);
                 }
                 let regret = regret / n;
-                emit(row(
+                let mut r = row(
                     spec,
                     "ok".to_string(),
                     oracle_time / oracle_calls.max(1) as f64,
@@ -521,7 +528,9 @@ pub fn run_trial(
                     regret,
                     usable.len(),
                     String::new(),
-                ))?;
+                );
+                r.timed_out = oracle_timed_out;
+                emit(r)?;
                 continue;
             }
         };
@@ -548,7 +557,7 @@ pub fn run_trial(
                     }
                 }
                 let nf = n.max(1) as f64;
-                emit(row(
+                let mut r = row(
                     spec,
                     failed.unwrap_or_else(|| "ok".to_string()),
                     time,
@@ -556,7 +565,9 @@ pub fn run_trial(
                     sum_regret / nf,
                     n,
                     plan_string(&plan.nodes),
-                ))?;
+                );
+                r.timed_out = plan.stats.timed_out;
+                emit(r)?;
             }
             Err(e) => emit(row(
                 spec,
