@@ -561,13 +561,82 @@ pub fn presence(launch: &Launch, map: &Map, seed: Option<u64>) -> Result<Vec<u32
             Ok(present_ids.clone())
         }
         PresenceSpec::Sample { seed: s } => {
-            let _ = (s, seed);
-            Err(RuntimeError::Unsupported(
-                "sim.presence kind `sample` needs the map's LEPD, not available in this build"
-                    .into(),
-            ))
+            use rand::SeedableRng;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.unwrap_or(*s));
+            let lepd = map.lepd();
+            let drawn = lepd.sample(&mut rng);
+            let members = lepd.members().clone();
+            Ok(map
+                .landmarks()
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| !members.contains(*i) || drawn.contains(*i))
+                .map(|(_, l)| l.id)
+                .collect())
         }
     }
+}
+
+/// The planner of a launch as a [`PlanFn`]: `crate::planning::plan` on the map, from the
+/// first estimate (its pose and covariance are the start belief) to the goal. Plan node ids
+/// follow the reference: roadmap nodes `0..n`, start `n`, goal `n + 1`.
+pub fn planner_fn(
+    launch: &Launch,
+    map: &Map,
+    planner: PlannerChoice,
+) -> Result<PlanFn, RuntimeError> {
+    use crate::belief::metric::UncertaintyMetric;
+    use crate::belief::models::PlanningModels;
+    use crate::planning::{PlanNode, PlanProblem, PlannerKind};
+    let goal = goal_point(launch, map)?;
+    let map = map.clone();
+    let p = launch.config.planner.clone();
+    let kind = match planner {
+        PlannerChoice::Brule => PlannerKind::Brule {
+            max_components: Some(p.max_components),
+            seed: p.seed,
+        },
+        PlannerChoice::BruleE => PlannerKind::BruleE {
+            samples: p.max_components,
+            seed: p.seed,
+        },
+        PlannerChoice::BrmOptimistic => PlannerKind::OptimisticBrm,
+    };
+    let range = launch.config.detection.max_range_m;
+    Ok(Box::new(move |est: &EstimateReport| {
+        let models = PlanningModels {
+            max_sensor_range_m: map.scenario().max_sensor_range_m.unwrap_or(range),
+            ..Default::default()
+        };
+        let problem = PlanProblem {
+            landmarks: map.landmark_positions(),
+            roadmap: map.roadmap(),
+            lepd: map.lepd(),
+            start_world_from_robot: est.map_from_robot,
+            start_cov_in_robot: est.covariance_body,
+            goal,
+            connection_radius_m: map.scenario().connection_radius_m.unwrap_or(2.0),
+            models,
+            metric: UncertaintyMetric::default(),
+            timeout: p.timeout_s.map(std::time::Duration::from_secs_f64),
+        };
+        let plan = crate::planning::plan(&problem, &kind).map_err(|e| e.to_string())?;
+        let n = map.roadmap().len();
+        let node_ids = plan
+            .nodes
+            .iter()
+            .map(|x| match x {
+                PlanNode::Start => n,
+                PlanNode::Node(i) => *i,
+                PlanNode::Goal => n + 1,
+            })
+            .collect();
+        Ok(PlanReport {
+            stamp: est.stamp,
+            node_ids,
+            map_from_waypoints: waypoint_poses(&plan.waypoints),
+        })
+    }))
 }
 
 /// Runs a launch with this build's planner and estimator: what `brule run` does.
@@ -585,13 +654,8 @@ pub async fn run_launch(
     let map = Map::load(&launch.config.map)?;
     let present = presence(&launch, &map, options.seed)?;
     let start = start_pose(&launch, &map)?;
-    let _ = goal_point(&launch, &map)?;
     let planner = options.planner.unwrap_or(launch.config.planner.kind);
-    let plan: PlanFn = Box::new(move |_| {
-        Err(format!(
-            "planner {planner:?} is not available in this build"
-        ))
-    });
+    let plan = planner_fn(&launch, &map, planner)?;
     let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
     let observer: Box<dyn RunObserver> = if print {
         Box::new(PrintObserver::new(Box::new(NoObserver)))

@@ -215,3 +215,50 @@ fn cancel_stops_the_robot_and_ends_the_run() {
     assert!(!s.reached);
     assert!(s.commands.iter().all(|c| c.is_zero()));
 }
+
+#[test]
+fn brule_run_of_sim_killian_reaches_the_goal_passing_both_mutex_landmarks() {
+    // What `brule run launch-configs/sim-killian.yaml --realtime false` does.
+    let launch = killian();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let options = RunOptions {
+        realtime: Some(false),
+        ..Default::default()
+    };
+    let s = rt
+        .block_on(run_launch(launch, options, cancel_rx, false))
+        .unwrap();
+    println!("{s}");
+    assert!(s.reached, "{s}");
+    assert!(
+        s.plan_nodes.contains(&6) && s.plan_nodes.contains(&9),
+        "BRULE's plan should pass both mutex landmarks: {s}"
+    );
+    assert_eq!(s.nodes_reached.last(), Some(&17));
+    assert!(
+        s.run_time_s > 5.0 * s.wall_time_s,
+        "not faster than real time: {s}"
+    );
+    assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
+}
+
+#[test]
+fn presence_draws_follow_the_mutex() {
+    let launch = killian();
+    let map = Map::load(&launch.config.map).unwrap();
+    let mut saw = [false; 2];
+    for seed in 0..20 {
+        let p = presence(&launch, &map, Some(seed)).unwrap();
+        // Always-present tags are there; exactly one of the mutex pair.
+        assert!([200, 201, 202].iter().all(|id| p.contains(id)));
+        let (a, b) = (p.contains(&206), p.contains(&209));
+        assert!(a ^ b, "seed {seed}: {p:?}");
+        saw[usize::from(b)] = true;
+    }
+    assert_eq!(saw, [true, true]);
+}
