@@ -26,6 +26,7 @@ pub mod perception;
 pub mod planning;
 pub mod ros;
 pub mod runlog;
+pub mod runtime;
 pub mod sensors;
 pub mod stats;
 pub mod types;
