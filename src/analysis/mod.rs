@@ -14,8 +14,9 @@
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
 pub mod crosstrack;
+pub mod pipeline;
 pub mod plots;
-// pub mod reestimate; (wired when crate::estimation lands in main)
+pub mod reestimate;
 pub mod report;
 pub mod stats;
 
@@ -449,3 +450,5 @@ pub fn summarize(runs: &[RunAnalysis], spacing_m: f64) -> Vec<PlannerSummary> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_e2e;

@@ -1,4 +1,4 @@
-//! SVG plots of an analysis (plotters, SVG backend, text in the embedded DejaVu Sans so no
+//! Plots of an analysis, each as SVG and PNG (plotters; text in the embedded DejaVu Sans so no
 //! system font is needed):
 //! - `trajectories.svg`: each run's reference trajectory over the map, coloured by planner,
 //!   the plans dashed, landmarks marked present (filled) or absent in some run (hollow, red);
@@ -74,14 +74,36 @@ pub fn write_plots(
     landmarks: &[LandmarkInfo],
 ) -> Result<Vec<PathBuf>, AnalysisError> {
     register_font();
-    let a = out_dir.join("trajectories.svg");
-    trajectories(&a, runs, planners, landmarks)?;
-    let b = out_dir.join("cross_track.svg");
-    cross_track(&b, runs, planners)?;
-    let c = out_dir.join("goal_error.svg");
-    goal_error(&c, planners)?;
-    Ok(vec![a, b, c])
+    let mut out = Vec::new();
+    let (tsize, bounds) = trajectories_size(runs, landmarks);
+    let csize = (1000, 320 * planners.len().max(1) as u32);
+    let gsize = (220 * planners.len().max(1) as u32 + 200, 500);
+    for ext in ["svg", "png"] {
+        let a = out_dir.join(format!("trajectories.{ext}"));
+        let b = out_dir.join(format!("cross_track.{ext}"));
+        let c = out_dir.join(format!("goal_error.{ext}"));
+        if ext == "svg" {
+            let area = SVGBackend::new(&a, tsize).into_drawing_area();
+            trajectories(&a, &area, bounds, runs, planners, landmarks)?;
+            let area = SVGBackend::new(&b, csize).into_drawing_area();
+            cross_track(&b, &area, runs, planners)?;
+            let area = SVGBackend::new(&c, gsize).into_drawing_area();
+            goal_error(&c, &area, planners)?;
+        } else {
+            let area = BitMapBackend::new(&a, tsize).into_drawing_area();
+            trajectories(&a, &area, bounds, runs, planners, landmarks)?;
+            let area = BitMapBackend::new(&b, csize).into_drawing_area();
+            cross_track(&b, &area, runs, planners)?;
+            let area = BitMapBackend::new(&c, gsize).into_drawing_area();
+            goal_error(&c, &area, planners)?;
+        }
+        out.extend([a, b, c]);
+    }
+    Ok(out)
 }
+
+type Area<'a, DB> = DrawingArea<DB, plotters::coord::Shift>;
+type Bounds = ((f64, f64), (f64, f64));
 
 /// Landmark presence over all runs: present in every run, absent in every run, or mixed.
 fn landmark_style(l: &LandmarkInfo, runs: &[RunAnalysis]) -> (bool, bool) {
@@ -90,12 +112,8 @@ fn landmark_style(l: &LandmarkInfo, runs: &[RunAnalysis]) -> (bool, bool) {
     (present_somewhere, absent_somewhere)
 }
 
-fn trajectories(
-    path: &Path,
-    runs: &[RunAnalysis],
-    planners: &[PlannerSummary],
-    landmarks: &[LandmarkInfo],
-) -> Result<(), AnalysisError> {
+/// Pixel size and axis bounds of the trajectory plot (equal scales, 1000 px on the long side).
+fn trajectories_size(runs: &[RunAnalysis], landmarks: &[LandmarkInfo]) -> ((u32, u32), Bounds) {
     let xs = runs
         .iter()
         .flat_map(|r| {
@@ -126,9 +144,23 @@ fn trajectories(
     let scale = 1000.0 / (x1 - x0).max(y1 - y0);
     let w = ((x1 - x0) * scale) as u32 + 120;
     let h = ((y1 - y0) * scale) as u32 + 100;
-    let root = SVGBackend::new(path, (w, h)).into_drawing_area();
+    ((w, h), ((x0, x1), (y0, y1)))
+}
+
+fn trajectories<DB: DrawingBackend>(
+    path: &Path,
+    root: &Area<'_, DB>,
+    bounds: Bounds,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    landmarks: &[LandmarkInfo],
+) -> Result<(), AnalysisError>
+where
+    DB::ErrorType: 'static,
+{
+    let ((x0, x1), (y0, y1)) = bounds;
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption(
             "Trajectories (reference = offline re-estimate)",
             ("sans-serif", 22),
@@ -212,13 +244,16 @@ fn trajectories(
     root.present().map_err(|e| plot_err(path, e))
 }
 
-fn cross_track(
+fn cross_track<DB: DrawingBackend>(
     path: &Path,
+    root: &Area<'_, DB>,
     runs: &[RunAnalysis],
     planners: &[PlannerSummary],
-) -> Result<(), AnalysisError> {
+) -> Result<(), AnalysisError>
+where
+    DB::ErrorType: 'static,
+{
     let panels = planners.len().max(1);
-    let root = SVGBackend::new(path, (1000, 320 * panels as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let areas = root.split_evenly((panels, 1));
     let all: Vec<f64> = runs
@@ -327,9 +362,15 @@ pub fn box_stats(values: &[f64]) -> Option<[f64; 5]> {
     Some([lo, q1, q2, q3, hi])
 }
 
-fn goal_error(path: &Path, planners: &[PlannerSummary]) -> Result<(), AnalysisError> {
+fn goal_error<DB: DrawingBackend>(
+    path: &Path,
+    root: &Area<'_, DB>,
+    planners: &[PlannerSummary],
+) -> Result<(), AnalysisError>
+where
+    DB::ErrorType: 'static,
+{
     let n = planners.len().max(1);
-    let root = SVGBackend::new(path, (220 * n as u32 + 200, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let ymax = planners
         .iter()
@@ -338,7 +379,7 @@ fn goal_error(path: &Path, planners: &[PlannerSummary]) -> Result<(), AnalysisEr
         .fold(0.1f64, f64::max)
         * 1.15;
     let names: Vec<String> = planners.iter().map(|p| p.planner.clone()).collect();
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(root)
         .caption("Goal error per planner", ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(40)

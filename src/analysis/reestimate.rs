@@ -5,8 +5,8 @@
 //!
 //! Replay: odometry and detections are merged in stamp order (odometry first at equal stamps)
 //! and fed to [`Estimator`](crate::estimation::Estimator). Offline, everything up to a stamp
-//! is known once it is reached, so after each odometry sample every camera gets a heartbeat at
-//! that stamp: the reorder buffer releases at once and nothing waits for its timeout. The
+//! is known once it is reached, so after the last input of each stamp every camera gets a
+//! heartbeat at that stamp: the reorder buffer releases at once and nothing waits for its timeout. The
 //! estimate is recorded whenever the filter time advances; the smoothed variant runs
 //! Rauch-Tung-Striebel over the recorded steps.
 
@@ -69,7 +69,7 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
 
     let mut trajectory: Vec<TrajectoryPoint> = Vec::new();
     let mut used = 0usize;
-    let mut record = |est: &Estimator, trajectory: &mut Vec<TrajectoryPoint>| {
+    let record = |est: &Estimator, trajectory: &mut Vec<TrajectoryPoint>| {
         if let Some(e) = est.estimate()
             && trajectory.last().is_none_or(|p| p.stamp < e.stamp)
         {
@@ -91,26 +91,33 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
             })
             .count()
     };
-    for (stamp, _, input) in &inputs {
+    for (i, (stamp, _, input)) in inputs.iter().enumerate() {
         match input {
+            // A refused input (NaN, backwards) is counted by the estimator; go on.
             Input::Odometry(o) => {
-                // A refused sample (NaN, backwards) is counted by the estimator; go on.
                 let _ = est.push_odometry(o.sample.clone());
-                for cam in 0..num_cameras {
-                    let _ = est.camera_heartbeat(cam, *stamp);
-                }
-                used += count_used(&est.advance(*stamp));
-                record(&est, &mut trajectory);
             }
             Input::Detection(d) => {
                 let _ = est.push_observation(d.observation.clone());
             }
         }
+        // Once every input of this stamp is in, everything up to it is known.
+        let last_of_stamp = inputs.get(i + 1).is_none_or(|(next, _, _)| next > stamp);
+        if last_of_stamp {
+            for cam in 0..num_cameras {
+                let _ = est.camera_heartbeat(cam, *stamp);
+            }
+            used += count_used(&est.advance(*stamp));
+            record(&est, &mut trajectory);
+        }
     }
     used += count_used(&est.flush());
     record(&est, &mut trajectory);
     if trajectory.is_empty() {
-        return Err(err(data, "the estimator produced no estimate (no odometry?)"));
+        return Err(err(
+            data,
+            "the estimator produced no estimate (no odometry?)",
+        ));
     }
     if !smooth {
         return Ok(Reference {

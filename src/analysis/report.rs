@@ -9,7 +9,7 @@
 //!   and trajectories with stamps, plus the planner aggregates and their bands.
 //! - `tum/<run>.online.tum`, `tum/<run>.reference.tum`, `tum/<run>.truth.tum` (when logged):
 //!   `timestamp tx ty tz qx qy qz qw`, seconds and metres, for `evo_ape tum a.tum b.tum`.
-//! - `trajectories.svg`, `cross_track.svg`, `goal_error.svg`.
+//! - `trajectories`, `cross_track`, `goal_error`, each `.svg` and `.png`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

@@ -237,6 +237,9 @@ fn the_report_writes_tables_json_tum_and_plots() {
         "trajectories.svg",
         "cross_track.svg",
         "goal_error.svg",
+        "trajectories.png",
+        "cross_track.png",
+        "goal_error.png",
         "tum/brule-0.1.online.tum",
         "tum/brule-0.1.reference.tum",
     ] {

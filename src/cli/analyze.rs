@@ -30,7 +30,10 @@ pub struct Args {
 /// Runs the analysis; exits non-zero if any log failed (the others are still reported).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !(args.spacing_m.is_finite() && args.spacing_m > 0.0) {
-        anyhow::bail!("--spacing-m must be a positive number, got {}", args.spacing_m);
+        anyhow::bail!(
+            "--spacing-m must be a positive number, got {}",
+            args.spacing_m
+        );
     }
     let options = AnalysisOptions {
         spacing_m: args.spacing_m,
@@ -45,7 +48,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     }
     let files = analysis.write(&args.out)?;
     println!("{}", markdown(&analysis.runs, &analysis.planners));
-    println!("wrote {} files to {}", files.files.len(), args.out.display());
+    println!(
+        "wrote {} files to {}",
+        files.files.len(),
+        args.out.display()
+    );
     Ok(if analysis.failures.is_empty() {
         ExitCode::SUCCESS
     } else {
