@@ -14,8 +14,9 @@
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
 pub mod crosstrack;
-// `pipeline`, `reestimate` and `tests_e2e` need `crate::estimation`: declared once it is in main.
+pub mod pipeline;
 pub mod plots;
+pub mod reestimate;
 pub mod report;
 pub mod stats;
 
@@ -449,3 +450,5 @@ pub fn summarize(runs: &[RunAnalysis], spacing_m: f64) -> Vec<PlannerSummary> {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_e2e;
