@@ -34,6 +34,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         log: args.log,
         realtime: args.realtime,
+        ..RunOptions::default()
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -49,7 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         crate::runtime::run_launch(launch, options, cancel_rx, true).await
     })?;
     println!("{summary}");
-    Ok(if summary.reached {
+    Ok(if summary.reached && summary.log_error.is_none() {
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE

@@ -29,6 +29,17 @@ pub enum PlannerChoice {
     BrmOptimistic,
 }
 
+impl PlannerChoice {
+    /// The name used in configs, on the command line and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Brule => "brule",
+            Self::BruleE => "brule-e",
+            Self::BrmOptimistic => "brm-optimistic",
+        }
+    }
+}
+
 impl std::str::FromStr for PlannerChoice {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {

@@ -6,7 +6,9 @@
 //! or not, errors, counts of every dropped, masked or rejected input).
 
 pub mod config;
+pub mod ekf;
 pub mod estimator;
+pub mod logging;
 pub mod pipeline;
 
 use std::path::PathBuf;
@@ -55,6 +57,12 @@ pub struct RunOptions {
     pub log: Option<PathBuf>,
     /// `--realtime`.
     pub realtime: Option<bool>,
+    /// Tags physically present in the simulated world (overrides `sim.presence`; `brule trial`).
+    pub present_ids: Option<Vec<u32>>,
+    /// Tags the online estimator ignores (overrides `estimation.masked_ids`; `brule trial`).
+    pub masked_ids: Option<Vec<u32>>,
+    /// A name for the run in its log (default: the launch name, planner and seed).
+    pub run_id: Option<String>,
 }
 
 /// What happened, for the final summary and for tests.
@@ -98,6 +106,12 @@ pub struct RunSummary {
     pub present_tags: Vec<u32>,
     /// Every command the simulated base received (simulation only).
     pub commands: Vec<crate::sensors::VelocityCommand>,
+    /// The tags the online estimator ignored.
+    pub masked_tags: Vec<u32>,
+    /// The run log written, if any.
+    pub log: Option<crate::runlog::LogSummary>,
+    /// Why the run log is incomplete, if it is (the run itself is not affected).
+    pub log_error: Option<String>,
 }
 
 impl std::fmt::Display for RunSummary {
@@ -167,7 +181,20 @@ impl std::fmt::Display for RunSummary {
             f,
             "commands: {} sent ({} held by the watchdog, {} watchdog trips), {} sink errors",
             c.commands_sent, c.held_commands, c.watchdog_trips, c.sink_errors
-        )
+        )?;
+        if let Some(l) = &self.log {
+            write!(
+                f,
+                "\nrun log: {} ({} messages, {} bytes)",
+                l.path.display(),
+                l.messages,
+                l.bytes
+            )?;
+        }
+        if let Some(e) = &self.log_error {
+            write!(f, "\nrun log INCOMPLETE: {e}")?;
+        }
+        Ok(())
     }
 }
 
@@ -386,7 +413,12 @@ pub async fn run_sim(
         sink: Box::new(base),
         telemetry: Box::new(NoTelemetry),
     };
-    let params = pipeline_params(&launch);
+    let mut params = pipeline_params(&launch);
+    if let Some(m) = &options.masked_ids {
+        params.masked_ids = m.clone();
+    }
+    let masked_tags = params.masked_ids.clone();
+    let observer: Box<dyn RunObserver> = Box::new(logging::TruthTap::new(observer, truth.clone()));
     let (stop_tx, stop_rx) = watch::channel(false);
     let wall = std::time::Instant::now();
     let sim_task = tokio::spawn(robot.run(realtime, stop_rx));
@@ -406,6 +438,7 @@ pub async fn run_sim(
         present,
     );
     summary.commands = base_view.snapshot().history;
+    summary.masked_tags = masked_tags;
     Ok(summary)
 }
 
@@ -448,6 +481,9 @@ fn summarise(
         truth,
         present_tags,
         commands: Vec::new(),
+        masked_tags: Vec::new(),
+        log: None,
+        log_error: None,
     }
 }
 
@@ -536,6 +572,9 @@ impl RunObserver for PrintObserver {
     }
     fn on_command(&mut self, c: &crate::sensors::VelocityCommand, s: ExecState) {
         self.inner.on_command(c, s);
+    }
+    fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
+        self.inner.on_ground_truth(stamp, map_from_robot);
     }
 }
 
@@ -639,7 +678,22 @@ pub fn planner_fn(
     }))
 }
 
-/// Runs a launch with this build's planner and estimator: what `brule run` does.
+/// Checks that every id names a landmark of the map; `what` names the option in the error.
+fn check_ids(ids: &[u32], map: &Map, what: &str) -> Result<(), RuntimeError> {
+    for id in ids {
+        if map.index_of_id(*id).is_none() {
+            return Err(RuntimeError::Unsupported(format!(
+                "{what}: tag {id} is not a landmark of {}",
+                map.file().display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Runs a launch with this build's planner and estimator: what `brule run` does. The
+/// estimator is EKF-SLAM against the map's landmarks; with `options.log` (or `run.log`) every
+/// input, estimate, plan and command goes into an MCAP run log that `brule analyze` reads.
 pub async fn run_launch(
     launch: Launch,
     options: RunOptions,
@@ -652,17 +706,71 @@ pub async fn run_launch(
         ));
     }
     let map = Map::load(&launch.config.map)?;
-    let present = presence(&launch, &map, options.seed)?;
+    let present = match &options.present_ids {
+        Some(ids) => {
+            check_ids(ids, &map, "present tags")?;
+            ids.clone()
+        }
+        None => presence(&launch, &map, options.seed)?,
+    };
+    let masked = options
+        .masked_ids
+        .clone()
+        .unwrap_or_else(|| launch.config.estimation.masked_ids.clone());
+    check_ids(&masked, &map, "masked tags")?;
     let start = start_pose(&launch, &map)?;
+    let goal = goal_point(&launch, &map)?;
     let planner = options.planner.unwrap_or(launch.config.planner.kind);
     let plan = planner_fn(&launch, &map, planner)?;
-    let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
-    let observer: Box<dyn RunObserver> = if print {
-        Box::new(PrintObserver::new(Box::new(NoObserver)))
-    } else {
-        Box::new(NoObserver)
+    let config = ekf::estimator_config(&launch);
+    let prior = ekf::prior_map(&launch, &map, start);
+    let estimator = Box::new(ekf::EkfEstimator::new(
+        config.clone(),
+        &prior,
+        &launch.file,
+    )?);
+    let seed = options.seed.unwrap_or(launch.config.run.seed);
+    let log_path = options.log.clone().or_else(|| launch.config.run.log.clone());
+    let log = match &log_path {
+        Some(path) => {
+            let run_id = options.run_id.clone().unwrap_or_else(|| {
+                format!("{}-{}-seed{seed}", launch.config.name, planner.name())
+            });
+            let meta = logging::run_metadata(&logging::MetadataInputs {
+                run_id: &run_id,
+                planner: planner.name(),
+                config_path: &launch.file,
+                map: &map,
+                present_ids: &present,
+                masked_ids: &masked,
+                seeds: &[
+                    ("simulation", seed),
+                    ("planner", launch.config.planner.seed),
+                ],
+                goal_xy_m: [goal.x, goal.y],
+                estimator: &config,
+                prior: &prior,
+            });
+            Some(logging::SharedLog::create(path, &meta).map_err(|e| {
+                RuntimeError::Unsupported(format!("cannot start the run log: {e}"))
+            })?)
+        }
+        None => None,
     };
-    run_sim(
+    let inner: Box<dyn RunObserver> = match &log {
+        Some(l) => Box::new(l.observer()),
+        None => Box::new(NoObserver),
+    };
+    let observer: Box<dyn RunObserver> = if print {
+        Box::new(PrintObserver::new(inner))
+    } else {
+        inner
+    };
+    let options = RunOptions {
+        masked_ids: Some(masked),
+        ..options
+    };
+    let result = run_sim(
         SimRun {
             launch,
             map,
@@ -674,5 +782,14 @@ pub async fn run_launch(
         },
         cancel,
     )
-    .await
+    .await;
+    // The log is finished whatever happened to the run.
+    let closed = log.map(|l| l.close());
+    let mut summary = result?;
+    match closed {
+        Some(Ok(s)) => summary.log = Some(s),
+        Some(Err(e)) => summary.log_error = Some(e.to_string()),
+        None => {}
+    }
+    Ok(summary)
 }

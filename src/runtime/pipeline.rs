@@ -48,6 +48,8 @@ pub trait RunObserver: Send {
     fn on_plan(&mut self, _plan: &PlanReport) {}
     /// A command sent to the robot, with the executor state it came from.
     fn on_command(&mut self, _command: &VelocityCommand, _state: ExecState) {}
+    /// The true robot pose, map frame (simulation only; see `logging::TruthTap`).
+    fn on_ground_truth(&mut self, _stamp: Stamp, _map_from_robot: &crate::geometry::Pose2) {}
 }
 
 /// An observer that records nothing.
