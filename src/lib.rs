@@ -29,4 +29,5 @@ pub mod runlog;
 pub mod runtime;
 pub mod sensors;
 pub mod stats;
+pub mod trial;
 pub mod types;

@@ -108,6 +108,9 @@ pub struct RunAnalysis {
     pub present_tag_ids: Vec<u32>,
     /// Tags absent in this run's world.
     pub absent_tag_ids: Vec<u32>,
+    /// Tags the online estimator ignored (absent by fiat, as on Spot).
+    #[serde(default)]
+    pub ignored_tag_ids: Vec<u32>,
     /// Roadmap node ids of the plan (the first plan of the log).
     pub plan_node_ids: Vec<usize>,
     /// Plan node positions, map frame, metres.
@@ -159,7 +162,7 @@ pub struct RunAnalysis {
 }
 
 impl RunAnalysis {
-    /// A label of the presence configuration: `present 206` or `absent 206, 209`.
+    /// A label of the presence configuration: `present 200,206 / absent 209 / ignored 206`.
     pub fn presence_label(&self) -> String {
         let ids = |v: &[u32]| {
             v.iter()
@@ -167,17 +170,20 @@ impl RunAnalysis {
                 .collect::<Vec<_>>()
                 .join(",")
         };
-        match (
-            self.present_tag_ids.is_empty(),
-            self.absent_tag_ids.is_empty(),
-        ) {
-            (true, true) => "-".into(),
-            (_, true) => format!("present {}", ids(&self.present_tag_ids)),
-            _ => format!(
-                "present {} / absent {}",
-                ids(&self.present_tag_ids),
-                ids(&self.absent_tag_ids)
-            ),
+        let mut parts = Vec::new();
+        if !self.present_tag_ids.is_empty() {
+            parts.push(format!("present {}", ids(&self.present_tag_ids)));
+        }
+        if !self.absent_tag_ids.is_empty() {
+            parts.push(format!("absent {}", ids(&self.absent_tag_ids)));
+        }
+        if !self.ignored_tag_ids.is_empty() {
+            parts.push(format!("ignored {}", ids(&self.ignored_tag_ids)));
+        }
+        if parts.is_empty() {
+            "-".into()
+        } else {
+            parts.join(" / ")
         }
     }
 }
@@ -361,6 +367,7 @@ pub fn analyze_run(
         planner,
         present_tag_ids: data.metadata.present_tag_ids.clone(),
         absent_tag_ids: data.metadata.absent_tag_ids.clone(),
+        ignored_tag_ids: data.metadata.ignored_tag_ids.clone(),
         plan_node_ids: plan.report.node_ids.clone(),
         plan_xy_m: plan_xy.iter().map(xy).collect(),
         sample_arc_length_m: samples.iter().map(|s| s.arc_length_m).collect(),

@@ -107,7 +107,10 @@ type Bounds = ((f64, f64), (f64, f64));
 
 /// Landmark presence over all runs: present in every run, absent in every run, or mixed.
 fn landmark_style(l: &LandmarkInfo, runs: &[RunAnalysis]) -> (bool, bool) {
-    let absent_somewhere = runs.iter().any(|r| r.absent_tag_ids.contains(&l.tag_id)) || !l.present;
+    let absent_somewhere = runs
+        .iter()
+        .any(|r| r.absent_tag_ids.contains(&l.tag_id) || r.ignored_tag_ids.contains(&l.tag_id))
+        || !l.present;
     let present_somewhere = runs.iter().any(|r| r.present_tag_ids.contains(&l.tag_id)) || l.present;
     (present_somewhere, absent_somewhere)
 }

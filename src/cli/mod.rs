@@ -9,10 +9,13 @@ pub mod run;
 pub mod trial;
 
 /// Logs to stderr through `tracing`; `RUST_LOG` overrides the default level (info, with the
-/// DDS stack's shutdown noise silenced).
+/// DDS stack's shutdown noise silenced, and the pipeline's progress lines at warn: `brule run`
+/// prints those on stdout itself).
 pub fn init_tracing() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        tracing_subscriber::EnvFilter::new("info,rustdds=off,ros2_client=warn")
+        tracing_subscriber::EnvFilter::new(
+            "info,brule::runtime::pipeline=warn,rustdds=off,ros2_client=warn",
+        )
     });
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)

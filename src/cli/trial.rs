@@ -1,9 +1,119 @@
-//! `brule trial` (placeholder until its issue lands: it exits with an error, never pretends).
+//! `brule trial CONFIG --planners brule,brule-e --runs 6 [--out DIR]`: the paper's real-world
+//! experiment on the simulated robot (see [`crate::trial`]): every planner's plan executed
+//! `--runs` times across the presence configurations of the map's mutex pair, each run
+//! logged, then every log analysed. Prints the per-planner and per-run tables; exits non-zero
+//! if a run did not reach its goal or a log could not be analysed (everything else is still
+//! written).
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-#[derive(clap::Args, Debug)]
-pub struct Args {}
+use crate::analysis::AnalysisOptions;
+use crate::analysis::report::markdown;
+use crate::runtime::{Launch, PlannerChoice};
+use crate::trial::{AbsenceMode, TrialSpec, run_trial, write_analysis};
 
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("`brule trial` is not built yet")
+/// Arguments of `brule trial`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The launch config (a simulated robot: launch-configs/sim-killian.yaml).
+    pub config: PathBuf,
+    /// Planners, comma-separated: brule, brule-e, brm-optimistic.
+    #[arg(long, value_delimiter = ',', default_value = "brule,brule-e")]
+    pub planners: Vec<PlannerChoice>,
+    /// Runs per planner, split evenly over the presence configurations.
+    #[arg(long, default_value_t = 6)]
+    pub runs: usize,
+    /// Output directory: logs/ (one MCAP per run) and analysis/.
+    #[arg(long, default_value = "out/trial")]
+    pub out: PathBuf,
+    /// Noise seed of run 0; run r uses seed + r, the same for every planner.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// How an absent landmark is absent: ignore-list (the tag stays, the online estimator
+    /// ignores it, as on Spot) or physical (removed from the simulated world).
+    #[arg(long, value_enum, default_value_t = AbsenceMode::IgnoreList)]
+    pub absence: AbsenceMode,
+    /// Use the Rauch-Tung-Striebel smoothed re-estimate as the reference.
+    #[arg(long)]
+    pub smooth: bool,
+    /// No progress bars.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs `brule trial`.
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let launch = Launch::load(&args.config)?;
+    let spec = TrialSpec {
+        planners: args.planners,
+        runs: args.runs,
+        seed: args.seed,
+        absence: args.absence,
+        out: args.out.clone(),
+        analysis: AnalysisOptions {
+            smooth: args.smooth,
+            ..AnalysisOptions::default()
+        },
+        progress: !args.quiet,
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let outcome = rt.block_on(async {
+        let (cancel_tx, cancel_rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                eprintln!("Ctrl-C: stopping the robot and the trial");
+                let _ = cancel_tx.send(true);
+            }
+        });
+        run_trial(&launch, &spec, cancel_rx).await
+    })?;
+    let mut ok = true;
+    for r in &outcome.runs {
+        let s = &r.summary;
+        println!(
+            "{:<28} plan {:?}: {}{}",
+            s.log
+                .as_ref()
+                .map(|l| l
+                    .path
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned())
+                .unwrap_or_else(|| format!("{}-r{}", r.planner.name(), r.index)),
+            s.plan_nodes,
+            if s.reached {
+                "goal reached"
+            } else {
+                "goal NOT reached"
+            },
+            s.failure
+                .as_ref()
+                .map(|f| format!(" ({f})"))
+                .unwrap_or_default()
+        );
+        ok &= s.reached && s.log_error.is_none();
+    }
+    for (path, e) in &outcome.analysis.failures {
+        eprintln!("error: {}: {e}", path.display());
+        ok = false;
+    }
+    let dir = write_analysis(&outcome, &args.out)?;
+    println!();
+    println!(
+        "{}",
+        markdown(&outcome.analysis.runs, &outcome.analysis.planners)
+    );
+    println!(
+        "logs in {}, analysis in {}",
+        args.out.join("logs").display(),
+        dir.display()
+    );
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -18,12 +18,13 @@ use crate::execution::watchdog::Staleness;
 use crate::geometry::Pose2;
 use crate::map::{GroupKind, Map};
 use crate::runlog::{
-    ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunMetadata,
-    WatchdogRecord,
+    ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunMetadata, WatchdogRecord,
 };
 use crate::runtime::pipeline::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::sim::TruthHandle;
-use crate::sensors::{DetectionReport, EstimateReport, OdometryReading, PlanReport, VelocityCommand};
+use crate::sensors::{
+    DetectionReport, EstimateReport, OdometryReading, PlanReport, VelocityCommand,
+};
 use crate::types::Stamp;
 
 /// Everything the metadata of one run is built from.
@@ -54,7 +55,8 @@ pub struct MetadataInputs<'a> {
 /// error: the run itself has already loaded both.
 pub fn run_metadata(m: &MetadataInputs) -> RunMetadata {
     let read = |p: &Path| {
-        std::fs::read_to_string(p).unwrap_or_else(|e| format!("# could not read {}: {e}", p.display()))
+        std::fs::read_to_string(p)
+            .unwrap_or_else(|e| format!("# could not read {}: {e}", p.display()))
     };
     let mut meta = RunMetadata::new(m.run_id, m.planner);
     meta.config_path = m.config_path.display().to_string();
@@ -113,7 +115,9 @@ pub fn lepd_summary(map: &Map) -> String {
                 GroupKind::Latent {
                     p_no_landmarks,
                     p_present_given_any,
-                } => format!(" (p_no_landmarks {p_no_landmarks}, p_present_given_any {p_present_given_any})"),
+                } => format!(
+                    " (p_no_landmarks {p_no_landmarks}, p_present_given_any {p_present_given_any})"
+                ),
                 GroupKind::Table { rows } => format!(" ({} rows)", rows.len()),
                 _ => String::new(),
             };
@@ -278,7 +282,8 @@ impl RunObserver for LogObserver {
         });
     }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
-        self.log.with(|l, _| l.log_ground_truth(stamp, map_from_robot));
+        self.log
+            .with(|l, _| l.log_ground_truth(stamp, map_from_robot));
     }
 }
 

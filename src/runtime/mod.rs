@@ -730,33 +730,37 @@ pub async fn run_launch(
         &launch.file,
     )?);
     let seed = options.seed.unwrap_or(launch.config.run.seed);
-    let log_path = options.log.clone().or_else(|| launch.config.run.log.clone());
-    let log = match &log_path {
-        Some(path) => {
-            let run_id = options.run_id.clone().unwrap_or_else(|| {
-                format!("{}-{}-seed{seed}", launch.config.name, planner.name())
-            });
-            let meta = logging::run_metadata(&logging::MetadataInputs {
-                run_id: &run_id,
-                planner: planner.name(),
-                config_path: &launch.file,
-                map: &map,
-                present_ids: &present,
-                masked_ids: &masked,
-                seeds: &[
-                    ("simulation", seed),
-                    ("planner", launch.config.planner.seed),
-                ],
-                goal_xy_m: [goal.x, goal.y],
-                estimator: &config,
-                prior: &prior,
-            });
-            Some(logging::SharedLog::create(path, &meta).map_err(|e| {
-                RuntimeError::Unsupported(format!("cannot start the run log: {e}"))
-            })?)
-        }
-        None => None,
-    };
+    let log_path = options
+        .log
+        .clone()
+        .or_else(|| launch.config.run.log.clone());
+    let log =
+        match &log_path {
+            Some(path) => {
+                let run_id = options.run_id.clone().unwrap_or_else(|| {
+                    format!("{}-{}-seed{seed}", launch.config.name, planner.name())
+                });
+                let meta = logging::run_metadata(&logging::MetadataInputs {
+                    run_id: &run_id,
+                    planner: planner.name(),
+                    config_path: &launch.file,
+                    map: &map,
+                    present_ids: &present,
+                    masked_ids: &masked,
+                    seeds: &[
+                        ("simulation", seed),
+                        ("planner", launch.config.planner.seed),
+                    ],
+                    goal_xy_m: [goal.x, goal.y],
+                    estimator: &config,
+                    prior: &prior,
+                });
+                Some(logging::SharedLog::create(path, &meta).map_err(|e| {
+                    RuntimeError::Unsupported(format!("cannot start the run log: {e}"))
+                })?)
+            }
+            None => None,
+        };
     let inner: Box<dyn RunObserver> = match &log {
         Some(l) => Box::new(l.observer()),
         None => Box::new(NoObserver),

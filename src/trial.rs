@@ -1,0 +1,396 @@
+//! The paper's real-world experiment on the simulated robot (`brule trial`): each planner's
+//! plan executed several times under each presence configuration of the map's mutex pair,
+//! every run logged, then all logs analysed in one go (offline re-estimate, cross-track and
+//! goal error per run and per planner).
+//!
+//! In: a launch config (simulated robot), planners, a number of runs. Out: one MCAP log per
+//! run under `OUT/logs/`, the analysis under `OUT/analysis/` (see [`crate::analysis`]).
+//!
+//! How absence is made, two ways ([`AbsenceMode`]):
+//! - `ignore-list` (default, as the authors did on Spot, reference section 10): every tag stays
+//!   on the wall and the online estimator ignores the "absent" one. The offline re-estimate
+//!   uses every detection, so it is a better reference than the online estimate.
+//! - `physical`: the absent tag is removed from the simulated world; nobody sees it.
+//!
+//! Configurations: with a mutex group in the map, each member present in turn (the first
+//! mutex group; the paper's tags 206/209), the runs split evenly and in order (runs 0-2 one
+//! member, 3-5 the other, for 6 runs). Without one, configurations are drawn from the map's
+//! LEPD, one per run. The plan is made per run from the same start belief and the planner's
+//! fixed seed, so each planner follows the same plan in every run, as in the paper; the noise
+//! seed is `seed + run index`, the same for every planner (paired runs).
+
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use tokio::sync::watch;
+
+use crate::analysis::AnalysisOptions;
+use crate::analysis::pipeline::{Analysis, analyze_logs};
+use crate::map::{GroupKind, Map};
+use crate::runtime::{Launch, PlannerChoice, RunOptions, RunSummary, RuntimeError, run_launch};
+
+/// How an "absent" landmark is made absent in a trial run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AbsenceMode {
+    /// The tag stays; the online estimator ignores it (the paper's Spot runs).
+    IgnoreList,
+    /// The tag is removed from the simulated world.
+    Physical,
+}
+
+/// A presence configuration of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Configuration {
+    /// A short label for file names and tables, e.g. `present206`.
+    pub label: String,
+    /// Tags present in this configuration.
+    pub present_ids: Vec<u32>,
+    /// Tags absent in this configuration.
+    pub absent_ids: Vec<u32>,
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct TrialSpec {
+    /// Planners, in order.
+    pub planners: Vec<PlannerChoice>,
+    /// Runs per planner.
+    pub runs: usize,
+    /// Noise seed of run 0 (run `r` uses `seed + r`).
+    pub seed: u64,
+    /// See [`AbsenceMode`].
+    pub absence: AbsenceMode,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Analysis options.
+    pub analysis: AnalysisOptions,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// Errors that stop a trial.
+#[derive(Debug, thiserror::Error)]
+pub enum TrialError {
+    /// The launch or map is unusable.
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+    /// A file could not be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Asked for nothing, or for something this launch cannot do.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// One executed run.
+#[derive(Debug)]
+pub struct TrialRun {
+    /// The planner.
+    pub planner: PlannerChoice,
+    /// Run index (0-based) within the planner.
+    pub index: usize,
+    /// The configuration.
+    pub configuration: Configuration,
+    /// Its log.
+    pub log: PathBuf,
+    /// What happened.
+    pub summary: RunSummary,
+}
+
+/// What a trial produced.
+#[derive(Debug)]
+pub struct TrialOutcome {
+    /// Every run, planner by planner.
+    pub runs: Vec<TrialRun>,
+    /// The analysis of every log.
+    pub analysis: Analysis,
+}
+
+/// The configurations a trial cycles through (see the module doc); `count` only matters when
+/// they are drawn from the LEPD.
+pub fn configurations(map: &Map, count: usize, seed: u64) -> Vec<Configuration> {
+    let all: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
+    let ids = |members: &[crate::lepd::LandmarkIndex]| -> Vec<u32> {
+        members.iter().filter_map(|m| map.id_of_index(*m)).collect()
+    };
+    if let Some(group) = map
+        .groups()
+        .iter()
+        .find(|g| matches!(g.kind, GroupKind::Mutex))
+    {
+        let members = ids(&group.members);
+        return members
+            .iter()
+            .map(|&present| Configuration {
+                label: format!("present{present}"),
+                present_ids: all
+                    .iter()
+                    .copied()
+                    .filter(|id| *id == present || !members.contains(id))
+                    .collect(),
+                absent_ids: members.iter().copied().filter(|m| *m != present).collect(),
+            })
+            .collect();
+    }
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let lepd = map.lepd();
+    let members = lepd.members().clone();
+    (0..count.max(1))
+        .map(|k| {
+            let drawn = lepd.sample(&mut rng);
+            let is_present = |i: usize| !members.contains(i) || drawn.contains(i);
+            let pick = |want: bool| -> Vec<u32> {
+                all.iter()
+                    .enumerate()
+                    .filter(|(i, _)| is_present(*i) == want)
+                    .map(|(_, id)| *id)
+                    .collect()
+            };
+            Configuration {
+                label: format!("draw{k}"),
+                present_ids: pick(true),
+                absent_ids: pick(false),
+            }
+        })
+        .collect()
+}
+
+/// Which configuration run `index` of `runs` uses: contiguous blocks, as even as possible.
+pub fn configuration_of_run(index: usize, runs: usize, configurations: usize) -> usize {
+    if runs == 0 || configurations == 0 {
+        return 0;
+    }
+    (index * configurations / runs).min(configurations - 1)
+}
+
+/// Runs the trial, then analyses every log.
+pub async fn run_trial(
+    launch: &Launch,
+    spec: &TrialSpec,
+    cancel: watch::Receiver<bool>,
+) -> Result<TrialOutcome, TrialError> {
+    if spec.planners.is_empty() || spec.runs == 0 {
+        return Err(TrialError::Invalid(
+            "a trial needs at least one planner and one run".into(),
+        ));
+    }
+    if launch.config.sim.is_none() {
+        return Err(TrialError::Invalid(format!(
+            "{}: `brule trial` runs the simulated robot; this launch has no `sim` section",
+            launch.file.display()
+        )));
+    }
+    let map = Map::load(&launch.config.map).map_err(RuntimeError::from)?;
+    let configs = configurations(&map, spec.runs, spec.seed);
+    let logs_dir = spec.out.join("logs");
+    std::fs::create_dir_all(&logs_dir).map_err(|source| TrialError::Io {
+        path: logs_dir.clone(),
+        source,
+    })?;
+    let all_ids: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
+    let total = (spec.planners.len() * spec.runs) as u64;
+    let bar = if spec.progress {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, ETA {eta} {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    let mut runs = Vec::new();
+    for &planner in &spec.planners {
+        for index in 0..spec.runs {
+            if *cancel.borrow() {
+                return Err(TrialError::Invalid("trial cancelled".into()));
+            }
+            let Some(configuration) = configs
+                .get(configuration_of_run(index, spec.runs, configs.len()))
+                .cloned()
+            else {
+                return Err(TrialError::Invalid("no presence configuration".into()));
+            };
+            let run_id = format!("{}-{}-r{index}", planner.name(), configuration.label);
+            bar.set_message(run_id.clone());
+            let log = logs_dir.join(format!("{run_id}.mcap"));
+            let (present_ids, masked_ids) = match spec.absence {
+                AbsenceMode::IgnoreList => (all_ids.clone(), configuration.absent_ids.clone()),
+                AbsenceMode::Physical => (configuration.present_ids.clone(), Vec::new()),
+            };
+            let options = RunOptions {
+                planner: Some(planner),
+                seed: Some(spec.seed + index as u64),
+                log: Some(log.clone()),
+                realtime: Some(false),
+                present_ids: Some(present_ids),
+                masked_ids: Some(masked_ids),
+                run_id: Some(run_id),
+            };
+            let summary = run_launch(launch.clone(), options, cancel.clone(), false).await?;
+            bar.inc(1);
+            runs.push(TrialRun {
+                planner,
+                index,
+                configuration,
+                log,
+                summary,
+            });
+        }
+    }
+    bar.finish_and_clear();
+    let paths: Vec<PathBuf> = runs.iter().map(|r| r.log.clone()).collect();
+    let analysis = analyze_logs(&paths, &spec.analysis, spec.progress);
+    Ok(TrialOutcome { runs, analysis })
+}
+
+/// Writes the analysis under `out/analysis`; returns that directory.
+pub fn write_analysis(outcome: &TrialOutcome, out: &Path) -> Result<PathBuf, TrialError> {
+    let dir = out.join("analysis");
+    outcome
+        .analysis
+        .write(&dir)
+        .map_err(|e| TrialError::Invalid(format!("writing the analysis: {e}")))?;
+    Ok(dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_split_into_contiguous_even_blocks() {
+        let of = |runs| {
+            (0..runs)
+                .map(|i| configuration_of_run(i, runs, 2))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(of(6), vec![0, 0, 0, 1, 1, 1]);
+        assert_eq!(of(5), vec![0, 0, 0, 1, 1]);
+        assert_eq!(of(1), vec![0]);
+        assert_eq!(configuration_of_run(3, 0, 2), 0);
+    }
+
+    #[test]
+    fn the_killian_map_gives_one_configuration_per_mutex_member() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/killian.yaml");
+        let map = Map::load(&path).unwrap();
+        let c = configurations(&map, 6, 0);
+        assert_eq!(c.len(), 2);
+        assert_eq!(c[0].label, "present206");
+        assert_eq!(c[0].absent_ids, vec![209]);
+        assert!(c[0].present_ids.contains(&206) && !c[0].present_ids.contains(&209));
+        assert_eq!(c[1].absent_ids, vec![206]);
+        // Every landmark is in exactly one of the two lists.
+        for conf in &c {
+            assert_eq!(
+                conf.present_ids.len() + conf.absent_ids.len(),
+                map.landmarks().len()
+            );
+        }
+    }
+
+    #[test]
+    fn without_a_mutex_group_configurations_are_drawn_from_the_lepd() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps/independent-stress.yaml");
+        let map = Map::load(&path).unwrap();
+        let a = configurations(&map, 8, 3);
+        let b = configurations(&map, 8, 3);
+        assert_eq!(a, b, "seeded draws repeat");
+        assert_eq!(a.len(), 8);
+        assert!(a.iter().any(|c| c.present_ids != a[0].present_ids) || a.len() == 1);
+    }
+
+    fn killian_launch() -> Launch {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch-configs/sim-killian.yaml");
+        Launch::load(&path).unwrap()
+    }
+
+    fn trial(absence: AbsenceMode, out: &Path) -> TrialOutcome {
+        let spec = TrialSpec {
+            planners: vec![PlannerChoice::Brule, PlannerChoice::BruleE],
+            runs: 2,
+            seed: 11,
+            absence,
+            out: out.to_path_buf(),
+            analysis: AnalysisOptions::default(),
+            progress: false,
+        };
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
+        let (_tx, rx) = watch::channel(false);
+        rt.block_on(run_trial(&killian_launch(), &spec, rx))
+            .unwrap()
+    }
+
+    /// The whole trial, faster than real time: BRULE's plan passes both mutex landmarks (near
+    /// nodes 6 and 9), every run reaches the goal and is logged and analysed, the ignored tag
+    /// is seen but masked online and used by the re-estimate.
+    #[test]
+    fn a_trial_on_the_killian_replica_runs_logs_and_analyses_every_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = trial(AbsenceMode::IgnoreList, dir.path());
+        assert_eq!(out.runs.len(), 4);
+        assert!(
+            out.analysis.failures.is_empty(),
+            "{:?}",
+            out.analysis.failures
+        );
+        assert_eq!(out.analysis.runs.len(), 4);
+        for r in &out.runs {
+            assert!(
+                r.summary.reached,
+                "{}: {:?}",
+                r.log.display(),
+                r.summary.failure
+            );
+            assert!(r.log.exists());
+            assert!(
+                r.summary.run_time_s > 5.0 * r.summary.wall_time_s,
+                "not faster than real time"
+            );
+            assert_eq!(r.summary.masked_tags, r.configuration.absent_ids);
+        }
+        let brule = &out.runs[0].summary.plan_nodes;
+        assert!(
+            brule.contains(&6) && brule.contains(&9),
+            "BRULE plan {brule:?}"
+        );
+        // Run 0 has 209 ignored, run 1 has 206 ignored.
+        assert_eq!(out.runs[0].configuration.absent_ids, vec![209]);
+        assert_eq!(out.runs[1].configuration.absent_ids, vec![206]);
+        for a in out.analysis.runs.iter().filter(|a| a.planner == "brule") {
+            assert!(
+                a.detections_masked > 0,
+                "{}: the ignored tag was never seen",
+                a.run_id
+            );
+            assert_eq!(a.detections_used_offline, a.detections, "{}", a.run_id);
+            assert!(a.goal_error_true_m.is_some());
+        }
+        let dir_out = write_analysis(&out, dir.path()).unwrap();
+        assert!(dir_out.join("summary.md").exists());
+    }
+
+    #[test]
+    fn physical_absence_removes_the_tag_from_the_world() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = trial(AbsenceMode::Physical, dir.path());
+        for (r, a) in out.runs.iter().zip(&out.analysis.runs) {
+            assert!(r.summary.masked_tags.is_empty());
+            assert_eq!(a.detections_masked, 0, "{}", a.run_id);
+            for id in &r.configuration.absent_ids {
+                assert!(!r.summary.present_tags.contains(id));
+            }
+        }
+    }
+}
