@@ -171,8 +171,9 @@ pub struct RosConfig {
     /// Node name.
     #[serde(default = "default_node_name")]
     pub node_name: String,
-    /// `nav_msgs/Odometry` input (`odom -> base_link`, REP-105).
-    #[serde(default = "default_odom_topic")]
+    /// `nav_msgs/Odometry` input (`odom -> base_link`, REP-105). Also accepted as
+    /// `odometry_topic` (the launch section's earlier spelling).
+    #[serde(default = "default_odom_topic", alias = "odometry_topic")]
     pub odom_topic: String,
     /// Camera inputs, in the order of the robot's camera list (index = camera id).
     #[serde(default)]
@@ -219,6 +220,14 @@ pub struct RosConfig {
     /// Keep-last depth of every subscription (bounded: the newest samples win).
     #[serde(default = "default_queue_depth")]
     pub sensor_queue_depth: usize,
+    /// Earlier launch-file spelling of `distro`: `true` = `humble`, `false` = `jazzy`.
+    /// [`RosConfig::resolve_shorthands`] folds it into `distro` (it wins); absent by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub humble_compatible: Option<bool>,
+    /// Earlier launch-file spelling of `cmd_vel_kind`: `true` = `twist_stamped`, `false` =
+    /// `twist`. Folded into `cmd_vel_kind` by [`RosConfig::resolve_shorthands`] (it wins).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cmd_vel_stamped: Option<bool>,
 }
 
 impl Default for RosConfig {
@@ -245,13 +254,16 @@ impl Default for RosConfig {
             max_image_bytes: DEFAULT_MAX_IMAGE_BYTES,
             sensor_reliability: SensorReliability::BestEffort,
             sensor_queue_depth: DEFAULT_SENSOR_QUEUE_DEPTH,
+            humble_compatible: None,
+            cmd_vel_stamped: None,
         }
     }
 }
 
 /// Checks a ROS name: absolute or relative, segments of `[A-Za-z0-9_]` not starting with a
 /// digit, no empty segment, no `__`. This is the subset ros2-client accepts and ROS documents.
-fn check_ros_name(
+/// `allow_root`: `/` alone is accepted (a namespace). Errors name `file` and `field`.
+pub fn check_ros_name(
     file: &Path,
     field: &str,
     name: &str,
@@ -285,6 +297,25 @@ fn check_ros_name(
 }
 
 impl RosConfig {
+    /// Folds the shorthand keys (`humble_compatible`, `cmd_vel_stamped`) into `distro` and
+    /// `cmd_vel_kind`, then clears them. Call before [`RosConfig::validate`] on a parsed config.
+    pub fn resolve_shorthands(&mut self) {
+        if let Some(h) = self.humble_compatible.take() {
+            self.distro = if h {
+                RosDistroFamily::Humble
+            } else {
+                RosDistroFamily::Jazzy
+            };
+        }
+        if let Some(s) = self.cmd_vel_stamped.take() {
+            self.cmd_vel_kind = if s {
+                CmdVelKind::TwistStamped
+            } else {
+                CmdVelKind::Twist
+            };
+        }
+    }
+
     /// Validates every key; `file` names the config in errors and `prefix` is the key path of
     /// this section (e.g. `ros`), so errors read `file: field `ros.odom_topic`: ...`.
     pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
@@ -303,6 +334,27 @@ impl RosConfig {
                 key("domain_id"),
                 format!("must be at most {MAX_DOMAIN_ID}, got {d}"),
             ));
+        }
+        let shorthands = [
+            (
+                "humble_compatible",
+                self.humble_compatible
+                    .is_some_and(|h| h != (self.distro == RosDistroFamily::Humble)),
+            ),
+            (
+                "cmd_vel_stamped",
+                self.cmd_vel_stamped
+                    .is_some_and(|s| s != (self.cmd_vel_kind == CmdVelKind::TwistStamped)),
+            ),
+        ];
+        for (k, conflict) in shorthands {
+            if conflict {
+                return Err(ConfigError::invalid(
+                    file,
+                    key(k),
+                    "contradicts `distro`/`cmd_vel_kind` (call resolve_shorthands first)",
+                ));
+            }
         }
         let compiled = RosDistroFamily::compiled();
         if self.distro != compiled {
@@ -441,7 +493,8 @@ mod tests {
     use crate::config::parse_yaml;
 
     fn parse(text: &str) -> Result<RosConfig, ConfigError> {
-        let c: RosConfig = parse_yaml(text, Path::new("launch.yaml"))?;
+        let mut c: RosConfig = parse_yaml(text, Path::new("launch.yaml"))?;
+        c.resolve_shorthands();
         c.validate(Path::new("launch.yaml"), "ros")?;
         Ok(c)
     }
@@ -484,6 +537,33 @@ mod tests {
             let msg = parse(text).unwrap_err().to_string();
             assert!(msg.contains(&format!("`{key}`")), "{text:?} -> {msg}");
         }
+    }
+
+    #[test]
+    fn earlier_launch_spellings_still_work() {
+        let c = parse("odometry_topic: /spot/odometry\ncmd_vel_stamped: true\n").unwrap();
+        assert_eq!(c.odom_topic, "/spot/odometry");
+        assert_eq!(c.cmd_vel_kind, CmdVelKind::TwistStamped);
+        assert_eq!(c.cmd_vel_stamped, None);
+        let c = parse("cmd_vel_kind: twist_stamped\ncmd_vel_stamped: false\n").unwrap();
+        assert_eq!(c.cmd_vel_kind, CmdVelKind::Twist);
+        let same = RosDistroFamily::compiled() == RosDistroFamily::Humble;
+        let c = parse(&format!("humble_compatible: {same}\n")).unwrap();
+        assert_eq!(c.distro, RosDistroFamily::compiled());
+        let msg = parse(&format!("humble_compatible: {}\n", !same))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("ros.distro"), "{msg}");
+        // Unresolved and contradicting: refused, naming the shorthand.
+        let c = RosConfig {
+            cmd_vel_stamped: Some(true),
+            ..RosConfig::default()
+        };
+        let msg = c
+            .validate(Path::new("x.yaml"), "ros")
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("ros.cmd_vel_stamped"), "{msg}");
     }
 
     #[test]

@@ -84,8 +84,9 @@ struct GapCounter {
 impl GapCounter {
     /// Records `seq` from `publisher`; returns how many samples were skipped since the last one.
     fn observe(&mut self, publisher: Gid, seq: i64) -> u64 {
+        // Sequence numbers come off the wire: no arithmetic here may overflow.
         let gap = match self.last.get(&publisher) {
-            Some(&prev) if seq > prev + 1 => (seq - prev - 1) as u64,
+            Some(&prev) if seq > prev => seq.abs_diff(prev) - 1,
             _ => 0,
         };
         let entry = self.last.entry(publisher).or_insert(seq);
@@ -483,5 +484,11 @@ mod tests {
         assert_eq!(g.observe(b, 11), 0);
         assert_eq!(g.observe(a, 4), 0); // late sample: no gap, and the high mark stays
         assert_eq!(g.observe(a, 6), 0);
+        // Extreme values from a broken or hostile peer: counted, never an overflow panic.
+        let c = Gid::from([3u8; 16]);
+        assert_eq!(g.observe(c, i64::MIN), 0);
+        assert_eq!(g.observe(c, i64::MAX), u64::MAX - 1);
+        assert_eq!(g.observe(c, i64::MAX), 0);
+        assert_eq!(g.observe(c, i64::MIN), 0);
     }
 }

@@ -13,6 +13,8 @@ use crate::config::{
     ConfigError, load_yaml, require_finite, require_non_negative, require_positive,
 };
 use crate::execution::ExecutorParams;
+use crate::ros::RosCameraTopics;
+use crate::ros::config::{RosConfig, check_ros_name};
 use crate::sensors::sim::SimParams;
 
 /// Which planner makes the plan.
@@ -152,10 +154,11 @@ pub struct CameraSection {
     /// Horizontal field of view, rad (oracle visibility).
     #[serde(default = "default_hfov")]
     pub hfov_rad: f64,
-    /// ROS image topic (ros robots).
+    /// ROS `sensor_msgs/Image` topic (ros robots: required).
     #[serde(default)]
     pub image_topic: Option<String>,
-    /// ROS camera_info topic (ros robots).
+    /// ROS `sensor_msgs/CameraInfo` topic (ros robots). Default: `camera_info` next to the
+    /// image topic (`/spot/camera/back/image` -> `/spot/camera/back/camera_info`).
     #[serde(default)]
     pub camera_info_topic: Option<String>,
 }
@@ -286,43 +289,6 @@ fn default_tag_height() -> f64 {
     0.5
 }
 
-/// The `ros:` section (ROS 2 robots).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RosSection {
-    /// DDS domain (null: `ROS_DOMAIN_ID`, else 0).
-    pub domain_id: Option<u16>,
-    /// Node name.
-    pub node_name: String,
-    /// Node namespace.
-    pub namespace: String,
-    /// Interoperate with ROS 2 Humble and older peers (type-hash-free discovery).
-    pub humble_compatible: bool,
-    /// Odometry topic (`nav_msgs/Odometry`).
-    pub odometry_topic: String,
-    /// Velocity command topic.
-    pub cmd_vel_topic: String,
-    /// Publish `TwistStamped` instead of `Twist`.
-    pub cmd_vel_stamped: bool,
-    /// Largest image accepted, bytes (bigger ones are rejected and counted).
-    pub max_image_bytes: usize,
-}
-
-impl Default for RosSection {
-    fn default() -> Self {
-        Self {
-            domain_id: None,
-            node_name: "brule".into(),
-            namespace: "/".into(),
-            humble_compatible: false,
-            odometry_topic: "/odom".into(),
-            cmd_vel_topic: "/cmd_vel".into(),
-            cmd_vel_stamped: false,
-            max_image_bytes: 8 << 20,
-        }
-    }
-}
-
 /// The `run:` section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -376,9 +342,10 @@ pub struct LaunchConfig {
     /// Simulated robot (required when `robot.kind` is `sim`).
     #[serde(default)]
     pub sim: Option<SimSection>,
-    /// ROS 2 (used when `robot.kind` is `ros`).
+    /// ROS 2 (used when `robot.kind` is `ros`; absent = every default). Its camera list is
+    /// filled from `cameras[i].image_topic` / `camera_info_topic` at load, not written here.
     #[serde(default)]
-    pub ros: Option<RosSection>,
+    pub ros: Option<RosConfig>,
     /// Run options.
     #[serde(default)]
     pub run: RunSection,
@@ -463,13 +430,6 @@ impl Launch {
                     "the apriltag detector needs a calibration file for every camera",
                 ));
             }
-            if robot_kind == RobotKind::Ros && c.image_topic.is_none() {
-                return Err(ConfigError::invalid(
-                    file,
-                    k("image_topic"),
-                    "a ROS robot needs an image topic for every camera",
-                ));
-            }
         }
         let d = &config.detection;
         if d.family.trim().is_empty() {
@@ -546,8 +506,19 @@ impl Launch {
             }
             _ => {}
         }
-        if robot_kind == RobotKind::Ros && config.ros.is_none() {
-            config.ros = Some(RosSection::default());
+        if robot_kind == RobotKind::Ros {
+            let mut ros = config.ros.take().unwrap_or_default();
+            ros.cameras = ros_camera_topics(&config.cameras, &ros, file)?;
+            ros.resolve_shorthands();
+            ros.validate(file, "ros")?;
+            config.ros = Some(ros);
+        } else if let Some(ros) = config.ros.as_mut() {
+            // Checked even when unused, so a typo does not wait for the day it matters.
+            if !ros.cameras.is_empty() {
+                return Err(camera_list_error(file));
+            }
+            ros.resolve_shorthands();
+            ros.validate(file, "ros")?;
         }
         require_positive(
             file,
@@ -562,6 +533,73 @@ impl Launch {
             config,
         })
     }
+}
+
+fn camera_list_error(file: &Path) -> ConfigError {
+    ConfigError::invalid(
+        file,
+        "ros.cameras",
+        "camera topics are given per camera, as `cameras[i].image_topic` and \
+         `cameras[i].camera_info_topic`",
+    )
+}
+
+/// The camera_info topic next to an image topic: its last segment replaced by `camera_info`.
+pub fn sibling_camera_info_topic(image_topic: &str) -> String {
+    match image_topic.rsplit_once('/') {
+        Some((parent, _)) => format!("{parent}/camera_info"),
+        None => "camera_info".to_string(),
+    }
+}
+
+/// The ROS topics of every camera of a ROS robot, checked, in camera-id order.
+fn ros_camera_topics(
+    cameras: &[CameraSection],
+    ros: &RosConfig,
+    file: &Path,
+) -> Result<Vec<RosCameraTopics>, ConfigError> {
+    if !ros.cameras.is_empty() {
+        return Err(camera_list_error(file));
+    }
+    let mut out = Vec::with_capacity(cameras.len());
+    for (i, c) in cameras.iter().enumerate() {
+        let k = |f: &str| format!("cameras[{i}].{f}");
+        let Some(image) = &c.image_topic else {
+            return Err(ConfigError::invalid(
+                file,
+                k("image_topic"),
+                "a ROS robot needs an image topic for every camera",
+            ));
+        };
+        check_ros_name(file, &k("image_topic"), image, false)?;
+        let info = c
+            .camera_info_topic
+            .clone()
+            .unwrap_or_else(|| sibling_camera_info_topic(image));
+        check_ros_name(file, &k("camera_info_topic"), &info, false)?;
+        if &info == image {
+            return Err(ConfigError::invalid(
+                file,
+                k("camera_info_topic"),
+                format!("`{info}` is also the image topic"),
+            ));
+        }
+        if let Some(j) = out
+            .iter()
+            .position(|t: &RosCameraTopics| t.image_topic == *image)
+        {
+            return Err(ConfigError::invalid(
+                file,
+                k("image_topic"),
+                format!("`{image}` is already the image topic of cameras[{j}]"),
+            ));
+        }
+        out.push(RosCameraTopics {
+            image_topic: image.clone(),
+            camera_info_topic: info,
+        });
+    }
+    Ok(out)
 }
 
 fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
@@ -674,7 +712,109 @@ mod tests {
                 n += 1;
             }
         }
-        assert!(n >= 2, "only {n} launch configs");
+        assert!(n >= 3, "only {n} launch configs");
+    }
+
+    #[test]
+    fn spot_xavier_is_a_ros_robot_with_five_calibrated_cameras() {
+        let l = Launch::load(&dir().join("spot-xavier.yaml")).unwrap_or_else(|e| panic!("{e}"));
+        let c = &l.config;
+        assert_eq!(c.robot.kind, RobotKind::Ros);
+        assert_eq!(c.detection.kind, DetectorKind::Apriltag);
+        let names: Vec<&str> = c.cameras.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, ["frontleft", "frontright", "left", "right", "back"]);
+        let ros = c.ros.as_ref().expect("ros section");
+        assert_eq!(ros.cameras.len(), 5);
+        for (cam, topics) in c.cameras.iter().zip(&ros.cameras) {
+            let want = format!("/spot/camera/{}/image", cam.name);
+            assert_eq!(topics.image_topic, want);
+            assert_eq!(
+                topics.camera_info_topic,
+                sibling_camera_info_topic(&want),
+                "{}",
+                cam.name
+            );
+            let cal = cam.calibration.as_ref().expect("calibration");
+            assert!(cal.is_file() && cal.ends_with(format!("spot/{}.yaml", cam.name)));
+            crate::perception::load_calibration(cal).unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert_eq!(ros.odom_topic, "/spot/odometry");
+        assert_eq!(ros.networks, vec![std::net::Ipv4Addr::LOCALHOST]);
+        let lim = &c.execution.limits;
+        assert!(lim.max_linear_mps > 0.0 && lim.max_linear_mps <= 1.6);
+        assert_eq!(lim.max_reverse_mps, 0.0);
+    }
+
+    fn ros_text() -> String {
+        std::fs::read_to_string(dir().join("spot-xavier.yaml")).unwrap()
+    }
+
+    #[test]
+    fn ros_camera_topics_are_filled_checked_and_named() {
+        // camera_info_topic defaults to the sibling of the image topic.
+        let text = ros_text().replace(", camera_info_topic: /spot/camera/back/camera_info}", "}");
+        let l = load_text("ok.yaml", &text).unwrap();
+        let ros = l.config.ros.unwrap();
+        assert_eq!(
+            ros.cameras.last().map(|t| t.camera_info_topic.as_str()),
+            Some("/spot/camera/back/camera_info")
+        );
+        let cases = [
+            (
+                "image_topic: /spot/camera/left/image,",
+                "",
+                "cameras[2].image_topic",
+            ),
+            (
+                "image_topic: /spot/camera/left/image,",
+                "image_topic: /spot/camera/frontleft/image,",
+                "cameras[2].image_topic",
+            ),
+            (
+                "camera_info_topic: /spot/camera/right/camera_info}",
+                "camera_info_topic: /spot/camera/right/image}",
+                "cameras[3].camera_info_topic",
+            ),
+            (
+                "image_topic: /spot/camera/back/image,",
+                "image_topic: /spot/camera/2back,",
+                "cameras[4].image_topic",
+            ),
+            ("  node_name: brule ", "  node_name: a/b ", "ros.node_name"),
+            (
+                "  sensor_queue_depth: 2 ",
+                "  sensor_queue_depth: 2\n  cameras: []\n  bogus_key: 1 ",
+                "bogus_key",
+            ),
+            (
+                "  sensor_queue_depth: 2 ",
+                "  cameras: [{image_topic: /a, camera_info_topic: /b}]\n  sensor_queue_depth: 2 ",
+                "ros.cameras",
+            ),
+            (
+                "  max_image_bytes: 1048576 ",
+                "  max_image_bytes: 0 ",
+                "ros.max_image_bytes",
+            ),
+        ];
+        for (from, to, key) in cases {
+            let text = ros_text();
+            assert!(text.contains(from), "{from}");
+            let e = load_text("bad.yaml", &text.replacen(from, to, 1))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("bad.yaml") && e.contains(key), "{key}: {e}");
+        }
+        // The earlier spellings of the section still load.
+        let text = ros_text()
+            .replace(
+                "  odom_topic: /spot/odometry ",
+                "  odometry_topic: /spot/odometry ",
+            )
+            .replace("  cmd_vel_kind: twist ", "  cmd_vel_stamped: true ");
+        let ros = load_text("old.yaml", &text).unwrap().config.ros.unwrap();
+        assert_eq!(ros.odom_topic, "/spot/odometry");
+        assert_eq!(ros.cmd_vel_kind, crate::ros::CmdVelKind::TwistStamped);
     }
 
     #[test]

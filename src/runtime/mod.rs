@@ -8,6 +8,7 @@
 pub mod config;
 pub mod estimator;
 pub mod pipeline;
+pub mod ros_run;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -32,6 +33,7 @@ pub use pipeline::{
     FrameDetector, NoObserver, PipelineCounts, PipelineOutcome, PipelineParams, PlanFn, RobotIo,
     RunEvent, RunEventKind, RunObserver, run_pipeline,
 };
+pub use ros_run::{RosRun, run_ros};
 
 /// Errors that stop a run before it starts.
 #[derive(Debug, thiserror::Error)]
@@ -647,9 +649,30 @@ pub async fn run_launch(
     print: bool,
 ) -> Result<RunSummary, RuntimeError> {
     if launch.config.robot.kind != RobotKind::Sim {
-        return Err(RuntimeError::Unsupported(
-            "robot.kind `ros` is not wired into `brule run` in this build".into(),
-        ));
+        let map = Map::load(&launch.config.map)?;
+        let start = start_pose(&launch, &map)?;
+        let planner = options.planner.unwrap_or(launch.config.planner.kind);
+        let plan = planner_fn(&launch, &map, planner)?;
+        let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
+        let observer: Box<dyn RunObserver> = if print {
+            Box::new(PrintObserver::new(Box::new(NoObserver)))
+        } else {
+            Box::new(NoObserver)
+        };
+        let detectors = ros_run::launch_detectors(&launch)?;
+        return run_ros(
+            RosRun {
+                launch,
+                map,
+                detectors,
+                plan,
+                estimator,
+                options,
+                observer,
+            },
+            cancel,
+        )
+        .await;
     }
     let map = Map::load(&launch.config.map)?;
     let present = presence(&launch, &map, options.seed)?;

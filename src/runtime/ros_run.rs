@@ -1,0 +1,360 @@
+//! `brule run` on a ROS 2 robot: one node ([`crate::ros::connect`]) gives the pipeline its
+//! odometry, cameras, `cmd_vel` sink and telemetry (estimate, `nav_msgs/Path`, TF
+//! `map -> odom`, tag detections, `/diagnostics`); the run clock is the wall clock (ROS time
+//! in stamps is Unix time).
+//!
+//! In: a validated [`Launch`] with `robot.kind: ros` (its `ros:` section carries the camera
+//! topics, filled from `cameras[i]` at load), the map, one [`FrameDetector`] per camera, the
+//! estimator, the plan function and an observer ([`RosRun`]). Out: a [`RunSummary`] when the
+//! executor finishes or `cancel` fires; the base is told to stop either way.
+//!
+//! Cameras and their calibration: each camera's frames are checked against the calibration
+//! file its detector uses ([`CalibratedCamera`]): a frame of another size, or one whose live
+//! `CameraInfo` intrinsics disagree with the file by more than 1 %, is refused and counted, so
+//! a detector never turns pixels into ranges with the wrong camera model.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use futures::future::BoxFuture;
+use tokio::sync::watch;
+
+use super::{
+    FrameDetector, Launch, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver, RunOptions,
+    RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params, run_pipeline, summarise,
+};
+use crate::config::ConfigError;
+use crate::map::Map;
+use crate::msgs::sensor_msgs::CameraInfo;
+use crate::perception::{CameraModel, load_calibration};
+use crate::ros::{InputCounters, RosCamera, RosRobot, connect};
+use crate::sensors::{Camera, Clock, Frame, SensorError, WallClock};
+
+/// Everything needed to run a launch on a ROS 2 robot, with the parts that differ by build
+/// injected (as [`super::SimRun`] for the simulated robot).
+pub struct RosRun {
+    /// The validated launch (`robot.kind: ros`).
+    pub launch: Launch,
+    /// Its map (goal, for the summary).
+    pub map: Map,
+    /// One detector per camera, in camera-id order.
+    pub detectors: Vec<Box<dyn FrameDetector>>,
+    /// Makes the plan from the first estimate.
+    pub plan: PlanFn,
+    /// The estimator (its prior is the launch's start).
+    pub estimator: Box<dyn StateEstimator>,
+    /// Overrides (`--realtime false` is refused: a real robot runs in real time).
+    pub options: RunOptions,
+    /// Records the run.
+    pub observer: Box<dyn RunObserver>,
+}
+
+/// Largest relative disagreement between a live `CameraInfo` and the calibration file
+/// (focal lengths relative to themselves, principal point relative to the image size).
+pub const MAX_INTRINSICS_MISMATCH: f64 = 0.01;
+
+/// Why a frame does not fit the camera's calibration file, or `None` if it does.
+pub fn calibration_mismatch(
+    model: &CameraModel,
+    frame: &Frame,
+    info: Option<&CameraInfo>,
+) -> Option<String> {
+    if (frame.width(), frame.height()) != (model.width, model.height) {
+        return Some(format!(
+            "image is {}x{} but the calibration file says {}x{}",
+            frame.width(),
+            frame.height(),
+            model.width,
+            model.height
+        ));
+    }
+    let info = info?;
+    let [fx, _, cx, _, fy, cy, ..] = info.k;
+    let tol = MAX_INTRINSICS_MISMATCH;
+    let w = f64::from(model.width);
+    let h = f64::from(model.height);
+    // A NaN counts as a mismatch.
+    let far = |a: f64, b: f64, scale: f64| {
+        let d = (a - b).abs();
+        d.is_nan() || d > tol * scale
+    };
+    let bad = far(fx, model.fx, model.fx)
+        || far(fy, model.fy, model.fy)
+        || far(cx, model.cx, w)
+        || far(cy, model.cy, h);
+    bad.then(|| {
+        format!(
+            "camera_info intrinsics (fx {fx:.1}, fy {fy:.1}, cx {cx:.1}, cy {cy:.1}) differ from \
+             the calibration file's (fx {:.1}, fy {:.1}, cx {:.1}, cy {:.1}) by more than {:.0} %",
+            model.fx,
+            model.fy,
+            model.cx,
+            model.cy,
+            100.0 * tol
+        )
+    })
+}
+
+/// A ROS camera whose frames must fit its calibration file (see the module doc). Frames that
+/// do not are refused (`Ok(None)`), counted and logged (first, then every power of two).
+pub struct CalibratedCamera {
+    inner: RosCamera,
+    model: Option<(PathBuf, CameraModel)>,
+    refused: Arc<AtomicU64>,
+}
+
+impl CalibratedCamera {
+    /// Wraps `inner`; `model` is the calibration file and its model (None: frames pass).
+    pub fn new(inner: RosCamera, model: Option<(PathBuf, CameraModel)>) -> Self {
+        Self {
+            inner,
+            model,
+            refused: Arc::default(),
+        }
+    }
+
+    /// Frames refused for not fitting the calibration, shared (keeps updating).
+    pub fn refused(&self) -> Arc<AtomicU64> {
+        self.refused.clone()
+    }
+
+    /// The ROS-level counts of the wrapped camera.
+    pub fn counters(&self) -> Arc<InputCounters> {
+        self.inner.counters()
+    }
+}
+
+impl Camera for CalibratedCamera {
+    fn index(&self) -> usize {
+        self.inner.index()
+    }
+
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn next_frame(&mut self) -> BoxFuture<'_, Result<Option<Frame>, SensorError>> {
+        Box::pin(async move {
+            let Some(frame) = self.inner.next_frame().await? else {
+                return Ok(None);
+            };
+            let Some((file, model)) = &self.model else {
+                return Ok(Some(frame));
+            };
+            match calibration_mismatch(model, &frame, self.inner.camera_info()) {
+                None => Ok(Some(frame)),
+                Some(why) => {
+                    let n = self.refused.fetch_add(1, Ordering::Relaxed) + 1;
+                    if n.is_power_of_two() {
+                        tracing::warn!(
+                            "{}: frame refused ({n} so far): {why} ({})",
+                            self.inner.name(),
+                            file.display()
+                        );
+                    }
+                    Ok(None)
+                }
+            }
+        })
+    }
+}
+
+/// Loads the calibration of every camera of a launch (None where none is given).
+pub fn camera_models(launch: &Launch) -> Result<Vec<Option<(PathBuf, CameraModel)>>, ConfigError> {
+    launch
+        .config
+        .cameras
+        .iter()
+        .map(|c| {
+            c.calibration
+                .as_ref()
+                .map(|p| load_calibration(p).map(|m| (p.clone(), m)))
+                .transpose()
+        })
+        .collect()
+}
+
+/// The detectors `brule run` builds for a ROS launch (one per camera, from its calibration).
+pub fn launch_detectors(launch: &Launch) -> Result<Vec<Box<dyn FrameDetector>>, RuntimeError> {
+    Err(RuntimeError::Unsupported(format!(
+        "{}: the apriltag frame detector is not wired into `brule run` in this build \
+         ({} camera(s) configured)",
+        launch.file.display(),
+        launch.config.cameras.len()
+    )))
+}
+
+/// The ROS-level counts of a run, as one line.
+fn input_counts_line(
+    odometry: &InputCounters,
+    cameras: &[(String, Arc<InputCounters>, Arc<AtomicU64>)],
+) -> (String, bool) {
+    let o = odometry.snapshot();
+    let mut any_refused = o.rejected > 0;
+    let mut line = format!(
+        "ROS inputs: odometry {} received, {} refused, {} lost",
+        o.received, o.rejected, o.lost
+    );
+    for (name, c, refused) in cameras {
+        let c = c.snapshot();
+        let r = refused.load(Ordering::Relaxed);
+        any_refused |= c.rejected > 0 || r > 0;
+        line.push_str(&format!(
+            "; {name}: {} images received, {} refused, {} lost, {} not fitting the calibration",
+            c.received, c.rejected, c.lost, r
+        ));
+    }
+    (line, any_refused)
+}
+
+/// Runs a launch on a ROS 2 robot until the executor finishes (or `cancel`). Must be called
+/// inside a multi-threaded tokio runtime (the node's spinner and the detectors need it).
+pub async fn run_ros(
+    run: RosRun,
+    cancel: watch::Receiver<bool>,
+) -> Result<RunSummary, RuntimeError> {
+    let RosRun {
+        launch,
+        map,
+        detectors,
+        plan,
+        estimator,
+        options,
+        observer,
+    } = run;
+    let c = &launch.config;
+    let Some(ros) = &c.ros else {
+        return Err(ConfigError::invalid(&launch.file, "ros", "missing").into());
+    };
+    if options.realtime == Some(false) {
+        return Err(RuntimeError::Unsupported(
+            "--realtime false: a ROS 2 robot runs in real time only".into(),
+        ));
+    }
+    if detectors.len() != c.cameras.len() {
+        return Err(RuntimeError::Unsupported(format!(
+            "{} detector(s) for {} camera(s) in {}",
+            detectors.len(),
+            c.cameras.len(),
+            launch.file.display()
+        )));
+    }
+    if ros.cameras.len() != c.cameras.len() {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "cameras",
+            format!(
+                "{} camera topic pair(s) for {} camera(s): load the launch with Launch::load",
+                ros.cameras.len(),
+                c.cameras.len()
+            ),
+        )
+        .into());
+    }
+    let goal = goal_point(&launch, &map)?;
+    let models = camera_models(&launch)?;
+    let clock: Arc<dyn Clock> = Arc::new(WallClock);
+    let RosRobot {
+        odometry,
+        cameras,
+        commands,
+        telemetry,
+        domain_id,
+    } = connect(ros, clock.clone())
+        .map_err(|e| RuntimeError::Unsupported(format!("ROS 2: {e}")))?;
+    tracing::info!(
+        "{}: ROS 2 robot on domain {domain_id}, odometry {}, {} camera(s), commands on {}",
+        c.name,
+        ros.odom_topic,
+        cameras.len(),
+        ros.cmd_vel_topic
+    );
+    let odom_counts = odometry.counters();
+    let mut cam_counts = Vec::with_capacity(cameras.len());
+    let mut cams: Vec<Box<dyn Camera>> = Vec::with_capacity(cameras.len());
+    for ((cam, model), section) in cameras.into_iter().zip(models).zip(&c.cameras) {
+        let cam = CalibratedCamera::new(cam, model);
+        cam_counts.push((section.name.clone(), cam.counters(), cam.refused()));
+        cams.push(Box::new(cam));
+    }
+    let io = RobotIo {
+        clock: clock.clone(),
+        cameras: cams,
+        odometry: Box::new(odometry),
+        sink: Box::new(commands),
+        telemetry: Box::new(telemetry),
+    };
+    let params = pipeline_params(&launch);
+    let wall = std::time::Instant::now();
+    let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
+    let wall_time_s = wall.elapsed().as_secs_f64();
+    let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
+    tracing::info!("{line}");
+    let mut summary = summarise(
+        &launch,
+        options.planner.unwrap_or(c.planner.kind),
+        outcome,
+        goal,
+        None,
+        None,
+        wall_time_s,
+        Vec::new(),
+    );
+    summary.events.push(RunEvent {
+        stamp: clock.now(),
+        kind: if any_refused {
+            RunEventKind::InputRejected
+        } else {
+            RunEventKind::Progress
+        },
+        message: line,
+        estimate: summary.final_estimate.clone(),
+        faults: Vec::new(),
+    });
+    Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::types::Stamp;
+
+    fn model() -> CameraModel {
+        CameraModel::pinhole("cam", 64, 48, 50.0, 51.0, 32.0, 24.0).unwrap()
+    }
+
+    fn frame(w: u32, h: u32) -> Frame {
+        Frame::mono8(Stamp::default(), 0, w, h, w, vec![0; (w * h) as usize]).unwrap()
+    }
+
+    fn info(fx: f64, fy: f64, cx: f64, cy: f64) -> CameraInfo {
+        CameraInfo {
+            width: 64,
+            height: 48,
+            k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
+            ..CameraInfo::default()
+        }
+    }
+
+    #[test]
+    fn frames_must_fit_the_calibration_file() {
+        let m = model();
+        assert_eq!(calibration_mismatch(&m, &frame(64, 48), None), None);
+        let e = calibration_mismatch(&m, &frame(32, 48), None).unwrap();
+        assert!(e.contains("32x48") && e.contains("64x48"), "{e}");
+        // Within 1 %: fine; beyond, in any of the four intrinsics: refused.
+        let ok = info(50.4, 51.4, 32.5, 24.4);
+        assert_eq!(calibration_mismatch(&m, &frame(64, 48), Some(&ok)), None);
+        for bad in [
+            info(50.6, 51.0, 32.0, 24.0),
+            info(50.0, 50.4, 32.0, 24.0),
+            info(50.0, 51.0, 32.7, 24.0),
+            info(50.0, 51.0, 32.0, 23.4),
+            info(f64::NAN, 51.0, 32.0, 24.0),
+        ] {
+            let e = calibration_mismatch(&m, &frame(64, 48), Some(&bad));
+            assert!(e.is_some_and(|e| e.contains("camera_info")), "{:?}", bad.k);
+        }
+    }
+}

@@ -1,0 +1,387 @@
+//! `brule run` with `robot.kind: ros`, end to end over ROS 2 on loopback inside a private
+//! network namespace: a launch file and a tiny map are loaded as `brule run` loads them, and
+//! `brule::runtime::run_ros` drives a kinematic robot simulated by a test node (its own DDS
+//! participant) that integrates the `geometry_msgs/Twist` it receives and publishes
+//! `nav_msgs/Odometry` and `sensor_msgs/Image` + `CameraInfo`. The test checks that the run
+//! reaches the goal, that the Twists it received drove the simulated base there within the
+//! configured limits and ended with a stop, that the `nav_msgs/Path` it received is the plan,
+//! and that every camera frame reached the detector.
+//!
+//! Outside a private network namespace the test prints why and returns. Run it for real with
+//! `unshare -n bash -c 'ip link set lo up; cargo test --test ros_run'` (as `.ci/test` does).
+
+use std::path::Path as FsPath;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use brule::geometry::heading;
+use brule::map::Map;
+use brule::msgs::RosMessage;
+use brule::msgs::convert::{covariance36_from_planar, pose2_from_pose, quaternion_from_yaw};
+use brule::msgs::geometry_msgs::Twist;
+use brule::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
+use brule::msgs::sensor_msgs::{CameraInfo, Image};
+use brule::msgs::std_msgs::Header;
+use brule::ros::outputs::{latched_qos, publisher_qos};
+use brule::ros::robot::subscription_qos;
+use brule::ros::{RosConfig, RosNode, SensorReliability};
+use brule::runtime::{
+    DeadReckoning, FrameDetector, Launch, NoObserver, RosRun, RunOptions, RunSummary, fixed_plan,
+    goal_point, run_ros, start_covariance, start_pose,
+};
+use brule::sensors::{Clock, Frame, WallClock};
+use brule::types::{RangeBearing, Stamp};
+use nalgebra::{Matrix3, Point2, Vector3};
+use tokio::sync::watch;
+
+const DOMAIN: u16 = 217;
+const W: u32 = 64;
+const H: u32 = 48;
+
+const MAP: &str = r#"
+name: ros-run-test
+description: "two nodes in a row, the goal beyond them"
+landmarks:
+  - {id: 1, x_m: 0.5, y_m: 1.0}
+  - {id: 2, x_m: 1.0, y_m: -1.0}
+roadmap:
+  nodes:
+    - {x_m: 0.5, y_m: 0.0}
+    - {x_m: 1.0, y_m: 0.0}
+  edges:
+    - [0, 1]
+lepd:
+  groups: []
+scenario:
+  start: {x_m: 0.0, y_m: 0.0}
+  start_heading_rad: 0.0
+  goal: {x_m: 1.2, y_m: 0.0}
+  max_sensor_range_m: 2.0
+  connection_radius_m: 1.0
+"#;
+
+const CALIBRATION: &str = r#"
+image_width: 64
+image_height: 48
+camera_name: test_cam
+camera_matrix: {rows: 3, cols: 3, data: [50.0, 0.0, 32.0, 0.0, 50.0, 24.0, 0.0, 0.0, 1.0]}
+distortion_model: plumb_bob
+distortion_coefficients: {rows: 1, cols: 5, data: [0.0, 0.0, 0.0, 0.0, 0.0]}
+rectification_matrix: {rows: 3, cols: 3, data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]}
+projection_matrix: {rows: 3, cols: 4, data: [50.0, 0.0, 32.0, 0.0, 0.0, 50.0, 24.0, 0.0, 0.0, 0.0, 1.0, 0.0]}
+"#;
+
+const LAUNCH: &str = r#"
+name: ros-run-test
+map: map.yaml
+robot: {kind: ros}
+cameras:
+  - {name: cam, calibration: cam.yaml, rate_hz: 10, mount: {x_m: 0.2, y_m: 0.0, yaw_rad: 0.0},
+     image_topic: /sim/cam/image}
+detection: {kind: apriltag, max_frame_age_s: 1.0}
+execution:
+  node_tolerance_m: 0.15
+  turn_then_drive: {drive_speed_mps: 0.6}
+  goal: {goal_tolerance_m: 0.1, goal_exit_tolerance_m: 0.2, settle_time_s: 0.2}
+  limits: {max_linear_mps: 0.6, max_linear_accel_mps2: 2.0}
+  watchdog: {max_odometry_age_s: 0.5, max_camera_age_s: 1.5, abort_after_s: 8.0}
+ros:
+  domain_id: 217
+  odom_topic: /sim/odom
+  cmd_vel_topic: /sim/cmd_vel
+"#;
+
+fn in_private_netns(test: &str) -> bool {
+    match brule::ros::netns::check_private_loopback_netns() {
+        Ok(()) => true,
+        Err(why) => {
+            eprintln!("SKIPPED {test}: {why}");
+            false
+        }
+    }
+}
+
+/// Counts frames and checks their size; finds nothing (the test is about the plumbing).
+struct CountingDetector {
+    frames: Arc<Mutex<Vec<(u32, u32, Stamp)>>>,
+}
+
+impl FrameDetector for CountingDetector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
+        let mut f = self.frames.lock().map_err(|e| e.to_string())?;
+        f.push((frame.width(), frame.height(), frame.stamp()));
+        Ok(Vec::new())
+    }
+}
+
+/// The state of the simulated base: odom-frame pose, every Twist received (with its time).
+#[derive(Default)]
+struct Base {
+    x: f64,
+    y: f64,
+    yaw: f64,
+    twists: Vec<(Stamp, f64, f64)>,
+}
+
+fn odometry(base: &Base, stamp: Stamp, v: f64, w: f64) -> OdometryMsg {
+    let mut m = OdometryMsg {
+        header: Header::new(stamp, "odom"),
+        child_frame_id: "base_link".into(),
+        ..OdometryMsg::default()
+    };
+    m.pose.pose.position.x = base.x;
+    m.pose.pose.position.y = base.y;
+    m.pose.pose.orientation = quaternion_from_yaw(base.yaw);
+    m.pose.covariance =
+        covariance36_from_planar(&Matrix3::from_diagonal(&Vector3::new(1e-4, 1e-4, 1e-4)));
+    m.twist.twist.linear.x = v;
+    m.twist.twist.angular.z = w;
+    m
+}
+
+fn image(stamp: Stamp, k: u32) -> (Image, CameraInfo) {
+    let info = CameraInfo {
+        header: Header::new(stamp, "cam_optical"),
+        width: W,
+        height: H,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [50.0, 0.0, 32.0, 0.0, 50.0, 24.0, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [
+            50.0, 0.0, 32.0, 0.0, 0.0, 50.0, 24.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+        ..CameraInfo::default()
+    };
+    let img = Image {
+        header: Header::new(stamp, "cam_optical"),
+        height: H,
+        width: W,
+        encoding: "mono8".into(),
+        is_bigendian: 0,
+        step: W,
+        data: (0..W * H).map(|i| ((i + k) % 251) as u8).collect(),
+    };
+    (img, info)
+}
+
+/// The test node: a unicycle that follows the latest Twist, publishing odometry at 50 Hz and
+/// an image + camera info at 10 Hz, until `done`.
+async fn simulate_base(
+    mut node: RosNode,
+    base: Arc<Mutex<Base>>,
+    mut done: watch::Receiver<bool>,
+) -> RosNode {
+    let pq = publisher_qos(10);
+    let odom_pub = node
+        .publisher::<OdometryMsg>("/sim/odom", OdometryMsg::type_name(), &pq)
+        .expect("odometry publisher");
+    let image_pub = node
+        .publisher::<Image>("/sim/cam/image", Image::type_name(), &pq)
+        .expect("image publisher");
+    let info_pub = node
+        .publisher::<CameraInfo>("/sim/cam/camera_info", CameraInfo::type_name(), &pq)
+        .expect("camera info publisher");
+    let twist_sub = node
+        .subscription::<Twist>(
+            "/sim/cmd_vel",
+            Twist::type_name(),
+            &subscription_qos(SensorReliability::Reliable, 1000),
+        )
+        .expect("cmd_vel subscription");
+    let clock = WallClock;
+    let dt = 0.02;
+    let (mut v, mut w) = (0.0, 0.0);
+    let mut k = 0u32;
+    let mut tick = tokio::time::interval(Duration::from_millis(20));
+    loop {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = done.changed() => break,
+        }
+        let now = clock.now();
+        let msg = {
+            let mut b = base.lock().expect("base");
+            while let Ok(Some((t, _))) = twist_sub.take() {
+                v = t.linear.x;
+                w = t.angular.z;
+                b.twists.push((now, v, w));
+            }
+            b.x += v * dt * b.yaw.cos();
+            b.y += v * dt * b.yaw.sin();
+            b.yaw += w * dt;
+            odometry(&b, now, v, w)
+        };
+        let _ = odom_pub.publish(msg);
+        if k.is_multiple_of(5) {
+            let (img, info) = image(now, k);
+            let _ = info_pub.publish(info);
+            let _ = image_pub.publish(img);
+        }
+        k += 1;
+    }
+    node
+}
+
+fn write_files(dir: &FsPath) {
+    for (name, text) in [
+        ("map.yaml", MAP),
+        ("cam.yaml", CALIBRATION),
+        ("launch.yaml", LAUNCH),
+    ] {
+        std::fs::write(dir.join(name), text).expect("write test file");
+    }
+}
+
+#[test]
+fn brule_run_on_a_ros_robot_reaches_the_goal_over_loopback() {
+    if !in_private_netns("brule_run_on_a_ros_robot_reaches_the_goal_over_loopback") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_files(dir.path());
+    let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
+    let ros = launch.config.ros.clone().expect("ros section");
+    assert_eq!(ros.domain_id, Some(DOMAIN));
+    let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
+    let start = start_pose(&launch, &map).expect("start");
+    let goal = goal_point(&launch, &map).expect("goal");
+    let plan = fixed_plan(&map, &[0, 1], Point2::new(0.0, 0.0), goal).expect("plan");
+    let frames: Arc<Mutex<Vec<(u32, u32, Stamp)>>> = Arc::default();
+    let run = RosRun {
+        estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
+        detectors: vec![Box::new(CountingDetector {
+            frames: frames.clone(),
+        })],
+        plan: {
+            let plan = plan.clone();
+            Box::new(move |_| Ok(plan))
+        },
+        options: RunOptions::default(),
+        observer: Box::new(NoObserver),
+        launch,
+        map,
+    };
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let base: Arc<Mutex<Base>> = Arc::default();
+    let (summary, paths): (RunSummary, Vec<Path>) = rt.block_on(async {
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "base_sim".into(),
+            ..ros.clone()
+        })
+        .expect("test node");
+        let path_sub = tester
+            .subscription::<Path>("/brule/plan", Path::type_name(), &latched_qos())
+            .expect("path subscription");
+        // Collected while the run lasts (samples of a writer that is gone are not kept).
+        let paths: Arc<Mutex<Vec<Path>>> = Arc::default();
+        let path_task = tokio::spawn({
+            let paths = paths.clone();
+            async move {
+                while let Ok((p, _)) = path_sub.async_take().await {
+                    paths.lock().expect("paths").push(p);
+                }
+            }
+        });
+        let (done_tx, done_rx) = watch::channel(false);
+        let sim = tokio::spawn(simulate_base(tester, base.clone(), done_rx));
+        let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let summary = tokio::time::timeout(Duration::from_secs(30), run_ros(run, cancel_rx))
+            .await
+            .expect("the run ends within 30 s")
+            .unwrap_or_else(|e| panic!("{e}"));
+        // Let the final stop arrive before the base stops listening.
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let _ = done_tx.send(true);
+        let _node = sim.await.expect("base task");
+        path_task.abort();
+        let paths = paths.lock().expect("paths").clone();
+        (summary, paths)
+    });
+    println!("{summary}");
+    for e in &summary.events {
+        println!("  {:?}: {}", e.kind, e.message);
+    }
+    assert!(summary.reached, "{summary}");
+    assert_eq!(summary.nodes_reached, vec![0, 1, 3], "{summary}");
+
+    // The simulated base really got there, driven only by the Twists it received.
+    let b = base.lock().expect("base");
+    let true_err = ((b.x - goal.x).powi(2) + (b.y - goal.y).powi(2)).sqrt();
+    assert!(true_err < 0.15, "base at ({}, {}), goal {goal}", b.x, b.y);
+    assert!(b.twists.len() > 20, "{} twists", b.twists.len());
+    let max_v = b.twists.iter().map(|t| t.1).fold(f64::MIN, f64::max);
+    let min_v = b.twists.iter().map(|t| t.1).fold(f64::MAX, f64::min);
+    assert!(max_v > 0.3 && max_v <= 0.6 + 1e-9, "max linear {max_v}");
+    assert!(
+        min_v >= 0.0,
+        "reversed at {min_v} m/s (max_reverse_mps is 0)"
+    );
+    let last = b.twists.last().expect("a twist");
+    assert_eq!((last.1, last.2), (0.0, 0.0), "the last command is a stop");
+
+    // The plan came back as a nav_msgs/Path in the map frame, one pose per plan node.
+    let path = paths.last().expect("a Path was received");
+    assert_eq!(path.header.frame_id, "map");
+    assert_eq!(path.poses.len(), plan.map_from_waypoints.len());
+    for (got, want) in path.poses.iter().zip(&plan.map_from_waypoints) {
+        let got = pose2_from_pose(&got.pose).expect("a valid pose");
+        assert!(
+            (got.translation.vector - want.translation.vector).norm() < 1e-9
+                && (heading(&got) - heading(want)).abs() < 1e-9,
+            "{got} vs {want}"
+        );
+    }
+
+    // Every accepted frame went through the detector, at the camera's size.
+    let f = frames.lock().expect("frames");
+    let received: u64 = summary.counts.frames_received.iter().sum();
+    assert!(received >= 5, "{received} frames");
+    assert!(!f.is_empty() && f.iter().all(|&(w, h, _)| (w, h) == (W, H)));
+    assert!(f.len() as u64 <= received);
+    assert_eq!(summary.counts.sink_errors, 0, "{summary}");
+    assert!(
+        summary
+            .events
+            .iter()
+            .any(|e| e.message.starts_with("ROS inputs: odometry")),
+        "the ROS input counts are reported"
+    );
+}
+
+#[test]
+fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
+    // No DDS participant is opened: the run is refused before connecting.
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_files(dir.path());
+    let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
+    let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
+    let start = start_pose(&launch, &map).expect("start");
+    let run = RosRun {
+        estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
+        detectors: Vec::new(),
+        plan: Box::new(|_| Err("unused".into())),
+        options: RunOptions {
+            realtime: Some(false),
+            ..RunOptions::default()
+        },
+        observer: Box::new(NoObserver),
+        launch,
+        map,
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let (_tx, rx) = watch::channel(false);
+    let e = rt
+        .block_on(run_ros(run, rx))
+        .expect_err("refused")
+        .to_string();
+    assert!(e.contains("real time"), "{e}");
+}
