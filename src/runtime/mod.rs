@@ -702,38 +702,14 @@ pub async fn run_launch(
     cancel: watch::Receiver<bool>,
     print: bool,
 ) -> Result<RunSummary, RuntimeError> {
-    if launch.config.robot.kind != RobotKind::Sim {
-        let map = Map::load(&launch.config.map)?;
-        let start = start_pose(&launch, &map)?;
-        let planner = options.planner.unwrap_or(launch.config.planner.kind);
-        let plan = planner_fn(&launch, &map, planner)?;
-        let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
-        let observer: Box<dyn RunObserver> = if print {
-            Box::new(PrintObserver::new(Box::new(NoObserver)))
-        } else {
-            Box::new(NoObserver)
-        };
-        let detectors = ros_run::launch_detectors(&launch)?;
-        return run_ros(
-            RosRun {
-                launch,
-                map,
-                detectors,
-                plan,
-                estimator,
-                options,
-                observer,
-            },
-            cancel,
-        )
-        .await;
-    }
     let map = Map::load(&launch.config.map)?;
     let present = match &options.present_ids {
         Some(ids) => {
             check_ids(ids, &map, "present tags")?;
             ids.clone()
         }
+        // On a real robot the world's presence is what it is: unknown here.
+        None if launch.config.robot.kind != RobotKind::Sim => Vec::new(),
         None => presence(&launch, &map, options.seed)?,
     };
     let masked = options
@@ -797,19 +773,36 @@ pub async fn run_launch(
         masked_ids: Some(masked),
         ..options
     };
-    let result = run_sim(
-        SimRun {
-            launch,
-            map,
-            present,
-            plan,
-            estimator,
-            options,
-            observer,
-        },
-        cancel,
-    )
-    .await;
+    let result = if launch.config.robot.kind == RobotKind::Sim {
+        run_sim(
+            SimRun {
+                launch,
+                map,
+                present,
+                plan,
+                estimator,
+                options,
+                observer,
+            },
+            cancel,
+        )
+        .await
+    } else {
+        let detectors = ros_run::launch_detectors(&launch)?;
+        run_ros(
+            RosRun {
+                launch,
+                map,
+                detectors,
+                plan,
+                estimator,
+                options,
+                observer,
+            },
+            cancel,
+        )
+        .await
+    };
     // The log is finished whatever happened to the run.
     let closed = log.map(|l| l.close());
     let mut summary = result?;

@@ -285,7 +285,11 @@ pub async fn run_ros(
         sink: Box::new(commands),
         telemetry: Box::new(telemetry),
     };
-    let params = pipeline_params(&launch);
+    let mut params = pipeline_params(&launch);
+    if let Some(m) = &options.masked_ids {
+        params.masked_ids = m.clone();
+    }
+    let masked_tags = params.masked_ids.clone();
     let wall = std::time::Instant::now();
     let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
     let wall_time_s = wall.elapsed().as_secs_f64();
@@ -312,6 +316,7 @@ pub async fn run_ros(
         estimate: summary.final_estimate.clone(),
         faults: Vec::new(),
     });
+    summary.masked_tags = masked_tags;
     Ok(summary)
 }
 
