@@ -7,6 +7,7 @@
 //! origin looking along +x, so range and bearing are relative to the camera). Images are read
 //! with OpenCV (any format it knows; colour is converted to grey).
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -141,29 +142,43 @@ fn skip_text(r: &SkipReason) -> String {
     }
 }
 
-/// Runs `brule detect`.
+/// Runs `brule detect`. A closed stdout (`brule detect ... | head`) ends it quietly with
+/// success: the reader has what it wanted.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let (report, failed) = detect_images(&args)?;
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+    let code = if failed {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    };
+    let stdout = std::io::stdout();
+    match write_report(&mut stdout.lock(), &report, args.json) {
+        Ok(()) => Ok(code),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+        Err(e) => Err(anyhow::Error::new(e).context("writing the report to stdout")),
+    }
+}
+
+/// Writes the report as JSON or text to `out` (I/O errors are returned, never panics).
+fn write_report(out: &mut dyn Write, report: &ReportJson, json: bool) -> std::io::Result<()> {
+    if json {
+        serde_json::to_writer_pretty(&mut *out, report)?;
+        writeln!(out)?;
     } else {
         for e in &report.images {
-            print_text(e);
+            write_text(out, e)?;
         }
         let read = report.images.iter().filter(|i| i.error.is_none()).count();
-        println!(
+        writeln!(
+            out,
             "{} image(s), {} read: mean detection {:.2} ms, mean detection + pose {:.2} ms",
             report.images.len(),
             read,
             report.mean_detect_ms,
             report.mean_total_ms
-        );
+        )?;
     }
-    Ok(if failed {
-        ExitCode::FAILURE
-    } else {
-        ExitCode::SUCCESS
-    })
+    out.flush()
 }
 
 /// Detects tags in every image; the flag is true if any image failed.
@@ -272,12 +287,13 @@ fn detect_images(args: &Args) -> anyhow::Result<(ReportJson, bool)> {
     Ok((report, failed))
 }
 
-fn print_text(e: &ImageJson) {
+fn write_text(out: &mut dyn Write, e: &ImageJson) -> std::io::Result<()> {
     if let Some(err) = &e.error {
-        println!("{}: error: {err}", e.image);
-        return;
+        writeln!(out, "{}: error: {err}", e.image)?;
+        return Ok(());
     }
-    println!(
+    writeln!(
+        out,
         "{} ({}x{}): {} tag(s), detection {:.2} ms, with pose {:.2} ms",
         e.image,
         e.width,
@@ -285,10 +301,11 @@ fn print_text(e: &ImageJson) {
         e.tags.len(),
         e.detect_ms,
         e.total_ms
-    );
+    )?;
     for t in &e.tags {
         let c = t.corners_px.map(|c| format!("({:.1}, {:.1})", c[0], c[1]));
-        println!(
+        writeln!(
+            out,
             "  {} {:>4}: range {:.3} m (std {:.3}), bearing {:+.4} rad ({:+.2} deg, std {:.4}), hamming {}, margin {:.1}",
             t.family,
             t.id,
@@ -299,9 +316,10 @@ fn print_text(e: &ImageJson) {
             t.bearing_std_rad,
             t.hamming,
             t.decision_margin
-        );
+        )?;
         let p = t.position_optical_m;
-        println!(
+        writeln!(
+            out,
             "        corners {}; tag at ({:.3}, {:.3}, {:.3}) m in the optical frame, reprojection {:.2} px (other solution {})",
             c.join(" "),
             p[0],
@@ -311,11 +329,12 @@ fn print_text(e: &ImageJson) {
             t.alternative_reprojection_rms_px
                 .map(|a| format!("{a:.2} px"))
                 .unwrap_or_else(|| "none".into())
-        );
+        )?;
     }
     for s in &e.skipped {
-        println!("  tag {} skipped: {}", s.id, s.reason);
+        writeln!(out, "  tag {} skipped: {}", s.id, s.reason)?;
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -406,5 +425,46 @@ mod tests {
         ))
         .unwrap();
         assert_eq!(code, ExitCode::FAILURE);
+    }
+
+    /// A writer whose reader has gone.
+    struct ClosedPipe;
+    impl Write for ClosedPipe {
+        fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+            Err(std::io::ErrorKind::BrokenPipe.into())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Err(std::io::ErrorKind::BrokenPipe.into())
+        }
+    }
+
+    #[test]
+    fn writing_into_a_closed_pipe_is_an_error_not_a_panic() {
+        let report = ReportJson {
+            camera: "front".into(),
+            family: "tag36h11".into(),
+            images: vec![ImageJson {
+                image: "x.png".into(),
+                width: 4,
+                height: 4,
+                detect_ms: 1.0,
+                total_ms: 1.0,
+                tags: Vec::new(),
+                skipped: vec![SkippedJson {
+                    id: 1,
+                    reason: "r".into(),
+                }],
+                error: None,
+            }],
+            mean_detect_ms: 1.0,
+            mean_total_ms: 1.0,
+        };
+        for json in [false, true] {
+            let e = write_report(&mut ClosedPipe, &report, json).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe);
+            let mut text = Vec::new();
+            write_report(&mut text, &report, json).unwrap();
+            assert!(String::from_utf8(text).unwrap().contains("x.png"));
+        }
     }
 }

@@ -8,7 +8,7 @@
 use super::detector::{Detection, Detector, DetectorConfig, DetectorError};
 use super::image::ImageView;
 use super::pose::{PoseError, TagPose, estimate_tag_pose, range_bearing, tag_centre_in_base};
-use super::rig::CameraRig;
+use super::rig::{CameraRig, RigCamera};
 use crate::types::{RangeBearing, Stamp};
 use nalgebra::Vector3;
 
@@ -103,6 +103,17 @@ impl TagObserver {
         &mut self.detector
     }
 
+    /// Camera `index` of the rig, or [`ObserveError::NoSuchCamera`].
+    fn camera(&self, index: usize) -> Result<&RigCamera, ObserveError> {
+        self.rig
+            .cameras
+            .get(index)
+            .ok_or(ObserveError::NoSuchCamera {
+                index,
+                count: self.rig.cameras.len(),
+            })
+    }
+
     /// Processes one frame of camera `camera` exposed at `stamp`.
     pub fn observe(
         &mut self,
@@ -110,15 +121,7 @@ impl TagObserver {
         stamp: Stamp,
         image: &ImageView<'_>,
     ) -> Result<FrameObservations, ObserveError> {
-        let count = self.rig.cameras.len();
-        let cam = self
-            .rig
-            .cameras
-            .get(camera)
-            .ok_or(ObserveError::NoSuchCamera {
-                index: camera,
-                count,
-            })?;
+        let cam = self.camera(camera)?;
         if image.width() != cam.model.width as usize || image.height() != cam.model.height as usize
         {
             return Err(ObserveError::SizeMismatch {
@@ -144,15 +147,7 @@ impl TagObserver {
         stamp: Stamp,
         detections: impl IntoIterator<Item = Detection>,
     ) -> Result<FrameObservations, ObserveError> {
-        let count = self.rig.cameras.len();
-        let cam = self
-            .rig
-            .cameras
-            .get(camera)
-            .ok_or(ObserveError::NoSuchCamera {
-                index: camera,
-                count,
-            })?;
+        let cam = self.camera(camera)?;
         let mut out = FrameObservations::default();
         for det in detections {
             if det.decision_margin < self.min_decision_margin {
