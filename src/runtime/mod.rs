@@ -6,6 +6,7 @@
 //! or not, errors, counts of every dropped, masked or rejected input).
 
 pub mod config;
+pub mod detectors;
 pub mod estimator;
 pub mod pipeline;
 
@@ -20,8 +21,8 @@ use crate::execution::ExecState;
 use crate::geometry::{Pose2, pose};
 use crate::map::Map;
 use crate::sensors::sim::{
-    BlankRenderer, OracleStore, SimCameraSpec, SimParts, SimRobot, SimTag, SimWorld, Truth,
-    ViewCone, default_facing,
+    OracleStore, SimCameraSpec, SimParts, SimRobot, SimTag, SimWorld, Truth, ViewCone,
+    default_facing,
 };
 use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanReport};
 use crate::types::{RangeBearing, Stamp};
@@ -344,11 +345,7 @@ pub async fn run_sim(
             },
         })
         .collect();
-    if c.detection.kind != config::DetectorKind::Oracle {
-        return Err(RuntimeError::Unsupported(
-            "the apriltag detector on rendered images is not wired in this build; use detection.kind: oracle".into(),
-        ));
-    }
+    let (renderer, sim_detectors) = detectors::sim_perception(&launch, &world)?;
     let seed = options.seed.unwrap_or(c.run.seed);
     let realtime = options.realtime.unwrap_or(c.run.realtime);
     let SimParts {
@@ -363,17 +360,12 @@ pub async fn run_sim(
         sim.physics.clone(),
         world,
         cams,
-        Box::new(BlankRenderer),
+        renderer,
         start,
         Stamp::default(),
         seed,
     );
-    let detectors: Vec<Box<dyn FrameDetector>> = (0..cameras.len())
-        .map(|_| {
-            Box::new(OracleDetector::new(oracle.clone(), c.detection.max_range_m))
-                as Box<dyn FrameDetector>
-        })
-        .collect();
+    let detectors = sim_detectors.build(&launch, &oracle, cameras.len());
     let clock_dyn: Arc<dyn Clock> = Arc::new(clock.clone());
     let base_view = base.clone();
     let io = RobotIo {

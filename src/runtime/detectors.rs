@@ -1,0 +1,468 @@
+//! The perception path of the simulated robot: what each camera sees and what turns it into
+//! range/bearing observations, built from a [`Launch`].
+//!
+//! In: the launch config (`detection:` section, `cameras[i].calibration`, `sim.tag_height_m`)
+//! and the simulated world (tag ids, to check them against the family). Out: one
+//! [`FrameRenderer`] for [`SimRobot::build`](crate::sensors::sim::SimRobot::build) and one
+//! [`FrameDetector`] per camera for the pipeline.
+//!
+//! - `detection.kind: oracle`: blank frames and the simulation's geometric detections.
+//! - `detection.kind: apriltag`: [`TagSceneRenderer`] draws the real tag patterns of the world's
+//!   present tags into a mono8 image of each camera's calibrated size (ray cast through the
+//!   calibrated model, [`crate::perception::render()`]), and [`AprilTagDetector`] runs
+//!   libapriltag, the IPPE pose and the range/bearing model on it
+//!   ([`crate::perception::TagObserver`]).
+//!
+//! Camera geometry: `cameras[i].calibration` is either a rig file (it has a `cameras:` list;
+//! the camera of the same name is used, or its only camera, with the rig's 3-D extrinsics and
+//! noise model) or a single calibration (ROS or OpenCV YAML). A single calibration carries no
+//! extrinsics: the camera then sits at the launch's planar mount (`cameras[i].mount`), level,
+//! at the height of the tag centres (`sim.tag_height_m`, 0.5 m without a `sim:` section). The
+//! height only decides where tags appear in the simulated image: the range and bearing of the
+//! flattened body frame do not depend on it for a level camera. Tag sizes always come from
+//! `detection.tag_size_m`, the size the simulated world prints its tags at, never from a rig
+//! file, so that a rig written for other tags cannot bias the ranges.
+
+use std::sync::Arc;
+
+use nalgebra::Point3;
+
+use super::OracleDetector;
+use super::config::{DetectorKind, Launch};
+use super::pipeline::FrameDetector;
+use crate::config::ConfigError;
+use crate::geometry::Pose2;
+use crate::perception::calib::{load_calibration, load_rig};
+use crate::perception::rig::mount_from_xyz_rpy;
+use crate::perception::{
+    CameraRig, DetectorConfig, FamilyKind, FamilyLayout, ImageView, MeasurementNoise,
+    RenderOptions, RigCamera, TagObserver, TagSizes, WorldTag, render,
+};
+use crate::sensors::Frame;
+use crate::sensors::sim::{BlankRenderer, FrameRenderer, OracleStore, SimWorld};
+use crate::types::{RangeBearing, Stamp};
+
+/// Height of the camera of a single calibration when the launch has no `sim:` section, m.
+const DEFAULT_CAMERA_HEIGHT_M: f64 = 0.5;
+
+/// Renders the present tags of the simulated world into the frames of one camera.
+pub struct CameraRenderer {
+    camera: RigCamera,
+    family: Arc<FamilyLayout>,
+    options: RenderOptions,
+}
+
+impl CameraRenderer {
+    /// Renders for `camera` (its calibrated model decides the image size), drawing tags of
+    /// `family` with `options` (the noise seed is replaced per frame, from camera and stamp).
+    pub fn new(camera: RigCamera, family: Arc<FamilyLayout>, options: RenderOptions) -> Self {
+        Self {
+            camera,
+            family,
+            options,
+        }
+    }
+
+    /// The camera rendered for.
+    pub fn camera(&self) -> &RigCamera {
+        &self.camera
+    }
+
+    /// The mono8 frame of camera index `index` at `stamp` from `world_from_robot`.
+    pub fn render_frame(
+        &self,
+        index: usize,
+        stamp: Stamp,
+        world_from_robot: &Pose2,
+        world: &SimWorld,
+    ) -> Result<Frame, String> {
+        let tags: Vec<WorldTag> = world
+            .tags
+            .iter()
+            .filter(|t| t.present)
+            .map(|t| WorldTag {
+                id: t.id,
+                centre_world_m: Point3::new(t.position.x, t.position.y, t.height_m),
+                facing_rad: t.facing_rad,
+                size_m: t.size_m,
+            })
+            .collect();
+        let options = RenderOptions {
+            // Reproducible and different for every frame.
+            seed: self.options.seed
+                ^ (stamp.nanos as u64).rotate_left(17)
+                ^ (index as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+            ..self.options.clone()
+        };
+        let image = render(
+            &self.camera,
+            world_from_robot,
+            &self.family,
+            &tags,
+            &options,
+        )
+        .map_err(|e| format!("camera `{}`: render: {e}", self.camera.name))?;
+        let (w, h) = (image.width(), image.height());
+        let (w32, h32) = (
+            u32::try_from(w).map_err(|_| format!("image width {w} too large"))?,
+            u32::try_from(h).map_err(|_| format!("image height {h} too large"))?,
+        );
+        Frame::mono8(stamp, index, w32, h32, w32, image.into_vec())
+            .map_err(|e| format!("camera `{}`: {e}", self.camera.name))
+    }
+}
+
+/// The [`FrameRenderer`] of the simulated robot with the apriltag detector: one
+/// [`CameraRenderer`] per camera, by camera index.
+pub struct TagSceneRenderer {
+    cameras: Vec<CameraRenderer>,
+}
+
+impl TagSceneRenderer {
+    /// One renderer per camera, index = camera id.
+    pub fn new(cameras: Vec<CameraRenderer>) -> Self {
+        Self { cameras }
+    }
+}
+
+impl FrameRenderer for TagSceneRenderer {
+    fn render(
+        &mut self,
+        camera: usize,
+        stamp: Stamp,
+        world_from_robot: &Pose2,
+        world: &SimWorld,
+    ) -> Result<Frame, String> {
+        let r = self.cameras.get(camera).ok_or_else(|| {
+            format!(
+                "no renderer for camera {camera} ({} cameras)",
+                self.cameras.len()
+            )
+        })?;
+        r.render_frame(camera, stamp, world_from_robot, world)
+    }
+}
+
+/// Counters of one [`AprilTagDetector`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct AprilTagCounts {
+    /// Frames processed.
+    pub frames: u64,
+    /// Tags turned into observations within range.
+    pub observations: u64,
+    /// Observations dropped beyond `detection.max_range_m`.
+    pub beyond_range: u64,
+    /// Detections without an observation (unknown size, pose failure, degenerate).
+    pub skipped: u64,
+}
+
+/// libapriltag + the camera model + the range/bearing model for the frames of one camera: a
+/// [`FrameDetector`] for the pipeline (it owns its libapriltag detector; the pipeline runs it
+/// on the blocking pool). Observations farther than `max_range_m` are dropped.
+pub struct AprilTagDetector {
+    camera: usize,
+    observer: TagObserver,
+    max_range_m: f64,
+    counts: AprilTagCounts,
+}
+
+impl std::fmt::Debug for AprilTagDetector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AprilTagDetector")
+            .field("camera", &self.camera)
+            .field("max_range_m", &self.max_range_m)
+            .field("counts", &self.counts)
+            .finish_non_exhaustive()
+    }
+}
+
+impl AprilTagDetector {
+    /// A detector for the frames of camera index `camera`, `observer` holding a one-camera rig
+    /// (that camera).
+    pub fn new(camera: usize, observer: TagObserver, max_range_m: f64) -> Self {
+        Self {
+            camera,
+            observer,
+            max_range_m,
+            counts: AprilTagCounts::default(),
+        }
+    }
+
+    /// What it has done so far.
+    pub fn counts(&self) -> AprilTagCounts {
+        self.counts
+    }
+}
+
+impl FrameDetector for AprilTagDetector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
+        if frame.camera() != self.camera {
+            return Err(format!(
+                "apriltag detector of camera {} got a frame of camera {}",
+                self.camera,
+                frame.camera()
+            ));
+        }
+        let name = self
+            .observer
+            .rig()
+            .cameras
+            .first()
+            .map(|c| c.name.clone())
+            .unwrap_or_default();
+        let view = ImageView::new(
+            frame.width() as usize,
+            frame.height() as usize,
+            frame.stride() as usize,
+            frame.data(),
+        )
+        .map_err(|e| format!("camera `{name}`: bad frame: {e}"))?;
+        let out = self
+            .observer
+            .observe(0, frame.stamp(), &view)
+            .map_err(|e| format!("camera `{name}`: {e}"))?;
+        self.counts.frames += 1;
+        self.counts.skipped += out.skipped.len() as u64;
+        let mut obs = Vec::with_capacity(out.observations.len());
+        for o in out.observations {
+            let mut rb = o.range_bearing;
+            if rb.range_m > self.max_range_m {
+                self.counts.beyond_range += 1;
+                continue;
+            }
+            rb.camera = self.camera;
+            obs.push(rb);
+        }
+        self.counts.observations += obs.len() as u64;
+        Ok(obs)
+    }
+}
+
+/// The detector settings of a launch (`detection:`), errors naming the key.
+pub fn detector_config(launch: &Launch) -> Result<DetectorConfig, ConfigError> {
+    let d = &launch.config.detection;
+    let family: FamilyKind = d
+        .family
+        .parse()
+        .map_err(|e| ConfigError::invalid(&launch.file, "detection.family", format!("{e}")))?;
+    let threads = u32::try_from(d.threads).map_err(|_| {
+        ConfigError::invalid(&launch.file, "detection.threads", "too large (at most 64)")
+    })?;
+    let config = DetectorConfig {
+        family,
+        decimate: d.decimate,
+        threads,
+        ..Default::default()
+    };
+    config.validate().map_err(|e| {
+        let field = match &e {
+            crate::perception::DetectorError::InvalidConfig { field, .. } => {
+                format!("detection.{field}")
+            }
+            _ => "detection".to_string(),
+        };
+        ConfigError::invalid(&launch.file, field, e.to_string())
+    })?;
+    Ok(config)
+}
+
+/// Camera `index` of a launch with its calibration and extrinsics (see the module doc), and
+/// the noise model of its rig file (the default for a single calibration).
+pub fn rig_camera(launch: &Launch, index: usize) -> Result<CameraRig, ConfigError> {
+    let file = &launch.file;
+    let key = format!("cameras[{index}]");
+    let cam = launch.config.cameras.get(index).ok_or_else(|| {
+        ConfigError::invalid(
+            file,
+            "cameras",
+            format!(
+                "no camera {index} (the launch has {})",
+                launch.config.cameras.len()
+            ),
+        )
+    })?;
+    let path = cam.calibration.as_deref().ok_or_else(|| {
+        ConfigError::invalid(
+            file,
+            format!("{key}.calibration"),
+            format!(
+                "camera `{}` has no calibration file; the apriltag detector needs one",
+                cam.name
+            ),
+        )
+    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let from_rig = text.lines().any(|l| l.starts_with("cameras:"));
+    let (mut camera, noise) = if from_rig {
+        let rig = load_rig(path)?;
+        let found = rig
+            .cameras
+            .iter()
+            .find(|c| c.name == cam.name)
+            .or_else(|| rig.cameras.first().filter(|_| rig.cameras.len() == 1));
+        match found {
+            Some(c) => (c.clone(), rig.noise.clone()),
+            None => {
+                let names: Vec<&str> = rig.cameras.iter().map(|c| c.name.as_str()).collect();
+                return Err(ConfigError::invalid(
+                    file,
+                    format!("{key}.calibration"),
+                    format!(
+                        "the rig file {} has no camera `{}` (cameras: {})",
+                        path.display(),
+                        cam.name,
+                        names.join(", ")
+                    ),
+                ));
+            }
+        }
+    } else {
+        let model = load_calibration(path)?;
+        let height = launch
+            .config
+            .sim
+            .as_ref()
+            .map_or(DEFAULT_CAMERA_HEIGHT_M, |s| s.tag_height_m);
+        let m = cam.mount;
+        let camera = RigCamera::new(
+            cam.name.clone(),
+            model,
+            mount_from_xyz_rpy([m.x_m, m.y_m, height], [0.0, 0.0, m.yaw_rad]),
+        );
+        (camera, MeasurementNoise::default())
+    };
+    camera.name = cam.name.clone();
+    Ok(CameraRig {
+        cameras: vec![camera],
+        tag_sizes: TagSizes::uniform(launch.config.detection.tag_size_m),
+        noise,
+    })
+}
+
+/// The apriltag detector of camera `index` of a launch.
+pub fn apriltag_detector(launch: &Launch, index: usize) -> Result<AprilTagDetector, ConfigError> {
+    let rig = rig_camera(launch, index)?;
+    let observer = TagObserver::new(detector_config(launch)?, rig).map_err(|e| {
+        ConfigError::invalid(&launch.file, "detection", format!("libapriltag: {e}"))
+    })?;
+    Ok(AprilTagDetector::new(
+        index,
+        observer,
+        launch.config.detection.max_range_m,
+    ))
+}
+
+/// The image formation of the simulated cameras: light sensor noise (1.5 grey levels),
+/// 2x2 supersampling, no blur.
+pub fn sim_render_options() -> RenderOptions {
+    RenderOptions {
+        supersampling: 2,
+        noise_std: 1.5,
+        ..Default::default()
+    }
+}
+
+/// The renderer and the detector of camera `index` of a launch with `detection.kind:
+/// apriltag`. `family` is the layout of the configured family (load it once for all cameras).
+pub fn camera_perception(
+    launch: &Launch,
+    index: usize,
+    family: Arc<FamilyLayout>,
+) -> Result<(CameraRenderer, AprilTagDetector), ConfigError> {
+    let detector = apriltag_detector(launch, index)?;
+    let camera = detector
+        .observer
+        .rig()
+        .cameras
+        .first()
+        .cloned()
+        .ok_or_else(|| {
+            ConfigError::invalid(
+                &launch.file,
+                format!("cameras[{index}].calibration"),
+                "no camera",
+            )
+        })?;
+    let renderer = CameraRenderer::new(camera, family, sim_render_options());
+    Ok((renderer, detector))
+}
+
+/// How the detectors of a simulated run are made once the simulated robot exists.
+pub enum SimDetectors {
+    /// One oracle detector per camera, reading the simulation's geometric detections.
+    Oracle,
+    /// The apriltag detectors, one per camera.
+    Apriltag(Vec<AprilTagDetector>),
+}
+
+impl SimDetectors {
+    /// The detectors, one per camera (the oracle ones read `oracle`).
+    pub fn build(
+        self,
+        launch: &Launch,
+        oracle: &OracleStore,
+        cameras: usize,
+    ) -> Vec<Box<dyn FrameDetector>> {
+        match self {
+            SimDetectors::Oracle => (0..cameras)
+                .map(|_| {
+                    Box::new(OracleDetector::new(
+                        oracle.clone(),
+                        launch.config.detection.max_range_m,
+                    )) as Box<dyn FrameDetector>
+                })
+                .collect(),
+            SimDetectors::Apriltag(v) => v
+                .into_iter()
+                .map(|d| Box::new(d) as Box<dyn FrameDetector>)
+                .collect(),
+        }
+    }
+}
+
+/// The renderer and detectors of a simulated run, by `detection.kind`. For apriltag: every
+/// camera's calibration is loaded and every tag of `world` checked against the family (an id
+/// the family lacks could never be drawn), errors naming the launch key.
+pub fn sim_perception(
+    launch: &Launch,
+    world: &SimWorld,
+) -> Result<(Box<dyn FrameRenderer>, SimDetectors), ConfigError> {
+    match launch.config.detection.kind {
+        DetectorKind::Oracle => Ok((Box::new(BlankRenderer), SimDetectors::Oracle)),
+        DetectorKind::Apriltag => {
+            let kind = detector_config(launch)?.family;
+            let family = Arc::new(FamilyLayout::load(kind).map_err(|e| {
+                ConfigError::invalid(&launch.file, "detection.family", format!("{e}"))
+            })?);
+            if let Some(t) = world.tags.iter().find(|t| t.id as usize >= family.len()) {
+                return Err(ConfigError::invalid(
+                    &launch.file,
+                    "detection.family",
+                    format!(
+                        "the map's tag {} is not in {kind} (ids 0..{})",
+                        t.id,
+                        family.len()
+                    ),
+                ));
+            }
+            let mut renderers = Vec::new();
+            let mut detectors = Vec::new();
+            for i in 0..launch.config.cameras.len() {
+                let (r, d) = camera_perception(launch, i, family.clone())?;
+                renderers.push(r);
+                detectors.push(d);
+            }
+            Ok((
+                Box::new(TagSceneRenderer::new(renderers)),
+                SimDetectors::Apriltag(detectors),
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+#[path = "detectors_tests.rs"]
+mod tests;
