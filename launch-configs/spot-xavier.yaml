@@ -9,7 +9,8 @@
 # paths are relative to this file. The robot runs in real time only (`--realtime false` is
 # refused). Ctrl-C stops the robot (zero cmd_vel) and ends the run.
 #
-# Before a run on the robot: replace calib/spot/*.yaml with the robot's own calibration (the
+# Before a run on the robot: replace calib/spot/*.yaml and the extrinsics in calib/spot-rig.yaml
+# with the robot's own calibration (the
 # live camera_info is checked against them: frames whose size or intrinsics differ by more
 # than 1 % are refused and counted), add the Xavier's LAN address to ros.networks, and make
 # sure nothing else publishes TF map -> odom (or set ros.publish_tf: false).
@@ -25,23 +26,25 @@ robot:
   start_heading_std_rad: 0.05       # prior heading std, rad (default 0.05)
 
 # Spot's five body cameras (640x480 greyscale fisheye), camera id = index in this list.
-#   calibration: ROS camera_info YAML, required by the apriltag detector (the full extrinsics
-#     are in calib/spot-rig.yaml; `mount` here is their planar part).
+#   calibration: required by the apriltag detector: a ROS camera_info YAML, or a rig file whose
+#     camera of the same name is used. Here the rig calib/spot-rig.yaml: the intrinsics of
+#     calib/spot/<name>.yaml with the full 3D extrinsics (height, pitch), which the detector
+#     needs; `mount` is their planar part.
 #   rate_hz: expected frame rate, Hz (default 5). mount: base_link x_m forward, y_m left,
 #   yaw_rad of the optical axis (required); the front pair is cross-eyed: frontleft looks
 #   right. hfov_rad: horizontal field of view, rad (default 1.2).
 #   image_topic: sensor_msgs/Image (required for ros robots); camera_info_topic:
 #   sensor_msgs/CameraInfo (default: `camera_info` next to the image topic).
 cameras:
-  - {name: frontleft, calibration: ../calib/spot/frontleft.yaml, rate_hz: 5, mount: {x_m: 0.42, y_m: 0.04, yaw_rad: -0.45}, hfov_rad: 2.2,
+  - {name: frontleft, calibration: ../calib/spot-rig.yaml, rate_hz: 5, mount: {x_m: 0.42, y_m: 0.04, yaw_rad: -0.45}, hfov_rad: 2.2,
      image_topic: /spot/camera/frontleft/image, camera_info_topic: /spot/camera/frontleft/camera_info}
-  - {name: frontright, calibration: ../calib/spot/frontright.yaml, rate_hz: 5, mount: {x_m: 0.42, y_m: -0.04, yaw_rad: 0.45}, hfov_rad: 2.2,
+  - {name: frontright, calibration: ../calib/spot-rig.yaml, rate_hz: 5, mount: {x_m: 0.42, y_m: -0.04, yaw_rad: 0.45}, hfov_rad: 2.2,
      image_topic: /spot/camera/frontright/image, camera_info_topic: /spot/camera/frontright/camera_info}
-  - {name: left, calibration: ../calib/spot/left.yaml, rate_hz: 5, mount: {x_m: -0.12, y_m: 0.11, yaw_rad: 1.5708}, hfov_rad: 2.2,
+  - {name: left, calibration: ../calib/spot-rig.yaml, rate_hz: 5, mount: {x_m: -0.12, y_m: 0.11, yaw_rad: 1.5708}, hfov_rad: 2.2,
      image_topic: /spot/camera/left/image, camera_info_topic: /spot/camera/left/camera_info}
-  - {name: right, calibration: ../calib/spot/right.yaml, rate_hz: 5, mount: {x_m: -0.12, y_m: -0.11, yaw_rad: -1.5708}, hfov_rad: 2.2,
+  - {name: right, calibration: ../calib/spot-rig.yaml, rate_hz: 5, mount: {x_m: -0.12, y_m: -0.11, yaw_rad: -1.5708}, hfov_rad: 2.2,
      image_topic: /spot/camera/right/image, camera_info_topic: /spot/camera/right/camera_info}
-  - {name: back, calibration: ../calib/spot/back.yaml, rate_hz: 5, mount: {x_m: -0.42, y_m: 0.0, yaw_rad: 3.1416}, hfov_rad: 2.2,
+  - {name: back, calibration: ../calib/spot-rig.yaml, rate_hz: 5, mount: {x_m: -0.42, y_m: 0.0, yaw_rad: 3.1416}, hfov_rad: 2.2,
      image_topic: /spot/camera/back/image, camera_info_topic: /spot/camera/back/camera_info}
 
 detection:

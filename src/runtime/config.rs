@@ -17,6 +17,13 @@ use crate::ros::RosCameraTopics;
 use crate::ros::config::{RosConfig, check_ros_name};
 use crate::sensors::sim::SimParams;
 
+/// Most frames queued per camera for a detector (`detection.queue_depth`): more would be the
+/// unbounded backlog the pipeline avoids (and a channel size tokio refuses).
+pub const MAX_FRAME_QUEUE_DEPTH: usize = 64;
+
+/// Most detector threads per camera (`detection.threads`).
+pub const MAX_DETECTOR_THREADS: usize = 64;
+
 /// Which planner makes the plan.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum PlannerChoice {
@@ -441,20 +448,23 @@ impl Launch {
         }
         require_positive(file, "detection.tag_size_m", d.tag_size_m)?;
         require_positive(file, "detection.decimate", d.decimate)?;
-        if d.threads == 0 {
+        if !(1..=MAX_DETECTOR_THREADS).contains(&d.threads) {
             return Err(ConfigError::invalid(
                 file,
                 "detection.threads",
-                "must be at least 1",
+                format!("must be in 1..={MAX_DETECTOR_THREADS}, got {}", d.threads),
             ));
         }
         require_positive(file, "detection.max_range_m", d.max_range_m)?;
         require_positive(file, "detection.max_frame_age_s", d.max_frame_age_s)?;
-        if d.queue_depth == 0 {
+        if !(1..=MAX_FRAME_QUEUE_DEPTH).contains(&d.queue_depth) {
             return Err(ConfigError::invalid(
                 file,
                 "detection.queue_depth",
-                "must be at least 1",
+                format!(
+                    "must be in 1..={MAX_FRAME_QUEUE_DEPTH}, got {} (a deeper queue is a backlog)",
+                    d.queue_depth
+                ),
             ));
         }
         if d.kind == DetectorKind::Oracle && robot_kind != RobotKind::Sim {
@@ -478,6 +488,7 @@ impl Launch {
         if let Some(g) = &p.goal {
             require_finite(file, "planner.goal.x_m", g.x_m)?;
             require_finite(file, "planner.goal.y_m", g.y_m)?;
+            require_finite(file, "planner.goal.heading_rad", g.heading_rad)?;
         }
         require_positive(
             file,
@@ -735,8 +746,21 @@ mod tests {
                 cam.name
             );
             let cal = cam.calibration.as_ref().expect("calibration");
-            assert!(cal.is_file() && cal.ends_with(format!("spot/{}.yaml", cam.name)));
-            crate::perception::load_calibration(cal).unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                cal.is_file() && cal.ends_with("spot-rig.yaml"),
+                "{}",
+                cal.display()
+            );
+        }
+        // Every camera has its own calibration in the rig, with the image size Spot sends.
+        let models = crate::runtime::ros_run::camera_models(&l).unwrap_or_else(|e| panic!("{e}"));
+        for ((path, m), cam) in models.iter().flatten().zip(&c.cameras) {
+            let own = crate::perception::load_calibration(
+                &path.with_file_name(format!("spot/{}.yaml", cam.name)),
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(m, &own, "{}", cam.name);
+            assert_eq!((m.width, m.height), (640, 480));
         }
         assert_eq!(ros.odom_topic, "/spot/odometry");
         assert_eq!(ros.networks, vec![std::net::Ipv4Addr::LOCALHOST]);
@@ -895,6 +919,17 @@ mod tests {
                 "  kind: oracle\n",
                 "  kind: apriltag\n",
                 "cameras[0].calibration",
+            ),
+            (
+                "  queue_depth: 1\n",
+                "  queue_depth: 18446744073709551615\n",
+                "detection.queue_depth",
+            ),
+            ("  threads: 1\n", "  threads: 0\n", "detection.threads"),
+            (
+                "  goal: null\n",
+                "  goal: {x_m: 1, y_m: 2, heading_rad: .inf}\n",
+                "planner.goal.heading_rad",
             ),
         ];
         for (from, to, key) in cases {

@@ -27,7 +27,7 @@ use super::{
 use crate::config::ConfigError;
 use crate::map::Map;
 use crate::msgs::sensor_msgs::CameraInfo;
-use crate::perception::{CameraModel, load_calibration};
+use crate::perception::{CameraModel, load_rig_or_calibration};
 use crate::ros::{InputCounters, RosCamera, RosRobot, connect};
 use crate::sensors::{Camera, Clock, Frame, SensorError, WallClock};
 
@@ -160,19 +160,38 @@ impl Camera for CalibratedCamera {
     }
 }
 
-/// Loads the calibration of every camera of a launch (None where none is given).
+/// Loads the calibration of every camera of a launch (None where none is given). A
+/// calibration may be a single camera file or a rig file (`cameras:`), where the camera of
+/// the same name is used (or its only camera).
 pub fn camera_models(launch: &Launch) -> Result<Vec<Option<(PathBuf, CameraModel)>>, ConfigError> {
-    launch
-        .config
-        .cameras
-        .iter()
-        .map(|c| {
-            c.calibration
-                .as_ref()
-                .map(|p| load_calibration(p).map(|m| (p.clone(), m)))
-                .transpose()
-        })
-        .collect()
+    let mut out = Vec::with_capacity(launch.config.cameras.len());
+    for (i, c) in launch.config.cameras.iter().enumerate() {
+        let Some(path) = &c.calibration else {
+            out.push(None);
+            continue;
+        };
+        let mut rig = load_rig_or_calibration(path)?;
+        let at = match rig.cameras.iter().position(|r| r.name == c.name) {
+            Some(at) => at,
+            None if rig.cameras.len() == 1 => 0,
+            None => {
+                let names: Vec<&str> = rig.cameras.iter().map(|r| r.name.as_str()).collect();
+                return Err(ConfigError::invalid(
+                    &launch.file,
+                    format!("cameras[{i}].calibration"),
+                    format!(
+                        "the rig file {} has no camera `{}` (cameras: {})",
+                        path.display(),
+                        c.name,
+                        names.join(", ")
+                    ),
+                ));
+            }
+        };
+        let model = rig.cameras.swap_remove(at).model;
+        out.push(Some((path.clone(), model)));
+    }
+    Ok(out)
 }
 
 /// The detectors `brule run` builds for a ROS launch (one per camera, from its calibration).
