@@ -1,11 +1,12 @@
 //! `brule run` with `robot.kind: ros`, end to end over ROS 2 on loopback inside a private
-//! network namespace: a launch file and a tiny map are loaded as `brule run` loads them, and
-//! `brule::runtime::run_ros` drives a kinematic robot simulated by a test node (its own DDS
-//! participant) that integrates the `geometry_msgs/Twist` it receives and publishes
-//! `nav_msgs/Odometry` and `sensor_msgs/Image` + `CameraInfo`. The test checks that the run
-//! reaches the goal, that the Twists it received drove the simulated base there within the
-//! configured limits and ended with a stop, that the `nav_msgs/Path` it received is the plan,
-//! and that every camera frame reached the detector.
+//! network namespace. A launch file and a tiny map are loaded as `brule run` loads them; the
+//! robot is a kinematic base simulated by a test node (its own DDS participant) that
+//! integrates the `geometry_msgs/Twist` it receives and publishes `nav_msgs/Odometry` and
+//! `sensor_msgs/Image` + `CameraInfo`. Two runs: `run_ros` with injected parts (a fixed plan,
+//! a detector that records the frames it is given) and `run_launch` exactly as `brule run`
+//! calls it (the planner, libapriltag detectors, dead reckoning). Each checks that the goal is
+//! reached, that the Twists drove the simulated base there within the configured limits and
+//! ended with a stop, that the `nav_msgs/Path` received is the plan, and that frames flowed.
 //!
 //! Outside a private network namespace the test prints why and returns. Run it for real with
 //! `unshare -n bash -c 'ip link set lo up; cargo test --test ros_run'` (as `.ci/test` does).
@@ -26,8 +27,8 @@ use brule::ros::outputs::{latched_qos, publisher_qos};
 use brule::ros::robot::subscription_qos;
 use brule::ros::{RosConfig, RosNode, SensorReliability};
 use brule::runtime::{
-    DeadReckoning, FrameDetector, Launch, NoObserver, RosRun, RunOptions, RunSummary, fixed_plan,
-    goal_point, run_ros, start_covariance, start_pose,
+    DeadReckoning, FrameDetector, Launch, NoObserver, RosRun, RunOptions, RunSummary, RuntimeError,
+    fixed_plan, goal_point, run_launch, run_ros, start_covariance, start_pose,
 };
 use brule::sensors::{Clock, Frame, WallClock};
 use brule::types::{RangeBearing, Stamp};
@@ -115,7 +116,7 @@ impl FrameDetector for CountingDetector {
 }
 
 /// The state of the simulated base: odom-frame pose, every Twist received (with its time).
-#[derive(Default)]
+#[derive(Clone, Debug, Default)]
 struct Base {
     x: f64,
     y: f64,
@@ -223,23 +224,125 @@ async fn simulate_base(
     node
 }
 
-fn write_files(dir: &FsPath) {
+fn write_files(dir: &FsPath, domain: u16) {
+    let launch = LAUNCH.replace("domain_id: 217", &format!("domain_id: {domain}"));
     for (name, text) in [
         ("map.yaml", MAP),
         ("cam.yaml", CALIBRATION),
-        ("launch.yaml", LAUNCH),
+        ("launch.yaml", launch.as_str()),
     ] {
         std::fs::write(dir.join(name), text).expect("write test file");
     }
 }
 
+/// Runs `run` (a `brule run` of a launch whose `ros:` section is `ros`) against the simulated
+/// base; returns the summary, every Path the test node received and the base's end state.
+fn drive<F>(ros: &RosConfig, run: F) -> (RunSummary, Vec<Path>, Base)
+where
+    F: std::future::Future<Output = Result<RunSummary, RuntimeError>> + Send + 'static,
+{
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    let base: Arc<Mutex<Base>> = Arc::default();
+    let (summary, paths) = rt.block_on(async {
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "base_sim".into(),
+            ..ros.clone()
+        })
+        .expect("test node");
+        let path_sub = tester
+            .subscription::<Path>("/brule/plan", Path::type_name(), &latched_qos())
+            .expect("path subscription");
+        // Collected while the run lasts (samples of a writer that is gone are not kept).
+        let paths: Arc<Mutex<Vec<Path>>> = Arc::default();
+        let path_task = tokio::spawn({
+            let paths = paths.clone();
+            async move {
+                while let Ok((p, _)) = path_sub.async_take().await {
+                    paths.lock().expect("paths").push(p);
+                }
+            }
+        });
+        let (done_tx, done_rx) = watch::channel(false);
+        let sim = tokio::spawn(simulate_base(tester, base.clone(), done_rx));
+        let summary = tokio::time::timeout(Duration::from_secs(30), run)
+            .await
+            .expect("the run ends within 30 s")
+            .unwrap_or_else(|e| panic!("{e}"));
+        // Let the final stop arrive before the base stops listening.
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let _ = done_tx.send(true);
+        let _node = sim.await.expect("base task");
+        path_task.abort();
+        let paths = paths.lock().expect("paths").clone();
+        (summary, paths)
+    });
+    println!("{summary}");
+    for e in &summary.events {
+        println!("  {:?}: {}", e.kind, e.message);
+    }
+    let base = std::mem::take(&mut *base.lock().expect("base"));
+    (summary, paths, base)
+}
+
+/// What every run must show: the goal reached by the simulated base, driven only by the
+/// Twists it received (within the limits, ending with a stop), the plan received as a
+/// `nav_msgs/Path` in the map frame, frames received, the ROS input counts reported.
+fn check_run(
+    summary: &RunSummary,
+    paths: &[Path],
+    b: &Base,
+    goal: Point2<f64>,
+    plan_waypoints: &[brule::geometry::Pose2],
+) {
+    assert!(summary.reached, "{summary}");
+    let true_err = ((b.x - goal.x).powi(2) + (b.y - goal.y).powi(2)).sqrt();
+    assert!(true_err < 0.15, "base at ({}, {}), goal {goal}", b.x, b.y);
+    assert!(b.twists.len() > 20, "{} twists", b.twists.len());
+    let max_v = b.twists.iter().map(|t| t.1).fold(f64::MIN, f64::max);
+    let min_v = b.twists.iter().map(|t| t.1).fold(f64::MAX, f64::min);
+    assert!(max_v > 0.3 && max_v <= 0.6 + 1e-9, "max linear {max_v}");
+    assert!(
+        min_v >= 0.0,
+        "reversed at {min_v} m/s (max_reverse_mps is 0)"
+    );
+    let last = b.twists.last().expect("a twist");
+    assert_eq!((last.1, last.2), (0.0, 0.0), "the last command is a stop");
+
+    let path = paths.last().expect("a Path was received");
+    assert_eq!(path.header.frame_id, "map");
+    assert_eq!(path.poses.len(), plan_waypoints.len());
+    for (got, want) in path.poses.iter().zip(plan_waypoints) {
+        let got = pose2_from_pose(&got.pose).expect("a valid pose");
+        assert!(
+            (got.translation.vector - want.translation.vector).norm() < 1e-9
+                && (heading(&got) - heading(want)).abs() < 1e-9,
+            "{got} vs {want}"
+        );
+    }
+    let received: u64 = summary.counts.frames_received.iter().sum();
+    assert!(received >= 5, "{received} frames");
+    assert_eq!(summary.counts.detector_errors, 0, "{summary}");
+    assert_eq!(summary.counts.sink_errors, 0, "{summary}");
+    assert!(
+        summary
+            .events
+            .iter()
+            .any(|e| e.message.starts_with("ROS inputs: odometry")),
+        "the ROS input counts are reported"
+    );
+}
+
 #[test]
-fn brule_run_on_a_ros_robot_reaches_the_goal_over_loopback() {
-    if !in_private_netns("brule_run_on_a_ros_robot_reaches_the_goal_over_loopback") {
+fn run_ros_with_injected_parts_reaches_the_goal_over_loopback() {
+    if !in_private_netns("run_ros_with_injected_parts_reaches_the_goal_over_loopback") {
         return;
     }
     let dir = tempfile::tempdir().expect("tempdir");
-    write_files(dir.path());
+    write_files(dir.path(), DOMAIN);
     let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
     let ros = launch.config.ros.clone().expect("ros section");
     assert_eq!(ros.domain_id, Some(DOMAIN));
@@ -262,103 +365,50 @@ fn brule_run_on_a_ros_robot_reaches_the_goal_over_loopback() {
         launch,
         map,
     };
-
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("tokio runtime");
-    let base: Arc<Mutex<Base>> = Arc::default();
-    let (summary, paths): (RunSummary, Vec<Path>) = rt.block_on(async {
-        let mut tester = RosNode::new(&RosConfig {
-            node_name: "base_sim".into(),
-            ..ros.clone()
-        })
-        .expect("test node");
-        let path_sub = tester
-            .subscription::<Path>("/brule/plan", Path::type_name(), &latched_qos())
-            .expect("path subscription");
-        // Collected while the run lasts (samples of a writer that is gone are not kept).
-        let paths: Arc<Mutex<Vec<Path>>> = Arc::default();
-        let path_task = tokio::spawn({
-            let paths = paths.clone();
-            async move {
-                while let Ok((p, _)) = path_sub.async_take().await {
-                    paths.lock().expect("paths").push(p);
-                }
-            }
-        });
-        let (done_tx, done_rx) = watch::channel(false);
-        let sim = tokio::spawn(simulate_base(tester, base.clone(), done_rx));
-        let (_cancel_tx, cancel_rx) = watch::channel(false);
-        let summary = tokio::time::timeout(Duration::from_secs(30), run_ros(run, cancel_rx))
-            .await
-            .expect("the run ends within 30 s")
-            .unwrap_or_else(|e| panic!("{e}"));
-        // Let the final stop arrive before the base stops listening.
-        tokio::time::sleep(Duration::from_millis(300)).await;
-        let _ = done_tx.send(true);
-        let _node = sim.await.expect("base task");
-        path_task.abort();
-        let paths = paths.lock().expect("paths").clone();
-        (summary, paths)
-    });
-    println!("{summary}");
-    for e in &summary.events {
-        println!("  {:?}: {}", e.kind, e.message);
-    }
-    assert!(summary.reached, "{summary}");
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let (summary, paths, base) = drive(&ros, run_ros(run, cancel_rx));
+    check_run(&summary, &paths, &base, goal, &plan.map_from_waypoints);
     assert_eq!(summary.nodes_reached, vec![0, 1, 3], "{summary}");
-
-    // The simulated base really got there, driven only by the Twists it received.
-    let b = base.lock().expect("base");
-    let true_err = ((b.x - goal.x).powi(2) + (b.y - goal.y).powi(2)).sqrt();
-    assert!(true_err < 0.15, "base at ({}, {}), goal {goal}", b.x, b.y);
-    assert!(b.twists.len() > 20, "{} twists", b.twists.len());
-    let max_v = b.twists.iter().map(|t| t.1).fold(f64::MIN, f64::max);
-    let min_v = b.twists.iter().map(|t| t.1).fold(f64::MAX, f64::min);
-    assert!(max_v > 0.3 && max_v <= 0.6 + 1e-9, "max linear {max_v}");
-    assert!(
-        min_v >= 0.0,
-        "reversed at {min_v} m/s (max_reverse_mps is 0)"
-    );
-    let last = b.twists.last().expect("a twist");
-    assert_eq!((last.1, last.2), (0.0, 0.0), "the last command is a stop");
-
-    // The plan came back as a nav_msgs/Path in the map frame, one pose per plan node.
-    let path = paths.last().expect("a Path was received");
-    assert_eq!(path.header.frame_id, "map");
-    assert_eq!(path.poses.len(), plan.map_from_waypoints.len());
-    for (got, want) in path.poses.iter().zip(&plan.map_from_waypoints) {
-        let got = pose2_from_pose(&got.pose).expect("a valid pose");
-        assert!(
-            (got.translation.vector - want.translation.vector).norm() < 1e-9
-                && (heading(&got) - heading(want)).abs() < 1e-9,
-            "{got} vs {want}"
-        );
-    }
-
     // Every accepted frame went through the detector, at the camera's size.
     let f = frames.lock().expect("frames");
     let received: u64 = summary.counts.frames_received.iter().sum();
-    assert!(received >= 5, "{received} frames");
     assert!(!f.is_empty() && f.iter().all(|&(w, h, _)| (w, h) == (W, H)));
     assert!(f.len() as u64 <= received);
-    assert_eq!(summary.counts.sink_errors, 0, "{summary}");
-    assert!(
-        summary
-            .events
-            .iter()
-            .any(|e| e.message.starts_with("ROS inputs: odometry")),
-        "the ROS input counts are reported"
+}
+
+#[test]
+fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
+    if !in_private_netns("brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback")
+    {
+        return;
+    }
+    // What `brule run launch.yaml` does: the planner, the apriltag detectors, dead reckoning.
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_files(dir.path(), DOMAIN + 1);
+    let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
+    let ros = launch.config.ros.clone().expect("ros section");
+    let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
+    let goal = goal_point(&launch, &map).expect("goal");
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let (summary, paths, base) = drive(
+        &ros,
+        run_launch(launch, RunOptions::default(), cancel_rx, false),
     );
+    // The Path is the plan the planner made: start, its roadmap nodes, goal.
+    let n = map.roadmap().len();
+    let ids = &summary.plan_nodes;
+    assert!(ids.len() >= 2 && ids.first() == Some(&n) && ids.last() == Some(&(n + 1)));
+    let inner: Vec<usize> = ids.iter().copied().filter(|&i| i < n).collect();
+    assert_eq!(inner.len() + 2, ids.len(), "{ids:?}");
+    let want = fixed_plan(&map, &inner, Point2::new(0.0, 0.0), goal).expect("plan");
+    check_run(&summary, &paths, &base, goal, &want.map_from_waypoints);
 }
 
 #[test]
 fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
     // No DDS participant is opened: the run is refused before connecting.
     let dir = tempfile::tempdir().expect("tempdir");
-    write_files(dir.path());
+    write_files(dir.path(), DOMAIN);
     let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
     let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
     let start = start_pose(&launch, &map).expect("start");

@@ -20,6 +20,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use futures::future::BoxFuture;
 use tokio::sync::watch;
 
+use super::config::DetectorKind;
 use super::{
     FrameDetector, Launch, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver, RunOptions,
     RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params, run_pipeline, summarise,
@@ -194,14 +195,24 @@ pub fn camera_models(launch: &Launch) -> Result<Vec<Option<(PathBuf, CameraModel
     Ok(out)
 }
 
-/// The detectors `brule run` builds for a ROS launch (one per camera, from its calibration).
+/// The detectors `brule run` builds for a ROS launch: one libapriltag detector per camera,
+/// from its calibration ([`super::detectors::apriltag_detector`]).
 pub fn launch_detectors(launch: &Launch) -> Result<Vec<Box<dyn FrameDetector>>, RuntimeError> {
-    Err(RuntimeError::Unsupported(format!(
-        "{}: the apriltag frame detector is not wired into `brule run` in this build \
-         ({} camera(s) configured)",
-        launch.file.display(),
-        launch.config.cameras.len()
-    )))
+    if launch.config.detection.kind != DetectorKind::Apriltag {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "detection.kind",
+            "a ROS robot needs the apriltag detector",
+        )
+        .into());
+    }
+    (0..launch.config.cameras.len())
+        .map(|i| {
+            super::detectors::apriltag_detector(launch, i)
+                .map(|d| Box::new(d) as Box<dyn FrameDetector>)
+                .map_err(RuntimeError::from)
+        })
+        .collect()
 }
 
 /// The ROS-level counts of a run, as one line.
@@ -354,6 +365,22 @@ mod tests {
             k: [fx, 0.0, cx, 0.0, fy, cy, 0.0, 0.0, 1.0],
             ..CameraInfo::default()
         }
+    }
+
+    #[test]
+    fn spot_xavier_gets_one_apriltag_detector_per_camera() {
+        let file = std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/launch-configs/spot-xavier.yaml"
+        ));
+        let launch = Launch::load(file).unwrap_or_else(|e| panic!("{e}"));
+        let d = launch_detectors(&launch).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(d.len(), 5);
+        // A blank frame of Spot's size: the detector runs and finds nothing.
+        let mut d = d;
+        let blank = Frame::mono8(Stamp::default(), 0, 640, 480, 640, vec![128; 640 * 480]).unwrap();
+        let first = d.first_mut().expect("a detector");
+        assert_eq!(first.detect(&blank), Ok(Vec::new()));
     }
 
     #[test]
