@@ -435,3 +435,84 @@ fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
         .to_string();
     assert!(e.contains("real time"), "{e}");
 }
+
+#[test]
+fn frames_not_fitting_the_calibration_file_are_refused_and_counted() {
+    if !in_private_netns("frames_not_fitting_the_calibration_file_are_refused_and_counted") {
+        return;
+    }
+    use brule::runtime::ros_run::{CalibratedCamera, camera_models};
+    use brule::sensors::Camera;
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_files(dir.path(), DOMAIN + 2);
+    let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
+    let ros = launch.config.ros.clone().expect("ros section");
+    let model = camera_models(&launch)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .into_iter()
+        .next()
+        .flatten();
+    assert!(model.is_some());
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    rt.block_on(async {
+        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        let robot = brule::ros::connect(&ros, clock.clone()).expect("robot node");
+        let cam = robot.cameras.into_iter().next().expect("one camera");
+        let mut cam = CalibratedCamera::new(cam, model);
+        let refused = cam.refused();
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "camera_sim".into(),
+            ..ros.clone()
+        })
+        .expect("test node");
+        let pq = publisher_qos(10);
+        let image_pub = tester
+            .publisher::<Image>("/sim/cam/image", Image::type_name(), &pq)
+            .expect("image publisher");
+        let info_pub = tester
+            .publisher::<CameraInfo>("/sim/cam/camera_info", CameraInfo::type_name(), &pq)
+            .expect("camera info publisher");
+        // First a driver whose camera_info says fx = 60 (the file: 50), then the right one.
+        let (good_tx, good_rx) = watch::channel(false);
+        let publisher = tokio::spawn(async move {
+            let mut k = 0u32;
+            loop {
+                let (img, mut info) = image(clock.now(), k);
+                if !*good_rx.borrow() {
+                    info.k[0] = 60.0;
+                    info.p[0] = 60.0;
+                }
+                let _ = info_pub.publish(info);
+                let _ = image_pub.publish(img);
+                k += 1;
+                tokio::time::sleep(Duration::from_millis(30)).await;
+            }
+        });
+        let checks = async {
+            while refused.load(std::sync::atomic::Ordering::Relaxed) < 3 {
+                assert!(
+                    cam.next_frame().await.expect("camera").is_none(),
+                    "a frame passed with the wrong intrinsics"
+                );
+            }
+            let _ = good_tx.send(true);
+            loop {
+                if let Some(f) = cam.next_frame().await.expect("camera") {
+                    break f;
+                }
+            }
+        };
+        let frame = tokio::time::timeout(Duration::from_secs(20), checks)
+            .await
+            .expect("frames within 20 s");
+        publisher.abort();
+        assert_eq!((frame.width(), frame.height()), (W, H));
+        let c = cam.counters().snapshot();
+        let r = refused.load(std::sync::atomic::Ordering::Relaxed);
+        assert!(r >= 3 && c.accepted > r, "{c:?}, {r} refused");
+    });
+}
