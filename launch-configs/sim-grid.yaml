@@ -44,6 +44,7 @@ estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
   publish_rate_hz: 20               # estimate rate, Hz (default 20)
   spot_noise: false                 # Spot EKF noise preset (default false = simulation values)
+  gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
 execution:
   follower: regulated_pure_pursuit  # turn_then_drive | regulated_pure_pursuit (default turn_then_drive)

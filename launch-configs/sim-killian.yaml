@@ -87,6 +87,9 @@ estimation:
   # Use the Spot EKF noise preset (reference section 10) instead of the simulation values.
   # Default false.
   spot_noise: true
+  # Reject a detection whose innovation's squared Mahalanobis distance exceeds this (chi-square,
+  # 2 dof). null = no gate, as the authors' estimator. Default 13.82 (the 0.999 quantile).
+  gate_chi2_2dof: 13.82
 
 execution:
   # turn_then_drive (the reference's executor) or regulated_pure_pursuit (Nav2 RPP).

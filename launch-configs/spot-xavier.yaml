@@ -69,6 +69,7 @@ estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
   publish_rate_hz: 20               # estimate publication rate, Hz (default 20)
   spot_noise: true                  # the Spot EKF noise preset, reference section 10 (default false)
+  gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
 execution:
   follower: turn_then_drive         # turn_then_drive (the reference's) | regulated_pure_pursuit (default turn_then_drive)

@@ -66,6 +66,10 @@ pub struct TrialSpec {
     pub analysis: AnalysisOptions,
     /// Show progress bars.
     pub progress: bool,
+    /// Multiplies the simulated odometry drift (every `sim.physics.odometry` noise) while the
+    /// estimator keeps its configured model: a robot whose odometry is worse than its
+    /// estimator believes. 1 = the launch as written.
+    pub odometry_drift_scale: f64,
 }
 
 /// Errors that stop a trial.
@@ -186,6 +190,22 @@ pub async fn run_trial(
             launch.file.display()
         )));
     }
+    if !(spec.odometry_drift_scale.is_finite() && spec.odometry_drift_scale >= 0.0) {
+        return Err(TrialError::Invalid(format!(
+            "the odometry drift scale must be a finite number >= 0, got {}",
+            spec.odometry_drift_scale
+        )));
+    }
+    let mut launch = launch.clone();
+    if let Some(sim) = launch.config.sim.as_mut() {
+        let o = &mut sim.physics.odometry;
+        let k = spec.odometry_drift_scale;
+        o.along_track_noise_m_per_sqrt_m *= k;
+        o.cross_track_noise_m_per_sqrt_m *= k;
+        o.heading_noise_rad_per_sqrt_m *= k;
+        o.heading_noise_rad_per_sqrt_s *= k;
+    }
+    let launch = &launch;
     let map = Map::load(&launch.config.map).map_err(RuntimeError::from)?;
     let configs = configurations(&map, spec.runs, spec.seed);
     let logs_dir = spec.out.join("logs");
@@ -321,6 +341,7 @@ mod tests {
             out: out.to_path_buf(),
             analysis: AnalysisOptions::default(),
             progress: false,
+            odometry_drift_scale: 1.0,
         };
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)

@@ -36,6 +36,10 @@ pub struct Args {
     /// Use the Rauch-Tung-Striebel smoothed re-estimate as the reference.
     #[arg(long)]
     pub smooth: bool,
+    /// Multiply the simulated odometry drift by this (the estimator's noise model is left as
+    /// configured): how the result depends on odometry worse than the estimator assumes.
+    #[arg(long, default_value_t = 1.0)]
+    pub odometry_drift_scale: f64,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ..AnalysisOptions::default()
         },
         progress: !args.quiet,
+        odometry_drift_scale: args.odometry_drift_scale,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -246,6 +246,9 @@ pub struct EstimationSection {
     pub publish_rate_hz: f64,
     /// Use the Spot noise preset instead of the simulation defaults.
     pub spot_noise: bool,
+    /// Mahalanobis gate on each detection's innovation (chi-square, 2 dof); `None` disables
+    /// it, as in the authors' estimator. Default: the 0.999 quantile, 13.82.
+    pub gate_chi2_2dof: Option<f64>,
 }
 
 impl Default for EstimationSection {
@@ -254,6 +257,7 @@ impl Default for EstimationSection {
             masked_ids: Vec::new(),
             publish_rate_hz: 20.0,
             spot_noise: false,
+            gate_chi2_2dof: Some(crate::estimation::config::CHI2_2DOF_0999),
         }
     }
 }
@@ -506,6 +510,9 @@ impl Launch {
             "estimation.publish_rate_hz",
             config.estimation.publish_rate_hz,
         )?;
+        if let Some(g) = config.estimation.gate_chi2_2dof {
+            require_positive(file, "estimation.gate_chi2_2dof", g)?;
+        }
         config.execution.validate(file, "execution")?;
         match (robot_kind, &config.sim) {
             (RobotKind::Sim, None) => {

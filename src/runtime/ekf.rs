@@ -29,17 +29,20 @@ use crate::types::{RangeBearing, Stamp};
 pub const DEFAULT_LANDMARK_STD_M: f64 = 1e-3;
 
 /// The estimator configuration of a launch: the Spot noise preset (reference section 10) when
-/// `estimation.spot_noise`, else the simulation defaults, with one reorder lane per camera.
+/// `estimation.spot_noise`, else the simulation defaults, with one reorder lane per camera and
+/// the launch's innovation gate.
 pub fn estimator_config(launch: &Launch) -> EstimatorConfig {
     let base = if launch.config.estimation.spot_noise {
         EstimatorConfig::spot()
     } else {
         EstimatorConfig::default()
     };
-    EstimatorConfig {
+    let mut config = EstimatorConfig {
         num_cameras: launch.config.cameras.len(),
         ..base
-    }
+    };
+    config.ekf.gate_chi2_2dof = launch.config.estimation.gate_chi2_2dof;
+    config
 }
 
 /// The estimator's prior: the map's landmarks (with their mapped std, or
