@@ -34,7 +34,9 @@ pub struct DetectorConfig {
     pub blur_sigma_px: f64,
     /// Refine quad edges on the full-resolution image (recommended with decimation).
     pub refine_edges: bool,
-    /// Worker threads inside libapriltag (1..=64).
+    /// Worker threads inside libapriltag (1..=64). Above 1, libapriltag 3.3's worker pool
+    /// has a known data race that can crash (see the `ffi` module doc): prefer 1 thread per
+    /// detector and one detector per camera.
     pub threads: u32,
     /// Max corrected bits, 0..=[`FamilyKind::max_safe_hamming`].
     pub max_hamming: u32,

@@ -15,8 +15,28 @@
 //! - `apriltag_to_image` returns an `image_u8_t` freed by `image_u8_destroy` (libapriltag-utils).
 //! - Debian's build crashes on images of 4x4 pixels or less and on 1-pixel-tall images, so
 //!   [`ImageView`] rejects those before we get here.
+//!
+//! Threads. Every object here is owned by one Rust value and used through `&mut self`, so no
+//! libapriltag object is ever touched by two threads at once; different detectors share nothing
+//! (each creates its own family, whose tables are `calloc`ed by `tagXXX_create` and freed by
+//! `tagXXX_destroy`, and its own worker pool). libapriltag 3.3 keeps no global state in these
+//! calls. Two hazards remain, both inside the library:
+//! - Object life cycles (family and detector create/destroy, adding a family, which builds the
+//!   decode table) are serialised by one process-wide lock, [`LIFECYCLE`]. 3.3 does not need it
+//!   (nothing shared, see above); it costs one uncontended lock per detector built, never per
+//!   frame, and keeps these calls safe with builds that do share state there (the decode-table
+//!   allocation is also the one place that can fail under memory pressure, and doing one at a
+//!   time bounds the peak when several cameras start together).
+//! - With `nthreads > 1`, libapriltag 3.3's worker pool has a data race: `workerpool_add_task`
+//!   appends to the task array without the pool's mutex, so a worker that wakes early (a thread
+//!   just started by the pool's creation on the first detection, or a spurious wake-up) can hold
+//!   a pointer into the array while it is reallocated, and crash (fixed upstream after 3.3 by
+//!   AprilRobotics/apriltag#339). No lock of ours can prevent it: the race is between the
+//!   library's own threads. Hence `threads: 1` is the default everywhere, and brule runs one
+//!   single-threaded detector per camera in parallel instead.
 
 use std::ptr::NonNull;
+use std::sync::{Mutex, MutexGuard};
 
 use super::family::{FamilyKind, FamilyLayout};
 use super::image::ImageView;
@@ -31,6 +51,15 @@ use super::image::ImageView;
 )]
 mod sys {
     include!(concat!(env!("OUT_DIR"), "/apriltag_bindings.rs"));
+}
+
+/// Serialises libapriltag object life cycles (see the module doc).
+static LIFECYCLE: Mutex<()> = Mutex::new(());
+
+/// Holds [`LIFECYCLE`] (a panic while holding it poisons nothing we rely on: the guarded data
+/// is `()`).
+fn lifecycle() -> MutexGuard<'static, ()> {
+    LIFECYCLE.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// An error reported by the C library (rather than by our own validation).
@@ -69,6 +98,7 @@ struct RawFamily {
 
 impl RawFamily {
     fn create(kind: FamilyKind) -> Result<Self, FfiError> {
+        let _lock = lifecycle();
         // SAFETY: the `tagXXX_create` functions take no arguments and return either NULL or a
         // freshly allocated, fully initialised family that nobody else references.
         let ptr = unsafe {
@@ -119,6 +149,7 @@ impl RawFamily {
 
 impl Drop for RawFamily {
     fn drop(&mut self) {
+        let _lock = lifecycle();
         // SAFETY: `ptr` came from the matching `tagXXX_create` and is freed exactly once, here.
         // Every detector holding it is destroyed first (RawDetector drops its detector before
         // its families; stand-alone families are never added to a detector).
@@ -160,18 +191,32 @@ pub fn library_tag_image(kind: FamilyKind, id: u32) -> Result<Option<Vec<u8>>, F
     };
     // SAFETY: `im` is a valid image_u8 from the library: `buf` holds `height * stride` bytes
     // with `stride >= width`; we read `width` bytes of each row, then free it exactly once.
+    // Sizes are checked (non-negative, stride >= width >= 1) before any read, so a malformed
+    // image is an error, not a panic; the image is freed on every path.
     let pixels = unsafe {
         let r = im.as_ref();
-        let (w, h, s) = (r.width as usize, r.height as usize, r.stride as usize);
-        let buf = std::slice::from_raw_parts(r.buf, h * s);
-        let mut out = Vec::with_capacity(w * h);
-        for row in buf.chunks_exact(s).take(h) {
-            out.extend_from_slice(&row[..w]);
-        }
+        let dims = (
+            usize::try_from(r.width),
+            usize::try_from(r.height),
+            usize::try_from(r.stride),
+        );
+        let out = match dims {
+            (Ok(w), Ok(h), Ok(s)) if w >= 1 && s >= w && !r.buf.is_null() => {
+                let buf = std::slice::from_raw_parts(r.buf, h * s);
+                let mut out = Vec::with_capacity(w * h);
+                for row in buf.chunks_exact(s).take(h) {
+                    out.extend(row.iter().take(w));
+                }
+                Ok(out)
+            }
+            _ => Err(FfiError::Malformed {
+                what: "tag image size",
+            }),
+        };
         sys::image_u8_destroy(im.as_ptr());
         out
     };
-    Ok(Some(pixels))
+    Ok(Some(pixels?))
 }
 
 /// Detector parameters as libapriltag sees them (validated by the caller).
@@ -204,8 +249,10 @@ unsafe impl Send for RawDetector {}
 
 impl RawDetector {
     pub fn new(params: RawParams) -> Result<Self, FfiError> {
+        let lock = lifecycle();
         // SAFETY: no preconditions; returns NULL or a new detector with default parameters.
         let td = unsafe { sys::apriltag_detector_create() };
+        drop(lock);
         let td = NonNull::new(td).ok_or(FfiError::Allocation { what: "a detector" })?;
         let mut det = RawDetector {
             td,
@@ -239,6 +286,7 @@ impl RawDetector {
             family: kind.name(),
             bits,
         })?;
+        let lock = lifecycle();
         // SAFETY: `td` and `fam` are live; `fam` is new, so its `impl` is NULL as the function
         // asserts. The detector keeps the pointer in its family list; `fam` is then stored in
         // `self.families`, which is dropped only after `td` is destroyed.
@@ -246,6 +294,7 @@ impl RawDetector {
             sys::apriltag_detector_add_family_bits(self.td.as_ptr(), fam.ptr.as_ptr(), bits_c);
             !fam.ptr.as_ref().impl_.is_null()
         };
+        drop(lock);
         self.families.push(fam);
         if ok {
             Ok(())
@@ -341,8 +390,11 @@ impl RawDetector {
 
 impl Drop for RawDetector {
     fn drop(&mut self) {
+        let lock = lifecycle();
         // SAFETY: `td` came from `apriltag_detector_create` and is destroyed exactly once, here,
-        // before the families it references (dropped after this body runs, as fields).
+        // before the families it references (dropped after this body runs, as fields; each
+        // takes the lock itself, after this guard is gone).
         unsafe { sys::apriltag_detector_destroy(self.td.as_ptr()) };
+        drop(lock);
     }
 }

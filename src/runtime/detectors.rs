@@ -45,6 +45,10 @@ use crate::types::{RangeBearing, Stamp};
 /// Height of the camera of a single calibration when the launch has no `sim:` section, m.
 const DEFAULT_CAMERA_HEIGHT_M: f64 = 0.5;
 
+/// The largest image a simulated camera renders, pixels (2048 x 2048): the renderer keeps
+/// about 40 bytes of scratch per pixel.
+pub const MAX_RENDER_PIXELS: u64 = 2048 * 2048;
+
 /// Renders the present tags of the simulated world into the frames of one camera.
 pub struct CameraRenderer {
     camera: RigCamera,
@@ -345,7 +349,21 @@ pub fn rig_camera(launch: &Launch, index: usize) -> Result<CameraRig, ConfigErro
 /// The apriltag detector of camera `index` of a launch.
 pub fn apriltag_detector(launch: &Launch, index: usize) -> Result<AprilTagDetector, ConfigError> {
     let rig = rig_camera(launch, index)?;
-    let observer = TagObserver::new(detector_config(launch)?, rig).map_err(|e| {
+    let config = detector_config(launch)?;
+    let min_side = config.min_image_side_px();
+    if let Some(c) = rig.cameras.first()
+        && ((c.model.width as usize) < min_side || (c.model.height as usize) < min_side)
+    {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            format!("cameras[{index}].calibration"),
+            format!(
+                "a {}x{} image is too small for the detector (at least {min_side} px a side at decimate {})",
+                c.model.width, c.model.height, config.decimate
+            ),
+        ));
+    }
+    let observer = TagObserver::new(config, rig).map_err(|e| {
         ConfigError::invalid(&launch.file, "detection", format!("libapriltag: {e}"))
     })?;
     Ok(AprilTagDetector::new(
@@ -373,7 +391,7 @@ pub fn camera_perception(
     family: Arc<FamilyLayout>,
 ) -> Result<(CameraRenderer, AprilTagDetector), ConfigError> {
     let detector = apriltag_detector(launch, index)?;
-    let camera = detector
+    let camera: RigCamera = detector
         .observer
         .rig()
         .cameras
@@ -386,6 +404,19 @@ pub fn camera_perception(
                 "no camera",
             )
         })?;
+    let (w, h) = (
+        u64::from(camera.model.width),
+        u64::from(camera.model.height),
+    );
+    if w * h > MAX_RENDER_PIXELS {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            format!("cameras[{index}].calibration"),
+            format!(
+                "a {w}x{h} image is too large for the simulated camera (at most {MAX_RENDER_PIXELS} pixels)"
+            ),
+        ));
+    }
     let renderer = CameraRenderer::new(camera, family, sim_render_options());
     Ok((renderer, detector))
 }

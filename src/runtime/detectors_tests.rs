@@ -195,6 +195,20 @@ fn config_errors_name_the_key() {
         e.contains("cameras[2].calibration") && e.contains("nose"),
         "{e}"
     );
+    // Image sizes the detector or the renderer cannot take.
+    let dir = tempfile::tempdir().unwrap();
+    for (w, h) in [(8, 240), (4096, 4096)] {
+        let model = CameraModel::pinhole("c", w, h, 200.0, 200.0, 8.0, 8.0).unwrap();
+        let p = dir.path().join(format!("c{w}.yaml"));
+        write_ros_calibration(&model, &p).unwrap();
+        let mut launch = apriltag_launch();
+        launch.config.cameras[0].calibration = Some(p);
+        let e = sim_perception(&launch, &world).err().unwrap().to_string();
+        assert!(
+            e.contains("cameras[0].calibration") && e.contains(&format!("{w}x{h}")),
+            "{e}"
+        );
+    }
     // Unknown family, and a map tag the family lacks.
     let mut launch = apriltag_launch();
     launch.config.detection.family = "tag36h10".into();

@@ -405,7 +405,8 @@ impl SimRobot {
             100.0
         };
         let dt = 1.0 / rate;
-        let dt_ns = (dt * 1e9).round() as i64;
+        // At least 1 ns, so that simulated time always advances.
+        let dt_ns = ((dt * 1e9).round() as i64).max(1);
         let odom_period_ns = period_ns(self.params.odometry_rate_hz);
         let cam_periods: Vec<i64> = self.cameras.iter().map(|c| period_ns(c.rate_hz)).collect();
         // Spread the cameras over their period so frames do not all land on one step.
@@ -413,7 +414,10 @@ impl SimRobot {
         let mut next_cam: Vec<i64> = cam_periods
             .iter()
             .enumerate()
-            .map(|(i, p)| p * i as i64 / n_cam)
+            .map(|(i, p)| {
+                // In i128: a period near i64::MAX (a rate near zero) times i cannot overflow.
+                i64::try_from(i128::from(*p) * i as i128 / i128::from(n_cam)).unwrap_or(i64::MAX)
+            })
             .collect();
         let mut next_odom: i64 = 0;
         let mut motion_ns: i64 = 0;
@@ -431,22 +435,23 @@ impl SimRobot {
                 break;
             }
             let now = Stamp {
-                nanos: motion_ns + offset_ns,
+                nanos: motion_ns.saturating_add(offset_ns),
             };
             let motion_s = motion_ns as f64 * 1e-9;
             if motion_ns >= next_odom {
                 self.publish_odometry(now, motion_s, twist);
-                next_odom += odom_period_ns;
+                next_odom = next_odom.saturating_add(odom_period_ns);
             }
             for i in 0..next_cam.len() {
                 if motion_ns >= next_cam[i] {
                     self.publish_frame(i, now, motion_s);
-                    next_cam[i] += cam_periods[i];
+                    next_cam[i] = next_cam[i].saturating_add(cam_periods[i]);
                 }
             }
             clock.fire_due();
             if realtime {
-                let deadline = wall0 + Duration::from_nanos((motion_ns + dt_ns).max(0) as u64);
+                let deadline =
+                    wall0 + Duration::from_nanos(motion_ns.saturating_add(dt_ns).max(0) as u64);
                 tokio::select! {
                     _ = clock.wait_idle() => {}
                     _ = tokio::time::sleep_until(deadline) => {}
@@ -480,7 +485,7 @@ impl SimRobot {
             let odom_noise = self.params.odometry;
             self.odom.step(&odom_noise, &inc, dt, &mut self.rng);
             let before_s = motion_s;
-            motion_ns += dt_ns;
+            motion_ns = motion_ns.saturating_add(dt_ns);
             let after_s = motion_ns as f64 * 1e-9;
             let mut backwards = false;
             for f in &self.params.faults {
@@ -489,12 +494,13 @@ impl SimRobot {
                     && at_s <= after_s
                 {
                     tracing::warn!("sim: injected clock jump of {jump_s} s at {at_s} s");
-                    offset_ns += (jump_s * 1e9).round() as i64;
+                    // Saturating: a finite but huge jump (1e300 s) pins the clock, no overflow.
+                    offset_ns = offset_ns.saturating_add((jump_s * 1e9).round() as i64);
                     backwards |= jump_s < 0.0;
                 }
             }
             let t = Stamp {
-                nanos: motion_ns + offset_ns,
+                nanos: motion_ns.saturating_add(offset_ns),
             };
             if backwards {
                 clock.set_time(t);
@@ -690,5 +696,59 @@ mod tests {
                 .any(|r| r.sample.stamp > at(1.81) && r.sample.stamp < at(4.79))
         );
         assert!(odo.iter().any(|r| r.sample.stamp > at(4.8)));
+    }
+
+    /// Config values that pass validation (positive, finite) but are extreme: a camera rate
+    /// near zero (period near i64::MAX ns) on several cameras, a huge clock jump, a physics
+    /// rate whose step rounds to 0 ns. The loop must neither overflow nor stall.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn extreme_rates_and_clock_jumps_neither_overflow_nor_stall() {
+        let spec = |name: &str| SimCameraSpec {
+            name: name.into(),
+            rate_hz: 1e-15,
+            cone: cone(),
+        };
+        let params = SimParams {
+            physics_rate_hz: 1e12,
+            faults: vec![FaultSpec::ClockJump {
+                at_s: 1e-7,
+                jump_s: 1e300,
+            }],
+            max_duration_s: 1e-6,
+            ..Default::default()
+        };
+        let p = SimRobot::build(
+            params,
+            SimWorld::default(),
+            vec![spec("a"), spec("b"), spec("c"), spec("d"), spec("e")],
+            Box::new(BlankRenderer),
+            pose(0.0, 0.0, 0.0),
+            Stamp::default(),
+            1,
+        );
+        let (_stop_tx, stop_rx) = watch::channel(false);
+        // Nobody reads the cameras: their frames are dropped at the source.
+        drop(p.cameras);
+        let mut odo = p.odometry;
+        let drain = tokio::spawn(async move {
+            let mut n = 0u64;
+            while let Ok(Some(_)) = odo.next_reading().await {
+                n += 1;
+            }
+            n
+        });
+        let truth = p.robot.run(false, stop_rx).await;
+        assert!(truth.timed_out);
+        assert_eq!(truth.stalls, 0);
+        // 1 us of motion at 1 ns steps: it advanced to the end.
+        assert!(truth.motion_time_s > 1e-6, "{}", truth.motion_time_s);
+        // Only camera 0 is due before its (astronomical) period: one frame, at t = 0.
+        assert_eq!(
+            truth.frames_published.iter().sum::<u64>()
+                + truth.frames_dropped_at_source.iter().sum::<u64>(),
+            1
+        );
+        assert_eq!(truth.stamp.nanos, i64::MAX);
+        drain.abort();
     }
 }
