@@ -109,3 +109,4 @@ run:
   seed: 0                           # simulation seed (default 0; --seed)
   log: null                         # MCAP run log path (default null; --log)
   progress_interval_s: 20           # progress line interval, s (default 5)
+  log_images: false                 # also log raw camera frames (large; default false)

@@ -233,3 +233,6 @@ run:
   log: null
   # Progress line interval, s of run time. Default 5.
   progress_interval_s: 10
+  # Also log every raw camera frame in the run log (large; the analysis does not need them).
+  # Default false.
+  log_images: false

@@ -137,3 +137,4 @@ run:
   seed: 0                           # unused on a real robot (default 0)
   log: null                         # MCAP run log path (default null; --log)
   progress_interval_s: 5            # progress line interval, s (default 5)
+  log_images: false                 # also log raw camera frames (large; default false)

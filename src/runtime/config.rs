@@ -324,6 +324,9 @@ pub struct RunSection {
     pub log: Option<PathBuf>,
     /// Print a progress line at most this often, s of run time.
     pub progress_interval_s: f64,
+    /// Also log every raw camera frame (`sensor_msgs/Image`, mono8). Large; the analysis
+    /// does not need them.
+    pub log_images: bool,
 }
 
 impl Default for RunSection {
@@ -333,6 +336,7 @@ impl Default for RunSection {
             seed: 0,
             log: None,
             progress_interval_s: 5.0,
+            log_images: false,
         }
     }
 }

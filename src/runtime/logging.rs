@@ -18,12 +18,13 @@ use crate::execution::watchdog::Staleness;
 use crate::geometry::Pose2;
 use crate::map::{GroupKind, Map};
 use crate::runlog::{
-    ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunMetadata, WatchdogRecord,
+    ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunLogOptions, RunMetadata,
+    WatchdogRecord,
 };
 use crate::runtime::pipeline::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::sim::TruthHandle;
 use crate::sensors::{
-    DetectionReport, EstimateReport, OdometryReading, PlanReport, VelocityCommand,
+    DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
 };
 use crate::types::Stamp;
 
@@ -151,9 +152,18 @@ pub struct SharedLog {
 }
 
 impl SharedLog {
-    /// Creates the file and writes the metadata.
-    pub fn create(path: &Path, metadata: &RunMetadata) -> Result<Self, RunLogError> {
-        let log = RunLog::create(path, metadata)?;
+    /// Creates the file and writes the metadata; `log_images` also keeps every raw frame
+    /// (large: off by default).
+    pub fn create(
+        path: &Path,
+        metadata: &RunMetadata,
+        log_images: bool,
+    ) -> Result<Self, RunLogError> {
+        let options = RunLogOptions {
+            log_images,
+            ..RunLogOptions::default()
+        };
+        let log = RunLog::create_with(path, metadata, options)?;
         Ok(Self {
             state: Arc::new(Mutex::new(LogState {
                 log: Some(log),
@@ -281,6 +291,9 @@ impl RunObserver for LogObserver {
             Ok(())
         });
     }
+    fn on_frame(&mut self, frame: &Frame) {
+        self.log.with(|l, _| l.log_image(frame).map(|_| ()));
+    }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
         self.log
             .with(|l, _| l.log_ground_truth(stamp, map_from_robot));
@@ -329,6 +342,9 @@ impl RunObserver for TruthTap {
     }
     fn on_command(&mut self, c: &VelocityCommand, s: ExecState) {
         self.inner.on_command(c, s);
+    }
+    fn on_frame(&mut self, frame: &Frame) {
+        self.inner.on_frame(frame);
     }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
         self.inner.on_ground_truth(stamp, map_from_robot);

@@ -415,10 +415,52 @@ pub async fn run_sim(
     let observer: Box<dyn RunObserver> = Box::new(logging::TruthTap::new(observer, truth.clone()));
     let (stop_tx, stop_rx) = watch::channel(false);
     let wall = std::time::Instant::now();
-    let sim_task = tokio::spawn(robot.run(realtime, stop_rx));
-    let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
+    // The pipeline stops on the operator's cancel, or when the simulation ends on its own
+    // (`max_duration_s`): a simulated clock that no longer advances would otherwise leave
+    // the executor waiting for its next tick forever.
+    let (run_cancel_tx, run_cancel_rx) = watch::channel(*cancel.borrow());
+    let forward = {
+        let tx = run_cancel_tx.clone();
+        let mut cancel = cancel;
+        tokio::spawn(async move {
+            while cancel.changed().await.is_ok() {
+                if *cancel.borrow() {
+                    let _ = tx.send(true);
+                    break;
+                }
+            }
+        })
+    };
+    let sim_task = tokio::spawn(async move {
+        let t = robot.run(realtime, stop_rx).await;
+        let _ = run_cancel_tx.send(true);
+        t
+    });
+    let mut outcome = run_pipeline(
+        io,
+        detectors,
+        estimator,
+        plan,
+        params,
+        run_cancel_rx,
+        observer,
+    )
+    .await;
     let _ = stop_tx.send(true);
+    forward.abort();
     let final_truth = sim_task.await.unwrap_or_else(|_| truth.get());
+    if final_truth.timed_out && outcome.state != ExecState::Succeeded {
+        outcome.state = ExecState::Aborted;
+        outcome.failure = Some(format!(
+            "the simulation reached its time limit (sim.physics.max_duration_s = {} s){}",
+            sim.physics.max_duration_s,
+            outcome
+                .failure
+                .as_ref()
+                .map(|f| format!("; {f}"))
+                .unwrap_or_default()
+        ));
+    }
     let wall_time_s = wall.elapsed().as_secs_f64();
     let true_err = (Point2::from(final_truth.world_from_robot.translation.vector) - goal).norm();
     let mut summary = summarise(
@@ -566,6 +608,9 @@ impl RunObserver for PrintObserver {
     }
     fn on_command(&mut self, c: &crate::sensors::VelocityCommand, s: ExecState) {
         self.inner.on_command(c, s);
+    }
+    fn on_frame(&mut self, frame: &Frame) {
+        self.inner.on_frame(frame);
     }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
         self.inner.on_ground_truth(stamp, map_from_robot);
@@ -725,33 +770,35 @@ pub async fn run_launch(
         .log
         .clone()
         .or_else(|| launch.config.run.log.clone());
-    let log =
-        match &log_path {
-            Some(path) => {
-                let run_id = options.run_id.clone().unwrap_or_else(|| {
-                    format!("{}-{}-seed{seed}", launch.config.name, planner.name())
-                });
-                let meta = logging::run_metadata(&logging::MetadataInputs {
-                    run_id: &run_id,
-                    planner: planner.name(),
-                    config_path: &launch.file,
-                    map: &map,
-                    present_ids: &present,
-                    masked_ids: &masked,
-                    seeds: &[
-                        ("simulation", seed),
-                        ("planner", launch.config.planner.seed),
-                    ],
-                    goal_xy_m: [goal.x, goal.y],
-                    estimator: &config,
-                    prior: &prior,
-                });
-                Some(logging::SharedLog::create(path, &meta).map_err(|e| {
-                    RuntimeError::Unsupported(format!("cannot start the run log: {e}"))
-                })?)
-            }
-            None => None,
-        };
+    let log = match &log_path {
+        Some(path) => {
+            let run_id = options
+                .run_id
+                .clone()
+                .unwrap_or_else(|| format!("{}-{}-seed{seed}", launch.config.name, planner.name()));
+            let meta = logging::run_metadata(&logging::MetadataInputs {
+                run_id: &run_id,
+                planner: planner.name(),
+                config_path: &launch.file,
+                map: &map,
+                present_ids: &present,
+                masked_ids: &masked,
+                seeds: &[
+                    ("simulation", seed),
+                    ("planner", launch.config.planner.seed),
+                ],
+                goal_xy_m: [goal.x, goal.y],
+                estimator: &config,
+                prior: &prior,
+            });
+            Some(
+                logging::SharedLog::create(path, &meta, launch.config.run.log_images).map_err(
+                    |e| RuntimeError::Unsupported(format!("cannot start the run log: {e}")),
+                )?,
+            )
+        }
+        None => None,
+    };
     let inner: Box<dyn RunObserver> = match &log {
         Some(l) => Box::new(l.observer()),
         None => Box::new(NoObserver),

@@ -48,6 +48,8 @@ pub trait RunObserver: Send {
     fn on_plan(&mut self, _plan: &PlanReport) {}
     /// A command sent to the robot, with the executor state it came from.
     fn on_command(&mut self, _command: &VelocityCommand, _state: ExecState) {}
+    /// A camera frame as received, before detection (the run log keeps it if asked to).
+    fn on_frame(&mut self, _frame: &Frame) {}
     /// The true robot pose, map frame (simulation only; see `logging::TruthTap`).
     fn on_ground_truth(&mut self, _stamp: Stamp, _map_from_robot: &crate::geometry::Pose2) {}
 }
@@ -201,6 +203,21 @@ enum EstIn {
 }
 
 type Observer = Arc<Mutex<Box<dyn RunObserver>>>;
+
+/// Resolves once `cancel` is true; never if its sender is gone without cancelling.
+async fn cancel_requested(cancel: &mut watch::Receiver<bool>) {
+    loop {
+        if *cancel.borrow_and_update() {
+            return;
+        }
+        if cancel.changed().await.is_err() {
+            if *cancel.borrow() {
+                return;
+            }
+            std::future::pending::<()>().await;
+        }
+    }
+}
 
 /// Runs the pipeline until the executor reaches a terminal state (goal, abort, cancel) or a
 /// source closes. `cancel` is the e-stop: true stops the robot and ends the run.
@@ -362,6 +379,7 @@ pub async fn run_pipeline(
             let shared = shared.clone();
             let clock = clock.clone();
             let mut shutdown = shutdown_rx.clone();
+            let observer = observer.clone();
             let mut cam = cam;
             tasks.push(tokio::spawn(async move {
                 loop {
@@ -388,6 +406,7 @@ pub async fn run_pipeline(
                             *st = Some(st.map_or(frame.stamp(), |old| old.max(frame.stamp())));
                         }
                     }
+                    lock(&observer).on_frame(&frame);
                     match det_tx.try_send((frame, clock.hold())) {
                         Ok(()) => {}
                         Err(mpsc::error::TrySendError::Full(_)) => {
@@ -505,8 +524,12 @@ pub async fn run_pipeline(
     let mut state = ExecState::Aborted;
     let mut cancel = cancel;
     let first = loop {
-        let now = ticker.tick().await;
-        if *cancel.borrow_and_update() {
+        // A cancel must not wait for a tick: a simulated clock that stopped never gives one.
+        let now = tokio::select! {
+            now = ticker.tick() => now,
+            () = cancel_requested(&mut cancel) => clock.now(),
+        };
+        if *cancel.borrow() {
             log_event(
                 now,
                 RunEventKind::Cancelled,
@@ -576,10 +599,14 @@ pub async fn run_pipeline(
                         let mut ex = Executor::new(params.executor, path);
                         let mut last_progress = now;
                         loop {
-                            let now = ticker.tick().await;
+                            // A cancel must not wait for a tick: a simulated clock that stopped never gives one.
+                            let now = tokio::select! {
+                                now = ticker.tick() => now,
+                                () = cancel_requested(&mut cancel) => clock.now(),
+                            };
                             let est = estimate_rx.borrow().clone();
                             let stamps = lock(&shared).stamps.clone();
-                            let cancelled = *cancel.borrow_and_update();
+                            let cancelled = *cancel.borrow();
                             let tick = ex.tick(
                                 now,
                                 est.as_ref().map(|e| &e.map_from_robot),

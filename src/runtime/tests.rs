@@ -262,3 +262,51 @@ fn presence_draws_follow_the_mutex() {
     }
     assert_eq!(saw, [true, true]);
 }
+
+/// `brule run --log`: the log holds the metadata the re-estimate needs, the plan, every
+/// odometry reading, and the raw frames only when `run.log_images` is on.
+#[test]
+fn run_logs_hold_the_run_and_raw_frames_only_when_asked() {
+    use crate::runlog::{read_raw, read_run_log, topics};
+    let dir = tempfile::tempdir().unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    for log_images in [false, true] {
+        let mut launch = killian();
+        launch.config.run.log_images = log_images;
+        if let Some(sim) = launch.config.sim.as_mut() {
+            sim.physics.max_duration_s = 4.0;
+        }
+        let path = dir.path().join(format!("images-{log_images}.mcap"));
+        let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let options = RunOptions {
+            realtime: Some(false),
+            log: Some(path.clone()),
+            masked_ids: Some(vec![209]),
+            ..Default::default()
+        };
+        let s = rt
+            .block_on(run_launch(launch, options, cancel_rx, false))
+            .unwrap();
+        assert!(s.log_error.is_none(), "{s}");
+        let raw = read_raw(&path).unwrap();
+        let images = raw
+            .messages
+            .iter()
+            .filter(|m| m.topic == topics::image(0))
+            .count();
+        if log_images {
+            assert!(images > 0, "no frames logged");
+        } else {
+            assert_eq!(images, 0);
+        }
+        let data = read_run_log(&path).unwrap();
+        assert_eq!(data.metadata.ignored_tag_ids, vec![209]);
+        assert!(!data.metadata.estimator.is_null() && !data.metadata.prior.is_null());
+        assert_eq!(data.odometry.len() as u64, s.counts.odometry_received);
+        assert!(data.final_plan().is_some());
+    }
+}
