@@ -122,11 +122,28 @@ fn main() {
         ));
     }
 
+    // BRULE-E as the reference runs it (a fresh edge cache per inner search and per
+    // evaluation sample), for the like-for-like time ratio.
+    for n in [100usize, 1000] {
+        if quick && n == 1000 {
+            continue;
+        }
+        let reps = if n >= 1000 { pairs.min(3) } else { pairs };
+        planners.push((
+            format!("BRULE-E fresh N={n}"),
+            PlannerKind::BruleEFreshCaches {
+                samples: n,
+                seed: 12345,
+            },
+            reps,
+        ));
+    }
+
     println!(
         "paper-sized environment: 121 nodes (8-connected), 100 independent landmarks p=0.5, range 5 m, radius 20 m"
     );
     println!(
-        "{:<16} {:>6} {:>12} {:>12} {:>12} {:>12} {:>10}",
+        "{:<22} {:>6} {:>12} {:>12} {:>12} {:>12} {:>10}",
         "planner", "pairs", "median [s]", "max [s]", "expansions", "successors", "final size"
     );
     let mut medians = std::collections::HashMap::new();
@@ -156,7 +173,7 @@ fn main() {
         let med = median(&mut times);
         medians.insert(name.clone(), med);
         println!(
-            "{:<16} {:>6} {:>12.4} {:>12.4} {:>12} {:>12} {:>10.4}",
+            "{:<22} {:>6} {:>12.4} {:>12.4} {:>12} {:>12} {:>10.4}",
             name,
             reps,
             med,
@@ -169,6 +186,15 @@ fn main() {
     if let (Some(e), Some(b)) = (medians.get("BRULE-E N=1000"), medians.get("BRULE K=1000")) {
         println!(
             "ratio BRULE-E(1000) / BRULE(1000) median plan time: {:.1}x",
+            e / b
+        );
+    }
+    if let (Some(e), Some(b)) = (
+        medians.get("BRULE-E fresh N=1000"),
+        medians.get("BRULE K=1000"),
+    ) {
+        println!(
+            "ratio BRULE-E fresh caches (1000) / BRULE(1000) median plan time: {:.1}x",
             e / b
         );
     }

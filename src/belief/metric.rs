@@ -167,16 +167,23 @@ impl UncertaintyMetric {
             let mut ub_sum = 0.0;
             let mut ubs = Vec::with_capacity(components.len());
             for &(w, c) in components {
-                let ub = (0..3)
+                // min over the axes of erf(h / sqrt(2 v)) = erf of the smallest argument
+                // (erf is increasing): one erf per component instead of three.
+                let arg = (0..3)
                     .map(|i| {
                         let v = c[(i, i)];
                         if v > 0.0 {
-                            statrs::function::erf::erf(h[i] / (2.0 * v).sqrt())
+                            h[i] / (2.0 * v).sqrt()
                         } else {
-                            1.0
+                            f64::INFINITY
                         }
                     })
-                    .fold(1.0, f64::min);
+                    .fold(f64::INFINITY, f64::min);
+                let ub = if arg < f64::INFINITY {
+                    statrs::function::erf::erf(arg).min(1.0)
+                } else {
+                    1.0
+                };
                 ub_sum += w * ub;
                 ubs.push(ub);
             }

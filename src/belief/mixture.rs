@@ -100,6 +100,25 @@ struct Candidate {
     log_prob: f64,
 }
 
+/// A kept child before its assignment is built.
+struct Child {
+    parent: usize,
+    log_prob: f64,
+    extension: Extension,
+}
+
+/// How a child's assignment extends its parent's.
+enum Extension {
+    /// Presence bits over the parent's undecided near members (bit j = `undecided[j]`).
+    Bits {
+        bits: u64,
+        /// Offset and length of the parent's undecided list in the split's buffer.
+        span: (usize, usize),
+    },
+    /// The whole assignment (systematic resampling builds it anyway).
+    Assigned(Assignment),
+}
+
 fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
     let max = values.clone().fold(f64::NEG_INFINITY, f64::max);
     if max == f64::NEG_INFINITY {
@@ -173,6 +192,55 @@ impl MixtureBelief {
         rng: &mut dyn rand::Rng,
         transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
     ) -> Result<Self, MixtureError> {
+        let (children, undecided) = self.select_children(lepd, edge, max_components, rng)?;
+        let (mean, covs) = self.child_covariances(edge, &children, &undecided, transform);
+        let log_mass_tracked = log_sum_exp(children.iter().map(|c| c.log_prob));
+        Ok(self.assemble(children, &undecided, mean, covs, log_mass_tracked))
+    }
+
+    /// [`propagate`](Self::propagate) followed by [`size_below`](Self::size_below), without
+    /// building the children's assignments when the size is not below `bound` (the common
+    /// case in the search, where most successors are dominated). Same random draws, same
+    /// components in the same order, bit for bit the same size as the two calls.
+    #[allow(clippy::too_many_arguments)]
+    pub fn propagate_below(
+        &self,
+        lepd: &dyn Lepd,
+        edge: EdgeLandmarks<'_>,
+        max_components: Option<usize>,
+        rng: &mut dyn rand::Rng,
+        metric: &UncertaintyMetric,
+        bound: f64,
+        transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
+    ) -> Result<Option<(Self, f64)>, MixtureError> {
+        let (children, undecided) = self.select_children(lepd, edge, max_components, rng)?;
+        let (mean, covs) = self.child_covariances(edge, &children, &undecided, transform);
+        let log_mass_tracked = log_sum_exp(children.iter().map(|c| c.log_prob));
+        let comps: Vec<(f64, &Matrix3<f64>)> = children
+            .iter()
+            .map(|c| (c.log_prob - log_mass_tracked).exp())
+            .zip(covs.iter())
+            .collect();
+        let Some(size) = metric.mixture_size_below(&comps, bound) else {
+            return Ok(None);
+        };
+        drop(comps);
+        Ok(Some((
+            self.assemble(children, &undecided, mean, covs, log_mass_tracked),
+            size,
+        )))
+    }
+
+    /// The kept children (before any transform): parent, how the assignment extends the
+    /// parent's, exact log-probability; never empty. Also the buffer of the parents'
+    /// undecided near members that the children's spans index.
+    fn select_children(
+        &self,
+        lepd: &dyn Lepd,
+        edge: EdgeLandmarks<'_>,
+        max_components: Option<usize>,
+        rng: &mut dyn rand::Rng,
+    ) -> Result<(Vec<Child>, Vec<LandmarkIndex>), MixtureError> {
         if max_components == Some(0) {
             return Err(MixtureError::ZeroBound);
         }
@@ -192,13 +260,19 @@ impl MixtureBelief {
             spans.push((start, u));
             total = total.saturating_add(if u >= 63 { usize::MAX } else { 1usize << u });
         }
-        let chosen: Vec<(usize, Assignment, f64)> = match max_components {
+        let chosen: Vec<Child> = match max_components {
             None if total > MAX_EXACT_COMPONENTS => {
                 return Err(MixtureError::TooManyComponents { needed: total });
             }
-            Some(k) if total > MAX_ENUMERATED_CANDIDATES => {
-                self.systematic_children(lepd, &undecided_buf, &spans, k, rng)?
-            }
+            Some(k) if total > MAX_ENUMERATED_CANDIDATES => self
+                .systematic_children(lepd, &undecided_buf, &spans, k, rng)?
+                .into_iter()
+                .map(|(parent, a, log_prob)| Child {
+                    parent,
+                    log_prob,
+                    extension: Extension::Assigned(a),
+                })
+                .collect(),
             _ => {
                 let cands = self.enumerate(lepd, &undecided_buf, &spans);
                 let picked: Vec<usize> = match max_components {
@@ -212,13 +286,17 @@ impl MixtureBelief {
                     .into_iter()
                     .filter_map(|i| cands.get(i))
                     .filter_map(|cand| {
-                        let parent = self.components.get(cand.parent)?;
-                        let mut a = parent.assignment.clone();
+                        self.components.get(cand.parent)?;
                         let (s, u) = cand.undecided;
-                        for (j, &l) in undecided_buf.get(s..s + u)?.iter().enumerate() {
-                            a.set(l, cand.bits >> j & 1 == 1);
-                        }
-                        Some((cand.parent, a, cand.log_prob))
+                        undecided_buf.get(s..s + u)?;
+                        Some(Child {
+                            parent: cand.parent,
+                            log_prob: cand.log_prob,
+                            extension: Extension::Bits {
+                                bits: cand.bits,
+                                span: cand.undecided,
+                            },
+                        })
                     })
                     .collect()
             }
@@ -226,19 +304,50 @@ impl MixtureBelief {
         if chosen.is_empty() {
             return Err(MixtureError::ZeroProbability);
         }
-        let log_mass_tracked = log_sum_exp(chosen.iter().map(|c| c.2));
+        Ok((chosen, undecided_buf))
+    }
+
+    /// The end mean and each child's covariance (children order).
+    fn child_covariances(
+        &self,
+        edge: EdgeLandmarks<'_>,
+        children: &[Child],
+        undecided_buf: &[LandmarkIndex],
+        transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
+    ) -> (Pose2, Vec<Matrix3<f64>>) {
         let mut mean = self.world_from_robot;
-        let mut components = Vec::with_capacity(chosen.len());
+        let mut covs = Vec::with_capacity(children.len());
         let mut present = LandmarkSet::new();
         let mut local: Vec<(LandmarkSet, EdgeSimulation)> = Vec::new();
-        for (parent, assignment, log_prob) in chosen {
-            let Some(p) = self.components.get(parent) else {
+        for child in children {
+            let Some(p) = self.components.get(child.parent) else {
+                // never: children only name existing parents (keeps covs aligned)
+                covs.push(Matrix3::from_element(f64::NAN));
                 continue;
             };
             present.clone_from(edge.near_always_present);
-            for &l in edge.near_members {
-                if assignment.get(l) == Some(true) {
-                    present.insert(l);
+            match &child.extension {
+                Extension::Assigned(a) => {
+                    for &l in edge.near_members {
+                        if a.get(l) == Some(true) {
+                            present.insert(l);
+                        }
+                    }
+                }
+                Extension::Bits { bits, span: (s, u) } => {
+                    // Present near members: decided present in the parent, or undecided there
+                    // with their bit set (the same set as the merged assignment's).
+                    for &l in edge.near_members {
+                        if p.assignment.get(l) == Some(true) {
+                            present.insert(l);
+                        }
+                    }
+                    let undecided = undecided_buf.get(*s..*s + *u).unwrap_or(&[]);
+                    for (j, &l) in undecided.iter().enumerate() {
+                        if bits >> j & 1 == 1 {
+                            present.insert(l);
+                        }
+                    }
                 }
             }
             // Siblings share few distinct present sets: memoise them locally before asking
@@ -254,17 +363,52 @@ impl MixtureBelief {
                 }
             };
             mean = sim.end_world_from_robot;
+            covs.push(sim.transform.apply(&p.cov_in_robot));
+        }
+        (mean, covs)
+    }
+
+    /// The child belief from the selected children, their covariances (same order) and the
+    /// log-sum-exp of their log-probabilities.
+    fn assemble(
+        &self,
+        children: Vec<Child>,
+        undecided_buf: &[LandmarkIndex],
+        mean: Pose2,
+        covs: Vec<Matrix3<f64>>,
+        log_mass_tracked: f64,
+    ) -> Self {
+        let mut components = Vec::with_capacity(children.len());
+        for (c, cov_in_robot) in children.into_iter().zip(covs) {
+            let Some(parent) = self.components.get(c.parent) else {
+                continue;
+            };
+            let assignment = match c.extension {
+                Extension::Assigned(a) => a,
+                Extension::Bits { bits, span: (s, u) } => {
+                    let mut a = parent.assignment.clone();
+                    for (j, &l) in undecided_buf
+                        .get(s..s + u)
+                        .unwrap_or(&[])
+                        .iter()
+                        .enumerate()
+                    {
+                        a.set(l, bits >> j & 1 == 1);
+                    }
+                    a
+                }
+            };
             components.push(Component {
                 assignment,
-                log_prob,
-                cov_in_robot: sim.transform.apply(&p.cov_in_robot),
+                log_prob: c.log_prob,
+                cov_in_robot,
             });
         }
-        Ok(Self {
+        Self {
             world_from_robot: mean,
             components,
             log_mass_tracked,
-        })
+        }
     }
 
     fn enumerate(

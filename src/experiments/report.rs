@@ -21,6 +21,47 @@ const SERIES: [(&str, &str, &str); 3] = [
     ("optimistic", "Optimistic BRM", "#2ca02c"),
 ];
 
+/// `text` with the XML special characters escaped (titles and labels come from CSV fields).
+pub fn xml_escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for ch in text.chars() {
+        match ch {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A CSV field as a Markdown table cell: XML-escaped, `|` and `[`/`]` escaped.
+fn md_cell(text: &str) -> String {
+    xml_escape(text)
+        .replace('|', "\\|")
+        .replace('[', "\\[")
+        .replace(']', "\\]")
+}
+
+/// A family name as a file-name part: ASCII letters, digits, `-` and `_` kept, anything
+/// else (path separators, dots, spaces) replaced by `_`, so a crafted CSV cannot write
+/// outside the report directory.
+pub fn file_stem(text: &str) -> String {
+    let s: String = text
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() { "_".to_string() } else { s }
+}
+
 /// Linear-interpolation quantile (R type 7) of sorted data; `None` if empty.
 pub fn quantile(sorted: &[f64], q: f64) -> Option<f64> {
     let n = sorted.len();
@@ -172,7 +213,8 @@ pub fn box_plot(title: &str, rows: &[Row], family: Option<&str>, m: Measure) -> 
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
     let _ = writeln!(
         s,
-        r#"<text x="{left}" y="24" font-size="15">{title}</text>"#
+        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
+        xml_escape(title)
     );
     // Axes and y ticks.
     let _ = writeln!(
@@ -331,7 +373,9 @@ pub fn table(rows: &[Row]) -> String {
             let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
             let _ = writeln!(
                 s,
-                "| {fam} | {planner} | {size} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {size} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                md_cell(fam),
+                md_cell(&planner),
                 sel.len(),
                 sel.len() - ok.len(),
                 sel.iter().filter(|r| r.timed_out).count(),
@@ -388,8 +432,9 @@ pub fn write_report(rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, RunError> 
     families.sort();
     families.dedup();
     for f in &families {
+        let stem = file_stem(f);
         put(
-            format!("regret-{f}.svg"),
+            format!("regret-{stem}.svg"),
             box_plot(
                 &format!("Regret, {f} family"),
                 rows,
@@ -398,7 +443,7 @@ pub fn write_report(rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, RunError> 
             ),
         )?;
         put(
-            format!("time-{f}.svg"),
+            format!("time-{stem}.svg"),
             box_plot(
                 &format!("Planning time, {f} family"),
                 rows,
@@ -416,9 +461,11 @@ pub fn write_report(rows: &[Row], out: &Path) -> Result<Vec<PathBuf>, RunError> 
     );
     let _ = writeln!(md, "![regret](regret.svg)\n\n![time](time.svg)\n");
     for f in &families {
+        let stem = file_stem(f);
         let _ = writeln!(
             md,
-            "![regret {f}](regret-{f}.svg) ![time {f}](time-{f}.svg)\n"
+            "![regret {0}](regret-{stem}.svg) ![time {0}](time-{stem}.svg)\n",
+            md_cell(f)
         );
     }
     md.push_str(&table(rows));
@@ -441,5 +488,39 @@ mod tests {
         let b = BoxStats::of(&[4.0, f64::NAN, 2.0, 6.0]).unwrap();
         assert_eq!((b.n, b.p50, b.mean), (3, 4.0, 4.0));
         assert!((b.stderr - (4.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn crafted_family_names_stay_inside_the_report_directory() {
+        assert_eq!(file_stem("../../etc/x y"), "______etc_x_y");
+        assert_eq!(file_stem("spatial-2_b"), "spatial-2_b");
+        assert_eq!(file_stem(""), "_");
+        assert_eq!(xml_escape("a<b & \"c\""), "a&lt;b &amp; &quot;c&quot;");
+        let dir = tempfile::tempdir().unwrap();
+        let row = Row {
+            env: "e".into(),
+            family: "../evil<f>".into(),
+            trial: 0,
+            planner: "brule".into(),
+            size: 1,
+            status: "ok".into(),
+            timed_out: false,
+            plan_time_s: 0.1,
+            expected_size: 0.5,
+            regret: -0.1,
+            eval_samples: 1,
+            plan: "S G".into(),
+            start_x_m: 0.0,
+            start_y_m: 0.0,
+            goal_x_m: 1.0,
+            goal_y_m: 1.0,
+        };
+        let files = write_report(&[row], &dir.path().join("r")).unwrap();
+        for f in &files {
+            assert!(f.starts_with(dir.path().join("r")), "{}", f.display());
+            let text = std::fs::read_to_string(f).unwrap();
+            assert!(!text.contains("<f>"), "{}", f.display());
+        }
+        assert!(files.iter().any(|f| f.ends_with("regret-___evil_f_.svg")));
     }
 }

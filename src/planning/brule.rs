@@ -36,7 +36,7 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
         let target = ctx.graph.position(to);
         let start = *belief.world_from_robot();
         let cache = &mut self.cache;
-        let next = belief.propagate(
+        Ok(belief.propagate_below(
             problem.lepd.as_ref(),
             EdgeLandmarks {
                 near_members: &near.members,
@@ -44,6 +44,8 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
             },
             self.max_components,
             &mut self.rng,
+            &problem.metric,
+            bound,
             &mut |present| {
                 cache.get(
                     &problem.models,
@@ -55,8 +57,7 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
                     present,
                 )
             },
-        )?;
-        Ok(next.size_below(&problem.metric, bound).map(|s| (next, s)))
+        )?)
     }
 }
 

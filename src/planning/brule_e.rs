@@ -1,8 +1,11 @@
 //! BRULE-E, the "expected BRM" baseline (reference section 7): draw N landmark
 //! configurations, plan a BRM in each, and return the candidate with the smallest mean size
 //! over the same N configurations. Failed inner plans are dropped; identical candidates are
-//! evaluated once (the reference evaluates duplicates again, with the same result). One edge
-//! cache serves every inner search and the evaluation (its key includes the present set).
+//! evaluated once (the reference evaluates duplicates again, with the same result). By
+//! default one edge cache serves every inner search and the evaluation (its key includes the
+//! present set), so configurations that agree near an edge share its transform; with
+//! `share_cache = false` every inner search and every evaluation sample starts from an
+//! empty cache, as the reference does (same plan, more edge simulations).
 
 use std::time::Instant;
 
@@ -15,12 +18,14 @@ use super::search::SearchStats;
 use crate::belief::EdgeCache;
 use crate::lepd::LandmarkSet;
 
-/// A BRULE-E plan from `samples` configurations drawn with `seed`.
+/// A BRULE-E plan from `samples` configurations drawn with `seed`; `share_cache`: one edge
+/// cache for everything (false: a fresh one per inner search and per evaluation sample).
 pub(crate) fn plan_brule_e(
     ctx: &Context<'_, '_>,
     samples: usize,
     seed: u64,
     t0: Instant,
+    share_cache: bool,
 ) -> Result<Plan, PlanningError> {
     let p = ctx.problem;
     if samples == 0 {
@@ -38,6 +43,9 @@ pub(crate) fn plan_brule_e(
     let mut candidates: Vec<Vec<usize>> = Vec::new();
     let mut last_err = PlanningError::Unreachable;
     for c in &configs {
+        if !share_cache {
+            cache = EdgeCache::new();
+        }
         match search_brm(ctx, &mut cache, c) {
             Ok(out) => {
                 stats.expansions += out.stats.expansions;
@@ -72,6 +80,9 @@ pub(crate) fn plan_brule_e(
         if evaluated > 0 && p.timeout.is_some_and(|limit| t0.elapsed() > limit) {
             stats.timed_out = true;
             break;
+        }
+        if !share_cache {
+            cache = EdgeCache::new();
         }
         for (total, st) in totals.iter_mut().zip(&steps) {
             let beliefs = ctx.rollout(&mut cache, st, c);

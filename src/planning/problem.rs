@@ -114,6 +114,17 @@ pub enum PlannerKind {
         /// Seed of the ChaCha8 generator.
         seed: u64,
     },
+    /// BRULE-E as the reference runs it: every inner BRM search and every evaluation
+    /// sample builds its own edge cache (the reference builds a fresh updater per planner
+    /// call), instead of [`PlannerKind::BruleE`]'s one cache shared by all of them. Same plan
+    /// and sizes as `BruleE` (transforms are deterministic), more edge simulations; for
+    /// measuring the planning-time ratio like for like.
+    BruleEFreshCaches {
+        /// Number of sampled configurations N (>= 1).
+        samples: usize,
+        /// Seed of the ChaCha8 generator.
+        seed: u64,
+    },
     /// BRM knowing which LEPD members are present (the privileged/oracle baseline).
     /// Non-members are always present whatever this set says.
     PrivilegedBrm {
@@ -409,7 +420,10 @@ pub fn plan(problem: &PlanProblem<'_>, kind: &PlannerKind) -> Result<Plan, Plann
             seed,
         } => super::brule::plan_brule(&ctx, *max_components, *seed)?,
         PlannerKind::BruleE { samples, seed } => {
-            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0)?
+            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, true)?
+        }
+        PlannerKind::BruleEFreshCaches { samples, seed } => {
+            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, false)?
         }
     };
     plan.planning_time_s = t0.elapsed().as_secs_f64();

@@ -613,3 +613,113 @@ fn bad_problems_and_plans_give_clear_errors() {
     .unwrap_err();
     assert!(matches!(e, PlanningError::InvalidProblem { .. }));
 }
+
+#[test]
+fn brule_e_with_fresh_caches_gives_the_shared_cache_plan_exactly() {
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    for trial in 0..4 {
+        let sc = random_scenario(&mut rng, trial);
+        let p = sc.problem();
+        for samples in [1, 7] {
+            let shared = plan(&p, &PlannerKind::BruleE { samples, seed: 9 });
+            let fresh = plan(&p, &PlannerKind::BruleEFreshCaches { samples, seed: 9 });
+            match (shared, fresh) {
+                (Ok(mut a), Ok(mut b)) => {
+                    a.planning_time_s = 0.0;
+                    b.planning_time_s = 0.0;
+                    assert_eq!(a, b, "trial {trial} N={samples}");
+                }
+                (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string()),
+                (a, b) => panic!("trial {trial}: {:?} vs {:?}", a.is_ok(), b.is_ok()),
+            }
+        }
+    }
+}
+
+#[test]
+fn propagate_below_equals_propagate_then_size_below_bit_for_bit() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let mut compared = 0;
+    for trial in 0..12 {
+        let sc = random_scenario(&mut rng, trial);
+        let p = sc.problem();
+        let ctx = Context::new(&p).unwrap();
+        let g = &ctx.graph;
+        for k in [Some(1), Some(3), None] {
+            let mut belief = MixtureBelief::new(p.start_world_from_robot, p.start_cov_in_robot);
+            let mut at = g.start();
+            let mut visited = vec![at];
+            let mut walk = ChaCha8Rng::seed_from_u64(trial as u64);
+            for _ in 0..6 {
+                let options: Vec<_> = g
+                    .neighbours(at)
+                    .iter()
+                    .filter(|(v, _)| !visited.contains(v))
+                    .copied()
+                    .collect();
+                if options.is_empty() {
+                    break;
+                }
+                let (to, e) = options[walk.random_range(0..options.len())];
+                let near = &ctx.edges[e];
+                let edge = EdgeLandmarks {
+                    near_members: &near.members,
+                    near_always_present: &near.always,
+                };
+                let start = *belief.world_from_robot();
+                let target = g.position(to);
+                let mut sim = |present: &LandmarkSet| {
+                    crate::belief::simulate_edge(
+                        &p.models,
+                        p.landmarks,
+                        &present.iter().collect::<Vec<_>>(),
+                        &start,
+                        &target,
+                    )
+                };
+                let mut r1 = ChaCha8Rng::seed_from_u64(trial as u64 * 7 + 1);
+                let mut r2 = r1.clone();
+                let full = belief
+                    .propagate(p.lepd.as_ref(), edge, k, &mut r1, &mut sim)
+                    .unwrap();
+                let exact = full.size(&p.metric);
+                for bound in [f64::INFINITY, exact + 1e-3, exact - 1e-3, exact * 0.5] {
+                    let mut r3 = r2.clone();
+                    let fast = belief
+                        .propagate_below(
+                            p.lepd.as_ref(),
+                            edge,
+                            k,
+                            &mut r3,
+                            &p.metric,
+                            bound,
+                            &mut sim,
+                        )
+                        .unwrap();
+                    let slow = full.size_below(&p.metric, bound);
+                    match (fast, slow) {
+                        (Some((b, s)), Some(s2)) => {
+                            assert_eq!(b, full);
+                            assert_eq!(s.to_bits(), s2.to_bits());
+                        }
+                        (None, None) => {}
+                        (f, s) => panic!("trial {trial} K={k:?}: {:?} vs {s:?}", f.map(|x| x.1)),
+                    }
+                    compared += 1;
+                }
+                // the same random draws: both generators are in the same state afterwards
+                let _ = belief
+                    .propagate_below(p.lepd.as_ref(), edge, k, &mut r2, &p.metric, 0.0, &mut sim)
+                    .unwrap();
+                assert_eq!(r1.random::<u64>(), r2.random::<u64>());
+                belief = full;
+                at = to;
+                visited.push(to);
+                if to == g.goal() {
+                    break;
+                }
+            }
+        }
+    }
+    assert!(compared > 100, "{compared}");
+}
