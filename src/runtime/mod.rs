@@ -6,8 +6,10 @@
 //! or not, errors, counts of every dropped, masked or rejected input).
 
 pub mod config;
+pub mod detectors;
 pub mod estimator;
 pub mod pipeline;
+pub mod ros_run;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -20,8 +22,8 @@ use crate::execution::ExecState;
 use crate::geometry::{Pose2, pose};
 use crate::map::Map;
 use crate::sensors::sim::{
-    BlankRenderer, OracleStore, SimCameraSpec, SimParts, SimRobot, SimTag, SimWorld, Truth,
-    ViewCone, default_facing,
+    OracleStore, SimCameraSpec, SimParts, SimRobot, SimTag, SimWorld, Truth, ViewCone,
+    default_facing,
 };
 use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanReport};
 use crate::types::{RangeBearing, Stamp};
@@ -32,6 +34,7 @@ pub use pipeline::{
     FrameDetector, NoObserver, PipelineCounts, PipelineOutcome, PipelineParams, PlanFn, RobotIo,
     RunEvent, RunEventKind, RunObserver, run_pipeline,
 };
+pub use ros_run::{RosRun, run_ros};
 
 /// Errors that stop a run before it starts.
 #[derive(Debug, thiserror::Error)]
@@ -344,11 +347,7 @@ pub async fn run_sim(
             },
         })
         .collect();
-    if c.detection.kind != config::DetectorKind::Oracle {
-        return Err(RuntimeError::Unsupported(
-            "the apriltag detector on rendered images is not wired in this build; use detection.kind: oracle".into(),
-        ));
-    }
+    let (renderer, sim_detectors) = detectors::sim_perception(&launch, &world)?;
     let seed = options.seed.unwrap_or(c.run.seed);
     let realtime = options.realtime.unwrap_or(c.run.realtime);
     let SimParts {
@@ -363,17 +362,12 @@ pub async fn run_sim(
         sim.physics.clone(),
         world,
         cams,
-        Box::new(BlankRenderer),
+        renderer,
         start,
         Stamp::default(),
         seed,
     );
-    let detectors: Vec<Box<dyn FrameDetector>> = (0..cameras.len())
-        .map(|_| {
-            Box::new(OracleDetector::new(oracle.clone(), c.detection.max_range_m))
-                as Box<dyn FrameDetector>
-        })
-        .collect();
+    let detectors = sim_detectors.build(&launch, &oracle, cameras.len());
     let clock_dyn: Arc<dyn Clock> = Arc::new(clock.clone());
     let base_view = base.clone();
     let io = RobotIo {
@@ -647,9 +641,30 @@ pub async fn run_launch(
     print: bool,
 ) -> Result<RunSummary, RuntimeError> {
     if launch.config.robot.kind != RobotKind::Sim {
-        return Err(RuntimeError::Unsupported(
-            "robot.kind `ros` is not wired into `brule run` in this build".into(),
-        ));
+        let map = Map::load(&launch.config.map)?;
+        let start = start_pose(&launch, &map)?;
+        let planner = options.planner.unwrap_or(launch.config.planner.kind);
+        let plan = planner_fn(&launch, &map, planner)?;
+        let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
+        let observer: Box<dyn RunObserver> = if print {
+            Box::new(PrintObserver::new(Box::new(NoObserver)))
+        } else {
+            Box::new(NoObserver)
+        };
+        let detectors = ros_run::launch_detectors(&launch)?;
+        return run_ros(
+            RosRun {
+                launch,
+                map,
+                detectors,
+                plan,
+                estimator,
+                options,
+                observer,
+            },
+            cancel,
+        )
+        .await;
     }
     let map = Map::load(&launch.config.map)?;
     let present = presence(&launch, &map, options.seed)?;
