@@ -38,6 +38,17 @@ pub enum PlannerChoice {
     BrmOptimistic,
 }
 
+impl PlannerChoice {
+    /// The name used in configs, on the command line and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Brule => "brule",
+            Self::BruleE => "brule-e",
+            Self::BrmOptimistic => "brm-optimistic",
+        }
+    }
+}
+
 impl std::str::FromStr for PlannerChoice {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
@@ -235,6 +246,9 @@ pub struct EstimationSection {
     pub publish_rate_hz: f64,
     /// Use the Spot noise preset instead of the simulation defaults.
     pub spot_noise: bool,
+    /// Mahalanobis gate on each detection's innovation (chi-square, 2 dof); `None` disables
+    /// it, as in the authors' estimator. Default: the 0.999 quantile, 13.82.
+    pub gate_chi2_2dof: Option<f64>,
 }
 
 impl Default for EstimationSection {
@@ -243,6 +257,7 @@ impl Default for EstimationSection {
             masked_ids: Vec::new(),
             publish_rate_hz: 20.0,
             spot_noise: false,
+            gate_chi2_2dof: Some(crate::estimation::config::CHI2_2DOF_0999),
         }
     }
 }
@@ -495,6 +510,9 @@ impl Launch {
             "estimation.publish_rate_hz",
             config.estimation.publish_rate_hz,
         )?;
+        if let Some(g) = config.estimation.gate_chi2_2dof {
+            require_positive(file, "estimation.gate_chi2_2dof", g)?;
+        }
         config.execution.validate(file, "execution")?;
         match (robot_kind, &config.sim) {
             (RobotKind::Sim, None) => {
