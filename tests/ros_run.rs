@@ -19,6 +19,7 @@ use brule::geometry::heading;
 use brule::map::Map;
 use brule::msgs::RosMessage;
 use brule::msgs::convert::{covariance36_from_planar, pose2_from_pose, quaternion_from_yaw};
+use brule::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use brule::msgs::geometry_msgs::Twist;
 use brule::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
 use brule::msgs::sensor_msgs::{CameraInfo, Image};
@@ -237,7 +238,7 @@ fn write_files(dir: &FsPath, domain: u16) {
 
 /// Runs `run` (a `brule run` of a launch whose `ros:` section is `ros`) against the simulated
 /// base; returns the summary, every Path the test node received and the base's end state.
-fn drive<F>(ros: &RosConfig, run: F) -> (RunSummary, Vec<Path>, Base)
+fn drive<F>(ros: &RosConfig, run: F) -> (RunSummary, Vec<Path>, Vec<DiagnosticArray>, Base)
 where
     F: std::future::Future<Output = Result<RunSummary, RuntimeError>> + Send + 'static,
 {
@@ -247,7 +248,7 @@ where
         .build()
         .expect("tokio runtime");
     let base: Arc<Mutex<Base>> = Arc::default();
-    let (summary, paths) = rt.block_on(async {
+    let (summary, paths, diags) = rt.block_on(async {
         let mut tester = RosNode::new(&RosConfig {
             node_name: "base_sim".into(),
             ..ros.clone()
@@ -266,6 +267,22 @@ where
                 }
             }
         });
+        let diag_sub = tester
+            .subscription::<DiagnosticArray>(
+                "/diagnostics",
+                DiagnosticArray::type_name(),
+                &subscription_qos(SensorReliability::Reliable, 100),
+            )
+            .expect("diagnostics subscription");
+        let diags: Arc<Mutex<Vec<DiagnosticArray>>> = Arc::default();
+        let diag_task = tokio::spawn({
+            let diags = diags.clone();
+            async move {
+                while let Ok((d, _)) = diag_sub.async_take().await {
+                    diags.lock().expect("diagnostics").push(d);
+                }
+            }
+        });
         let (done_tx, done_rx) = watch::channel(false);
         let sim = tokio::spawn(simulate_base(tester, base.clone(), done_rx));
         let summary = tokio::time::timeout(Duration::from_secs(30), run)
@@ -277,15 +294,17 @@ where
         let _ = done_tx.send(true);
         let _node = sim.await.expect("base task");
         path_task.abort();
+        diag_task.abort();
         let paths = paths.lock().expect("paths").clone();
-        (summary, paths)
+        let diags = diags.lock().expect("diagnostics").clone();
+        (summary, paths, diags)
     });
     println!("{summary}");
     for e in &summary.events {
         println!("  {:?}: {}", e.kind, e.message);
     }
     let base = std::mem::take(&mut *base.lock().expect("base"));
-    (summary, paths, base)
+    (summary, paths, diags, base)
 }
 
 /// What every run must show: the goal reached by the simulated base, driven only by the
@@ -294,6 +313,7 @@ where
 fn check_run(
     summary: &RunSummary,
     paths: &[Path],
+    diags: &[DiagnosticArray],
     b: &Base,
     goal: Point2<f64>,
     plan_waypoints: &[brule::geometry::Pose2],
@@ -326,6 +346,17 @@ fn check_run(
     let received: u64 = summary.counts.frames_received.iter().sum();
     assert!(received >= 5, "{received} frames");
     assert_eq!(summary.counts.detector_errors, 0, "{summary}");
+
+    // Input health on /diagnostics once a second: odometry and the camera, receiving.
+    let statuses: Vec<&DiagnosticStatus> = diags.iter().flat_map(|d| &d.status).collect();
+    for name in ["brule/ros/odometry", "brule/ros/camera/cam"] {
+        assert!(
+            statuses
+                .iter()
+                .any(|s| s.name == name && s.level != DiagnosticStatus::STALE),
+            "no live {name} in {statuses:?}"
+        );
+    }
     assert_eq!(summary.counts.sink_errors, 0, "{summary}");
     assert!(
         summary
@@ -366,8 +397,15 @@ fn run_ros_with_injected_parts_reaches_the_goal_over_loopback() {
         map,
     };
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    let (summary, paths, base) = drive(&ros, run_ros(run, cancel_rx));
-    check_run(&summary, &paths, &base, goal, &plan.map_from_waypoints);
+    let (summary, paths, diags, base) = drive(&ros, run_ros(run, cancel_rx));
+    check_run(
+        &summary,
+        &paths,
+        &diags,
+        &base,
+        goal,
+        &plan.map_from_waypoints,
+    );
     assert_eq!(summary.nodes_reached, vec![0, 1, 3], "{summary}");
     // Every accepted frame went through the detector, at the camera's size.
     let f = frames.lock().expect("frames");
@@ -390,7 +428,7 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
     let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
     let goal = goal_point(&launch, &map).expect("goal");
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    let (summary, paths, base) = drive(
+    let (summary, paths, diags, base) = drive(
         &ros,
         run_launch(launch, RunOptions::default(), cancel_rx, false),
     );
@@ -401,7 +439,14 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
     let inner: Vec<usize> = ids.iter().copied().filter(|&i| i < n).collect();
     assert_eq!(inner.len() + 2, ids.len(), "{ids:?}");
     let want = fixed_plan(&map, &inner, Point2::new(0.0, 0.0), goal).expect("plan");
-    check_run(&summary, &paths, &base, goal, &want.map_from_waypoints);
+    check_run(
+        &summary,
+        &paths,
+        &diags,
+        &base,
+        goal,
+        &want.map_from_waypoints,
+    );
 }
 
 #[test]

@@ -8,14 +8,18 @@
 //! estimator, the plan function and an observer ([`RosRun`]). Out: a [`RunSummary`] when the
 //! executor finishes or `cancel` fires; the base is told to stop either way.
 //!
+//! Input health: once a second every ROS input (odometry, each camera) is reported on
+//! `/diagnostics` as `brule/ros/odometry`, `brule/ros/camera/<name>` ([`input_health`]):
+//! stale when nothing arrived in the last period, warn when messages were refused or lost.
+//!
 //! Cameras and their calibration: each camera's frames are checked against the calibration
 //! file its detector uses ([`CalibratedCamera`]): a frame of another size, or one whose live
 //! `CameraInfo` intrinsics disagree with the file by more than 1 %, is refused and counted, so
 //! a detector never turns pixels into ranges with the wrong camera model.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use futures::future::BoxFuture;
 use tokio::sync::watch;
@@ -29,8 +33,12 @@ use crate::config::ConfigError;
 use crate::map::Map;
 use crate::msgs::sensor_msgs::CameraInfo;
 use crate::perception::{CameraModel, load_rig_or_calibration};
-use crate::ros::{InputCounters, RosCamera, RosRobot, connect};
-use crate::sensors::{Camera, Clock, Frame, SensorError, WallClock};
+use crate::ros::{InputCounters, InputCounts, RosCamera, RosRobot, connect};
+use crate::sensors::{
+    Camera, Clock, DetectionReport, EstimateReport, Frame, HealthLevel, HealthReport, PlanReport,
+    SensorError, Telemetry, Ticker, WallClock,
+};
+use crate::types::Stamp;
 
 /// Everything needed to run a launch on a ROS 2 robot, with the parts that differ by build
 /// injected (as [`super::SimRun`] for the simulated robot).
@@ -215,11 +223,113 @@ pub fn launch_detectors(launch: &Launch) -> Result<Vec<Box<dyn FrameDetector>>, 
         .collect()
 }
 
+/// Period of the input health reports on `/diagnostics`, s.
+pub const INPUT_HEALTH_PERIOD_S: f64 = 1.0;
+
+/// The health of one ROS input over the last period, from its counts at the start (`before`)
+/// and end (`now`) of the period and the frames refused for not fitting the calibration in it
+/// (`unfit`): `Stale` if nothing was received, `Warn` if anything was refused, unfit or lost,
+/// else `Ok`. The message gives the period's and the run's counts.
+pub fn input_health(
+    stamp: Stamp,
+    name: &str,
+    before: InputCounts,
+    now: InputCounts,
+    unfit: u64,
+) -> HealthReport {
+    let d = |a: u64, b: u64| a.saturating_sub(b);
+    let received = d(now.received, before.received);
+    let refused = d(now.rejected, before.rejected);
+    let lost = d(now.lost, before.lost);
+    let level = if received == 0 {
+        HealthLevel::Stale
+    } else if refused > 0 || lost > 0 || unfit > 0 {
+        HealthLevel::Warn
+    } else {
+        HealthLevel::Ok
+    };
+    let mut message = format!(
+        "last {INPUT_HEALTH_PERIOD_S} s: {received} received, {refused} refused, {lost} lost"
+    );
+    if unfit > 0 {
+        message.push_str(&format!(", {unfit} not fitting the calibration"));
+    }
+    message.push_str(&format!(
+        "; run: {} received, {} refused, {} lost",
+        now.received, now.rejected, now.lost
+    ));
+    HealthReport {
+        stamp,
+        name: name.to_string(),
+        level,
+        message,
+    }
+}
+
+/// A [`Telemetry`] shared between the pipeline and the input health task.
+struct SharedTelemetry(Arc<Mutex<Box<dyn Telemetry>>>);
+
+impl SharedTelemetry {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn Telemetry>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Telemetry for SharedTelemetry {
+    fn publish_estimate(&mut self, e: &EstimateReport) -> Result<(), SensorError> {
+        self.lock().publish_estimate(e)
+    }
+    fn publish_plan(&mut self, p: &PlanReport) -> Result<(), SensorError> {
+        self.lock().publish_plan(p)
+    }
+    fn publish_detections(&mut self, d: &[DetectionReport]) -> Result<(), SensorError> {
+        self.lock().publish_detections(d)
+    }
+    fn publish_health(&mut self, h: &[HealthReport]) -> Result<(), SensorError> {
+        self.lock().publish_health(h)
+    }
+}
+
+type CameraCounts = (String, Arc<InputCounters>, Arc<AtomicU64>);
+
+/// Publishes [`input_health`] of every input each period until aborted.
+async fn report_input_health(
+    telemetry: SharedTelemetry,
+    clock: Arc<dyn Clock>,
+    odometry: Arc<InputCounters>,
+    cameras: Vec<CameraCounts>,
+) {
+    let mut tick = Ticker::new(clock.clone(), INPUT_HEALTH_PERIOD_S);
+    tick.tick().await; // the first tick is at once: the first period starts now
+    let mut odo_before = odometry.snapshot();
+    let mut cam_before: Vec<(InputCounts, u64)> = cameras
+        .iter()
+        .map(|(_, c, u)| (c.snapshot(), u.load(Ordering::Relaxed)))
+        .collect();
+    loop {
+        let now = tick.tick().await;
+        let odo = odometry.snapshot();
+        let mut reports = vec![input_health(now, "ros/odometry", odo_before, odo, 0)];
+        odo_before = odo;
+        for ((name, c, u), before) in cameras.iter().zip(cam_before.iter_mut()) {
+            let (snap, unfit) = (c.snapshot(), u.load(Ordering::Relaxed));
+            reports.push(input_health(
+                now,
+                &format!("ros/camera/{name}"),
+                before.0,
+                snap,
+                unfit.saturating_sub(before.1),
+            ));
+            *before = (snap, unfit);
+        }
+        if let Err(e) = telemetry.lock().publish_health(&reports) {
+            tracing::debug!("input health: {e}");
+        }
+    }
+}
+
 /// The ROS-level counts of a run, as one line.
-fn input_counts_line(
-    odometry: &InputCounters,
-    cameras: &[(String, Arc<InputCounters>, Arc<AtomicU64>)],
-) -> (String, bool) {
+fn input_counts_line(odometry: &InputCounters, cameras: &[CameraCounts]) -> (String, bool) {
     let o = odometry.snapshot();
     let mut any_refused = o.rejected > 0;
     let mut line = format!(
@@ -308,16 +418,24 @@ pub async fn run_ros(
         cam_counts.push((section.name.clone(), cam.counters(), cam.refused()));
         cams.push(Box::new(cam));
     }
+    let telemetry: Arc<Mutex<Box<dyn Telemetry>>> = Arc::new(Mutex::new(Box::new(telemetry)));
+    let health_task = tokio::spawn(report_input_health(
+        SharedTelemetry(telemetry.clone()),
+        clock.clone(),
+        odom_counts.clone(),
+        cam_counts.clone(),
+    ));
     let io = RobotIo {
         clock: clock.clone(),
         cameras: cams,
         odometry: Box::new(odometry),
         sink: Box::new(commands),
-        telemetry: Box::new(telemetry),
+        telemetry: Box::new(SharedTelemetry(telemetry)),
     };
     let params = pipeline_params(&launch);
     let wall = std::time::Instant::now();
     let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
+    health_task.abort();
     let wall_time_s = wall.elapsed().as_secs_f64();
     let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
     tracing::info!("{line}");
@@ -348,7 +466,6 @@ pub async fn run_ros(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::types::Stamp;
 
     fn model() -> CameraModel {
         CameraModel::pinhole("cam", 64, 48, 50.0, 51.0, 32.0, 24.0).unwrap()
@@ -381,6 +498,57 @@ mod tests {
         let blank = Frame::mono8(Stamp::default(), 0, 640, 480, 640, vec![128; 640 * 480]).unwrap();
         let first = d.first_mut().expect("a detector");
         assert_eq!(first.detect(&blank), Ok(Vec::new()));
+    }
+
+    #[test]
+    fn input_health_levels_follow_the_period_counts() {
+        let c = |received, rejected, lost| InputCounts {
+            received,
+            accepted: received - rejected,
+            rejected,
+            lost,
+        };
+        let t = Stamp { nanos: 7 };
+        let h = input_health(t, "ros/odometry", c(10, 1, 0), c(60, 1, 0), 0);
+        assert_eq!(
+            (h.level, h.stamp, h.name.as_str()),
+            (HealthLevel::Ok, t, "ros/odometry")
+        );
+        assert!(
+            h.message
+                .starts_with("last 1 s: 50 received, 0 refused, 0 lost"),
+            "{}",
+            h.message
+        );
+        assert!(
+            h.message.ends_with("run: 60 received, 1 refused, 0 lost"),
+            "{}",
+            h.message
+        );
+        assert_eq!(
+            input_health(t, "x", c(60, 1, 0), c(60, 1, 0), 0).level,
+            HealthLevel::Stale
+        );
+        assert_eq!(
+            input_health(t, "x", c(10, 1, 0), c(20, 2, 0), 0).level,
+            HealthLevel::Warn
+        );
+        assert_eq!(
+            input_health(t, "x", c(10, 0, 0), c(20, 0, 3), 0).level,
+            HealthLevel::Warn
+        );
+        let h = input_health(t, "x", c(10, 0, 0), c(20, 0, 0), 2);
+        assert_eq!(h.level, HealthLevel::Warn);
+        assert!(
+            h.message.contains("2 not fitting the calibration"),
+            "{}",
+            h.message
+        );
+        // Counters never go back, but a reset must not underflow.
+        assert_eq!(
+            input_health(t, "x", c(20, 0, 0), c(5, 0, 0), 0).level,
+            HealthLevel::Stale
+        );
     }
 
     #[test]
