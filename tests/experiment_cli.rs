@@ -117,3 +117,22 @@ fn a_killed_run_resumes_without_recomputing_finished_rows() {
     keys.dedup();
     assert_eq!(keys.len(), total_rows, "duplicate rows after resume");
 }
+
+#[test]
+fn out_of_range_overrides_are_refused_with_the_flag_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    for (flag, value) in [("--eval-samples", "2000000"), ("--eval-samples", "0")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_brule"))
+            .args(["experiment", "run", "--tier", "smoke", "--envs"])
+            .arg(&envs)
+            .arg("--out")
+            .arg(tmp.path().join("out"))
+            .args([flag, value, "--quiet"])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{flag} {value} accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+    }
+}

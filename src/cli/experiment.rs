@@ -89,6 +89,10 @@ pub struct ReportArgs {
     pub out: PathBuf,
 }
 
+/// Upper bound of `--eval-samples` (the configurations of every environment are kept in
+/// memory; the paper uses 1000).
+pub const MAX_EVAL_SAMPLES: usize = 1_000_000;
+
 /// The run configuration from a tier and the command-line overrides.
 pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
     let mut c = RunConfig::tier(a.tier);
@@ -96,7 +100,10 @@ pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
         c.trials_per_env = t;
     }
     if let Some(m) = a.eval_samples {
-        anyhow::ensure!(m > 0, "--eval-samples must be at least 1");
+        anyhow::ensure!(
+            (1..=MAX_EVAL_SAMPLES).contains(&m),
+            "--eval-samples must be in 1..={MAX_EVAL_SAMPLES} (every configuration is held in memory), got {m}"
+        );
         c.eval_samples = m;
     }
     if let Some(sizes) = &a.sizes {

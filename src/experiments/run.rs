@@ -425,7 +425,8 @@ pub fn run_trial(
             .unwrap_or(super::generate::CONNECTION_RADIUS_M),
         models,
         metric: UncertaintyMetric::default(),
-        timeout: Some(Duration::from_secs_f64(config.plan_timeout_s)),
+        // A timeout too large for a Duration (or not positive) means no limit, not a panic.
+        timeout: Duration::try_from_secs_f64(config.plan_timeout_s).ok(),
     };
     let row = |spec: PlannerSpec,
                status: String,

@@ -224,3 +224,22 @@ fn shard_specs_parse() {
         "results-shard-3-of-10.csv"
     );
 }
+
+#[test]
+fn a_timeout_too_large_for_a_duration_means_no_limit() {
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    let out = tmp.path().join("out");
+    let config = RunConfig {
+        plan_timeout_s: 1e30,
+        planners: run::paper_planners(&[1]),
+        ..tiny_config(1)
+    };
+    let s = run::run(&envs, &out, config.clone(), Shard::ALL, false).unwrap();
+    assert_eq!(s.rows_written, 2 * config.planners.len());
+    assert!(
+        results(&out)
+            .iter()
+            .all(|r| r.status == "ok" && !r.timed_out)
+    );
+}
