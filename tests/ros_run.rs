@@ -450,6 +450,55 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
 }
 
 #[test]
+fn ctrl_c_stops_the_ros_robot_where_it_is() {
+    if !in_private_netns("ctrl_c_stops_the_ros_robot_where_it_is") {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_files(dir.path(), DOMAIN + 3);
+    let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
+    let ros = launch.config.ros.clone().expect("ros section");
+    let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
+    let start = start_pose(&launch, &map).expect("start");
+    let goal = goal_point(&launch, &map).expect("goal");
+    let plan = fixed_plan(&map, &[0, 1], Point2::new(0.0, 0.0), goal).expect("plan");
+    let run = RosRun {
+        estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
+        detectors: vec![Box::new(CountingDetector {
+            frames: Arc::default(),
+        })],
+        plan: Box::new(move |_| Ok(plan)),
+        options: RunOptions::default(),
+        observer: Box::new(NoObserver),
+        launch,
+        map,
+    };
+    // The operator's Ctrl-C once the robot is walking (as `brule run` wires it).
+    let (cancel_tx, cancel_rx) = watch::channel(false);
+    let run = async move {
+        let stop = tokio::spawn(async move {
+            tokio::time::sleep(Duration::from_millis(1200)).await;
+            let _ = cancel_tx.send(true);
+        });
+        let r = run_ros(run, cancel_rx).await;
+        let _ = stop.await;
+        r
+    };
+    let (summary, _, _, b) = drive(&ros, run);
+    assert!(!summary.reached, "{summary}");
+    assert_eq!(summary.failure.as_deref(), Some("cancelled"), "{summary}");
+    let moving = b.twists.iter().filter(|t| t.1 > 0.1).count();
+    assert!(moving > 5, "the robot never walked: {moving} moving twists");
+    let last = b.twists.last().expect("a twist");
+    assert_eq!((last.1, last.2), (0.0, 0.0), "the last command is a stop");
+    assert!(
+        b.x < goal.x - 0.2,
+        "stopped at x = {} m, short of the goal",
+        b.x
+    );
+}
+
+#[test]
 fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
     // No DDS participant is opened: the run is refused before connecting.
     let dir = tempfile::tempdir().expect("tempdir");

@@ -8,6 +8,10 @@
 //! estimator, the plan function and an observer ([`RosRun`]). Out: a [`RunSummary`] when the
 //! executor finishes or `cancel` fires; the base is told to stop either way.
 //!
+//! Shutdown: whatever ends the run (goal, abort, Ctrl-C), the pipeline stops the robot; then
+//! one more zero command is sent and the node stays up [`FINAL_STOP_LINGER_S`] for DDS to
+//! deliver it.
+//!
 //! Input health: once a second every ROS input (odometry, each camera) is reported on
 //! `/diagnostics` as `brule/ros/odometry`, `brule/ros/camera/<name>` ([`input_health`]):
 //! stale when nothing arrived in the last period, warn when messages were refused or lost.
@@ -35,8 +39,8 @@ use crate::msgs::sensor_msgs::CameraInfo;
 use crate::perception::{CameraModel, load_rig_or_calibration};
 use crate::ros::{InputCounters, InputCounts, RosCamera, RosRobot, connect};
 use crate::sensors::{
-    Camera, Clock, DetectionReport, EstimateReport, Frame, HealthLevel, HealthReport, PlanReport,
-    SensorError, Telemetry, Ticker, WallClock,
+    BodyPoseGoal, Camera, Clock, CommandSink, DetectionReport, EstimateReport, Frame, HealthLevel,
+    HealthReport, PlanReport, SensorError, Telemetry, Ticker, VelocityCommand, WallClock,
 };
 use crate::types::Stamp;
 
@@ -290,6 +294,38 @@ impl Telemetry for SharedTelemetry {
     }
 }
 
+/// A [`CommandSink`] shared with `run_ros`, so that the last stop is sent and delivered
+/// after the pipeline has let go of the sink.
+struct SharedSink {
+    name: String,
+    inner: Arc<Mutex<Box<dyn CommandSink>>>,
+}
+
+impl SharedSink {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn CommandSink>> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl CommandSink for SharedSink {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn send_velocity(&mut self, cmd: &VelocityCommand) -> Result<(), SensorError> {
+        self.lock().send_velocity(cmd)
+    }
+    fn send_pose_goal(&mut self, goal: &BodyPoseGoal) -> Result<(), SensorError> {
+        self.lock().send_pose_goal(goal)
+    }
+    fn stop(&mut self, stamp: Stamp) -> Result<(), SensorError> {
+        self.lock().stop(stamp)
+    }
+}
+
+/// How long the node stays up after the final stop, so DDS can deliver it (and repair it
+/// for reliable subscribers) before the participant goes, s.
+pub const FINAL_STOP_LINGER_S: f64 = 0.2;
+
 type CameraCounts = (String, Arc<InputCounters>, Arc<AtomicU64>);
 
 /// Publishes [`input_health`] of every input each period until aborted.
@@ -425,11 +461,19 @@ pub async fn run_ros(
         odom_counts.clone(),
         cam_counts.clone(),
     ));
+    let sink: Arc<Mutex<Box<dyn CommandSink>>> = Arc::new(Mutex::new(Box::new(commands)));
+    let mut final_sink = SharedSink {
+        name: format!("ros:{}", ros.cmd_vel_topic),
+        inner: sink.clone(),
+    };
     let io = RobotIo {
         clock: clock.clone(),
         cameras: cams,
         odometry: Box::new(odometry),
-        sink: Box::new(commands),
+        sink: Box::new(SharedSink {
+            name: final_sink.name.clone(),
+            inner: sink,
+        }),
         telemetry: Box::new(SharedTelemetry(telemetry)),
     };
     let mut params = pipeline_params(&launch);
@@ -440,6 +484,13 @@ pub async fn run_ros(
     let wall = std::time::Instant::now();
     let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
     health_task.abort();
+    // The pipeline stopped the robot; say it once more and give DDS time to deliver it before
+    // the node is dropped (a base that missed it would keep its last command).
+    if let Err(e) = final_sink.stop(clock.now()) {
+        tracing::error!("could not send the final stop: {e}");
+    }
+    tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;
+    drop(final_sink);
     let wall_time_s = wall.elapsed().as_secs_f64();
     let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
     tracing::info!("{line}");
