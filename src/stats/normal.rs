@@ -613,8 +613,18 @@ mod tests {
                 + bivariate_normal_cdf(l1, l2, rho);
             pdf(x / s1) / s1 * rect
         };
+        // Many starting panels: for a near-singular covariance the integrand can be a spike
+        // narrower than a few panels, which an adaptive rule started on two halves misses
+        // (it sees zeros at its nodes and stops; seed 2018761996682105402 did that).
         let lim = h[0].min(12.0 * s1);
-        adaptive(&mut f, -lim, 0.0, 1e-15, 400) + adaptive(&mut f, 0.0, lim, 1e-15, 400)
+        let panels = 256;
+        let w = 2.0 * lim / panels as f64;
+        (0..panels)
+            .map(|k| {
+                let a = -lim + w * k as f64;
+                adaptive(&mut f, a, a + w, 1e-16, 60)
+            })
+            .sum()
     }
 
     fn box_by_corners(cov: &Matrix3<f64>, h: &Vector3<f64>) -> f64 {
