@@ -45,7 +45,7 @@ pub struct Args {
     /// Gaussian blur sigma in pixels before quad detection.
     #[arg(long, default_value_t = 0.0)]
     pub blur: f64,
-    /// Detector threads.
+    /// Detector threads: only 1 is accepted (libapriltag 3.3 crashes with more).
     #[arg(long, default_value_t = 1)]
     pub threads: u32,
     /// Max corrected bits.

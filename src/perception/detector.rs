@@ -19,8 +19,16 @@ pub const DEFAULT_DECIMATE: f64 = 2.0;
 pub const DEFAULT_MAX_HAMMING: u32 = 2;
 /// Default decode sharpening: libapriltag's default (0.25).
 pub const DEFAULT_DECODE_SHARPENING: f64 = 0.25;
-/// The largest thread count accepted (a sanity bound; the machine has far fewer cores).
+/// The largest thread count the field's type check accepts before the single-thread rule.
 pub const MAX_THREADS: u32 = 64;
+
+/// Why `threads` must be 1: measured here (`perception::detector::tests::stress_*`), 2-thread
+/// detectors on 160x120 noise images crashed the process with SIGSEGV in 6 of 12 runs of 1500
+/// detectors on this 2-core VM under load, and 1-thread ones in 0 of 6. libapriltag 3.3's
+/// worker pool queues tasks without its lock (fixed upstream after 3.3,
+/// AprilRobotics/apriltag#339) and its union-find is shared by the threads without
+/// synchronisation (AprilRobotics/apriltag#387).
+pub const SINGLE_THREAD_REASON: &str = "1: libapriltag 3.3 crashes with more than one thread per detector (run one detector per camera instead)";
 
 /// Detector settings. Field names follow `apriltag_ros`/the `apriltag` command where they exist.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,9 +42,9 @@ pub struct DetectorConfig {
     pub blur_sigma_px: f64,
     /// Refine quad edges on the full-resolution image (recommended with decimation).
     pub refine_edges: bool,
-    /// Worker threads inside libapriltag (1..=64). Above 1, libapriltag 3.3's worker pool
-    /// has a known data race that can crash (see the `ffi` module doc): prefer 1 thread per
-    /// detector and one detector per camera.
+    /// Worker threads inside libapriltag: must be 1. With more, libapriltag 3.3's worker pool
+    /// crashes (SIGSEGV) under load, see [`SINGLE_THREAD_REASON`]; run one detector per
+    /// camera in parallel instead (what `brule run` does).
     pub threads: u32,
     /// Max corrected bits, 0..=[`FamilyKind::max_safe_hamming`].
     pub max_hamming: u32,
@@ -60,12 +68,13 @@ impl Default for DetectorConfig {
 
 impl DetectorConfig {
     /// The settings of the paper's Spot experiments (`apriltag_settings.yaml`):
-    /// tagStandard41h12, decimate 2, 2 threads, max hamming 2, refine edges.
+    /// tagStandard41h12, decimate 2, max hamming 2, refine edges; 1 thread where they used 2
+    /// (see [`SINGLE_THREAD_REASON`]).
     pub fn spot() -> Self {
         DetectorConfig {
             family: FamilyKind::TagStandard41h12,
             decimate: 2.0,
-            threads: 2,
+            threads: 1,
             max_hamming: 2,
             refine_edges: true,
             ..Default::default()
@@ -91,8 +100,8 @@ impl DetectorConfig {
                 "a finite number in [-100, 100]",
             );
         }
-        if !(1..=MAX_THREADS).contains(&self.threads) {
-            return bad("threads", self.threads as f64, "an integer in [1, 64]");
+        if self.threads != 1 {
+            return bad("threads", f64::from(self.threads), SINGLE_THREAD_REASON);
         }
         if !(self.decode_sharpening.is_finite() && self.decode_sharpening >= 0.0) {
             return bad(
@@ -231,6 +240,11 @@ impl Detector {
     /// Validates `config` and creates the detector (building the family's decode table).
     pub fn new(config: DetectorConfig) -> Result<Self, DetectorError> {
         config.validate()?;
+        Self::build(config)
+    }
+
+    /// Creates the detector for an already validated `config`.
+    fn build(config: DetectorConfig) -> Result<Self, DetectorError> {
         let mut raw = RawDetector::new(raw_params(&config))?;
         raw.add_family(config.family, config.max_hamming)?;
         Ok(Detector {
@@ -303,5 +317,80 @@ fn raw_params(c: &DetectorConfig) -> RawParams {
         quad_sigma: c.blur_sigma_px as f32,
         refine_edges: c.refine_edges,
         decode_sharpening: c.decode_sharpening,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    fn env_or(name: &str, default: usize) -> usize {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
+    }
+
+    /// `iters` fresh detectors with `threads` threads (bypassing the single-thread rule), each
+    /// on one 160x120 random binary image. With 2 threads libapriltag 3.3 crashes the process
+    /// (SIGSEGV) in about half of the runs of 1500 on a loaded 2-core machine.
+    fn fresh_detectors(threads: u32, iters: usize) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (w, h) = (160, 120);
+        let config = DetectorConfig {
+            decimate: 1.0,
+            threads,
+            ..Default::default()
+        };
+        for _ in 0..iters {
+            let data: Vec<u8> = (0..w * h)
+                .map(|_| if rng.random::<bool>() { 255 } else { 0 })
+                .collect();
+            let mut d = Detector::build(config.clone()).unwrap();
+            let view = ImageView::new(w, h, w, &data).unwrap();
+            d.detect(&view).unwrap();
+        }
+    }
+
+    #[test]
+    fn more_than_one_thread_is_refused_with_the_reason() {
+        for threads in [0, 2, 8] {
+            let e = Detector::new(DetectorConfig {
+                threads,
+                ..Default::default()
+            })
+            .unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    DetectorError::InvalidConfig {
+                        field: "threads",
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            assert!(e.to_string().contains("libapriltag 3.3"), "{e}");
+        }
+        let mut d = Detector::new(DetectorConfig::spot()).unwrap();
+        let e = d
+            .set_tuning(DetectorConfig {
+                threads: 2,
+                ..DetectorConfig::spot()
+            })
+            .unwrap_err();
+        assert!(e.to_string().contains("threads"), "{e}");
+        fresh_detectors(1, 3);
+    }
+
+    /// Stress (minutes): `BRULE_STRESS_THREADS=2 BRULE_STRESS_ITERS=1500 cargo test --lib
+    /// perception::detector::tests::stress -- --ignored`; repeat a few times, and compare with
+    /// `BRULE_STRESS_THREADS=1`.
+    #[test]
+    #[ignore = "stress test of libapriltag's worker pool; minutes, may crash the process"]
+    fn stress_fresh_detectors() {
+        let threads = u32::try_from(env_or("BRULE_STRESS_THREADS", 2)).unwrap_or(2);
+        fresh_detectors(threads, env_or("BRULE_STRESS_ITERS", 1500));
     }
 }

@@ -27,13 +27,15 @@
 //!   frame, and keeps these calls safe with builds that do share state there (the decode-table
 //!   allocation is also the one place that can fail under memory pressure, and doing one at a
 //!   time bounds the peak when several cameras start together).
-//! - With `nthreads > 1`, libapriltag 3.3's worker pool has a data race: `workerpool_add_task`
-//!   appends to the task array without the pool's mutex, so a worker that wakes early (a thread
-//!   just started by the pool's creation on the first detection, or a spurious wake-up) can hold
-//!   a pointer into the array while it is reallocated, and crash (fixed upstream after 3.3 by
-//!   AprilRobotics/apriltag#339). No lock of ours can prevent it: the race is between the
-//!   library's own threads. Hence `threads: 1` is the default everywhere, and brule runs one
-//!   single-threaded detector per camera in parallel instead.
+//! - With `nthreads > 1`, libapriltag 3.3 is not safe: its worker pool queues tasks without
+//!   the pool's mutex, so a worker that wakes early can hold a pointer into the task array
+//!   while it is reallocated (fixed upstream after 3.3, AprilRobotics/apriltag#339), and its
+//!   threads share a union-find without synchronisation (AprilRobotics/apriltag#387). No lock
+//!   of ours can help: the race is between the library's own threads. Measured here: 2-thread
+//!   detectors crashed with SIGSEGV in 6 of 12 stress runs, 1-thread ones in none; this is
+//!   the SIGSEGV once seen in the lib tests (the random-bytes property test drew 2 threads for
+//!   half its cases). So [`DetectorConfig::validate`](super::DetectorConfig::validate)
+//!   accepts only 1 thread, and brule runs one detector per camera in parallel instead.
 
 use std::ptr::NonNull;
 use std::sync::{Mutex, MutexGuard};

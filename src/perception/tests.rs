@@ -385,7 +385,7 @@ proptest! {
     fn random_bytes_never_crash(
         w in 0usize..40, h in 0usize..40, pad in 0usize..5, short in 0usize..2,
         decimate in prop::sample::select(vec![1.0, 1.5, 2.0, 3.0]),
-        threads in 1u32..3, binary in any::<bool>(), seed in any::<u64>(),
+        binary in any::<bool>(), seed in any::<u64>(),
     ) {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -395,7 +395,7 @@ proptest! {
             let v: u8 = rng.random();
             if binary { if v > 127 { 255 } else { 0 } } else { v }
         }).collect();
-        let mut det = Detector::new(DetectorConfig { decimate, threads, ..Default::default() }).unwrap();
+        let mut det = Detector::new(DetectorConfig { decimate, ..Default::default() }).unwrap();
         if let Ok(view) = ImageView::new(w, h, stride, &data) {
             let _ = det.detect(&view);
         }
