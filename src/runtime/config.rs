@@ -91,6 +91,7 @@ pub struct PlannerSection {
     /// Goal, map frame (null: the map's scenario goal).
     pub goal: Option<PoseSpec>,
     /// Replan during the run when a landmark's presence is observed (a step beyond the paper).
+    /// Not built yet: `true` is refused at load rather than silently ignored.
     pub replan_on_observation: bool,
 }
 
@@ -503,6 +504,13 @@ impl Launch {
         }
         if let Some(t) = p.timeout_s {
             require_positive(file, "planner.timeout_s", t)?;
+        }
+        if p.replan_on_observation {
+            return Err(ConfigError::invalid(
+                file,
+                "planner.replan_on_observation",
+                "replanning during a run is not built in this version; set it to false",
+            ));
         }
         if let Some(g) = &p.goal {
             require_finite(file, "planner.goal.x_m", g.x_m)?;
@@ -952,6 +960,16 @@ mod tests {
                 "  goal: null\n",
                 "  goal: {x_m: 1, y_m: 2, heading_rad: .inf}\n",
                 "planner.goal.heading_rad",
+            ),
+            (
+                "  replan_on_observation: false\n",
+                "  replan_on_observation: true\n",
+                "planner.replan_on_observation",
+            ),
+            (
+                "  gate_chi2_2dof: 13.82\n",
+                "  gate_chi2_2dof: -1\n",
+                "estimation.gate_chi2_2dof",
             ),
         ];
         for (from, to, key) in cases {
