@@ -380,3 +380,36 @@ fn a_short_apriltag_run_detects_the_start_tags_from_pixels_faster_than_real_time
     );
     assert!(per_camera[0] > 0, "{per_camera:?}");
 }
+
+/// The shipped launch end to end (EKF, BRULE, five 640x480 fisheye cameras): what
+/// `brule run launch-configs/sim-killian-apriltag.yaml --realtime false` does. About 90 s of
+/// wall time for 143 s of run time in the dev profile on the loaded 2-core VM, so ignored.
+#[test]
+#[ignore = "full Killian run with rendered cameras; about 90 s in the dev profile"]
+fn the_shipped_apriltag_launch_reaches_the_goal_localising_on_detections() {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let options = RunOptions {
+        realtime: Some(false),
+        ..Default::default()
+    };
+    let s = rt
+        .block_on(crate::runtime::run_launch(
+            apriltag_launch(),
+            options,
+            cancel_rx,
+            false,
+        ))
+        .unwrap();
+    println!("{s}");
+    assert!(s.reached, "{s}");
+    assert_eq!(s.counts.detector_errors, 0, "{s}");
+    assert!(s.counts.detections >= 50, "{s}");
+    assert!(s.estimator_counts.detections_used >= 50, "{s}");
+    // As the oracle run's bound (runtime::tests): the last leg to the goal has no tag.
+    assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
+}
