@@ -310,3 +310,30 @@ fn run_logs_hold_the_run_and_raw_frames_only_when_asked() {
         assert!(data.final_plan().is_some());
     }
 }
+
+/// Faster than real time, a seeded run repeats: the simulation lets the pipeline take in each
+/// instant's data before the executor ticks, so task scheduling cannot change what the
+/// executor sees (before that, repeats differed by centimetres at the goal).
+#[test]
+fn a_seeded_simulated_run_repeats() {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let run = || {
+        let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let options = RunOptions {
+            realtime: Some(false),
+            seed: Some(5),
+            ..Default::default()
+        };
+        rt.block_on(run_launch(killian(), options, cancel_rx, false))
+            .unwrap()
+    };
+    let (a, b) = (run(), run());
+    assert!(a.reached && b.reached);
+    let (ea, eb) = (a.final_error_true_m.unwrap(), b.final_error_true_m.unwrap());
+    assert!((ea - eb).abs() < 1e-3, "final true error {ea} vs {eb}");
+    assert!(a.counts.commands_sent.abs_diff(b.counts.commands_sent) <= 2);
+}

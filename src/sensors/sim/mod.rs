@@ -448,6 +448,21 @@ impl SimRobot {
                     next_cam[i] = next_cam[i].saturating_add(cam_periods[i]);
                 }
             }
+            if !realtime {
+                // Let the pipeline take in the data of `now` before any timer at `now` fires,
+                // so the executor's tick at `now` always sees the estimate with that data,
+                // whatever order tokio runs the tasks in: runs repeat exactly for a seed.
+                if tokio::time::timeout(Duration::from_secs(20), clock.wait_idle())
+                    .await
+                    .is_err()
+                {
+                    tracing::error!(
+                        busy = clock.busy(),
+                        "sim: the pipeline did not go idle within 20 s; continuing"
+                    );
+                    self.truth.update(|t| t.stalls += 1);
+                }
+            }
             clock.fire_due();
             if realtime {
                 let deadline =
