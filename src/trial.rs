@@ -143,23 +143,13 @@ pub fn configurations(map: &Map, count: usize, seed: u64) -> Vec<Configuration> 
     }
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let lepd = map.lepd();
-    let members = lepd.members().clone();
     (0..count.max(1))
         .map(|k| {
-            let drawn = lepd.sample(&mut rng);
-            let is_present = |i: usize| !members.contains(i) || drawn.contains(i);
-            let pick = |want: bool| -> Vec<u32> {
-                all.iter()
-                    .enumerate()
-                    .filter(|(i, _)| is_present(*i) == want)
-                    .map(|(_, id)| *id)
-                    .collect()
-            };
+            let (present_ids, absent_ids) = crate::runtime::draw_presence(map, &mut rng);
             Configuration {
                 label: format!("draw{k}"),
-                present_ids: pick(true),
-                absent_ids: pick(false),
+                present_ids,
+                absent_ids,
             }
         })
         .collect()

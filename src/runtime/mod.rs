@@ -307,8 +307,9 @@ pub fn start_covariance(launch: &Launch) -> Matrix3<f64> {
     ))
 }
 
-/// The pipeline parameters of a launch.
-pub fn pipeline_params(launch: &Launch) -> PipelineParams {
+/// The pipeline parameters of a launch, with the command line's masked tags (`brule trial`)
+/// in place of `estimation.masked_ids` when given.
+pub fn pipeline_params(launch: &Launch, options: &RunOptions) -> PipelineParams {
     let c = &launch.config;
     PipelineParams {
         executor: c.execution,
@@ -316,7 +317,10 @@ pub fn pipeline_params(launch: &Launch) -> PipelineParams {
         queue_depth: c.detection.queue_depth,
         startup_timeout_s: 10.0,
         progress_interval_s: c.run.progress_interval_s,
-        masked_ids: c.estimation.masked_ids.clone(),
+        masked_ids: options
+            .masked_ids
+            .clone()
+            .unwrap_or_else(|| c.estimation.masked_ids.clone()),
     }
 }
 
@@ -407,10 +411,7 @@ pub async fn run_sim(
         sink: Box::new(base),
         telemetry: Box::new(NoTelemetry),
     };
-    let mut params = pipeline_params(&launch);
-    if let Some(m) = &options.masked_ids {
-        params.masked_ids = m.clone();
-    }
+    let params = pipeline_params(&launch, &options);
     let masked_tags = params.masked_ids.clone();
     let observer: Box<dyn RunObserver> = Box::new(logging::TruthTap::new(observer, truth.clone()));
     let (stop_tx, stop_rx) = watch::channel(false);
@@ -641,18 +642,24 @@ pub fn presence(launch: &Launch, map: &Map, seed: Option<u64>) -> Result<Vec<u32
         PresenceSpec::Sample { seed: s } => {
             use rand::SeedableRng;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.unwrap_or(*s));
-            let lepd = map.lepd();
-            let drawn = lepd.sample(&mut rng);
-            let members = lepd.members().clone();
-            Ok(map
-                .landmarks()
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| !members.contains(*i) || drawn.contains(*i))
-                .map(|(_, l)| l.id)
-                .collect())
+            Ok(draw_presence(map, &mut rng).0)
         }
     }
+}
+
+/// One draw from the map's LEPD, as (present, absent) tag ids in map order; landmarks in no
+/// LEPD group are always present.
+pub fn draw_presence(map: &Map, rng: &mut dyn rand::Rng) -> (Vec<u32>, Vec<u32>) {
+    let lepd = map.lepd();
+    let drawn = lepd.sample(rng);
+    let members = lepd.members();
+    let (present, absent): (Vec<_>, Vec<_>) = map
+        .landmarks()
+        .iter()
+        .enumerate()
+        .partition(|(i, _)| !members.contains(*i) || drawn.contains(*i));
+    let ids = |v: Vec<(usize, &crate::map::Landmark)>| v.into_iter().map(|(_, l)| l.id).collect();
+    (ids(present), ids(absent))
 }
 
 /// The planner of a launch as a [`PlanFn`]: `crate::planning::plan` on the map, from the
@@ -749,10 +756,7 @@ pub async fn run_launch(
         None if launch.config.robot.kind != RobotKind::Sim => Vec::new(),
         None => presence(&launch, &map, options.seed)?,
     };
-    let masked = options
-        .masked_ids
-        .clone()
-        .unwrap_or_else(|| launch.config.estimation.masked_ids.clone());
+    let masked = pipeline_params(&launch, &options).masked_ids;
     check_ids(&masked, &map, "masked tags")?;
     let start = start_pose(&launch, &map)?;
     let goal = goal_point(&launch, &map)?;

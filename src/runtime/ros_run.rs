@@ -476,10 +476,7 @@ pub async fn run_ros(
         }),
         telemetry: Box::new(SharedTelemetry(telemetry)),
     };
-    let mut params = pipeline_params(&launch);
-    if let Some(m) = &options.masked_ids {
-        params.masked_ids = m.clone();
-    }
+    let params = pipeline_params(&launch, &options);
     let masked_tags = params.masked_ids.clone();
     let wall = std::time::Instant::now();
     let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
