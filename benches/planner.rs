@@ -17,7 +17,7 @@ use std::time::Instant;
 use brule::belief::{PlanningModels, UncertaintyMetric, iterative_ekf_edge, simulate_edge};
 use brule::geometry::pose;
 use brule::lepd::{Independent, Lepd};
-use brule::planning::{PlanProblem, PlannerKind, Roadmap, plan};
+use brule::planning::{PlanProblem, PlannerConfig, Roadmap, plan};
 use nalgebra::Point2;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -91,15 +91,15 @@ fn main() {
         timeout: None,
     };
 
-    let mut planners: Vec<(String, PlannerKind, usize)> =
-        vec![("optimistic BRM".into(), PlannerKind::OptimisticBrm, pairs)];
+    let mut planners: Vec<(String, PlannerConfig, usize)> =
+        vec![("optimistic BRM".into(), PlannerConfig::OptimisticBrm, pairs)];
     for k in [1usize, 10, 100, 1000] {
         if quick && k == 1000 {
             continue;
         }
         planners.push((
             format!("BRULE K={k}"),
-            PlannerKind::Brule {
+            PlannerConfig::Brule {
                 max_components: Some(k),
                 seed: 12345,
             },
@@ -114,7 +114,7 @@ fn main() {
         let reps = if n >= 1000 { pairs.min(3) } else { pairs };
         planners.push((
             format!("BRULE-E N={n}"),
-            PlannerKind::BruleE {
+            PlannerConfig::BruleE {
                 samples: n,
                 seed: 12345,
             },
@@ -131,7 +131,7 @@ fn main() {
         let reps = if n >= 1000 { pairs.min(3) } else { pairs };
         planners.push((
             format!("BRULE-E fresh N={n}"),
-            PlannerKind::BruleEFreshCaches {
+            PlannerConfig::BruleEFreshCaches {
                 samples: n,
                 seed: 12345,
             },

@@ -4,8 +4,9 @@
 #   brule run launch-configs/sim-grid.yaml --realtime false [--planner ...] [--seed N]
 #
 # Same schema as sim-killian.yaml, which documents every key at length; here each key has a
-# one-line note (meaning, unit, default). Unknown keys, missing files, negative limits and
-# NaN are errors naming this file and the key. Relative paths are relative to this file.
+# one-line note (meaning, unit, default). Unknown keys, missing files and numbers outside their
+# range (README.md, "Limits") are errors naming this file and the key. Relative paths are
+# relative to this file.
 
 name: sim-grid                      # name for logs (required)
 map: ../maps/paper-grid.yaml        # map file (required)
@@ -42,7 +43,6 @@ planner:
 
 estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
-  publish_rate_hz: 20               # estimate rate, Hz (default 20)
   spot_noise: false                 # Spot EKF noise preset (default false = simulation values)
   gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
@@ -95,7 +95,7 @@ sim:
     physics_rate_hz: 50             # Hz (default 100)
     odometry_rate_hz: 25            # Hz (default 50)
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    odometry:                       # reference section 1 simulation values
+    odometry:                       # the paper's simulation values (docs/REFERENCE.md, Models)
       along_track_noise_m_per_sqrt_m: 0.05
       cross_track_noise_m_per_sqrt_m: 0.001
       heading_noise_rad_per_sqrt_m: 0.001

@@ -17,7 +17,9 @@
 # Everything else is as in sim-killian.yaml; see there for each key.
 #
 # Every key is documented in place: meaning, unit, default (the value used when the key is
-# left out). Unknown keys are errors; so are missing files, negative limits and NaN. Relative
+# left out). Unknown keys are errors; so are missing files and any number outside its range:
+# every number must be finite, and rates are at most 10 kHz, durations at most a day, coordinates
+# within 1e6 m, angles within 100 rad (README.md, "Limits", has the table). Relative
 # paths are relative to this file. The same schema serves sim-grid.yaml and spot-xavier.yaml.
 
 # A name for logs and the summary. Required.
@@ -95,9 +97,7 @@ estimation:
   # Tag ids whose detections the estimator ignores (the reference's ignore list: landmarks
   # "absent" by fiat while physically there). Default [].
   masked_ids: []
-  # Estimate publication rate, Hz. Default 20.
-  publish_rate_hz: 20
-  # Use the Spot EKF noise preset (reference section 10) instead of the simulation values.
+  # Use the Spot EKF noise preset (docs/REFERENCE.md, Robot side) instead of the simulation values.
   # Default false.
   spot_noise: true
   # Reject a detection whose innovation's squared Mahalanobis distance exceeds this (chi-square,
@@ -217,7 +217,7 @@ sim:
     # Actuation noise: relative std of achieved speeds (default 0.05 each) and additive std
     # (m/s, rad/s; default 0.01 each), drawn every physics step.
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    # Odometry drift (reference section 1 model): along/cross-track m/sqrt(m) (default 0.02
+    # Odometry drift (docs/REFERENCE.md, Models): along/cross-track m/sqrt(m) (default 0.02
     # each), heading rad/sqrt(m) (default 0.001) and rad/sqrt(s) (default 0.001).
     odometry:
       along_track_noise_m_per_sqrt_m: 0.02

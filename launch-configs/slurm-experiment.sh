@@ -1,5 +1,5 @@
 #!/bin/bash
-# Run the paper tier of `brule experiment run` as a Slurm job array (issue 3).
+# Run the paper tier of `brule experiment run` as a Slurm job array.
 #
 # Each array task runs one deterministic shard (--shard I/N) of the (environment, trial) units
 # and writes OUT/results-shard-I-of-N.csv; every task writes the same OUT/run.json (a task

@@ -5,7 +5,8 @@
 #
 # Same schema as sim-killian.yaml (which documents every key at length); here each key has a
 # note (meaning, unit, default = the value used when the key is left out). Unknown keys,
-# missing files, negative limits and NaN are errors naming this file and the key. Relative
+# missing files and numbers outside their range (README.md, "Limits") are errors naming this
+# file and the key. Relative
 # paths are relative to this file. The robot runs in real time only (`--realtime false` is
 # refused). Ctrl-C stops the robot (zero cmd_vel) and ends the run.
 #
@@ -67,8 +68,7 @@ planner:
 
 estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
-  publish_rate_hz: 20               # estimate publication rate, Hz (default 20)
-  spot_noise: true                  # the Spot EKF noise preset, reference section 10 (default false)
+  spot_noise: true                  # the Spot EKF noise preset, docs/REFERENCE.md "Robot side" (default false)
   gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
 execution:

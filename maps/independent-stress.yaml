@@ -1,7 +1,7 @@
 # Independent stress scenario: the mutex stress map (maps/mutex-stress.yaml) with the two
 # landmarks present independently, p = 0.5 each. A quarter of the worlds have neither landmark,
 # a quarter both. Compare what BRULE, BRULE-E and the optimistic BRM choose here with their
-# choices on the mutex map (issue 2: report, do not force an answer).
+# choices on the mutex map.
 #
 # The map format is documented key by key in maps/mutex-stress.yaml.
 

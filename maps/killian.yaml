@@ -1,5 +1,5 @@
-# Killian Court replica: the paper's real-world trial (brule-reference.md section 10), rebuilt
-# for the simulated robot (issues 5/6). The paper's roadmap had 16 nodes (0..15) plus the start
+# Killian Court replica: the paper's real-world trial (docs/REFERENCE.md, Robot side), rebuilt
+# for the simulated robot. The paper's roadmap had 16 nodes (0..15) plus the start
 # (16) and goal (17); its plans were
 #   BRULE-E: [16 (start), 0, 5, 6, 10, 15, 17 (goal)]
 #   BRULE:   [16, 0, 1, 6, 9, 14, 15, 17]

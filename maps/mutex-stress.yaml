@@ -1,4 +1,4 @@
-# Mutex stress scenario (brule-reference.md section 9, "stress"; issue 2 item 8).
+# Mutex stress scenario: the correlation a planner must reason about, in its smallest form.
 #
 # The robot starts at (0, 0) and must reach (6, 0). Three roadmap nodes lie on the line x = 3:
 # node 0 at (3, 3), node 1 at (3, 0), node 2 at (3, -3). Landmark 0 at (3, 4) is seen only near
@@ -11,7 +11,9 @@
 # ---------------------------------------------------------------------------------------------
 # MAP FILE FORMAT (this file documents every key; the other maps follow the same schema).
 # Frame: the map/world frame (REP-103/105: x east/forward, y north/left, z up), metres, radians.
-# Unknown keys are errors. Validation errors name the file and the field.
+# Unknown keys are errors. Validation errors name the file and the field. Every number must be
+# finite; coordinates are within [-1e6, 1e6] m, angles within [-100, 100] rad, and a roadmap has
+# at most 100000 nodes (README.md, "Limits").
 #
 # name:         string, required. Short name used in reports and pictures.
 # description:  string, default "". Free text.
@@ -58,9 +60,10 @@
 #   start:               {x_m, y_m}, metres, default: none (must then be given on the command line).
 #   start_heading_rad:   float, radians, CCW from +x, default 0.
 #   goal:                {x_m, y_m}, metres, default: none.
-#   max_sensor_range_m:  float > 0, metres, default: the planner's models (5 m).
-#                        Landmarks are detected up to this range.
-#   connection_radius_m: float > 0, metres, default: the planner's default. Start and goal are
+#   max_sensor_range_m:  float in (0, 1000], metres, default: the planner's models (5 m).
+#                        Landmarks are detected up to and including this range (the planner's
+#                        edge filter uses the same rule).
+#   connection_radius_m: float > 0, metres, default 20. Start and goal are
 #                        joined to every roadmap node strictly closer than this (never to each other).
 # ---------------------------------------------------------------------------------------------
 

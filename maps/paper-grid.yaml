@@ -1,4 +1,4 @@
-# A paper-sized environment (the paper's simulation experiments, brule-reference.md section 8):
+# A paper-sized environment (the paper's simulation experiments, docs/REFERENCE.md, Evaluation):
 # 100 m x 100 m, an 11 x 11 roadmap grid at x, y in {0, 10, ..., 100}, 8-connected (121 nodes,
 # 420 edges), 100 landmarks with a mix of every LEPD kind, sensor range 5 m, start/goal
 # connection radius 20 m. Landmark positions were drawn once, uniformly, and rounded to 1 cm.

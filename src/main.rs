@@ -1,7 +1,7 @@
 //! The `brule` command line: parsing and wiring only; the work lives in the library
 //! (`brule::cli::*` holds one file per subcommand).
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 #[derive(Parser)]
 #[command(
@@ -33,7 +33,9 @@ enum Command {
 
 fn main() -> std::process::ExitCode {
     brule::cli::init_tracing();
-    let cli = Cli::parse();
+    // Negative numbers are values on every subcommand (`--start-heading-rad -0.5`).
+    let matches = brule::cli::allow_negative_numbers(Cli::command()).get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let result = match cli.command {
         Command::Plan(a) => brule::cli::plan::run(a),
         Command::Detect(a) => brule::cli::detect::run(a),

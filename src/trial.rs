@@ -27,7 +27,11 @@ use tokio::sync::watch;
 use crate::analysis::AnalysisOptions;
 use crate::analysis::pipeline::{Analysis, analyze_logs};
 use crate::map::{GroupKind, Map};
-use crate::runtime::{Launch, PlannerChoice, RunOptions, RunSummary, RuntimeError, run_launch};
+use crate::runtime::{Launch, PlannerKind, RunOptions, RunSummary, RuntimeError, run_launch};
+
+/// Most runs per planner a trial accepts (`--runs`): each run is a simulated mission of
+/// seconds to minutes with its own log, so more is a mistake, not an experiment.
+pub const MAX_TRIAL_RUNS: usize = 10_000;
 
 /// How an "absent" landmark is made absent in a trial run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -53,7 +57,7 @@ pub struct Configuration {
 #[derive(Clone, Debug)]
 pub struct TrialSpec {
     /// Planners, in order.
-    pub planners: Vec<PlannerChoice>,
+    pub planners: Vec<PlannerKind>,
     /// Runs per planner.
     pub runs: usize,
     /// Noise seed of run 0 (run `r` uses `seed + r`).
@@ -95,7 +99,7 @@ pub enum TrialError {
 #[derive(Debug)]
 pub struct TrialRun {
     /// The planner.
-    pub planner: PlannerChoice,
+    pub planner: PlannerKind,
     /// Run index (0-based) within the planner.
     pub index: usize,
     /// The configuration.
@@ -173,6 +177,12 @@ pub async fn run_trial(
         return Err(TrialError::Invalid(
             "a trial needs at least one planner and one run".into(),
         ));
+    }
+    if spec.runs > MAX_TRIAL_RUNS {
+        return Err(TrialError::Invalid(format!(
+            "at most {MAX_TRIAL_RUNS} runs per planner, got {}",
+            spec.runs
+        )));
     }
     if launch.config.sim.is_none() {
         return Err(TrialError::Invalid(format!(
@@ -324,7 +334,7 @@ mod tests {
 
     fn trial(absence: AbsenceMode, out: &Path) -> TrialOutcome {
         let spec = TrialSpec {
-            planners: vec![PlannerChoice::Brule, PlannerChoice::BruleE],
+            planners: vec![PlannerKind::Brule, PlannerKind::BruleE],
             runs: 2,
             seed: 11,
             absence,

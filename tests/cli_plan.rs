@@ -111,6 +111,32 @@ fn start_goal_and_svg_options_work() {
     assert!(text.contains("covariance"), "{text}");
     let picture = std::fs::read_to_string(&svg).unwrap();
     assert!(picture.starts_with("<svg") && picture.contains("<polyline"));
+    // The plan starts and ends where the options say, not at the map's scenario points.
+    let v = plan_json(&[
+        "--map",
+        &map("mutex-stress.yaml"),
+        "--planner",
+        "brm-optimistic",
+        "--start",
+        "0,-0.5",
+        "--goal",
+        "6,0.5",
+    ]);
+    let nodes = v["nodes"].as_array().unwrap();
+    let at = |i: usize| {
+        (
+            nodes[i]["x_m"].as_f64().unwrap(),
+            nodes[i]["y_m"].as_f64().unwrap(),
+        )
+    };
+    assert_eq!(at(0), (0.0, -0.5));
+    let (gx, gy) = at(nodes.len() - 1);
+    assert!(
+        (gx - 6.0).abs() < 1e-12 && (gy - 0.5).abs() < 1e-12,
+        "{gx}, {gy}"
+    );
+    // Start and goal are never joined directly: the plan goes through the roadmap.
+    assert!(!roadmap_nodes(&v).is_empty());
 }
 
 #[test]

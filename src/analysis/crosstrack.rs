@@ -230,8 +230,11 @@ mod tests {
         let path = pts(&[(10.0, 0.0), (0.0, 0.0)]);
         let s = sample_path(&path, 1.0);
         let traj = densify(&pts(&[(10.0, -0.3), (0.0, -0.3)]), 0.05);
-        for v in cross_track_errors(&s, &traj).unwrap() {
-            assert!((v - 0.3).abs() < 1e-9);
+        let e = cross_track_errors(&s, &traj).unwrap();
+        // One error per sample (an empty list must not pass), each +0.3 m.
+        assert_eq!(e.len(), 11);
+        for v in &e {
+            assert!((v - 0.3).abs() < 1e-9, "{e:?}");
         }
     }
 
@@ -249,6 +252,7 @@ mod tests {
             for offset in [0.3, -0.3] {
                 let traj = densify(&offset_polyline(path, offset), 0.02);
                 let e = cross_track_errors(&s, &traj).unwrap();
+                assert_eq!(e.len(), s.len());
                 let corner = |i: usize| {
                     let p = Point2::from(s[i].map_from_sample.translation.vector);
                     path[1..path.len() - 1]
@@ -282,6 +286,7 @@ mod tests {
         let s = sample_path(&path, 1.0);
         for (r, want) in [(9.7, 0.3), (10.3, -0.3)] {
             let e = cross_track_errors(&s, &arc(r, 2000)).unwrap();
+            assert_eq!(e.len(), s.len());
             for v in &e {
                 // Chords of the nominal polyline sit inside the circle by < r(1-cos(pi/64)).
                 assert!((v - want).abs() < 0.02, "radius {r}: {e:?}");
@@ -298,12 +303,17 @@ mod tests {
         let s = sample_path(&path, 1.0);
         let traj = densify(&offset_polyline(&path, 0.3), 0.02);
         let e = cross_track_errors(&s, &traj).unwrap();
+        assert_eq!(e.len(), s.len());
+        let mut checked = 0;
         for (i, v) in e.iter().enumerate() {
             let p = Point2::from(s[i].map_from_sample.translation.vector);
             if p.x < 5.0 {
+                checked += 1;
                 assert!((v - 0.3).abs() < 0.02, "sample {i} at {p}: {v}");
             }
         }
+        // Both legs have samples with x < 5 m (0..=4 on each).
+        assert_eq!(checked, 10);
     }
 
     #[test]

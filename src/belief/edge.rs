@@ -12,7 +12,7 @@ use std::collections::HashMap;
 
 use nalgebra::{DMatrix, Matrix3, Point2};
 
-use super::models::PlanningModels;
+use super::models::{PlanningModels, in_sensor_range};
 use super::scattering::Scattering;
 use crate::geometry::{Pose2, heading, point_segment_distance, pose};
 use crate::lepd::{LandmarkIndex, LandmarkSet};
@@ -24,8 +24,15 @@ const DRIVE_DONE_M: f64 = 1e-6;
 /// Heading resolution of the cache key, rad: node headings are edge directions, equal to
 /// rounding error, so any finer quantum only costs cache misses.
 const HEADING_QUANTUM_RAD: f64 = 1e-9;
-/// Safety bound on the number of steps of one edge (NaN or absurd inputs).
-const MAX_STEPS: usize = 1_000_000;
+/// Most steps one edge may take. The planner refuses a problem with a longer edge
+/// ([`edge_step_count`]); the walk stops here only on NaN or absurd inputs.
+pub const MAX_EDGE_STEPS: usize = 1_000_000;
+
+/// The steps an edge of `length_m` takes at most: a half-turn in place, then the drive
+/// (an upper bound; compare it with [`MAX_EDGE_STEPS`]).
+pub fn edge_step_count(models: &PlanningModels, length_m: f64) -> f64 {
+    (std::f64::consts::PI / models.max_turn_step_rad).ceil() + (length_m / models.max_step_m).ceil()
+}
 
 /// The result of simulating an edge.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,8 +44,9 @@ pub struct EdgeSimulation {
     pub transform: Scattering,
 }
 
-/// Landmarks strictly closer than `range_m` to the segment `a`-`b`, ascending index: the only
-/// ones an edge can observe (reference `find_beacons_along_path`).
+/// Landmarks within `range_m` of the segment `a`-`b` (by [`in_sensor_range`], the rule the
+/// measurement model uses too), ascending index: the only ones an edge can observe (reference
+/// `find_beacons_along_path`, which keeps strictly closer ones; see docs/REFERENCE.md).
 pub fn landmarks_near_segment(
     landmarks_in_world: &[Point2<f64>],
     a: &Point2<f64>,
@@ -48,7 +56,7 @@ pub fn landmarks_near_segment(
     landmarks_in_world
         .iter()
         .enumerate()
-        .filter(|(_, l)| point_segment_distance(l, a, b) < range_m)
+        .filter(|(_, l)| in_sensor_range(point_segment_distance(l, a, b), range_m))
         .map(|(i, _)| i)
         .collect()
 }
@@ -68,7 +76,7 @@ pub fn for_each_step(
         loop {
             let p = mean.inverse_transform_point(target);
             let angle = p.y.atan2(p.x);
-            if angle.is_nan() || angle.abs() <= TURN_DONE_RAD || steps >= MAX_STEPS {
+            if angle.is_nan() || angle.abs() <= TURN_DONE_RAD || steps >= MAX_EDGE_STEPS {
                 break;
             }
             let turn = angle.clamp(-models.max_turn_step_rad, models.max_turn_step_rad);
@@ -80,7 +88,7 @@ pub fn for_each_step(
     }
     loop {
         let remaining = mean.inverse_transform_point(target).x;
-        if remaining.is_nan() || remaining <= DRIVE_DONE_M || steps >= MAX_STEPS {
+        if remaining.is_nan() || remaining <= DRIVE_DONE_M || steps >= MAX_EDGE_STEPS {
             break;
         }
         let inc = pose(remaining.min(models.max_step_m), 0.0, 0.0);

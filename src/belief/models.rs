@@ -39,6 +39,13 @@ impl ModelError {
     }
 }
 
+/// Whether a landmark `distance_m` away (from the robot, or from an edge's segment) is within
+/// the sensor range `max_range_m`: inclusive, so a tag exactly at range is seen. The one rule
+/// of the measurement model and the edge pre-filter alike.
+pub fn in_sensor_range(distance_m: f64, max_range_m: f64) -> bool {
+    distance_m <= max_range_m
+}
+
 /// A camera's horizontal field of view, for robots without 360-degree landmark coverage.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -232,7 +239,7 @@ impl PlanningModels {
     ) -> Option<Point2<f64>> {
         let p = world_from_robot.inverse_transform_point(landmark_in_world);
         let r = p.coords.norm();
-        if r > self.max_sensor_range_m || r < self.min_landmark_range_m {
+        if !in_sensor_range(r, self.max_sensor_range_m) || r < self.min_landmark_range_m {
             return None;
         }
         if let Some(fovs) = &self.camera_fields_of_view {

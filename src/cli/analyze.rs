@@ -47,12 +47,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         anyhow::bail!("no log could be analysed");
     }
     let files = analysis.write(&args.out)?;
-    println!("{}", markdown(&analysis.runs, &analysis.planners));
-    println!(
-        "wrote {} files to {}",
+    super::write_stdout(&format!(
+        "{}\nwrote {} files to {}\n",
+        markdown(&analysis.runs, &analysis.planners),
         files.files.len(),
         args.out.display()
-    );
+    ))?;
     Ok(if analysis.failures.is_empty() {
         ExitCode::SUCCESS
     } else {

@@ -161,7 +161,11 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             let envs = generate::generate(&opts);
             generate::write(&a.out, &opts, &envs)
                 .with_context(|| format!("writing environments to {}", a.out.display()))?;
-            println!("wrote {} environments to {}", envs.len(), a.out.display());
+            super::write_stdout(&format!(
+                "wrote {} environments to {}\n",
+                envs.len(),
+                a.out.display()
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Run(a) => {
@@ -187,24 +191,24 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
                 .build()
                 .context("starting the worker threads")?;
             let summary = pool.install(|| run::run(&envs, &a.out, config, shard, !a.quiet))?;
-            println!(
-                "{}: wrote {} rows, skipped {} already done, {:.1} s",
+            super::write_stdout(&format!(
+                "{}: wrote {} rows, skipped {} already done, {:.1} s\n",
                 summary.results.display(),
                 summary.rows_written,
                 summary.rows_skipped,
                 summary.elapsed_s
-            );
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Merge(a) => {
             let s = merge::merge(&a.inputs, &a.out)?;
-            println!(
-                "merged {} files into {}: {} rows ({} duplicate rows dropped)",
+            super::write_stdout(&format!(
+                "merged {} files into {}: {} rows ({} duplicate rows dropped)\n",
                 s.files.len(),
                 a.out.join("results.csv").display(),
                 s.rows,
                 s.duplicates
-            );
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Report(a) => {
@@ -219,7 +223,11 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             }
             anyhow::ensure!(!rows.is_empty(), "no result rows in {}", a.input.display());
             let written = report::write_report(&rows, &a.out)?;
-            println!("wrote {} files to {}", written.len(), a.out.display());
+            super::write_stdout(&format!(
+                "wrote {} files to {}\n",
+                written.len(),
+                a.out.display()
+            ))?;
             Ok(ExitCode::SUCCESS)
         }
     }

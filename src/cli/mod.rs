@@ -22,3 +22,130 @@ pub fn init_tracing() {
         .with_writer(std::io::stderr)
         .try_init();
 }
+
+/// `command` and every subcommand under it with negative numbers accepted as option values,
+/// so `--max-sensor-range-m -1` reaches its range check (and `--start-heading-rad -0.5` works)
+/// instead of being read as an unknown option. `brule`'s `main` builds its parser with this.
+pub fn allow_negative_numbers(command: clap::Command) -> clap::Command {
+    let names: Vec<String> = command
+        .get_subcommands()
+        .map(|c| c.get_name().to_string())
+        .collect();
+    let mut command = command.allow_negative_numbers(true);
+    for name in names {
+        command = command.mut_subcommand(name, allow_negative_numbers);
+    }
+    command
+}
+
+/// Writes `text` to stdout and flushes it, so that a failed write is an error instead of the
+/// panic `println!` gives (a full disk: `brule plan ... > /mnt/full/plan.txt`). A closed pipe
+/// (`brule plan ... | head`) is not an error: the reader has what it wanted.
+pub fn write_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        Err(e) => Err(anyhow::Error::new(e).context("writing to stdout")),
+    }
+}
+
+/// Refuses to replace an existing output file unless `overwrite` is set (`--overwrite`):
+/// a run log or a trial's output is results, and is not lost to a repeated command line.
+pub fn check_overwrite(path: &std::path::Path, overwrite: bool) -> anyhow::Result<()> {
+    if !overwrite && std::fs::symlink_metadata(path).is_ok() {
+        anyhow::bail!(
+            "{} already exists; pass --overwrite to replace it, or choose another path",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(subcommand)]
+        command: Sub,
+    }
+
+    #[derive(Subcommand)]
+    enum Sub {
+        Plan(super::plan::Args),
+        Trial(super::trial::Args),
+    }
+
+    fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
+        let m = super::allow_negative_numbers(Cli::command()).try_get_matches_from(args)?;
+        Cli::from_arg_matches(&m)
+    }
+
+    #[test]
+    fn negative_numbers_are_values_without_an_equals_sign() {
+        let cli = parse(&[
+            "brule",
+            "plan",
+            "--map",
+            "m.yaml",
+            "--max-sensor-range-m",
+            "-1",
+            "--start-heading-rad",
+            "-0.5",
+        ])
+        .unwrap_or_else(|e| panic!("{e}"));
+        let Sub::Plan(a) = cli.command else {
+            panic!("not plan")
+        };
+        assert_eq!(a.max_sensor_range_m, Some(-1.0));
+        assert_eq!(a.start_heading_rad, Some(-0.5));
+        let cli = parse(&["brule", "trial", "c.yaml", "--odometry-drift-scale", "-2"]).unwrap();
+        let Sub::Trial(a) = cli.command else {
+            panic!("not trial")
+        };
+        assert_eq!(a.odometry_drift_scale, -2.0);
+    }
+
+    #[test]
+    fn out_of_range_command_line_numbers_are_errors_not_panics() {
+        let map = concat!(env!("CARGO_MANIFEST_DIR"), "/maps/mutex-stress.yaml");
+        for (flag, value, want) in [
+            ("--timeout-s", "1e20", "--timeout-s"),
+            ("--timeout-s", "-1", "--timeout-s"),
+            ("--max-sensor-range-m", "-1", "--max-sensor-range-m"),
+            ("--connection-radius-m", "inf", "--connection-radius-m"),
+            ("--start-heading-rad", "NaN", "--start-heading-rad"),
+        ] {
+            let cli = parse(&["brule", "plan", "--map", map, flag, value]).unwrap();
+            let Sub::Plan(a) = cli.command else {
+                panic!("not plan")
+            };
+            let e = super::plan::run(a).unwrap_err().to_string();
+            assert!(e.contains(want), "{flag} {value}: {e}");
+        }
+        for size in ["0", "100001", "1000000000"] {
+            let e = parse(&["brule", "plan", "--map", map, "--size", size])
+                .err()
+                .unwrap_or_else(|| panic!("--size {size} accepted"))
+                .to_string();
+            assert!(e.contains("--size"), "{e}");
+        }
+        for runs in ["0", "10001"] {
+            assert!(parse(&["brule", "trial", "c.yaml", "--runs", runs]).is_err());
+        }
+    }
+
+    #[test]
+    fn an_existing_output_is_not_replaced_unless_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("run.mcap");
+        assert!(super::check_overwrite(&p, false).is_ok());
+        std::fs::write(&p, b"x").unwrap();
+        let e = super::check_overwrite(&p, false).unwrap_err().to_string();
+        assert!(e.contains("run.mcap") && e.contains("--overwrite"), "{e}");
+        assert!(super::check_overwrite(&p, true).is_ok());
+    }
+}

@@ -2,33 +2,17 @@
 //! (node ids and the belief at every node), optionally as JSON and as an SVG picture.
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Duration;
 
 use anyhow::Context;
 use nalgebra::{Matrix3, Point2};
 use serde::Serialize;
 
-use crate::belief::{PlanningModels, UncertaintyMetric};
+use crate::belief::PlanningModels;
 use crate::geometry;
 use crate::map::{Map, svg};
-use crate::planning::{self, Plan, PlanNode, PlanProblem, PlannerKind};
-
-/// Default start/goal connection radius when neither the map nor the command line gives one,
-/// metres (the paper's simulation value).
-pub const DEFAULT_CONNECTION_RADIUS_M: f64 = 20.0;
-/// Default BRULE-E sample count.
-pub const DEFAULT_BRULE_E_SAMPLES: usize = 100;
-
-/// Which planner `brule plan` runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlannerChoice {
-    /// BRULE: the Gaussian mixture over landmark configurations.
-    Brule,
-    /// BRULE-E: one BRM per sampled configuration, best in expectation.
-    BruleE,
-    /// The BRM assuming every mapped landmark is present.
-    BrmOptimistic,
-}
+use crate::planning::{
+    self, DEFAULT_BRULE_E_SAMPLES, MAX_PLANNER_SIZE, Plan, PlanNode, PlanProblem, PlannerKind,
+};
 
 /// Arguments of `brule plan`.
 #[derive(clap::Args, Debug)]
@@ -37,12 +21,13 @@ pub struct Args {
     #[arg(long)]
     pub map: PathBuf,
     /// The planner.
-    #[arg(long, value_enum, default_value = "brule")]
-    pub planner: PlannerChoice,
+    #[arg(long, value_enum, default_value_t = PlannerKind::Brule)]
+    pub planner: PlannerKind,
     /// BRULE: maximum number of mixture components K (default: unbounded, exact).
     /// BRULE-E: number of sampled configurations N (default 100). Ignored by brm-optimistic.
-    #[arg(long)]
-    pub size: Option<usize>,
+    /// At most 100000.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=MAX_PLANNER_SIZE as u64))]
+    pub size: Option<u64>,
     /// Start position `X,Y` in metres, map frame (default: the map's scenario.start).
     #[arg(long, value_parser = parse_point, allow_hyphen_values = true)]
     pub start: Option<Point2<f64>>,
@@ -53,16 +38,16 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true)]
     pub start_heading_rad: Option<f64>,
     /// Landmark detection range, metres (default: the map's scenario, else 5 m).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_sensor_range_m: Option<f64>,
     /// Start/goal connection radius, metres (default: the map's scenario, else 20 m).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub connection_radius_m: Option<f64>,
     /// Seed of the planner's random generator (BRULE with a bound, BRULE-E).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Wall-clock limit of the search, seconds (default: none).
-    #[arg(long)]
+    /// Wall-clock limit of the search, seconds, at most a day (default: none).
+    #[arg(long, allow_negative_numbers = true)]
     pub timeout_s: Option<f64>,
     /// Print the plan as JSON on stdout instead of text.
     #[arg(long)]
@@ -280,66 +265,48 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .or(sc.goal)
         .with_context(|| format!("no goal: give --goal X,Y or scenario.goal in {file}"))?;
     let heading = args.start_heading_rad.unwrap_or(sc.start_heading_rad);
-    let mut models = PlanningModels::default();
-    if let Some(r) = args.max_sensor_range_m.or(sc.max_sensor_range_m) {
-        models.max_sensor_range_m = r;
+    if !heading.is_finite() {
+        anyhow::bail!("--start-heading-rad must be finite, got {heading}");
     }
-    let timeout = match args.timeout_s {
-        Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
-        Some(t) => anyhow::bail!("--timeout-s must be a positive number of seconds, got {t}"),
-        None => None,
-    };
-    let start_cov_in_robot = models.initial_covariance();
-    let positions = map.landmark_positions();
-    let problem = PlanProblem {
-        landmarks: positions,
-        roadmap: map.roadmap(),
-        lepd: map.lepd(),
-        start_world_from_robot: geometry::pose(start.x, start.y, heading),
-        start_cov_in_robot,
-        goal,
-        connection_radius_m: args
-            .connection_radius_m
-            .or(sc.connection_radius_m)
-            .unwrap_or(DEFAULT_CONNECTION_RADIUS_M),
-        models,
-        metric: UncertaintyMetric::default(),
-        timeout,
-    };
-    let (kind, name, size) = match args.planner {
-        PlannerChoice::Brule => (
-            PlannerKind::Brule {
-                max_components: args.size,
-                seed: args.seed,
-            },
-            if args.size.is_some() {
-                "brule"
-            } else {
-                "brule (exact)"
-            },
-            args.size,
-        ),
-        PlannerChoice::BruleE => {
-            let n = args.size.unwrap_or(DEFAULT_BRULE_E_SAMPLES);
-            (
-                PlannerKind::BruleE {
-                    samples: n,
-                    seed: args.seed,
-                },
-                "brule-e",
-                Some(n),
-            )
+    let timeout = args
+        .timeout_s
+        .map(|t| crate::config::seconds_arg("--timeout-s", t))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    for (flag, v) in [
+        ("--max-sensor-range-m", args.max_sensor_range_m),
+        ("--connection-radius-m", args.connection_radius_m),
+    ] {
+        if let Some(v) = v {
+            crate::config::distance_arg(flag, v).map_err(anyhow::Error::msg)?;
         }
-        PlannerChoice::BrmOptimistic => (PlannerKind::OptimisticBrm, "brm-optimistic", None),
+    }
+    let problem = PlanProblem::on_map(
+        &map,
+        geometry::pose(start.x, start.y, heading),
+        PlanningModels::default().initial_covariance(),
+        goal,
+    )
+    .with_sensor_range_m(args.max_sensor_range_m)
+    .with_connection_radius_m(args.connection_radius_m)
+    .with_timeout(timeout);
+    let size = args.size.map(|n| n as usize);
+    let kind = args.planner.config(size, args.seed);
+    let (name, size) = match args.planner {
+        PlannerKind::Brule if size.is_none() => ("brule (exact)", None),
+        PlannerKind::BruleE => ("brule-e", Some(size.unwrap_or(DEFAULT_BRULE_E_SAMPLES))),
+        PlannerKind::BrmOptimistic => ("brm-optimistic", None),
+        k => (k.name(), size),
     };
     let plan = planning::plan(&problem, &kind)
         .with_context(|| format!("planning on {file} with {name}"))?;
     let rep = report(&map, name, size, args.seed, &plan);
-    if args.json {
-        println!("{}", serde_json::to_string_pretty(&rep)?);
+    let text = if args.json {
+        format!("{}\n", serde_json::to_string_pretty(&rep)?)
     } else {
-        print!("{}", format_text(&rep));
-    }
+        format_text(&rep)
+    };
+    super::write_stdout(&text)?;
     if let Some(out) = &args.svg {
         let overlay = svg::Overlay {
             title: format!(

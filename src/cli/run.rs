@@ -1,11 +1,12 @@
 //! `brule run CONFIG [--planner ...] [--seed ...] [--log PATH] [--realtime true|false]`: runs
 //! the robot stack from a launch config, prints progress (plan, nodes reached with pose and
 //! uncertainty, watchdog holds) and a final summary, and exits non-zero unless the goal was
-//! reached. Ctrl-C commands the robot to stop, closes the log and exits non-zero.
+//! reached. Ctrl-C commands the robot to stop, closes the log and exits non-zero. An existing
+//! run log is not replaced unless `--overwrite` is given.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::runtime::{Launch, PlannerChoice, RunOptions};
+use crate::runtime::{Launch, PlannerKind, RunOptions};
 
 /// Arguments of `brule run`.
 #[derive(clap::Args, Debug)]
@@ -13,8 +14,8 @@ pub struct Args {
     /// The launch config (launch-configs/*.yaml).
     pub config: PathBuf,
     /// Planner: brule, brule-e or brm-optimistic (default: the config's planner.kind).
-    #[arg(long)]
-    pub planner: Option<PlannerChoice>,
+    #[arg(long, value_enum)]
+    pub planner: Option<PlannerKind>,
     /// Seed of the simulation noise and presence draw (default: the config's).
     #[arg(long)]
     pub seed: Option<u64>,
@@ -24,11 +25,13 @@ pub struct Args {
     /// Pace to the wall clock (true) or run the simulated robot as fast as it goes (false).
     #[arg(long)]
     pub realtime: Option<bool>,
+    /// Replace the run log if the file exists (default: refuse).
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// Runs `brule run`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let launch = Launch::load(&args.config)?;
     let options = RunOptions {
         planner: args.planner,
         seed: args.seed,
@@ -36,6 +39,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         realtime: args.realtime,
         ..RunOptions::default()
     };
+    let launch = Launch::load(&args.config)?.with_overrides(&options)?;
+    if let Some(log) = &launch.config.run.log {
+        super::check_overwrite(log, args.overwrite)?;
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -47,9 +54,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 let _ = cancel_tx.send(true);
             }
         });
-        crate::runtime::run_launch(launch, options, cancel_rx, true).await
+        crate::runtime::run_launch(launch, RunOptions::default(), cancel_rx, true).await
     })?;
-    println!("{summary}");
+    super::write_stdout(&format!("{summary}\n"))?;
     Ok(if summary.reached && summary.log_error.is_none() {
         ExitCode::SUCCESS
     } else {

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 
 use crate::analysis::AnalysisOptions;
 use crate::analysis::report::markdown;
-use crate::runtime::{Launch, PlannerChoice};
+use crate::runtime::{Launch, PlannerKind};
 use crate::trial::{AbsenceMode, TrialSpec, run_trial, write_analysis};
 
 /// Arguments of `brule trial`.
@@ -19,10 +19,11 @@ pub struct Args {
     pub config: PathBuf,
     /// Planners, comma-separated: brule, brule-e, brm-optimistic.
     #[arg(long, value_delimiter = ',', default_value = "brule,brule-e")]
-    pub planners: Vec<PlannerChoice>,
-    /// Runs per planner, split evenly over the presence configurations.
-    #[arg(long, default_value_t = 6)]
-    pub runs: usize,
+    pub planners: Vec<PlannerKind>,
+    /// Runs per planner, split evenly over the presence configurations (1 to 10000).
+    #[arg(long, default_value_t = 6,
+          value_parser = clap::value_parser!(u64).range(1..=crate::trial::MAX_TRIAL_RUNS as u64))]
+    pub runs: u64,
     /// Output directory: logs/ (one MCAP per run) and analysis/.
     #[arg(long, default_value = "out/trial")]
     pub out: PathBuf,
@@ -38,8 +39,12 @@ pub struct Args {
     pub smooth: bool,
     /// Multiply the simulated odometry drift by this (the estimator's noise model is left as
     /// configured): how the result depends on odometry worse than the estimator assumes.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub odometry_drift_scale: f64,
+    /// Replace the logs and analysis of an earlier trial in `--out` (default: refuse when
+    /// `--out` already holds logs/ or analysis/).
+    #[arg(long)]
+    pub overwrite: bool,
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
@@ -48,9 +53,20 @@ pub struct Args {
 /// Runs `brule trial`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let launch = Launch::load(&args.config)?;
+    for sub in ["logs", "analysis"] {
+        let dir = args.out.join(sub);
+        let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
+        if used && !args.overwrite {
+            anyhow::bail!(
+                "{} already holds an earlier trial's files; pass --overwrite to replace them, \
+                 or choose another --out",
+                dir.display()
+            );
+        }
+    }
     let spec = TrialSpec {
         planners: args.planners,
-        runs: args.runs,
+        runs: args.runs as usize,
         seed: args.seed,
         absence: args.absence,
         out: args.out.clone(),
@@ -74,10 +90,14 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         });
         run_trial(&launch, &spec, cancel_rx).await
     })?;
+    use std::fmt::Write as _;
+    // Written into a String (cannot fail), then to stdout once (which can).
+    let mut text = String::new();
     let mut ok = true;
     for r in &outcome.runs {
         let s = &r.summary;
-        println!(
+        let _ = writeln!(
+            text,
             "{:<28} plan {:?}: {}{}",
             s.log
                 .as_ref()
@@ -106,16 +126,19 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         ok = false;
     }
     let dir = write_analysis(&outcome, &args.out)?;
-    println!();
-    println!(
+    let _ = writeln!(text);
+    let _ = writeln!(
+        text,
         "{}",
         markdown(&outcome.analysis.runs, &outcome.analysis.planners)
     );
-    println!(
+    let _ = writeln!(
+        text,
         "logs in {}, analysis in {}",
         args.out.join("logs").display(),
         dir.display()
     );
+    super::write_stdout(&text)?;
     Ok(if ok {
         ExitCode::SUCCESS
     } else {

@@ -22,7 +22,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, require_non_negative, require_positive};
+use crate::config::{
+    ConfigError, DURATION_RANGE_S, RATE_RANGE_HZ, check_range_above, require_non_negative,
+    require_positive,
+};
 
 pub use checks::{GoalCheck, GoalCheckParams, GoalStatus, ProgressCheck, ProgressCheckParams};
 pub use executor::{AbortReason, ExecEvent, ExecState, Executor, Tick};
@@ -100,8 +103,18 @@ impl ExecutorParams {
     /// `execution.limits.max_linear_mps`).
     pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
         let k = |name: &str| format!("{prefix}.{name}");
-        require_positive(file, &k("control_rate_hz"), self.control_rate_hz)?;
-        require_positive(file, &k("command_timeout_s"), self.command_timeout_s)?;
+        check_range_above(
+            file,
+            &k("control_rate_hz"),
+            self.control_rate_hz,
+            RATE_RANGE_HZ,
+        )?;
+        check_range_above(
+            file,
+            &k("command_timeout_s"),
+            self.command_timeout_s,
+            DURATION_RANGE_S,
+        )?;
         require_positive(file, &k("node_tolerance_m"), self.node_tolerance_m)?;
         let l = &self.limits;
         require_non_negative(file, &k("limits.max_linear_mps"), l.max_linear_mps)?;
@@ -122,6 +135,11 @@ impl ExecutorParams {
             file,
             &k("turn_then_drive.turn_tolerance_rad"),
             t.turn_tolerance_rad,
+        )?;
+        require_positive(
+            file,
+            &k("turn_then_drive.re_turn_angle_rad"),
+            t.re_turn_angle_rad,
         )?;
         if t.re_turn_angle_rad < t.turn_tolerance_rad {
             return Err(ConfigError::invalid(
@@ -157,6 +175,7 @@ impl ExecutorParams {
         require_positive(file, &k("rpp.lookahead_m"), r.lookahead_m)?;
         require_positive(file, &k("rpp.lookahead_time_s"), r.lookahead_time_s)?;
         require_positive(file, &k("rpp.min_lookahead_m"), r.min_lookahead_m)?;
+        require_positive(file, &k("rpp.max_lookahead_m"), r.max_lookahead_m)?;
         if r.max_lookahead_m < r.min_lookahead_m {
             return Err(ConfigError::invalid(
                 file,
@@ -181,6 +200,11 @@ impl ExecutorParams {
             &k("rpp.rotate_to_heading_min_angle_rad"),
             r.rotate_to_heading_min_angle_rad,
         )?;
+        require_non_negative(
+            file,
+            &k("rpp.rotate_to_heading_exit_angle_rad"),
+            r.rotate_to_heading_exit_angle_rad,
+        )?;
         if r.rotate_to_heading_exit_angle_rad > r.rotate_to_heading_min_angle_rad {
             return Err(ConfigError::invalid(
                 file,
@@ -196,6 +220,11 @@ impl ExecutorParams {
         require_positive(file, &k("rpp.rotate_gain_per_s"), r.rotate_gain_per_s)?;
         let g = &self.goal;
         require_positive(file, &k("goal.goal_tolerance_m"), g.goal_tolerance_m)?;
+        require_positive(
+            file,
+            &k("goal.goal_exit_tolerance_m"),
+            g.goal_exit_tolerance_m,
+        )?;
         if g.goal_exit_tolerance_m < g.goal_tolerance_m {
             return Err(ConfigError::invalid(
                 file,

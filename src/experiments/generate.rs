@@ -9,12 +9,11 @@
 //! Every environment: 100 m x 100 m, the 11 x 11 grid roadmap with 10 m spacing, 8-connected,
 //! sensor range 5 m, start/goal connection radius 20 m.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{self, ConfigError};
 use crate::map::{
@@ -31,7 +30,7 @@ pub const GRID_NODES_PER_SIDE: usize = 11;
 /// Sensor range used in every environment, metres (reference `max_sensor_range_m`).
 pub const MAX_SENSOR_RANGE_M: f64 = 5.0;
 /// Start/goal connection radius, metres (reference `start_goal_connection_radius_m`).
-pub const CONNECTION_RADIUS_M: f64 = 20.0;
+pub const CONNECTION_RADIUS_M: f64 = crate::planning::DEFAULT_CONNECTION_RADIUS_M;
 /// Presence probabilities p_l of the latent and independent families.
 pub const P_LANDMARK: [f64; 5] = [0.1, 0.25, 0.5, 0.75, 1.0 - 1e-6];
 /// Landmark densities (landmarks per m²) of the diffuse families.
@@ -51,7 +50,7 @@ pub const LANDMARKS_PER_CLUSTER: usize = 10;
 pub const CLUSTER_BOX_M: f64 = 10.0;
 
 /// The four environment families of the paper's table.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Family {
     /// Diffuse landmarks, each present independently with p_l.
@@ -85,7 +84,7 @@ impl Family {
 }
 
 /// Which semantic environments to generate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum SemanticVariant {
     /// The paper's table (30 environments): p_no_landmarks = 0.5 only, which is what the
@@ -96,7 +95,7 @@ pub enum SemanticVariant {
 }
 
 /// Where a spatial cluster's 10 m box lies relative to its sampled centre.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 pub enum ClusterBox {
     /// Centred on the centre, as the paper says ("a 10 m x 10 m region around the centre").
@@ -129,23 +128,23 @@ impl GeneratorOptions {
 }
 
 /// The parameters an environment was drawn with (each `None` where the family has none).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EnvParams {
     /// Presence probability of a landmark (given its group is not wiped out).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p_landmark: Option<f64>,
     /// Probability that a whole latent group is gone.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub p_no_landmarks: Option<f64>,
     /// Landmark density, per m² (diffuse families).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub density_per_m2: Option<f64>,
     /// Number of classes (semantic, mutex).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub num_classes: Option<usize>,
     /// Cluster-centre density, per m² (spatial).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cluster_density_per_m2: Option<f64>,
 }
 
@@ -455,7 +454,7 @@ pub fn generate(opts: &GeneratorOptions) -> Vec<Environment> {
 pub const MANIFEST_FILE: &str = "manifest.yaml";
 
 /// One manifest entry, as read back by the runner.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ManifestEntry {
     /// Environment name.
@@ -475,7 +474,7 @@ pub struct ManifestEntry {
 }
 
 /// The manifest: how the environments were generated and where their maps are.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Manifest {
     /// Master seed.
@@ -495,64 +494,30 @@ impl Manifest {
     }
 }
 
-fn opt_num(s: &mut String, key: &str, v: Option<f64>) {
-    if let Some(v) = v {
-        let _ = write!(s, ", {key}: {v:?}");
-    }
-}
-
-/// The manifest text for `envs` (deterministic).
+/// The manifest text for `envs` (deterministic), written by serde.
 pub fn manifest_yaml(opts: &GeneratorOptions, envs: &[Environment]) -> String {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "# brule experiment environments (written by `brule experiment generate`; do not edit)"
-    );
-    let _ = writeln!(s, "generator_seed: {}", opts.seed);
-    let _ = writeln!(
-        s,
-        "semantic: {}",
-        match opts.semantic {
-            SemanticVariant::Paper => "paper",
-            SemanticVariant::BothPNo => "both_p_no",
-        }
-    );
-    let _ = writeln!(
-        s,
-        "cluster_box: {}",
-        match opts.cluster_box {
-            ClusterBox::Centered => "centered",
-            ClusterBox::Corner => "corner",
-        }
-    );
-    let _ = writeln!(s, "environments:");
-    for e in envs {
-        let _ = writeln!(s, "  - name: {}", e.name);
-        let _ = writeln!(s, "    family: {}", e.family.as_str());
-        let _ = writeln!(s, "    map: env/{}.yaml", e.name);
-        let _ = writeln!(s, "    num_landmarks: {}", e.map.landmarks.len());
-        let _ = writeln!(s, "    start_goal_seed: {}", e.start_goal_seed);
-        let _ = writeln!(s, "    evaluation_seed: {}", e.evaluation_seed);
-        let p = &e.params;
-        let mut params = String::new();
-        opt_num(&mut params, "p_landmark", p.p_landmark);
-        opt_num(&mut params, "p_no_landmarks", p.p_no_landmarks);
-        opt_num(&mut params, "density_per_m2", p.density_per_m2);
-        if let Some(k) = p.num_classes {
-            let _ = write!(params, ", num_classes: {k}");
-        }
-        opt_num(
-            &mut params,
-            "cluster_density_per_m2",
-            p.cluster_density_per_m2,
-        );
-        let _ = writeln!(
-            s,
-            "    params: {{{}}}",
-            params.strip_prefix(", ").unwrap_or(&params)
-        );
-    }
-    s
+    let manifest = Manifest {
+        generator_seed: opts.seed,
+        semantic: opts.semantic,
+        cluster_box: opts.cluster_box,
+        environments: envs
+            .iter()
+            .map(|e| ManifestEntry {
+                name: e.name.clone(),
+                family: e.family,
+                map: PathBuf::from(format!("env/{}.yaml", e.name)),
+                num_landmarks: e.map.landmarks.len(),
+                start_goal_seed: e.start_goal_seed,
+                evaluation_seed: e.evaluation_seed,
+                params: e.params.clone(),
+            })
+            .collect(),
+    };
+    // Serialising plain structs and enums cannot fail; an empty body would fail to load.
+    let body = serde_saphyr::to_string(&manifest).unwrap_or_default();
+    format!(
+        "# brule experiment environments (written by `brule experiment generate`; do not edit)\n{body}"
+    )
 }
 
 /// Errors writing the environments.

@@ -27,16 +27,17 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::generate::{MANIFEST_FILE, Manifest, ManifestEntry};
-use crate::belief::{PlanningModels, UncertaintyMetric};
+use crate::belief::PlanningModels;
 use crate::geometry;
 use crate::lepd::LandmarkSet;
 use crate::map::Map;
-use crate::planning::{self, PlanEvaluator, PlanNode, PlanProblem, PlannerKind};
+use crate::planning::{self, PlanEvaluator, PlanNode, PlanProblem, PlannerConfig, PlannerKind};
 
 /// Seed of every BRULE / BRULE-E planner call (the reference's 12345).
 pub const PLANNER_SEED: u64 = 12345;
 
-/// One planner of the comparison.
+/// One planner of the comparison: a [`PlannerKind`] with its size, or the privileged BRM
+/// (which only the experiments run, one plan per configuration).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(tag = "planner", content = "size", rename_all = "snake_case")]
 pub enum PlannerSpec {
@@ -68,6 +69,17 @@ impl PlannerSpec {
             PlannerSpec::Optimistic => 1,
             PlannerSpec::Brule(k) | PlannerSpec::BruleE(k) => k,
             PlannerSpec::Privileged => 0,
+        }
+    }
+
+    /// The planner call of this row ([`PlannerKind::config`] with the experiments' seed);
+    /// `None` for the privileged BRM, which plans once per configuration.
+    pub fn config(self) -> Option<PlannerConfig> {
+        match self {
+            PlannerSpec::Optimistic => Some(PlannerKind::BrmOptimistic.config(None, PLANNER_SEED)),
+            PlannerSpec::Brule(k) => Some(PlannerKind::Brule.config(Some(k), PLANNER_SEED)),
+            PlannerSpec::BruleE(n) => Some(PlannerKind::BruleE.config(Some(n), PLANNER_SEED)),
+            PlannerSpec::Privileged => None,
         }
     }
 
@@ -407,27 +419,15 @@ pub fn run_trial(
 ) -> Result<(), RunError> {
     let map = &env.map;
     let (start, goal) = trial_points(map, env.entry.start_goal_seed, trial);
-    let mut models = PlanningModels::default();
-    if let Some(r) = map.scenario().max_sensor_range_m {
-        models.max_sensor_range_m = r;
-    }
-    let start_cov_in_robot = models.initial_covariance();
-    let problem = PlanProblem {
-        landmarks: map.landmark_positions(),
-        roadmap: map.roadmap(),
-        lepd: map.lepd(),
-        start_world_from_robot: geometry::pose(start.x, start.y, 0.0),
+    let start_cov_in_robot = PlanningModels::default().initial_covariance();
+    // A timeout too large for a Duration (or not positive) means no limit, not a panic.
+    let problem = PlanProblem::on_map(
+        map,
+        geometry::pose(start.x, start.y, 0.0),
         start_cov_in_robot,
         goal,
-        connection_radius_m: map
-            .scenario()
-            .connection_radius_m
-            .unwrap_or(super::generate::CONNECTION_RADIUS_M),
-        models,
-        metric: UncertaintyMetric::default(),
-        // A timeout too large for a Duration (or not positive) means no limit, not a panic.
-        timeout: Duration::try_from_secs_f64(config.plan_timeout_s).ok(),
-    };
+    )
+    .with_timeout(Duration::try_from_secs_f64(config.plan_timeout_s).ok());
     let row = |spec: PlannerSpec,
                status: String,
                time: f64,
@@ -480,7 +480,10 @@ pub fn run_trial(
             continue;
         }
         let t0 = Instant::now();
-        let result = planning::plan(&problem, &PlannerKind::PrivilegedBrm { present: c.clone() });
+        let result = planning::plan(
+            &problem,
+            &PlannerConfig::PrivilegedBrm { present: c.clone() },
+        );
         oracle_time += t0.elapsed().as_secs_f64();
         oracle_calls += 1;
         oracle_timed_out |= result.as_ref().is_ok_and(|p| p.stats.timed_out);
@@ -500,17 +503,9 @@ pub fn run_trial(
         })
         .collect();
     for &spec in todo {
-        let kind = match spec {
-            PlannerSpec::Optimistic => PlannerKind::OptimisticBrm,
-            PlannerSpec::Brule(k) => PlannerKind::Brule {
-                max_components: Some(k),
-                seed: PLANNER_SEED,
-            },
-            PlannerSpec::BruleE(n) => PlannerKind::BruleE {
-                samples: n,
-                seed: PLANNER_SEED,
-            },
-            PlannerSpec::Privileged => {
+        let kind = match spec.config() {
+            Some(kind) => kind,
+            None => {
                 let n = usable.len().max(1) as f64;
                 let mean_size = usable.iter().map(|(_, _, s)| s).sum::<f64>() / n;
                 // Regret of each privileged plan against itself, rolled out again like the

@@ -27,6 +27,7 @@ pub use spec::{
 
 use crate::config::{self, ConfigError};
 use crate::lepd::{LandmarkIndex, LandmarkSet, Lepd};
+use crate::planning::roadmap::MAX_ROADMAP_NODES;
 use crate::planning::{Roadmap, RoadmapError};
 
 /// Rows of a table group must sum to 1 within this tolerance (rounding in hand-written files).
@@ -254,12 +255,17 @@ fn validate_landmarks(spec: &MapSpec, file: &Path) -> Result<Vec<Landmark>, Conf
         .iter()
         .enumerate()
         .map(|(i, l)| {
-            let x = config::require_finite(file, &format!("landmarks[{i}].x_m"), l.x_m)?;
-            let y = config::require_finite(file, &format!("landmarks[{i}].y_m"), l.y_m)?;
+            let x = coordinate(file, &format!("landmarks[{i}].x_m"), l.x_m)?;
+            let y = coordinate(file, &format!("landmarks[{i}].y_m"), l.y_m)?;
             let std = l
                 .position_std_m
                 .map(|s| {
-                    config::require_non_negative(file, &format!("landmarks[{i}].position_std_m"), s)
+                    config::check_range(
+                        file,
+                        &format!("landmarks[{i}].position_std_m"),
+                        s,
+                        config::NOISE_RANGE,
+                    )
                 })
                 .transpose()?;
             Ok(Landmark {
@@ -299,17 +305,36 @@ fn build_roadmap(spec: &RoadmapSpec, file: &Path) -> Result<Roadmap, ConfigError
                 format!("the roadmap is disconnected: node {node} cannot be reached from node 0"),
             ),
             RoadmapError::BadGrid(msg) => ConfigError::invalid(file, "roadmap.grid", msg),
+            e @ RoadmapError::TooManyNodes { .. } => {
+                ConfigError::invalid(file, "roadmap.nodes", e.to_string())
+            }
         }
     };
     match (&spec.nodes, &spec.edges, &spec.grid) {
         (None, None, Some(g)) => {
-            let ox = config::require_finite(file, "roadmap.grid.origin.x_m", g.origin.x_m)?;
-            let oy = config::require_finite(file, "roadmap.grid.origin.y_m", g.origin.y_m)?;
-            config::require_positive(file, "roadmap.grid.spacing_m", g.spacing_m)?;
+            let ox = coordinate(file, "roadmap.grid.origin.x_m", g.origin.x_m)?;
+            let oy = coordinate(file, "roadmap.grid.origin.y_m", g.origin.y_m)?;
+            config::check_range_above(
+                file,
+                "roadmap.grid.spacing_m",
+                g.spacing_m,
+                config::DISTANCE_RANGE_M,
+            )?;
             for (field, n) in [("roadmap.grid.nx", g.nx), ("roadmap.grid.ny", g.ny)] {
-                if n == 0 {
-                    return Err(ConfigError::invalid(file, field, "must be at least 1"));
-                }
+                config::check_count(file, field, n, 1..=MAX_ROADMAP_NODES)?;
+            }
+            // The far corner must be a coordinate too.
+            for (field, o, n) in [("roadmap.grid.nx", ox, g.nx), ("roadmap.grid.ny", oy, g.ny)] {
+                coordinate(file, field, o + g.spacing_m * (n - 1) as f64).map_err(|_| {
+                    ConfigError::invalid(
+                        file,
+                        field,
+                        format!(
+                            "the grid reaches beyond the map frame's range {:?} m",
+                            config::COORDINATE_RANGE_M
+                        ),
+                    )
+                })?;
             }
             Roadmap::grid(Point2::new(ox, oy), g.spacing_m, g.nx, g.ny, g.diagonals)
                 .map_err(map_err)
@@ -323,6 +348,10 @@ fn build_roadmap(spec: &RoadmapSpec, file: &Path) -> Result<Roadmap, ConfigError
                 ));
             }
             let edges = edges.as_deref().unwrap_or(&[]);
+            for (i, p) in nodes.iter().enumerate() {
+                coordinate(file, &format!("roadmap.nodes[{i}].x_m"), p.x_m)?;
+                coordinate(file, &format!("roadmap.nodes[{i}].y_m"), p.y_m)?;
+            }
             let points = nodes.iter().map(|p| Point2::new(p.x_m, p.y_m)).collect();
             Roadmap::new(points, edges).map_err(map_err)
         }
@@ -540,31 +569,54 @@ fn validate_table(
     Ok(rows)
 }
 
+/// A map-frame coordinate, m, in [`config::COORDINATE_RANGE_M`].
+fn coordinate(file: &Path, field: &str, v: f64) -> Result<f64, ConfigError> {
+    config::check_range(file, field, v, config::COORDINATE_RANGE_M)
+}
+
+/// Most a scenario's sensor range may be, m.
+pub const MAX_SENSOR_RANGE_M: f64 = 1e3;
+
 fn validate_scenario(spec: &ScenarioSpec, file: &Path) -> Result<Scenario, ConfigError> {
     let point = |field: &str, p: &Option<PointSpec>| -> Result<Option<Point2<f64>>, ConfigError> {
         p.as_ref()
             .map(|p| {
                 Ok(Point2::new(
-                    config::require_finite(file, &format!("{field}.x_m"), p.x_m)?,
-                    config::require_finite(file, &format!("{field}.y_m"), p.y_m)?,
+                    coordinate(file, &format!("{field}.x_m"), p.x_m)?,
+                    coordinate(file, &format!("{field}.y_m"), p.y_m)?,
                 ))
             })
             .transpose()
     };
-    let positive = |field: &str, v: Option<f64>| -> Result<Option<f64>, ConfigError> {
-        v.map(|v| config::require_positive(file, field, v))
+    let positive = |field: &str, v: Option<f64>, max: f64| -> Result<Option<f64>, ConfigError> {
+        v.map(|v| config::check_range_above(file, field, v, 0.0..=max))
             .transpose()
     };
     Ok(Scenario {
         start: point("scenario.start", &spec.start)?,
         start_heading_rad: spec
             .start_heading_rad
-            .map(|h| config::require_finite(file, "scenario.start_heading_rad", h))
+            .map(|h| {
+                config::check_range(
+                    file,
+                    "scenario.start_heading_rad",
+                    h,
+                    config::ANGLE_RANGE_RAD,
+                )
+            })
             .transpose()?
             .unwrap_or(0.0),
         goal: point("scenario.goal", &spec.goal)?,
-        max_sensor_range_m: positive("scenario.max_sensor_range_m", spec.max_sensor_range_m)?,
-        connection_radius_m: positive("scenario.connection_radius_m", spec.connection_radius_m)?,
+        max_sensor_range_m: positive(
+            "scenario.max_sensor_range_m",
+            spec.max_sensor_range_m,
+            MAX_SENSOR_RANGE_M,
+        )?,
+        connection_radius_m: positive(
+            "scenario.connection_radius_m",
+            spec.connection_radius_m,
+            *config::DISTANCE_RANGE_M.end(),
+        )?,
     })
 }
 

@@ -6,10 +6,10 @@
 
 use std::fmt::Write as _;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// A whole map file: landmarks, roadmap, evanescence groups and optional scenario defaults.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapSpec {
     /// Short name, used in reports and pictures.
@@ -30,7 +30,7 @@ pub struct MapSpec {
 }
 
 /// One mapped landmark.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LandmarkSpec {
     /// AprilTag id (unique in the map).
@@ -45,7 +45,7 @@ pub struct LandmarkSpec {
 }
 
 /// A point in the map/world frame, metres.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PointSpec {
     /// x, metres.
@@ -55,7 +55,7 @@ pub struct PointSpec {
 }
 
 /// The roadmap: either explicit `nodes` + `edges`, or a `grid` generator (exactly one form).
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct RoadmapSpec {
     /// Explicit node positions; node index = position in this list.
@@ -70,7 +70,7 @@ pub struct RoadmapSpec {
 }
 
 /// A regular grid roadmap; node index = `iy * nx + ix`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridSpec {
     /// Lower-left node, map frame, metres.
@@ -87,7 +87,7 @@ pub struct GridSpec {
 }
 
 /// The landmark evanescence distribution as independent groups of landmarks.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct LepdSpec {
     /// The groups; a landmark may be in at most one. Landmarks in none are always present.
@@ -96,7 +96,7 @@ pub struct LepdSpec {
 }
 
 /// One group of landmarks with its own presence distribution, independent of other groups.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GroupSpec {
     /// Distribution kind: independent, latent, mutex or table.
@@ -121,7 +121,7 @@ pub struct GroupSpec {
 }
 
 /// The kind of a group's distribution.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GroupKindSpec {
     /// Each member present independently with its own probability.
@@ -148,7 +148,7 @@ impl GroupKindSpec {
 }
 
 /// One row of a table group: exactly these members are present, with this probability.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TableRowSpec {
     /// Tag ids of the present members (the other members are absent).
@@ -158,7 +158,7 @@ pub struct TableRowSpec {
 }
 
 /// Scenario defaults; command-line options override them.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioSpec {
     /// Start position, map frame, metres.

@@ -509,3 +509,79 @@ fn lepd_is_the_product_of_the_groups() {
     a.set(0, false);
     assert_eq!(m.lepd().log_prob(&a), f64::NEG_INFINITY);
 }
+
+/// Every numeric key of every shipped map (and of the test map, which has every group kind),
+/// set in turn to NaN, infinities or 1e308 (floats) or 1e308, -1, 1.5 (integers), is refused
+/// with the file named, floats with their key named too.
+#[test]
+fn every_numeric_key_of_every_shipped_map_refuses_values_at_the_edges() {
+    use crate::config::edge_values::{
+        BAD_FLOATS, BAD_INTEGERS, key_name, numeric_leaves, with_leaf,
+    };
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("maps");
+    let mut files: Vec<(PathBuf, String)> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+        .map(|p| {
+            let text = std::fs::read_to_string(&p).unwrap();
+            (p, text)
+        })
+        .collect();
+    files.sort();
+    files.push((dir.join("base.yaml"), BASE.to_string()));
+    let mut checked = 0;
+    for (path, text) in &files {
+        let spec: MapSpec = config::parse_yaml(text, path).unwrap();
+        let v = serde_json::to_value(&spec).unwrap();
+        // The serde form itself loads: only the edited value makes a difference.
+        let same: MapSpec = config::parse_yaml(&serde_json::to_string(&v).unwrap(), path).unwrap();
+        assert_eq!(same, spec);
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        for (leaf, is_float) in numeric_leaves(&v) {
+            let key = key_name(&leaf);
+            let bad: &[&str] = if is_float { &BAD_FLOATS } else { &BAD_INTEGERS };
+            for lit in bad {
+                let e = match Map::parse(&with_leaf(&v, &leaf, lit), path) {
+                    Ok(_) => panic!("{name}: `{key}: {lit}` was accepted"),
+                    Err(e) => e.to_string(),
+                };
+                assert!(e.contains(&name), "{key}: {lit}: {e}");
+                if is_float {
+                    assert!(e.contains(&format!("`{key}`")), "{key}: {lit}: {e}");
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 500, "only {checked} edge values tried");
+}
+
+#[test]
+fn a_grid_too_large_to_allocate_is_refused_before_allocating() {
+    let grid = |nx: &str, ny: &str| {
+        format!(
+            "name: g\nlandmarks: []\nroadmap:\n  grid: {{origin: {{x_m: 0, y_m: 0}}, spacing_m: 1, nx: {nx}, ny: {ny}}}\n"
+        )
+    };
+    assert_eq!(parse(&grid("3", "4")).unwrap().roadmap().len(), 12);
+    for (nx, ny, key) in [
+        ("4294967296", "4294967296", "roadmap.grid.nx"),
+        ("100000", "100000", "roadmap.grid"),
+        ("100001", "1", "roadmap.grid.nx"),
+        ("1", "2000000", "roadmap.grid.ny"),
+    ] {
+        let e = parse(&grid(nx, ny)).unwrap_err().to_string();
+        assert!(e.contains(key), "{nx} x {ny}: {e}");
+    }
+    // A grid that runs past the map frame's coordinate range.
+    let far = "name: g\nlandmarks: []\nroadmap:\n  grid: {origin: {x_m: 0, y_m: 0}, spacing_m: 100000, nx: 100, ny: 1}\n";
+    let e = parse(far).unwrap_err().to_string();
+    assert!(e.contains("roadmap.grid.nx") && e.contains("beyond"), "{e}");
+}
+
+#[test]
+fn endless_map_files_are_refused() {
+    let e = Map::load(Path::new("/dev/zero")).unwrap_err().to_string();
+    assert!(e.contains("/dev/zero") && e.contains("limit"), "{e}");
+}

@@ -311,10 +311,7 @@ fn is_opencv_yaml(text: &str) -> bool {
 
 /// Loads a camera calibration (ROS or OpenCV YAML, detected from the content).
 pub fn load_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::config::read_config_text(path)?;
     if is_opencv_yaml(&text) {
         load_opencv_calibration(path)
     } else {
@@ -546,10 +543,7 @@ pub fn load_rig(path: &Path) -> Result<CameraRig, ConfigError> {
 /// which becomes a one-camera rig with the camera at the `base_link` origin looking along +x,
 /// no tag sizes and the default noise model.
 pub fn load_rig_or_calibration(path: &Path) -> Result<CameraRig, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::config::read_config_text(path)?;
     let is_rig = !is_opencv_yaml(&text) && text.lines().any(|l| l.starts_with("cameras:"));
     if is_rig {
         return load_rig(path);

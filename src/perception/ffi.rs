@@ -37,6 +37,9 @@
 //!   half its cases). So [`DetectorConfig::validate`](super::DetectorConfig::validate)
 //!   accepts only 1 thread, and brule runs one detector per camera in parallel instead.
 
+// The crate denies `unsafe_code` (Cargo.toml `[lints]`); this binding is the one exception.
+#![allow(unsafe_code)]
+
 use std::ptr::NonNull;
 use std::sync::{Mutex, MutexGuard};
 
@@ -49,7 +52,8 @@ use super::image::ImageView;
     non_upper_case_globals,
     dead_code,
     unsafe_op_in_unsafe_fn,
-    clippy::all
+    clippy::all,
+    clippy::undocumented_unsafe_blocks
 )]
 mod sys {
     include!(concat!(env!("OUT_DIR"), "/apriltag_bindings.rs"));

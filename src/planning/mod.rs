@@ -1,9 +1,10 @@
 //! Planning on a belief roadmap: the roadmap itself, the BRM search, BRULE, BRULE-E and the
 //! baselines. Knows nothing of ROS, images or wall-clock time beyond an optional timeout.
 //!
-//! In: a [`PlanProblem`] (landmarks, roadmap, LEPD, start belief, goal, models, metric) and a
-//! [`PlannerKind`]. Out: a [`Plan`] (node sequence, waypoints, belief at every node). Entry
-//! points: [`plan`], [`evaluate_plan`] / [`PlanEvaluator`].
+//! In: a [`PlanProblem`] (landmarks, roadmap, LEPD, start belief, goal, models, metric;
+//! built by [`PlanProblem::on_map`]) and a [`PlannerConfig`] (from a [`PlannerKind`]). Out: a
+//! [`Plan`] (node sequence, waypoints, belief at every node). Entry points: [`plan`],
+//! [`evaluate_plan`] / [`PlanEvaluator`].
 
 mod brm;
 mod brule;
@@ -15,8 +16,8 @@ pub mod search;
 mod tests;
 
 pub use problem::{
-    BeliefSummary, Plan, PlanEvaluator, PlanProblem, PlannerKind, PlanningError, evaluate_plan,
-    plan,
+    BeliefSummary, DEFAULT_BRULE_E_SAMPLES, DEFAULT_CONNECTION_RADIUS_M, MAX_PLANNER_SIZE, Plan,
+    PlanEvaluator, PlanProblem, PlannerConfig, PlannerKind, PlanningError, evaluate_plan, plan,
 };
 pub use roadmap::{Roadmap, RoadmapError};
 pub use search::{BeliefModel, PlanNode, SearchGraph, SearchOutcome, SearchStats, search};

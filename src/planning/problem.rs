@@ -1,5 +1,5 @@
 //! The planner's entry point: a [`PlanProblem`] (map, LEPD, start belief, goal, models,
-//! metric) and a [`PlannerKind`] in, a [`Plan`] out; and [`evaluate_plan`], the deterministic
+//! metric) and a [`PlannerConfig`] in, a [`Plan`] out; and [`evaluate_plan`], the deterministic
 //! covariance rollout of a node sequence in one landmark configuration (reference section 8,
 //! "Rollout"), which the experiments' regret uses.
 
@@ -7,10 +7,11 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Matrix3, Point2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::roadmap::Roadmap;
 use super::search::{PlanNode, SearchGraph, SearchStats};
+use crate::belief::edge::{MAX_EDGE_STEPS, edge_step_count};
 use crate::belief::{
     EdgeCache, GaussianBelief, MixtureError, PlanningModels, UncertaintyMetric,
     landmarks_near_segment,
@@ -93,9 +94,149 @@ pub struct PlanProblem<'a> {
     pub timeout: Option<Duration>,
 }
 
-/// Which planner to run.
-#[derive(Clone, Debug, PartialEq)]
+impl<'a> PlanProblem<'a> {
+    /// The one way every caller (`brule plan`, `brule run`, the experiments) builds a problem:
+    /// on `map`'s landmarks, roadmap and LEPD, from a start belief (`start`, map frame;
+    /// `start_cov_in_robot`, body frame) to `goal`, with the shared defaults: the map's
+    /// `scenario.max_sensor_range_m` else [`PlanningModels::default`]'s, its
+    /// `scenario.connection_radius_m` else [`DEFAULT_CONNECTION_RADIUS_M`], the default metric
+    /// and no timeout. Override them with the `with_*` methods.
+    pub fn on_map(
+        map: &'a crate::map::Map,
+        start: Pose2,
+        start_cov_in_robot: Matrix3<f64>,
+        goal: Point2<f64>,
+    ) -> Self {
+        let sc = map.scenario();
+        let mut models = PlanningModels::default();
+        if let Some(r) = sc.max_sensor_range_m {
+            models.max_sensor_range_m = r;
+        }
+        Self {
+            landmarks: map.landmark_positions(),
+            roadmap: map.roadmap(),
+            lepd: map.lepd(),
+            start_world_from_robot: start,
+            start_cov_in_robot,
+            goal,
+            connection_radius_m: sc
+                .connection_radius_m
+                .unwrap_or(DEFAULT_CONNECTION_RADIUS_M),
+            models,
+            metric: UncertaintyMetric::default(),
+            timeout: None,
+        }
+    }
+
+    /// The landmark detection range, m, when given (it overrides the map's scenario).
+    pub fn with_sensor_range_m(mut self, range_m: Option<f64>) -> Self {
+        if let Some(r) = range_m {
+            self.models.max_sensor_range_m = r;
+        }
+        self
+    }
+
+    /// The start/goal connection radius, m, when given (it overrides the map's scenario).
+    pub fn with_connection_radius_m(mut self, radius_m: Option<f64>) -> Self {
+        if let Some(r) = radius_m {
+            self.connection_radius_m = r;
+        }
+        self
+    }
+
+    /// The wall-clock limit of the search (`None`: no limit).
+    pub fn with_timeout(mut self, timeout: Option<Duration>) -> Self {
+        self.timeout = timeout;
+        self
+    }
+}
+
+/// Default start/goal connection radius, m, when the map's `scenario.connection_radius_m`
+/// does not give one: the paper's simulation value, used by `brule plan`, `brule run` and the
+/// experiments alike (the start and the goal join every roadmap node strictly closer).
+pub const DEFAULT_CONNECTION_RADIUS_M: f64 = 20.0;
+/// Default BRULE-E sample count N when none is given.
+pub const DEFAULT_BRULE_E_SAMPLES: usize = 100;
+/// Most BRULE components K or BRULE-E samples N a planner call accepts: the paper's largest is
+/// 1000; BRULE-E allocates N configurations up front, so an unbounded N is an allocation bomb.
+pub const MAX_PLANNER_SIZE: usize = 100_000;
+
+/// Which planner: the one type used by the launch config (`planner.kind`), `brule plan
+/// --planner`, `brule run --planner`, `brule trial --planners` and, through
+/// [`PlannerKind::config`], by every caller of [`plan`]. Written `brule`, `brule-e` or
+/// `brm-optimistic` in configs, on the command line and in logs.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
 pub enum PlannerKind {
+    /// BRULE: the Gaussian mixture over landmark presence configurations.
+    #[serde(rename = "brule")]
+    Brule,
+    /// BRULE-E: one BRM per sampled configuration, best in expectation.
+    #[serde(rename = "brule-e")]
+    BruleE,
+    /// The BRM assuming every mapped landmark is present.
+    #[serde(rename = "brm-optimistic")]
+    BrmOptimistic,
+}
+
+impl PlannerKind {
+    /// The name used in configs, on the command line and in logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Brule => "brule",
+            Self::BruleE => "brule-e",
+            Self::BrmOptimistic => "brm-optimistic",
+        }
+    }
+
+    /// The planner call: `size` is BRULE's component bound K (`None`: exact) or BRULE-E's
+    /// sample count N (`None`: [`DEFAULT_BRULE_E_SAMPLES`]); the optimistic BRM ignores it.
+    pub fn config(self, size: Option<usize>, seed: u64) -> PlannerConfig {
+        match self {
+            Self::Brule => PlannerConfig::Brule {
+                max_components: size,
+                seed,
+            },
+            Self::BruleE => PlannerConfig::BruleE {
+                samples: size.unwrap_or(DEFAULT_BRULE_E_SAMPLES),
+                seed,
+            },
+            Self::BrmOptimistic => PlannerConfig::OptimisticBrm,
+        }
+    }
+}
+
+impl std::fmt::Display for PlannerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for PlannerKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        <Self as clap::ValueEnum>::from_str(s, false).map_err(|_| {
+            format!("unknown planner `{s}` (expected brule, brule-e or brm-optimistic)")
+        })
+    }
+}
+
+/// One planner call with its parameters (what [`plan`] runs): a [`PlannerKind`] with its size
+/// and seed, plus the variants only the experiments use (the privileged BRM, BRULE-E with
+/// fresh caches).
+#[derive(Clone, Debug, PartialEq)]
+pub enum PlannerConfig {
     /// BRM assuming every landmark is present.
     OptimisticBrm,
     /// BRULE: mixture over landmark configurations, at most `max_components` components
@@ -116,7 +257,7 @@ pub enum PlannerKind {
     },
     /// BRULE-E as the reference runs it: every inner BRM search and every evaluation
     /// sample builds its own edge cache (the reference builds a fresh updater per planner
-    /// call), instead of [`PlannerKind::BruleE`]'s one cache shared by all of them. Same plan
+    /// call), instead of [`PlannerConfig::BruleE`]'s one cache shared by all of them. Same plan
     /// and sizes as `BruleE` (transforms are deterministic), more edge simulations; for
     /// measuring the planning-time ratio like for like.
     BruleEFreshCaches {
@@ -252,6 +393,22 @@ impl<'p, 'a> Context<'p, 'a> {
             problem.goal,
             problem.connection_radius_m,
         )?;
+        // An edge longer than the walk's step limit would be cut short without a word.
+        for &(a, b) in graph.edges() {
+            let length = (graph.position(b) - graph.position(a)).norm();
+            if edge_step_count(&problem.models, length) > MAX_EDGE_STEPS as f64 {
+                return Err(invalid(
+                    "roadmap",
+                    format!(
+                        "the edge {:?} - {:?} ({length} m) needs more than {MAX_EDGE_STEPS} steps \
+                         of models.max_step_m = {} m",
+                        graph.plan_node(a),
+                        graph.plan_node(b),
+                        problem.models.max_step_m
+                    ),
+                ));
+            }
+        }
         let range = problem.models.max_sensor_range_m;
         let edges = graph
             .edges()
@@ -403,26 +560,43 @@ impl<'p, 'a> Context<'p, 'a> {
 }
 
 /// Plans with the chosen planner. Seeded planners are reproducible bit for bit.
-pub fn plan(problem: &PlanProblem<'_>, kind: &PlannerKind) -> Result<Plan, PlanningError> {
+pub fn plan(problem: &PlanProblem<'_>, kind: &PlannerConfig) -> Result<Plan, PlanningError> {
     let t0 = Instant::now();
+    let size = match kind {
+        PlannerConfig::Brule {
+            max_components: Some(n),
+            ..
+        } => Some(("max_components", *n)),
+        PlannerConfig::BruleE { samples, .. }
+        | PlannerConfig::BruleEFreshCaches { samples, .. } => Some(("samples", *samples)),
+        _ => None,
+    };
+    if let Some((field, n)) = size
+        && !(1..=MAX_PLANNER_SIZE).contains(&n)
+    {
+        return Err(invalid(
+            field,
+            format!("must be in 1..={MAX_PLANNER_SIZE}, got {n}"),
+        ));
+    }
     let ctx = Context::new(problem)?;
     let mut plan = match kind {
-        PlannerKind::OptimisticBrm => {
+        PlannerConfig::OptimisticBrm => {
             let all = LandmarkSet::full(problem.landmarks.len());
             super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &all)?
         }
-        PlannerKind::PrivilegedBrm { present } => {
+        PlannerConfig::PrivilegedBrm { present } => {
             let full = ctx.full_present(present);
             super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &full)?
         }
-        PlannerKind::Brule {
+        PlannerConfig::Brule {
             max_components,
             seed,
         } => super::brule::plan_brule(&ctx, *max_components, *seed)?,
-        PlannerKind::BruleE { samples, seed } => {
+        PlannerConfig::BruleE { samples, seed } => {
             super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, true)?
         }
-        PlannerKind::BruleEFreshCaches { samples, seed } => {
+        PlannerConfig::BruleEFreshCaches { samples, seed } => {
             super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, false)?
         }
     };

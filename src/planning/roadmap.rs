@@ -4,6 +4,10 @@
 
 use nalgebra::Point2;
 
+/// Most nodes a roadmap may have (the paper's grids have 121): the planner keeps beliefs per
+/// node, and a grid's `nx * ny` is otherwise an allocation of any size.
+pub const MAX_ROADMAP_NODES: usize = 100_000;
+
 /// Errors building a roadmap.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum RoadmapError {
@@ -23,7 +27,10 @@ pub enum RoadmapError {
     /// Some nodes cannot be reached from node 0.
     #[error("the roadmap is disconnected: node {node} cannot be reached from node 0")]
     Disconnected { node: usize },
-    /// A grid with no nodes or a non-positive spacing.
+    /// More than [`MAX_ROADMAP_NODES`] nodes.
+    #[error("{nodes} nodes is more than the {MAX_ROADMAP_NODES} a roadmap may have")]
+    TooManyNodes { nodes: usize },
+    /// A grid with no nodes, too many nodes or a non-positive spacing.
     #[error("grid: {0}")]
     BadGrid(String),
 }
@@ -39,6 +46,9 @@ impl Roadmap {
     /// A roadmap from node positions and undirected edges (pairs of node indices). Duplicate
     /// edges are merged. The roadmap must be connected.
     pub fn new(nodes: Vec<Point2<f64>>, edges: &[(usize, usize)]) -> Result<Self, RoadmapError> {
+        if nodes.len() > MAX_ROADMAP_NODES {
+            return Err(RoadmapError::TooManyNodes { nodes: nodes.len() });
+        }
         if let Some(node) = nodes
             .iter()
             .position(|p| !(p.x.is_finite() && p.y.is_finite()))
@@ -90,6 +100,11 @@ impl Roadmap {
         if !(spacing_m.is_finite() && spacing_m > 0.0) {
             return Err(RoadmapError::BadGrid(format!(
                 "spacing must be positive, got {spacing_m}"
+            )));
+        }
+        if nx.checked_mul(ny).is_none_or(|n| n > MAX_ROADMAP_NODES) {
+            return Err(RoadmapError::BadGrid(format!(
+                "{nx} x {ny} nodes is more than the {MAX_ROADMAP_NODES} a roadmap may have"
             )));
         }
         let idx = |ix: usize, iy: usize| iy * nx + ix;

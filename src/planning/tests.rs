@@ -184,11 +184,11 @@ fn brule_visits_both_mutex_landmarks() {
     let sc = stress(mutex(&[0, 1]));
     let p = sc.problem();
     for kind in [
-        PlannerKind::Brule {
+        PlannerConfig::Brule {
             max_components: None,
             seed: 0,
         },
-        PlannerKind::Brule {
+        PlannerConfig::Brule {
             max_components: Some(10),
             seed: 3,
         },
@@ -209,7 +209,7 @@ fn brule_e_visits_only_one_mutex_landmark_whatever_its_sample_count() {
     let p = sc.problem();
     for samples in [1, 3, 10, 30] {
         for seed in 0..2 {
-            let plan = plan(&p, &PlannerKind::BruleE { samples, seed }).unwrap();
+            let plan = plan(&p, &PlannerConfig::BruleE { samples, seed }).unwrap();
             assert!(
                 visits(&plan, 0) != visits(&plan, 2),
                 "N={samples} seed={seed}: {:?}",
@@ -219,30 +219,105 @@ fn brule_e_visits_only_one_mutex_landmark_whatever_its_sample_count() {
     }
 }
 
+/// On the independent stress map every start-to-goal path can be listed, so each planner's
+/// answer is checked against brute force: the exact BRULE plan's own size is its expected size
+/// over the four configurations, and no path does better; the optimistic BRM's size is its
+/// plan's size with both landmarks present; BRULE-E's objective lies within the sizes of its
+/// plan over the configurations.
 #[test]
-fn independent_stress_variant_reports_each_planners_choice() {
+fn independent_stress_variant_plans_agree_with_brute_force() {
     let sc = stress(independent(&[(0, 0.5), (1, 0.5)]));
     let p = sc.problem();
-    for kind in [
-        PlannerKind::OptimisticBrm,
-        PlannerKind::Brule {
+    let n = |v: &[usize]| -> Vec<PlanNode> {
+        std::iter::once(PlanNode::Start)
+            .chain(v.iter().map(|&i| PlanNode::Node(i)))
+            .chain(std::iter::once(PlanNode::Goal))
+            .collect()
+    };
+    // Every simple path of S - {0, 1, 2} - G over the edges 0-1 and 1-2.
+    let paths: Vec<Vec<PlanNode>> = [
+        &[0][..],
+        &[1],
+        &[2],
+        &[0, 1],
+        &[1, 0],
+        &[1, 2],
+        &[2, 1],
+        &[0, 1, 2],
+        &[2, 1, 0],
+    ]
+    .iter()
+    .map(|v| n(v))
+    .collect();
+    let best = paths
+        .iter()
+        .map(|path| expected_size_brute_force(&p, path))
+        .fold(f64::INFINITY, f64::min);
+    assert!(best.is_finite() && best > 0.0 && best < 1.0, "{best}");
+
+    let exact = plan(
+        &p,
+        &PlannerConfig::Brule {
             max_components: None,
             seed: 0,
         },
-        PlannerKind::BruleE {
+    )
+    .unwrap();
+    let exact_expected = expected_size_brute_force(&p, &exact.nodes);
+    assert!(
+        (exact.final_size - exact_expected).abs() < 1e-9,
+        "BRULE's size {} is not its plan's expected size {exact_expected}",
+        exact.final_size
+    );
+    assert!(
+        exact_expected <= best + 1e-9,
+        "BRULE {:?}: {exact_expected} > best path {best}",
+        exact.nodes
+    );
+
+    let mut ev = PlanEvaluator::new(&p).unwrap();
+    let configs: Vec<LandmarkSet> = [&[][..], &[0], &[1], &[0, 1]]
+        .iter()
+        .map(|v| v.iter().copied().collect())
+        .collect();
+    let opt = plan(&p, &PlannerConfig::OptimisticBrm).unwrap();
+    let all = ev.size(&opt.nodes, &configs[3]).unwrap();
+    assert!(
+        (opt.final_size - all).abs() < 1e-12,
+        "{} vs {all}",
+        opt.final_size
+    );
+    // With both present, no path beats the optimistic plan.
+    for path in &paths {
+        assert!(
+            ev.size(path, &configs[3]).unwrap() >= all - 1e-12,
+            "{path:?}"
+        );
+    }
+
+    let e = plan(
+        &p,
+        &PlannerConfig::BruleE {
             samples: 100,
             seed: 0,
         },
-    ] {
-        let plan = plan(&p, &kind).unwrap();
-        let expected = expected_size_brute_force(&p, &plan.nodes);
-        println!(
-            "independent stress: {kind:?} -> {:?}, planner size {:.6}, expected size {:.6}",
-            plan.nodes, plan.final_size, expected
-        );
-        assert_eq!(plan.nodes.first(), Some(&PlanNode::Start));
-        assert_eq!(plan.nodes.last(), Some(&PlanNode::Goal));
-    }
+    )
+    .unwrap();
+    let sizes: Vec<f64> = configs
+        .iter()
+        .map(|c| ev.size(&e.nodes, c).unwrap())
+        .collect();
+    let (lo, hi) = sizes
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    assert!(
+        e.final_size >= lo - 1e-12 && e.final_size <= hi + 1e-12,
+        "BRULE-E objective {} outside its plan's sizes {sizes:?}",
+        e.final_size
+    );
+    assert!(expected_size_brute_force(&p, &e.nodes) >= best - 1e-12);
 }
 
 /// Sum over every full configuration of the LEPD members of P(config) * rollout size.
@@ -373,7 +448,7 @@ fn unbounded_brule_equals_brute_force_over_all_configurations() {
         let p = sc.problem();
         let plan = plan(
             &p,
-            &PlannerKind::Brule {
+            &PlannerConfig::Brule {
                 max_components: None,
                 seed: 1,
             },
@@ -496,7 +571,7 @@ fn bounded_brule_with_one_component_tracks_the_chosen_configuration_mass() {
     let p = sc.problem();
     let plan = plan(
         &p,
-        &PlannerKind::Brule {
+        &PlannerConfig::Brule {
             max_components: Some(1),
             seed: 9,
         },
@@ -518,11 +593,11 @@ fn plans_are_reproducible_for_a_seed() {
     let sc = random_scenario(&mut rng, 5);
     let p = sc.problem();
     for kind in [
-        PlannerKind::Brule {
+        PlannerConfig::Brule {
             max_components: Some(2),
             seed: 4,
         },
-        PlannerKind::BruleE {
+        PlannerConfig::BruleE {
             samples: 5,
             seed: 4,
         },
@@ -542,13 +617,13 @@ fn brm_plan_size_equals_its_rollout_and_privileged_beats_optimistic_in_its_world
         let sc = random_scenario(&mut rng, trial);
         let p = sc.problem();
         let all = LandmarkSet::full(sc.landmarks.len());
-        let opt = plan(&p, &PlannerKind::OptimisticBrm).unwrap();
+        let opt = plan(&p, &PlannerConfig::OptimisticBrm).unwrap();
         let rolled = evaluate_plan(&p, &opt.nodes, &all).unwrap();
         assert!((opt.final_size - rolled).abs() < 1e-12);
         let world = p.lepd.sample(&mut rng);
         let priv_plan = plan(
             &p,
-            &PlannerKind::PrivilegedBrm {
+            &PlannerConfig::PrivilegedBrm {
                 present: world.clone(),
             },
         )
@@ -567,21 +642,21 @@ fn bad_problems_and_plans_give_clear_errors() {
     let mut p = sc.problem();
     p.connection_radius_m = f64::NAN;
     assert!(matches!(
-        plan(&p, &PlannerKind::OptimisticBrm),
+        plan(&p, &PlannerConfig::OptimisticBrm),
         Err(PlanningError::InvalidProblem { ref field, .. }) if field == "connection_radius_m"
     ));
     let mut p = sc.problem();
     p.start_cov_in_robot = Matrix3::zeros();
-    assert!(plan(&p, &PlannerKind::OptimisticBrm).is_err());
+    assert!(plan(&p, &PlannerConfig::OptimisticBrm).is_err());
     let mut p = sc.problem();
     p.models.range_noise_std_m = -1.0;
-    let e = plan(&p, &PlannerKind::OptimisticBrm).unwrap_err();
+    let e = plan(&p, &PlannerConfig::OptimisticBrm).unwrap_err();
     assert!(e.to_string().contains("models.range_noise_std_m"), "{e}");
     let mut p = sc.problem();
     p.timeout = Some(std::time::Duration::ZERO);
     std::thread::sleep(std::time::Duration::from_millis(2));
     assert_eq!(
-        plan(&p, &PlannerKind::OptimisticBrm).unwrap_err(),
+        plan(&p, &PlannerConfig::OptimisticBrm).unwrap_err(),
         PlanningError::Timeout
     );
     let p = sc.problem();
@@ -605,7 +680,7 @@ fn bad_problems_and_plans_give_clear_errors() {
     ));
     let e = plan(
         &p,
-        &PlannerKind::BruleE {
+        &PlannerConfig::BruleE {
             samples: 0,
             seed: 0,
         },
@@ -621,8 +696,8 @@ fn brule_e_with_fresh_caches_gives_the_shared_cache_plan_exactly() {
         let sc = random_scenario(&mut rng, trial);
         let p = sc.problem();
         for samples in [1, 7] {
-            let shared = plan(&p, &PlannerKind::BruleE { samples, seed: 9 });
-            let fresh = plan(&p, &PlannerKind::BruleEFreshCaches { samples, seed: 9 });
+            let shared = plan(&p, &PlannerConfig::BruleE { samples, seed: 9 });
+            let fresh = plan(&p, &PlannerConfig::BruleEFreshCaches { samples, seed: 9 });
             match (shared, fresh) {
                 (Ok(mut a), Ok(mut b)) => {
                     a.planning_time_s = 0.0;

@@ -10,9 +10,11 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    ConfigError, load_yaml, require_finite, require_non_negative, require_positive,
+    ANGLE_RANGE_RAD, COORDINATE_RANGE_M, ConfigError, DURATION_RANGE_S, NOISE_RANGE, RATE_RANGE_HZ,
+    check_count, check_range, check_range_above, load_yaml,
 };
 use crate::execution::ExecutorParams;
+use crate::perception::FamilyKind;
 use crate::ros::RosCameraTopics;
 use crate::ros::config::{RosConfig, check_ros_name};
 use crate::sensors::sim::SimParams;
@@ -24,44 +26,26 @@ pub const MAX_FRAME_QUEUE_DEPTH: usize = 64;
 /// Most detector threads per camera (`detection.threads`).
 pub const MAX_DETECTOR_THREADS: usize = 64;
 
-/// Which planner makes the plan.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum PlannerChoice {
-    /// BRULE (the mixture belief over landmark presence).
-    #[serde(rename = "brule")]
-    Brule,
-    /// BRULE-E (expected BRM over sampled presence configurations).
-    #[serde(rename = "brule-e")]
-    BruleE,
-    /// The optimistic BRM (every landmark assumed present).
-    #[serde(rename = "brm-optimistic")]
-    BrmOptimistic,
-}
+pub use crate::planning::PlannerKind;
 
-impl PlannerChoice {
-    /// The name used in configs, on the command line and in logs.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Brule => "brule",
-            Self::BruleE => "brule-e",
-            Self::BrmOptimistic => "brm-optimistic",
-        }
-    }
-}
+/// Height of tag centres above the floor, m, when a launch has no `sim.tag_height_m` (the
+/// simulated world and the rendered camera frames both use it).
+pub const DEFAULT_TAG_HEIGHT_M: f64 = 0.5;
 
-impl std::str::FromStr for PlannerChoice {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "brule" => Ok(Self::Brule),
-            "brule-e" => Ok(Self::BruleE),
-            "brm-optimistic" => Ok(Self::BrmOptimistic),
-            other => Err(format!(
-                "unknown planner `{other}` (expected brule, brule-e or brm-optimistic)"
-            )),
-        }
-    }
-}
+/// A simulated camera sees a tag only while its view ray is within this angle of the tag's
+/// face normal, rad (about 74 degrees: past it the tag is too oblique to decode).
+pub const MAX_TAG_INCIDENCE_RAD: f64 = 1.3;
+
+/// Default horizontal field of view of a camera (`cameras[i].hfov_rad`), rad.
+pub const DEFAULT_HFOV_RAD: f64 = 1.2;
+
+/// How long a run waits at the start for its first odometry and estimate before it gives up,
+/// s of run time.
+pub const STARTUP_TIMEOUT_S: f64 = 10.0;
+
+/// Most sampled components or samples a launch may ask of the planner
+/// (`planner.max_components`).
+pub const MAX_PLANNER_COMPONENTS: usize = crate::planning::MAX_PLANNER_SIZE;
 
 /// A planar pose in the map frame.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -81,7 +65,7 @@ pub struct PoseSpec {
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerSection {
     /// Which planner (the `--planner` flag overrides).
-    pub kind: PlannerChoice,
+    pub kind: PlannerKind,
     /// Components kept by BRULE (K), or samples drawn by BRULE-E.
     pub max_components: usize,
     /// Planner RNG seed.
@@ -98,7 +82,7 @@ pub struct PlannerSection {
 impl Default for PlannerSection {
     fn default() -> Self {
         Self {
-            kind: PlannerChoice::Brule,
+            kind: PlannerKind::Brule,
             max_components: 128,
             seed: 0,
             timeout_s: None,
@@ -186,7 +170,7 @@ fn default_camera_rate() -> f64 {
     5.0
 }
 fn default_hfov() -> f64 {
-    1.2
+    DEFAULT_HFOV_RAD
 }
 
 /// Which detector turns frames into range/bearing.
@@ -205,8 +189,8 @@ pub enum DetectorKind {
 pub struct DetectionSection {
     /// `apriltag` or `oracle`.
     pub kind: DetectorKind,
-    /// Tag family (`tag36h11`, `tagStandard41h12`).
-    pub family: String,
+    /// Tag family (`tag36h11`, `tagStandard41h12`; an unknown name is refused at load).
+    pub family: FamilyKind,
     /// Tag size (black border edge), m.
     pub tag_size_m: f64,
     /// Decimation of the detector's quad search.
@@ -225,7 +209,7 @@ impl Default for DetectionSection {
     fn default() -> Self {
         Self {
             kind: DetectorKind::Oracle,
-            family: "tag36h11".into(),
+            family: FamilyKind::Tag36h11,
             tag_size_m: 0.2,
             decimate: 1.0,
             threads: 1,
@@ -243,8 +227,6 @@ impl Default for DetectionSection {
 pub struct EstimationSection {
     /// Tag ids whose detections are ignored (the reference's ignore list: "absent" by fiat).
     pub masked_ids: Vec<u32>,
-    /// Publish the estimate at this rate, Hz.
-    pub publish_rate_hz: f64,
     /// Use the Spot noise preset instead of the simulation defaults.
     pub spot_noise: bool,
     /// Mahalanobis gate on each detection's innovation (chi-square, 2 dof); `None` disables
@@ -256,7 +238,6 @@ impl Default for EstimationSection {
     fn default() -> Self {
         Self {
             masked_ids: Vec::new(),
-            publish_rate_hz: 20.0,
             spot_noise: false,
             gate_chi2_2dof: Some(crate::estimation::config::CHI2_2DOF_0999),
         }
@@ -309,7 +290,7 @@ pub struct SimSection {
 }
 
 fn default_tag_height() -> f64 {
-    0.5
+    DEFAULT_TAG_HEIGHT_M
 }
 
 /// The `run:` section.
@@ -402,7 +383,10 @@ impl Launch {
         Self::from_config(config, path)
     }
 
-    /// Validates a parsed config that came from `file` (used for paths and messages).
+    /// Validates a parsed config that came from `file` (used for paths and messages): each
+    /// section checks its own keys ([`RobotSection::validate`], ...), then the checks that
+    /// join sections (a camera the oracle cannot use, a `sim:` section a simulated robot
+    /// needs).
     pub fn from_config(mut config: LaunchConfig, file: &Path) -> Result<Self, ConfigError> {
         let base = file.parent().unwrap_or(Path::new("."));
         config.map = resolve(base, &config.map);
@@ -413,14 +397,7 @@ impl Launch {
                 format!("map file {} does not exist", config.map.display()),
             ));
         }
-        let r = &config.robot;
-        if let Some(s) = &r.start {
-            require_finite(file, "robot.start.x_m", s.x_m)?;
-            require_finite(file, "robot.start.y_m", s.y_m)?;
-            require_finite(file, "robot.start.heading_rad", s.heading_rad)?;
-        }
-        require_positive(file, "robot.start_position_std_m", r.start_position_std_m)?;
-        require_positive(file, "robot.start_heading_std_rad", r.start_heading_std_rad)?;
+        config.robot.validate(file)?;
         if config.cameras.is_empty() {
             return Err(ConfigError::invalid(
                 file,
@@ -428,105 +405,15 @@ impl Launch {
                 "at least one camera is needed",
             ));
         }
-        let robot_kind = config.robot.kind;
         let detector = config.detection.kind;
         for (i, c) in config.cameras.iter_mut().enumerate() {
-            let k = |f: &str| format!("cameras[{i}].{f}");
-            if c.name.trim().is_empty() {
-                return Err(ConfigError::invalid(file, k("name"), "must not be empty"));
-            }
-            require_positive(file, &k("rate_hz"), c.rate_hz)?;
-            require_finite(file, &k("mount.x_m"), c.mount.x_m)?;
-            require_finite(file, &k("mount.y_m"), c.mount.y_m)?;
-            require_finite(file, &k("mount.yaw_rad"), c.mount.yaw_rad)?;
-            require_positive(file, &k("hfov_rad"), c.hfov_rad)?;
-            if let Some(cal) = &c.calibration {
-                let p = resolve(base, cal);
-                if !p.is_file() {
-                    return Err(ConfigError::invalid(
-                        file,
-                        k("calibration"),
-                        format!("calibration file {} does not exist", p.display()),
-                    ));
-                }
-                c.calibration = Some(p);
-            } else if detector == DetectorKind::Apriltag {
-                return Err(ConfigError::invalid(
-                    file,
-                    k("calibration"),
-                    "the apriltag detector needs a calibration file for every camera",
-                ));
-            }
+            c.validate(file, i, detector, base)?;
         }
-        let d = &config.detection;
-        if d.family.trim().is_empty() {
-            return Err(ConfigError::invalid(
-                file,
-                "detection.family",
-                "must not be empty",
-            ));
-        }
-        require_positive(file, "detection.tag_size_m", d.tag_size_m)?;
-        require_positive(file, "detection.decimate", d.decimate)?;
-        if !(1..=MAX_DETECTOR_THREADS).contains(&d.threads) {
-            return Err(ConfigError::invalid(
-                file,
-                "detection.threads",
-                format!("must be in 1..={MAX_DETECTOR_THREADS}, got {}", d.threads),
-            ));
-        }
-        require_positive(file, "detection.max_range_m", d.max_range_m)?;
-        require_positive(file, "detection.max_frame_age_s", d.max_frame_age_s)?;
-        if !(1..=MAX_FRAME_QUEUE_DEPTH).contains(&d.queue_depth) {
-            return Err(ConfigError::invalid(
-                file,
-                "detection.queue_depth",
-                format!(
-                    "must be in 1..={MAX_FRAME_QUEUE_DEPTH}, got {} (a deeper queue is a backlog)",
-                    d.queue_depth
-                ),
-            ));
-        }
-        if d.kind == DetectorKind::Oracle && robot_kind != RobotKind::Sim {
-            return Err(ConfigError::invalid(
-                file,
-                "detection.kind",
-                "the oracle detector exists only on the simulated robot",
-            ));
-        }
-        let p = &config.planner;
-        if p.max_components == 0 {
-            return Err(ConfigError::invalid(
-                file,
-                "planner.max_components",
-                "must be at least 1",
-            ));
-        }
-        if let Some(t) = p.timeout_s {
-            require_positive(file, "planner.timeout_s", t)?;
-        }
-        if p.replan_on_observation {
-            return Err(ConfigError::invalid(
-                file,
-                "planner.replan_on_observation",
-                "replanning during a run is not built in this version; set it to false",
-            ));
-        }
-        if let Some(g) = &p.goal {
-            require_finite(file, "planner.goal.x_m", g.x_m)?;
-            require_finite(file, "planner.goal.y_m", g.y_m)?;
-            require_finite(file, "planner.goal.heading_rad", g.heading_rad)?;
-        }
-        require_positive(
-            file,
-            "estimation.publish_rate_hz",
-            config.estimation.publish_rate_hz,
-        )?;
-        if let Some(g) = config.estimation.gate_chi2_2dof {
-            require_positive(file, "estimation.gate_chi2_2dof", g)?;
-        }
+        config.detection.validate(file, config.robot.kind)?;
+        config.planner.validate(file)?;
+        config.estimation.validate(file)?;
         config.execution.validate(file, "execution")?;
-        match (robot_kind, &config.sim) {
+        match (config.robot.kind, &config.sim) {
             (RobotKind::Sim, None) => {
                 return Err(ConfigError::invalid(
                     file,
@@ -534,20 +421,10 @@ impl Launch {
                     "a simulated robot needs a `sim:` section",
                 ));
             }
-            (_, Some(s)) => {
-                require_non_negative(file, "sim.tag_height_m", s.tag_height_m)?;
-                for (i, f) in s.tag_facings.iter().enumerate() {
-                    require_finite(
-                        file,
-                        &format!("sim.tag_facings[{i}].facing_rad"),
-                        f.facing_rad,
-                    )?;
-                }
-                validate_sim(&s.physics, config.cameras.len(), file)?;
-            }
+            (_, Some(s)) => s.validate(file, config.cameras.len())?,
             _ => {}
         }
-        if robot_kind == RobotKind::Ros {
+        if config.robot.kind == RobotKind::Ros {
             let mut ros = config.ros.take().unwrap_or_default();
             ros.cameras = ros_camera_topics(&config.cameras, &ros, file)?;
             ros.resolve_shorthands();
@@ -561,11 +438,7 @@ impl Launch {
             ros.resolve_shorthands();
             ros.validate(file, "ros")?;
         }
-        require_positive(
-            file,
-            "run.progress_interval_s",
-            config.run.progress_interval_s,
-        )?;
+        config.run.validate(file)?;
         if let Some(l) = &config.run.log {
             config.run.log = Some(resolve(base, l));
         }
@@ -573,6 +446,270 @@ impl Launch {
             file: file.to_path_buf(),
             config,
         })
+    }
+
+    /// The launch with the command line's overrides written into it, once, so that everything
+    /// downstream reads one value per setting: `--planner` into `planner.kind`, `--seed` into
+    /// `run.seed` (and the seed of a sampled `sim.presence`), `--log` into `run.log`,
+    /// `--realtime` into `run.realtime`, the trial's present tags into `sim.presence` and its
+    /// masked tags into `estimation.masked_ids`. Errors name the option (a ROS robot cannot
+    /// run faster than real time).
+    pub fn with_overrides(mut self, o: &super::RunOptions) -> Result<Self, ConfigError> {
+        let c = &mut self.config;
+        if let Some(p) = o.planner {
+            c.planner.kind = p;
+        }
+        if let Some(seed) = o.seed {
+            c.run.seed = seed;
+            if let Some(SimSection {
+                presence: PresenceSpec::Sample { seed: s },
+                ..
+            }) = c.sim.as_mut()
+            {
+                *s = seed;
+            }
+        }
+        if let Some(log) = &o.log {
+            c.run.log = Some(log.clone());
+        }
+        if let Some(r) = o.realtime {
+            c.run.realtime = r;
+        }
+        if c.robot.kind == RobotKind::Ros && !c.run.realtime {
+            return Err(ConfigError::invalid(
+                &self.file,
+                if o.realtime.is_some() {
+                    "--realtime"
+                } else {
+                    "run.realtime"
+                },
+                "a ROS 2 robot runs in real time only",
+            ));
+        }
+        if let (Some(ids), Some(sim)) = (&o.present_ids, c.sim.as_mut()) {
+            sim.presence = PresenceSpec::Given {
+                present_ids: ids.clone(),
+            };
+        }
+        if let Some(ids) = &o.masked_ids {
+            c.estimation.masked_ids = ids.clone();
+        }
+        Ok(self)
+    }
+}
+
+/// `key` under `prefix` (`robot.start` + `x_m`).
+fn key(prefix: &str, name: &str) -> String {
+    format!("{prefix}.{name}")
+}
+
+impl PoseSpec {
+    /// Position in [`COORDINATE_RANGE_M`], heading in [`ANGLE_RANGE_RAD`].
+    pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
+        check_range(file, &key(prefix, "x_m"), self.x_m, COORDINATE_RANGE_M)?;
+        check_range(file, &key(prefix, "y_m"), self.y_m, COORDINATE_RANGE_M)?;
+        check_range(
+            file,
+            &key(prefix, "heading_rad"),
+            self.heading_rad,
+            ANGLE_RANGE_RAD,
+        )?;
+        Ok(())
+    }
+}
+
+impl RobotSection {
+    /// The start pose and the prior's standard deviations (more than 0, at most 1000 m and
+    /// 100 rad).
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        if let Some(s) = &self.start {
+            s.validate(file, "robot.start")?;
+        }
+        check_range_above(
+            file,
+            "robot.start_position_std_m",
+            self.start_position_std_m,
+            NOISE_RANGE,
+        )?;
+        check_range_above(
+            file,
+            "robot.start_heading_std_rad",
+            self.start_heading_std_rad,
+            ANGLE_RANGE_RAD,
+        )?;
+        Ok(())
+    }
+}
+
+impl CameraSection {
+    /// Camera `index` (`cameras[index]`): name, rate, mount and field of view; resolves the
+    /// calibration path against `base` and checks the file exists (the apriltag detector
+    /// needs one).
+    pub fn validate(
+        &mut self,
+        file: &Path,
+        index: usize,
+        detector: DetectorKind,
+        base: &Path,
+    ) -> Result<(), ConfigError> {
+        let prefix = format!("cameras[{index}]");
+        let k = |f: &str| key(&prefix, f);
+        if self.name.trim().is_empty() {
+            return Err(ConfigError::invalid(file, k("name"), "must not be empty"));
+        }
+        check_range_above(file, &k("rate_hz"), self.rate_hz, RATE_RANGE_HZ)?;
+        check_range(file, &k("mount.x_m"), self.mount.x_m, -100.0..=100.0)?;
+        check_range(file, &k("mount.y_m"), self.mount.y_m, -100.0..=100.0)?;
+        check_range(
+            file,
+            &k("mount.yaw_rad"),
+            self.mount.yaw_rad,
+            ANGLE_RANGE_RAD,
+        )?;
+        check_range_above(
+            file,
+            &k("hfov_rad"),
+            self.hfov_rad,
+            0.0..=2.0 * std::f64::consts::PI,
+        )?;
+        if let Some(cal) = &self.calibration {
+            let p = resolve(base, cal);
+            if !p.is_file() {
+                return Err(ConfigError::invalid(
+                    file,
+                    k("calibration"),
+                    format!("calibration file {} does not exist", p.display()),
+                ));
+            }
+            self.calibration = Some(p);
+        } else if detector == DetectorKind::Apriltag {
+            return Err(ConfigError::invalid(
+                file,
+                k("calibration"),
+                "the apriltag detector needs a calibration file for every camera",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl DetectionSection {
+    /// Tag size, decimation, threads, range, frame age and queue depth; the oracle only on a
+    /// simulated robot.
+    pub fn validate(&self, file: &Path, robot: RobotKind) -> Result<(), ConfigError> {
+        check_range_above(file, "detection.tag_size_m", self.tag_size_m, 0.0..=10.0)?;
+        check_range(file, "detection.decimate", self.decimate, 1.0..=64.0)?;
+        check_count(
+            file,
+            "detection.threads",
+            self.threads,
+            1..=MAX_DETECTOR_THREADS,
+        )?;
+        check_range_above(file, "detection.max_range_m", self.max_range_m, 0.0..=1e3)?;
+        check_range_above(
+            file,
+            "detection.max_frame_age_s",
+            self.max_frame_age_s,
+            DURATION_RANGE_S,
+        )?;
+        check_count(
+            file,
+            "detection.queue_depth",
+            self.queue_depth,
+            1..=MAX_FRAME_QUEUE_DEPTH,
+        )
+        .map_err(|e| match e {
+            ConfigError::Invalid {
+                file,
+                field,
+                message,
+            } => ConfigError::Invalid {
+                file,
+                field,
+                message: format!("{message} (a deeper queue is a backlog)"),
+            },
+            other => other,
+        })?;
+        if self.kind == DetectorKind::Oracle && robot != RobotKind::Sim {
+            return Err(ConfigError::invalid(
+                file,
+                "detection.kind",
+                "the oracle detector exists only on the simulated robot",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl PlannerSection {
+    /// Components in `1..=`[`MAX_PLANNER_COMPONENTS`], a timeout of at most a day, a goal in
+    /// range, no replanning.
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        check_count(
+            file,
+            "planner.max_components",
+            self.max_components,
+            1..=MAX_PLANNER_COMPONENTS,
+        )?;
+        if let Some(t) = self.timeout_s {
+            check_range_above(file, "planner.timeout_s", t, DURATION_RANGE_S)?;
+        }
+        if self.replan_on_observation {
+            return Err(ConfigError::invalid(
+                file,
+                "planner.replan_on_observation",
+                "replanning during a run is not built in this version; set it to false",
+            ));
+        }
+        if let Some(g) = &self.goal {
+            g.validate(file, "planner.goal")?;
+        }
+        Ok(())
+    }
+
+    /// The planner's wall-clock limit (validated to fit a `Duration`).
+    pub fn timeout(&self) -> Option<std::time::Duration> {
+        self.timeout_s
+            .and_then(|t| std::time::Duration::try_from_secs_f64(t).ok())
+    }
+}
+
+impl EstimationSection {
+    /// The gate, when set, is a chi-square value in (0, 1e6].
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        if let Some(g) = self.gate_chi2_2dof {
+            check_range_above(file, "estimation.gate_chi2_2dof", g, 0.0..=1e6)?;
+        }
+        Ok(())
+    }
+}
+
+impl SimSection {
+    /// Tag height and facings, and the physics ([`validate_sim`]).
+    pub fn validate(&self, file: &Path, n_cameras: usize) -> Result<(), ConfigError> {
+        check_range(file, "sim.tag_height_m", self.tag_height_m, 0.0..=100.0)?;
+        for (i, f) in self.tag_facings.iter().enumerate() {
+            check_range(
+                file,
+                &format!("sim.tag_facings[{i}].facing_rad"),
+                f.facing_rad,
+                ANGLE_RANGE_RAD,
+            )?;
+        }
+        validate_sim(&self.physics, n_cameras, file)
+    }
+}
+
+impl RunSection {
+    /// The progress interval, in (0, a day] s.
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        check_range_above(
+            file,
+            "run.progress_interval_s",
+            self.progress_interval_s,
+            DURATION_RANGE_S,
+        )?;
+        Ok(())
     }
 }
 
@@ -643,46 +780,65 @@ fn ros_camera_topics(
     Ok(out)
 }
 
+/// The simulation's physics, noise and faults. Rates at most 10 kHz and the run at most a
+/// day, so a simulation ends; fault times within the run's day; noise in [`NOISE_RANGE`].
 fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
     let k = |f: &str| format!("sim.physics.{f}");
-    require_positive(file, &k("physics_rate_hz"), p.physics_rate_hz)?;
-    require_positive(file, &k("odometry_rate_hz"), p.odometry_rate_hz)?;
-    require_positive(file, &k("max_duration_s"), p.max_duration_s)?;
+    check_range_above(
+        file,
+        &k("physics_rate_hz"),
+        p.physics_rate_hz,
+        RATE_RANGE_HZ,
+    )?;
+    check_range_above(
+        file,
+        &k("odometry_rate_hz"),
+        p.odometry_rate_hz,
+        RATE_RANGE_HZ,
+    )?;
+    check_range_above(
+        file,
+        &k("max_duration_s"),
+        p.max_duration_s,
+        DURATION_RANGE_S,
+    )?;
     let a = &p.actuation;
-    require_non_negative(file, &k("actuation.linear_scale_std"), a.linear_scale_std)?;
-    require_non_negative(file, &k("actuation.linear_std_mps"), a.linear_std_mps)?;
-    require_non_negative(file, &k("actuation.angular_scale_std"), a.angular_scale_std)?;
-    require_non_negative(file, &k("actuation.angular_std_radps"), a.angular_std_radps)?;
     let o = &p.odometry;
-    require_non_negative(
-        file,
-        &k("odometry.along_track_noise_m_per_sqrt_m"),
-        o.along_track_noise_m_per_sqrt_m,
-    )?;
-    require_non_negative(
-        file,
-        &k("odometry.cross_track_noise_m_per_sqrt_m"),
-        o.cross_track_noise_m_per_sqrt_m,
-    )?;
-    require_non_negative(
-        file,
-        &k("odometry.heading_noise_rad_per_sqrt_m"),
-        o.heading_noise_rad_per_sqrt_m,
-    )?;
-    require_non_negative(
-        file,
-        &k("odometry.heading_noise_rad_per_sqrt_s"),
-        o.heading_noise_rad_per_sqrt_s,
-    )?;
-    require_positive(
+    for (name, v) in [
+        ("actuation.linear_scale_std", a.linear_scale_std),
+        ("actuation.linear_std_mps", a.linear_std_mps),
+        ("actuation.angular_scale_std", a.angular_scale_std),
+        ("actuation.angular_std_radps", a.angular_std_radps),
+        (
+            "odometry.along_track_noise_m_per_sqrt_m",
+            o.along_track_noise_m_per_sqrt_m,
+        ),
+        (
+            "odometry.cross_track_noise_m_per_sqrt_m",
+            o.cross_track_noise_m_per_sqrt_m,
+        ),
+        (
+            "odometry.heading_noise_rad_per_sqrt_m",
+            o.heading_noise_rad_per_sqrt_m,
+        ),
+        (
+            "odometry.heading_noise_rad_per_sqrt_s",
+            o.heading_noise_rad_per_sqrt_s,
+        ),
+    ] {
+        check_range(file, &k(name), v, NOISE_RANGE)?;
+    }
+    check_range_above(
         file,
         &k("oracle.range_noise_std_m"),
         p.oracle.range_noise_std_m,
+        NOISE_RANGE,
     )?;
-    require_positive(
+    check_range_above(
         file,
         &k("oracle.bearing_noise_std_rad"),
         p.oracle.bearing_noise_std_rad,
+        NOISE_RANGE,
     )?;
     for (i, f) in p.faults.iter().enumerate() {
         let fk = |x: &str| format!("sim.physics.faults[{i}].{x}");
@@ -712,12 +868,14 @@ fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), Conf
                 start_s,
                 duration_s,
             } => {
-                require_non_negative(file, &fk("start_s"), start_s)?;
-                require_positive(file, &fk("duration_s"), duration_s)?;
+                check_range(file, &fk("start_s"), start_s, DURATION_RANGE_S)?;
+                check_range_above(file, &fk("duration_s"), duration_s, DURATION_RANGE_S)?;
             }
             F::ClockJump { at_s, jump_s } => {
-                require_non_negative(file, &fk("at_s"), at_s)?;
-                require_finite(file, &fk("jump_s"), jump_s)?;
+                check_range(file, &fk("at_s"), at_s, DURATION_RANGE_S)?;
+                // A jump of at most an hour either way: enough to test every stale-data
+                // check, short enough that a simulated clock catches up.
+                check_range(file, &fk("jump_s"), jump_s, -3600.0..=3600.0)?;
             }
         }
     }
@@ -745,15 +903,142 @@ mod tests {
     #[test]
     fn every_shipped_launch_config_loads() {
         let mut n = 0;
-        for entry in std::fs::read_dir(dir()).unwrap() {
-            let p = entry.unwrap().path();
-            if p.extension().is_some_and(|e| e == "yaml") {
-                let l = Launch::load(&p).unwrap_or_else(|e| panic!("{e}"));
-                assert!(l.config.map.is_file());
-                n += 1;
+        for p in shipped_files() {
+            let l = Launch::load(&p).unwrap_or_else(|e| panic!("{e}"));
+            assert!(l.config.map.is_file());
+            n += 1;
+        }
+        assert!(n >= 4, "only {n} launch configs");
+    }
+
+    fn shipped_files() -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "yaml"))
+            .collect();
+        v.sort();
+        v
+    }
+
+    /// Every numeric key of every shipped launch config (defaults included: the config is
+    /// walked in its serde form), set in turn to NaN, infinities or 1e308 (floats) or 1e308,
+    /// -1, 1.5 (integers), is refused naming the file, and floats naming their key.
+    #[test]
+    fn every_numeric_key_of_every_shipped_config_refuses_values_at_the_edges() {
+        use crate::config::edge_values::{
+            BAD_FLOATS, BAD_INTEGERS, key_name, numeric_leaves, with_leaf,
+        };
+        let mut checked = 0;
+        for file in shipped_files() {
+            let text = std::fs::read_to_string(&file).unwrap();
+            let raw: LaunchConfig = crate::config::parse_yaml(&text, &file).unwrap();
+            let v = serde_json::to_value(&raw).unwrap();
+            let load = |text: &str| {
+                crate::config::parse_yaml::<LaunchConfig>(text, &file)
+                    .and_then(|c| Launch::from_config(c, &file))
+            };
+            // The serde form itself loads: only the edited value makes a difference.
+            load(&serde_json::to_string(&v).unwrap()).unwrap_or_else(|e| panic!("{e}"));
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            let leaves = numeric_leaves(&v);
+            assert!(
+                leaves.len() > 60,
+                "{name}: only {} numeric keys",
+                leaves.len()
+            );
+            for (leaf, is_float) in leaves {
+                let key = key_name(&leaf);
+                let bad: &[&str] = if is_float { &BAD_FLOATS } else { &BAD_INTEGERS };
+                for lit in bad {
+                    let e = match load(&with_leaf(&v, &leaf, lit)) {
+                        Ok(_) => panic!("{name}: `{key}: {lit}` was accepted"),
+                        Err(e) => e.to_string(),
+                    };
+                    assert!(e.contains(&name), "{key}: {lit}: {e}");
+                    if is_float {
+                        assert!(e.contains(&format!("`{key}`")), "{key}: {lit}: {e}");
+                    }
+                    checked += 1;
+                }
             }
         }
-        assert!(n >= 3, "only {n} launch configs");
+        assert!(checked > 1000, "only {checked} edge values tried");
+    }
+
+    #[test]
+    fn overrides_are_written_into_the_launch_once() {
+        let l = Launch::load(&dir().join("sim-killian.yaml")).unwrap();
+        let o = super::super::RunOptions {
+            planner: Some(PlannerKind::BruleE),
+            seed: Some(7),
+            log: Some(PathBuf::from("/tmp/x.mcap")),
+            realtime: Some(false),
+            present_ids: Some(vec![1, 2]),
+            masked_ids: Some(vec![209]),
+            run_id: None,
+        };
+        let c = l.clone().with_overrides(&o).unwrap().config;
+        assert_eq!(c.planner.kind, PlannerKind::BruleE);
+        assert_eq!(c.run.seed, 7);
+        assert_eq!(c.run.log.as_deref(), Some(Path::new("/tmp/x.mcap")));
+        assert!(!c.run.realtime);
+        assert_eq!(
+            c.sim.as_ref().unwrap().presence,
+            PresenceSpec::Given {
+                present_ids: vec![1, 2]
+            }
+        );
+        assert_eq!(c.estimation.masked_ids, vec![209]);
+        // No overrides: the launch as loaded. A seed alone also reseeds a sampled presence.
+        assert_eq!(
+            l.clone()
+                .with_overrides(&Default::default())
+                .unwrap()
+                .config,
+            l.config
+        );
+        let seeded = l
+            .with_overrides(&super::super::RunOptions {
+                seed: Some(3),
+                ..Default::default()
+            })
+            .unwrap();
+        assert_eq!(
+            seeded.config.sim.unwrap().presence,
+            PresenceSpec::Sample { seed: 3 }
+        );
+        // A ROS robot cannot run faster than real time.
+        let ros = Launch::load(&dir().join("spot-xavier.yaml")).unwrap();
+        let e = ros
+            .with_overrides(&super::super::RunOptions {
+                realtime: Some(false),
+                ..Default::default()
+            })
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--realtime") && e.contains("real time"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_tag_family_is_refused_at_load_with_the_key() {
+        let text = killian_text().replace("  family: tag36h11\n", "  family: tag99h1\n");
+        let e = load_text("fam.yaml", &text).unwrap_err().to_string();
+        assert!(
+            e.contains("fam.yaml") && e.contains("family") && e.contains("tag99h1"),
+            "{e}"
+        );
+        let text = killian_text().replace("  family: tag36h11\n", "  family: tagStandard41h12\n");
+        let l = load_text("fam.yaml", &text).unwrap();
+        assert_eq!(l.config.detection.family, FamilyKind::TagStandard41h12);
+    }
+
+    #[test]
+    fn an_endless_config_file_is_refused() {
+        let e = Launch::load(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/dev/zero") && e.contains("limit"), "{e}");
     }
 
     #[test]

@@ -42,8 +42,9 @@ use crate::sensors::Frame;
 use crate::sensors::sim::{BlankRenderer, FrameRenderer, OracleStore, SimWorld};
 use crate::types::{RangeBearing, Stamp};
 
-/// Height of the camera of a single calibration when the launch has no `sim:` section, m.
-const DEFAULT_CAMERA_HEIGHT_M: f64 = 0.5;
+/// Height of the camera of a single calibration when the launch has no `sim:` section, m:
+/// the tags' default height, so the camera looks at them level.
+const DEFAULT_CAMERA_HEIGHT_M: f64 = super::config::DEFAULT_TAG_HEIGHT_M;
 
 /// The largest image a simulated camera renders, pixels (2048 x 2048): the renderer keeps
 /// about 40 bytes of scratch per pixel.
@@ -245,10 +246,7 @@ impl FrameDetector for AprilTagDetector {
 /// The detector settings of a launch (`detection:`), errors naming the key.
 pub fn detector_config(launch: &Launch) -> Result<DetectorConfig, ConfigError> {
     let d = &launch.config.detection;
-    let family: FamilyKind = d
-        .family
-        .parse()
-        .map_err(|e| ConfigError::invalid(&launch.file, "detection.family", format!("{e}")))?;
+    let family: FamilyKind = d.family;
     let threads = u32::try_from(d.threads).map_err(|_| {
         ConfigError::invalid(&launch.file, "detection.threads", "too large (at most 64)")
     })?;
@@ -295,10 +293,7 @@ pub fn rig_camera(launch: &Launch, index: usize) -> Result<CameraRig, ConfigErro
             ),
         )
     })?;
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text = crate::config::read_config_text(path)?;
     let from_rig = text.lines().any(|l| l.starts_with("cameras:"));
     let (mut camera, noise) = if from_rig {
         let rig = load_rig(path)?;

@@ -209,11 +209,7 @@ fn config_errors_name_the_key() {
             "{e}"
         );
     }
-    // Unknown family, and a map tag the family lacks.
-    let mut launch = apriltag_launch();
-    launch.config.detection.family = "tag36h10".into();
-    let e = sim_perception(&launch, &world).err().unwrap().to_string();
-    assert!(e.contains("detection.family"), "{e}");
+    // A map tag the family lacks (an unknown family is refused at load: runtime::config).
     let launch = apriltag_launch();
     let world = SimWorld {
         tags: vec![tag(5000, 1.0, 0.0, 0.0)],

@@ -30,7 +30,7 @@ use crate::sensors::sim::{
 use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanReport};
 use crate::types::{RangeBearing, Stamp};
 
-pub use config::{Launch, LaunchConfig, PlannerChoice, RobotKind};
+pub use config::{Launch, LaunchConfig, PlannerKind, RobotKind};
 pub use estimator::{DeadReckoning, EstimatorCounts, StateEstimator};
 pub use pipeline::{
     FrameDetector, NoObserver, PipelineCounts, PipelineOutcome, PipelineParams, PlanFn, RobotIo,
@@ -49,11 +49,12 @@ pub enum RuntimeError {
     Unsupported(String),
 }
 
-/// Command-line overrides of the launch config.
+/// Command-line overrides of the launch config, written into it once by
+/// [`Launch::with_overrides`] (at the start of [`run_launch`], [`run_sim`] and [`run_ros`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RunOptions {
     /// `--planner`.
-    pub planner: Option<PlannerChoice>,
+    pub planner: Option<PlannerKind>,
     /// `--seed` (simulation noise and presence draw).
     pub seed: Option<u64>,
     /// `--log`.
@@ -74,7 +75,7 @@ pub struct RunSummary {
     /// The launch's name.
     pub name: String,
     /// The planner used.
-    pub planner: PlannerChoice,
+    pub planner: PlannerKind,
     /// Goal reached?
     pub reached: bool,
     /// The executor's final state.
@@ -289,7 +290,7 @@ pub fn build_world(launch: &Launch, map: &Map, present: &dyn Fn(u32) -> bool) ->
                     position: l.position,
                     facing_rad: facing,
                     size_m: launch.config.detection.tag_size_m,
-                    height_m: sim.map_or(0.5, |s| s.tag_height_m),
+                    height_m: sim.map_or(config::DEFAULT_TAG_HEIGHT_M, |s| s.tag_height_m),
                     present: present(l.id),
                 }
             })
@@ -307,20 +308,16 @@ pub fn start_covariance(launch: &Launch) -> Matrix3<f64> {
     ))
 }
 
-/// The pipeline parameters of a launch, with the command line's masked tags (`brule trial`)
-/// in place of `estimation.masked_ids` when given.
-pub fn pipeline_params(launch: &Launch, options: &RunOptions) -> PipelineParams {
+/// The pipeline parameters of a launch (overrides already applied).
+pub fn pipeline_params(launch: &Launch) -> PipelineParams {
     let c = &launch.config;
     PipelineParams {
         executor: c.execution,
         max_frame_age_s: c.detection.max_frame_age_s,
         queue_depth: c.detection.queue_depth,
-        startup_timeout_s: 10.0,
+        startup_timeout_s: config::STARTUP_TIMEOUT_S,
         progress_interval_s: c.run.progress_interval_s,
-        masked_ids: options
-            .masked_ids
-            .clone()
-            .unwrap_or_else(|| c.estimation.masked_ids.clone()),
+        masked_ids: c.estimation.masked_ids.clone(),
     }
 }
 
@@ -357,6 +354,7 @@ pub async fn run_sim(
         options,
         observer,
     } = run;
+    let launch = launch.with_overrides(&options)?;
     let c = &launch.config;
     let Some(sim) = &c.sim else {
         return Err(ConfigError::invalid(&launch.file, "sim", "missing").into());
@@ -374,13 +372,12 @@ pub async fn run_sim(
                 robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
                 half_fov_rad: 0.5 * cam.hfov_rad,
                 max_range_m: c.detection.max_range_m,
-                max_incidence_rad: 1.3,
+                max_incidence_rad: config::MAX_TAG_INCIDENCE_RAD,
             },
         })
         .collect();
     let (renderer, sim_detectors) = detectors::sim_perception(&launch, &world)?;
-    let seed = options.seed.unwrap_or(c.run.seed);
-    let realtime = options.realtime.unwrap_or(c.run.realtime);
+    let (seed, realtime) = (c.run.seed, c.run.realtime);
     let SimParts {
         robot,
         cameras,
@@ -411,7 +408,7 @@ pub async fn run_sim(
         sink: Box::new(base),
         telemetry: Box::new(NoTelemetry),
     };
-    let params = pipeline_params(&launch, &options);
+    let params = pipeline_params(&launch);
     let masked_tags = params.masked_ids.clone();
     let observer: Box<dyn RunObserver> = Box::new(logging::TruthTap::new(observer, truth.clone()));
     let (stop_tx, stop_rx) = watch::channel(false);
@@ -466,7 +463,7 @@ pub async fn run_sim(
     let true_err = (Point2::from(final_truth.world_from_robot.translation.vector) - goal).norm();
     let mut summary = summarise(
         &launch,
-        options.planner.unwrap_or(c.planner.kind),
+        c.planner.kind,
         outcome,
         goal,
         Some(true_err),
@@ -482,7 +479,7 @@ pub async fn run_sim(
 #[allow(clippy::too_many_arguments)]
 fn summarise(
     launch: &Launch,
-    planner: PlannerChoice,
+    planner: PlannerKind,
     o: PipelineOutcome,
     goal: Point2<f64>,
     final_error_true_m: Option<f64>,
@@ -577,6 +574,9 @@ mod tests;
 pub struct PrintObserver {
     inner: Box<dyn RunObserver>,
     started: Option<Stamp>,
+    /// Set once stdout failed (a full disk): said once, then the lines are dropped; the run
+    /// and its log go on, and `brule run`'s final summary reports the write error.
+    stdout_failed: bool,
 }
 
 impl PrintObserver {
@@ -585,6 +585,7 @@ impl PrintObserver {
         Self {
             inner,
             started: None,
+            stdout_failed: false,
         }
     }
 }
@@ -592,7 +593,15 @@ impl PrintObserver {
 impl RunObserver for PrintObserver {
     fn on_event(&mut self, e: &RunEvent) {
         let t0 = *self.started.get_or_insert(e.stamp);
-        println!("[{:8.2} s] {}", e.stamp.seconds_since(t0), e.message);
+        if !self.stdout_failed {
+            use std::io::Write as _;
+            let line = format!("[{:8.2} s] {}\n", e.stamp.seconds_since(t0), e.message);
+            let mut out = std::io::stdout().lock();
+            if let Err(err) = out.write_all(line.as_bytes()).and_then(|()| out.flush()) {
+                tracing::warn!("progress lines are not printed from now on: stdout: {err}");
+                self.stdout_failed = true;
+            }
+        }
         self.inner.on_event(e);
     }
     fn on_odometry(&mut self, r: &crate::sensors::OdometryReading, accepted: bool) {
@@ -663,48 +672,25 @@ pub fn draw_presence(map: &Map, rng: &mut dyn rand::Rng) -> (Vec<u32>, Vec<u32>)
 }
 
 /// The planner of a launch as a [`PlanFn`]: `crate::planning::plan` on the map, from the
-/// first estimate (its pose and covariance are the start belief) to the goal. Plan node ids
-/// follow the reference: roadmap nodes `0..n`, start `n`, goal `n + 1`.
+/// first estimate (its pose and covariance are the start belief) to the goal, with
+/// `planner.max_components` as BRULE's K or BRULE-E's N. The sensor range is the map's
+/// scenario's, else `detection.max_range_m`. Plan node ids follow the reference: roadmap
+/// nodes `0..n`, start `n`, goal `n + 1`.
 pub fn planner_fn(
     launch: &Launch,
     map: &Map,
-    planner: PlannerChoice,
+    planner: PlannerKind,
 ) -> Result<PlanFn, RuntimeError> {
-    use crate::belief::metric::UncertaintyMetric;
-    use crate::belief::models::PlanningModels;
-    use crate::planning::{PlanNode, PlanProblem, PlannerKind};
+    use crate::planning::{PlanNode, PlanProblem};
     let goal = goal_point(launch, map)?;
     let map = map.clone();
     let p = launch.config.planner.clone();
-    let kind = match planner {
-        PlannerChoice::Brule => PlannerKind::Brule {
-            max_components: Some(p.max_components),
-            seed: p.seed,
-        },
-        PlannerChoice::BruleE => PlannerKind::BruleE {
-            samples: p.max_components,
-            seed: p.seed,
-        },
-        PlannerChoice::BrmOptimistic => PlannerKind::OptimisticBrm,
-    };
+    let kind = planner.config(Some(p.max_components), p.seed);
     let range = launch.config.detection.max_range_m;
     Ok(Box::new(move |est: &EstimateReport| {
-        let models = PlanningModels {
-            max_sensor_range_m: map.scenario().max_sensor_range_m.unwrap_or(range),
-            ..Default::default()
-        };
-        let problem = PlanProblem {
-            landmarks: map.landmark_positions(),
-            roadmap: map.roadmap(),
-            lepd: map.lepd(),
-            start_world_from_robot: est.map_from_robot,
-            start_cov_in_robot: est.covariance_body,
-            goal,
-            connection_radius_m: map.scenario().connection_radius_m.unwrap_or(2.0),
-            models,
-            metric: UncertaintyMetric::default(),
-            timeout: p.timeout_s.map(std::time::Duration::from_secs_f64),
-        };
+        let problem = PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
+            .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
+            .with_timeout(p.timeout());
         let plan = crate::planning::plan(&problem, &kind).map_err(|e| e.to_string())?;
         let n = map.roadmap().len();
         let node_ids = plan
@@ -747,20 +733,21 @@ pub async fn run_launch(
     print: bool,
 ) -> Result<RunSummary, RuntimeError> {
     let map = Map::load(&launch.config.map)?;
+    if let Some(ids) = &options.present_ids {
+        check_ids(ids, &map, "present tags")?;
+    }
+    let launch = launch.with_overrides(&options)?;
     let present = match &options.present_ids {
-        Some(ids) => {
-            check_ids(ids, &map, "present tags")?;
-            ids.clone()
-        }
+        Some(ids) => ids.clone(),
         // On a real robot the world's presence is what it is: unknown here.
         None if launch.config.robot.kind != RobotKind::Sim => Vec::new(),
-        None => presence(&launch, &map, options.seed)?,
+        None => presence(&launch, &map, None)?,
     };
-    let masked = pipeline_params(&launch, &options).masked_ids;
+    let masked = launch.config.estimation.masked_ids.clone();
     check_ids(&masked, &map, "masked tags")?;
     let start = start_pose(&launch, &map)?;
     let goal = goal_point(&launch, &map)?;
-    let planner = options.planner.unwrap_or(launch.config.planner.kind);
+    let planner = launch.config.planner.kind;
     let plan = planner_fn(&launch, &map, planner)?;
     let config = ekf::estimator_config(&launch);
     let prior = ekf::prior_map(&launch, &map, start);
@@ -769,11 +756,8 @@ pub async fn run_launch(
         &prior,
         &launch.file,
     )?);
-    let seed = options.seed.unwrap_or(launch.config.run.seed);
-    let log_path = options
-        .log
-        .clone()
-        .or_else(|| launch.config.run.log.clone());
+    let seed = launch.config.run.seed;
+    let log_path = launch.config.run.log.clone();
     let log = match &log_path {
         Some(path) => {
             let run_id = options
@@ -812,9 +796,10 @@ pub async fn run_launch(
     } else {
         inner
     };
+    // The overrides are in the launch now; only the run's name is left to pass on.
     let options = RunOptions {
-        masked_ids: Some(masked),
-        ..options
+        run_id: options.run_id,
+        ..RunOptions::default()
     };
     let result = if launch.config.robot.kind == RobotKind::Sim {
         run_sim(

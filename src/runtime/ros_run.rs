@@ -399,15 +399,11 @@ pub async fn run_ros(
         options,
         observer,
     } = run;
+    let launch = launch.with_overrides(&options)?;
     let c = &launch.config;
     let Some(ros) = &c.ros else {
         return Err(ConfigError::invalid(&launch.file, "ros", "missing").into());
     };
-    if options.realtime == Some(false) {
-        return Err(RuntimeError::Unsupported(
-            "--realtime false: a ROS 2 robot runs in real time only".into(),
-        ));
-    }
     if detectors.len() != c.cameras.len() {
         return Err(RuntimeError::Unsupported(format!(
             "{} detector(s) for {} camera(s) in {}",
@@ -476,7 +472,7 @@ pub async fn run_ros(
         }),
         telemetry: Box::new(SharedTelemetry(telemetry)),
     };
-    let params = pipeline_params(&launch, &options);
+    let params = pipeline_params(&launch);
     let masked_tags = params.masked_ids.clone();
     let wall = std::time::Instant::now();
     let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
@@ -493,7 +489,7 @@ pub async fn run_ros(
     tracing::info!("{line}");
     let mut summary = summarise(
         &launch,
-        options.planner.unwrap_or(c.planner.kind),
+        c.planner.kind,
         outcome,
         goal,
         None,
