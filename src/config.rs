@@ -203,7 +203,13 @@ pub fn require_non_negative(file: &Path, field: &str, value: f64) -> Result<f64,
 
 /// Checks that `value` is a probability in [0, 1].
 pub fn require_probability(file: &Path, field: &str, value: f64) -> Result<f64, ConfigError> {
-    check_range(file, field, value, 0.0..=1.0)
+    check_range(file, field, value, 0.0..=1.0).map_err(|_| {
+        ConfigError::invalid(
+            file,
+            field,
+            format!("must be a probability in [0, 1], got {value}"),
+        )
+    })
 }
 
 /// A number given on the command line as seconds, checked and converted once: finite, more
