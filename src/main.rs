@@ -29,6 +29,9 @@ enum Command {
     /// The paper's simulation experiments: generate, run, merge, report.
     #[command(subcommand)]
     Experiment(brule::cli::experiment::Command),
+    /// Run log tools: `recover` an unfinished log into a valid, indexed one.
+    #[command(subcommand)]
+    Log(brule::cli::log::Command),
 }
 
 fn main() -> std::process::ExitCode {
@@ -41,6 +44,7 @@ fn main() -> std::process::ExitCode {
         Command::Trial(a) => brule::cli::trial::run(a),
         Command::Analyze(a) => brule::cli::analyze::run(a),
         Command::Experiment(c) => brule::cli::experiment::run(c),
+        Command::Log(c) => brule::cli::log::run(c),
     };
     match result {
         Ok(code) => code,

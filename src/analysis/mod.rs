@@ -32,6 +32,10 @@ use crate::types::Stamp;
 use crosstrack::{NominalSample, cross_track_errors, sample_path};
 use stats::{ErrorStats, mean_std};
 
+/// Most nominal-path samples per run (`plan length / spacing_m`): 10^7 samples of 48 bytes are
+/// ~0.5 GB, before the cross-track computation's own.
+pub const MAX_NOMINAL_SAMPLES: usize = 10_000_000;
+
 /// Errors of the analysis. Each names the log it concerns.
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
@@ -305,6 +309,17 @@ pub fn analyze_run(
     let goal = *plan_xy
         .last()
         .ok_or_else(|| missing(data, "the plan has no nodes"))?;
+    let plan_length_m: f64 = plan_xy.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let sample_count = plan_length_m / options.spacing_m + plan_xy.len() as f64;
+    if !(sample_count <= MAX_NOMINAL_SAMPLES as f64) {
+        return Err(missing(
+            data,
+            format!(
+                "resampling the {plan_length_m:.3e} m plan every {} m would take {sample_count:.3e} samples, over the limit of {MAX_NOMINAL_SAMPLES}: use a larger spacing",
+                options.spacing_m
+            ),
+        ));
+    }
     let samples: Vec<NominalSample> = sample_path(&plan_xy, options.spacing_m);
     let ref_xy: Vec<Point2<f64>> = reference.trajectory.iter().map(|p| p.position()).collect();
     let cross_track_m = cross_track_errors(&samples, &ref_xy)

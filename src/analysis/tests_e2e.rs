@@ -205,6 +205,43 @@ fn a_log_without_estimator_metadata_says_so() {
 }
 
 #[test]
+fn an_unfinished_log_is_analysed_and_marked_in_the_json_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("full.mcap");
+    write_log(&path);
+    // Cut off the summary and footer (as kill -9 leaves it): everything before stays.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 9 / 10]).unwrap();
+    let analysis =
+        super::pipeline::analyze_logs(&[cut.clone()], &AnalysisOptions::default(), false);
+    assert!(analysis.failures.is_empty(), "{:?}", analysis.failures);
+    let run = &analysis.runs[0];
+    assert!(run.truncated.is_some());
+    let out = dir.path().join("out");
+    analysis.write(&out).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis.json")).unwrap()).unwrap();
+    let text = json.to_string();
+    assert!(text.contains("\"truncated\":\""), "{text:.400}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.contains("log truncated"), "{md}");
+}
+
+#[test]
+fn a_spacing_that_would_resample_into_billions_of_samples_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("e2e.mcap");
+    write_log(&path);
+    let options = AnalysisOptions {
+        spacing_m: 1e-300,
+        ..AnalysisOptions::default()
+    };
+    let e = analyze_log(&path, &options).unwrap_err().to_string();
+    assert!(e.contains("samples") && e.contains("e2e.mcap"), "{e}");
+}
+
+#[test]
 #[ignore = "prints the numbers of the end-to-end run"]
 fn print_e2e_numbers() {
     let dir = tempfile::tempdir().unwrap();

@@ -7,6 +7,11 @@ use crate::analysis::AnalysisOptions;
 use crate::analysis::pipeline::analyze_logs;
 use crate::analysis::report::markdown;
 
+/// Smallest `--spacing-m`: 1 mm (finer than any path follower's accuracy).
+pub const MIN_SPACING_M: f64 = 1e-3;
+/// Largest `--spacing-m`: 10 km.
+pub const MAX_SPACING_M: f64 = 1e4;
+
 /// Arguments of `brule analyze`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -29,9 +34,10 @@ pub struct Args {
 
 /// Runs the analysis; exits non-zero if any log failed (the others are still reported).
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    if !(args.spacing_m.is_finite() && args.spacing_m > 0.0) {
+    if !(args.spacing_m.is_finite() && (MIN_SPACING_M..=MAX_SPACING_M).contains(&args.spacing_m)) {
         anyhow::bail!(
-            "--spacing-m must be a positive number, got {}",
+            "--spacing-m must be in [{MIN_SPACING_M}, {MAX_SPACING_M}] m, got {} (the nominal path is resampled at this spacing; \
+             the number of samples per log is also bounded, see `analysis::MAX_NOMINAL_SAMPLES`)",
             args.spacing_m
         );
     }
@@ -42,6 +48,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let analysis = analyze_logs(&args.logs, &options, !args.quiet);
     for (path, e) in &analysis.failures {
         eprintln!("error: {}: {e}", path.display());
+    }
+    for r in &analysis.runs {
+        if let Some(why) = &r.truncated {
+            eprintln!(
+                "warning: {}: unfinished run log ({why}); analysed every complete message. \
+                 `brule log recover` rewrites it into a valid, indexed MCAP for other readers",
+                r.log_path.display()
+            );
+        }
     }
     if analysis.runs.is_empty() {
         anyhow::bail!("no log could be analysed");
@@ -58,4 +73,25 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spacing_outside_its_range_is_a_clear_error() {
+        for spacing_m in [1e-300, 0.0, -1.0, f64::NAN, 1e300] {
+            let e = run(Args {
+                logs: vec![PathBuf::from("none.mcap")],
+                out: PathBuf::from("unused"),
+                spacing_m,
+                smooth: false,
+                quiet: true,
+            })
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("--spacing-m"), "{spacing_m}: {e}");
+        }
+    }
 }

@@ -42,8 +42,9 @@ pub struct Args {
     /// Quad decimation (1 = full resolution).
     #[arg(long, default_value_t = crate::perception::detector::DEFAULT_DECIMATE)]
     pub decimate: f64,
-    /// Gaussian blur sigma in pixels before quad detection.
-    #[arg(long, default_value_t = 0.0)]
+    /// Gaussian blur sigma in pixels before quad detection (negative sharpens; `--blur -0.8`
+    /// works without `=`).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub blur: f64,
     /// Detector threads: only 1 is accepted (libapriltag 3.3 crashes with more).
     #[arg(long, default_value_t = 1)]
@@ -51,6 +52,13 @@ pub struct Args {
     /// Max corrected bits.
     #[arg(long, default_value_t = crate::perception::detector::DEFAULT_MAX_HAMMING)]
     pub max_hamming: u32,
+    /// Detections with a lower decision margin are reported as skipped, not as tags (0 keeps
+    /// all; see `DEFAULT_MIN_DECISION_MARGIN` for how the default was measured).
+    #[arg(long, default_value_t = crate::perception::detector::DEFAULT_MIN_DECISION_MARGIN, allow_negative_numbers = true)]
+    pub min_decision_margin: f64,
+    /// Most memory libapriltag may take for the family's decode table, MB (10^6 bytes).
+    #[arg(long, default_value_t = crate::perception::detector::DEFAULT_DECODE_TABLE_BUDGET_BYTES / 1_000_000)]
+    pub decode_table_budget_mb: u64,
     /// Do not refine quad edges.
     #[arg(long)]
     pub no_refine_edges: bool,
@@ -214,6 +222,8 @@ fn detect_images(args: &Args) -> anyhow::Result<(ReportJson, bool)> {
         refine_edges: !args.no_refine_edges,
         threads: args.threads,
         max_hamming: args.max_hamming,
+        min_decision_margin: args.min_decision_margin,
+        decode_table_budget_bytes: args.decode_table_budget_mb.saturating_mul(1_000_000),
         ..Default::default()
     };
     let mut observer = TagObserver::new(config, rig)?;
@@ -231,8 +241,7 @@ fn detect_images(args: &Args) -> anyhow::Result<(ReportJson, bool)> {
             error: None,
         };
         let result = (|| -> anyhow::Result<()> {
-            let image =
-                GrayImage::read(path).with_context(|| format!("reading {}", path.display()))?;
+            let image = GrayImage::read(path)?;
             entry.width = image.width();
             entry.height = image.height();
             let view = image.view().with_context(|| path.display().to_string())?;
@@ -353,6 +362,8 @@ mod tests {
             blur: 0.0,
             threads: 1,
             max_hamming: 2,
+            min_decision_margin: crate::perception::detector::DEFAULT_MIN_DECISION_MARGIN,
+            decode_table_budget_mb: 512,
             no_refine_edges: false,
             json: true,
         }

@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod detect;
 pub mod experiment;
+pub mod log;
 pub mod plan;
 pub mod run;
 pub mod trial;

@@ -17,15 +17,17 @@
 
 use std::path::{Path, PathBuf};
 
-use opencv::core::{FileNode, FileStorage, FileStorage_READ, Mat};
+use opencv::core::{
+    FileNode, FileStorage, FileStorage_FORMAT_YAML, FileStorage_MEMORY, FileStorage_READ, Mat,
+};
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::camera::{CameraModel, Distortion};
+use super::camera::{CameraModel, Distortion, ModelError};
 use super::pose::MeasurementNoise;
 use super::rig::{CameraRig, RigCamera, mount_from_xyz_rpy};
 use super::tags::TagSizes;
-use crate::config::{ConfigError, load_yaml, parse_yaml, require_finite};
+use crate::config::{ConfigError, parse_yaml, require_finite};
 
 /// Calibration errors are configuration errors: they name the file and the key.
 pub type CalibError = ConfigError;
@@ -141,11 +143,13 @@ fn distortion_from(
     }
 }
 
-/// Checks K and builds the model, naming `k_key` on error.
+/// Checks K and builds the model, naming `k_key` (or `d_key` for a distortion that cannot be
+/// inverted or folds back) on error.
 #[allow(clippy::too_many_arguments)]
 fn model_from(
     file: &Path,
     k_key: &str,
+    d_key: &str,
     name: String,
     width: u32,
     height: u32,
@@ -183,13 +187,14 @@ fn model_from(
             "image size must be positive",
         ));
     }
-    let mut model = CameraModel::new(name, width, height, *fx, *fy, *cx, *cy, distortion).ok_or_else(|| {
-        ConfigError::invalid(
-            file,
-            k_key,
-            "intrinsics are not usable: focal lengths must be positive and the distortion invertible over the image",
-        )
-    })?;
+    let mut model = CameraModel::try_new(name, width, height, *fx, *fy, *cx, *cy, distortion)
+        .map_err(|e| {
+            let key = match e {
+                ModelError::NotInvertible { .. } | ModelError::FoldsBack { .. } => d_key,
+                _ => k_key,
+            };
+            ConfigError::invalid(file, key, format!("camera model not usable: {e}"))
+        })?;
     model.skew = *skew;
     Ok(model)
 }
@@ -231,6 +236,7 @@ impl RosCalibration {
         model_from(
             file,
             "camera_matrix",
+            "distortion_coefficients.data",
             name,
             self.image_width,
             self.image_height,
@@ -309,17 +315,146 @@ fn is_opencv_yaml(text: &str) -> bool {
     text.trim_start().starts_with("%YAML:1.0") || text.contains("!!opencv-matrix")
 }
 
-/// Loads a camera calibration (ROS or OpenCV YAML, detected from the content).
-pub fn load_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+/// Largest calibration or rig file read, bytes (a calibration is about 1 kB).
+pub const MAX_CALIBRATION_FILE_BYTES: u64 = 1 << 20;
+
+/// Deepest nesting of maps, sequences and flow collections accepted in an OpenCV YAML file
+/// before OpenCV sees it (a calibration needs 3: top-level map, matrix map, data list).
+/// libopencv's YAML parser recurses once per level and overflows its stack (SIGABRT) on files
+/// nested a few thousand deep; this check is what keeps such a file from reaching it.
+pub const MAX_OPENCV_YAML_DEPTH: usize = 16;
+
+/// Reads a text file of at most [`MAX_CALIBRATION_FILE_BYTES`] (so `/dev/zero` or a huge file
+/// is an error, not an allocation), naming `path` in errors.
+pub(crate) fn read_capped_text(path: &Path) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let io = |source| ConfigError::Io {
         file: path.to_path_buf(),
         source,
-    })?;
-    if is_opencv_yaml(&text) {
-        load_opencv_calibration(path)
+    };
+    let f = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    f.take(MAX_CALIBRATION_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > MAX_CALIBRATION_FILE_BYTES {
+        return Err(ConfigError::Parse {
+            file: path.to_path_buf(),
+            message: format!(
+                "larger than {MAX_CALIBRATION_FILE_BYTES} bytes: not a calibration or rig file"
+            ),
+        });
+    }
+    String::from_utf8(bytes).map_err(|e| ConfigError::Parse {
+        file: path.to_path_buf(),
+        message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+    })
+}
+
+/// Checks the structure of an OpenCV YAML text before OpenCV parses it: size, no NUL byte, and
+/// nesting at most [`MAX_OPENCV_YAML_DEPTH`] (block indentation levels, `- ` sequence markers
+/// and `[`/`{` flow collections, outside quotes and comments, all counted). Conservative: it
+/// may overcount the depth of odd but valid YAML, never undercount.
+pub fn check_opencv_yaml_structure(text: &str, file: &Path) -> Result<(), ConfigError> {
+    let err = |line: usize, message: String| ConfigError::Parse {
+        file: file.to_path_buf(),
+        message: format!("line {line}: {message}"),
+    };
+    if text.len() as u64 > MAX_CALIBRATION_FILE_BYTES {
+        return Err(ConfigError::Parse {
+            file: file.to_path_buf(),
+            message: format!("larger than {MAX_CALIBRATION_FILE_BYTES} bytes"),
+        });
+    }
+    let mut indents: Vec<usize> = Vec::new();
+    let mut flow = 0usize;
+    let mut quote: Option<char> = None;
+    for (i, line) in text.lines().enumerate() {
+        let lineno = i + 1;
+        if line.contains('\0') {
+            return Err(err(lineno, "NUL byte".into()));
+        }
+        let rest = line.trim_start_matches([' ', '\t']);
+        let indent = line.len() - rest.len();
+        if quote.is_none() && (rest.is_empty() || rest.starts_with('#')) {
+            continue;
+        }
+        let mut depth_here = indents.len();
+        let mut body = rest;
+        if flow == 0 && quote.is_none() {
+            while indents.last().is_some_and(|&top| top >= indent) {
+                indents.pop();
+            }
+            indents.push(indent);
+            depth_here = indents.len();
+            // Each leading `- ` opens a sequence level on this line.
+            while let Some(t) = body.strip_prefix('-') {
+                if t.is_empty() || t.starts_with([' ', '\t']) {
+                    depth_here += 1;
+                    body = t.trim_start_matches([' ', '\t']);
+                } else {
+                    break;
+                }
+            }
+        }
+        let check_depth = |depth: usize| {
+            if depth > MAX_OPENCV_YAML_DEPTH {
+                Err(err(
+                    lineno,
+                    format!(
+                        "nested deeper than {MAX_OPENCV_YAML_DEPTH} levels (a calibration needs 3); refused before OpenCV parses it"
+                    ),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        check_depth(depth_here + flow)?;
+        let mut prev = ' ';
+        let mut escaped = false;
+        for c in body.chars() {
+            match quote {
+                Some(q) => {
+                    if escaped {
+                        escaped = false;
+                    } else if c == '\\' && q == '"' {
+                        escaped = true;
+                    } else if c == q {
+                        quote = None;
+                    }
+                }
+                None => match c {
+                    '"' | '\'' => quote = Some(c),
+                    '#' if prev == ' ' || prev == '\t' => break,
+                    '[' | '{' => {
+                        flow += 1;
+                        check_depth(depth_here + flow)?;
+                    }
+                    ']' | '}' => flow = flow.saturating_sub(1),
+                    _ => {}
+                },
+            }
+            prev = c;
+        }
+    }
+    Ok(())
+}
+
+/// Loads a camera calibration (ROS or OpenCV YAML, detected from the content). Files over
+/// [`MAX_CALIBRATION_FILE_BYTES`] are refused.
+pub fn load_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
+    let text = read_capped_text(path)?;
+    parse_calibration(&text, path)
+}
+
+/// [`load_calibration`] on text already read; `file` names it in errors (and gives the
+/// camera its default name).
+pub fn parse_calibration(text: &str, file: &Path) -> Result<CameraModel, ConfigError> {
+    if is_opencv_yaml(text) {
+        parse_opencv_calibration(text, file)
     } else {
-        let cal: RosCalibration = parse_yaml(&text, path)?;
-        cal.to_model(path)
+        let cal: RosCalibration = parse_yaml(text, file)?;
+        cal.to_model(file)
     }
 }
 
@@ -365,19 +500,35 @@ fn node_int(fs: &FileStorage, file: &Path, key: &str) -> Result<u32, ConfigError
         .map_err(|_| ConfigError::invalid(file, key, format!("must be positive, got {v}")))
 }
 
-/// Loads an OpenCV FileStorage YAML calibration.
+/// Loads an OpenCV FileStorage YAML calibration (size-capped, structure-checked).
 pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
-    let path_str = path.to_string_lossy();
-    let fs = FileStorage::new(path_str.as_ref(), FileStorage_READ, "").map_err(|e| {
-        ConfigError::Parse {
-            file: path.to_path_buf(),
-            message: format!("OpenCV FileStorage: {}", e.message),
-        }
+    let text = read_capped_text(path)?;
+    parse_opencv_calibration(&text, path)
+}
+
+/// Parses an OpenCV FileStorage YAML calibration from text: the structure is checked in Rust
+/// first ([`check_opencv_yaml_structure`]), then OpenCV reads the same bytes from memory as
+/// YAML (never as XML or JSON, whatever the content). `path` names the file in errors.
+///
+/// `distortion_model` may be omitted only where the coefficient count says which model it is:
+/// 5 (plumb_bob), 8, 12 or 14 (rational_polynomial), or none. Four coefficients are either
+/// plumb_bob (k1, k2, p1, p2) or fisheye (k1..k4), which differ by 8-23 % in range on a wide
+/// lens: that is an error naming `distortion_model`.
+pub fn parse_opencv_calibration(text: &str, path: &Path) -> Result<CameraModel, ConfigError> {
+    check_opencv_yaml_structure(text, path)?;
+    let fs = FileStorage::new(
+        text,
+        FileStorage_READ | FileStorage_MEMORY | FileStorage_FORMAT_YAML,
+        "",
+    )
+    .map_err(|e| ConfigError::Parse {
+        file: path.to_path_buf(),
+        message: format!("OpenCV FileStorage: {}", e.message),
     })?;
     if !fs.is_opened().unwrap_or(false) {
         return Err(ConfigError::Parse {
             file: path.to_path_buf(),
-            message: "OpenCV FileStorage could not open the file".into(),
+            message: "OpenCV FileStorage could not parse the file".into(),
         });
     }
     let width = node_int(&fs, path, "image_width")?;
@@ -403,8 +554,27 @@ pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> 
             .to_string()
             .map_err(|e| cv_err(path, "distortion_model", e))?,
         _ => match d.len() {
+            0 | 5 => "plumb_bob".to_string(),
             8 | 12 | 14 => "rational_polynomial".to_string(),
-            _ => "plumb_bob".to_string(),
+            4 => {
+                return Err(ConfigError::invalid(
+                    path,
+                    "distortion_model",
+                    "missing, and 4 distortion coefficients are ambiguous: plumb_bob \
+                     (k1, k2, p1, p2) or equidistant/fisheye (k1, k2, k3, k4); add \
+                     `distortion_model: plumb_bob` or `distortion_model: equidistant`",
+                ));
+            }
+            n => {
+                return Err(ConfigError::invalid(
+                    path,
+                    "distortion_model",
+                    format!(
+                        "missing, and {n} distortion coefficients match no model (5: plumb_bob, \
+                         8/12/14: rational_polynomial, 4 with `distortion_model: equidistant`)"
+                    ),
+                ));
+            }
         },
     };
     let d = if model_name == "rational_polynomial" && d.len() > 8 {
@@ -430,6 +600,7 @@ pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> 
     model_from(
         path,
         "camera_matrix",
+        "distortion_coefficients",
         default_name(path),
         width,
         height,
@@ -480,7 +651,8 @@ pub struct RigConfig {
 
 /// Loads a rig file and every calibration it names.
 pub fn load_rig(path: &Path) -> Result<CameraRig, ConfigError> {
-    let cfg: RigConfig = load_yaml(path)?;
+    let text = read_capped_text(path)?;
+    let cfg: RigConfig = parse_yaml(&text, path)?;
     if cfg.cameras.is_empty() {
         return Err(ConfigError::invalid(
             path,
@@ -546,10 +718,7 @@ pub fn load_rig(path: &Path) -> Result<CameraRig, ConfigError> {
 /// which becomes a one-camera rig with the camera at the `base_link` origin looking along +x,
 /// no tag sizes and the default noise model.
 pub fn load_rig_or_calibration(path: &Path) -> Result<CameraRig, ConfigError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_capped_text(path)?;
     let is_rig = !is_opencv_yaml(&text) && text.lines().any(|l| l.starts_with("cameras:"));
     if is_rig {
         return load_rig(path);
@@ -719,6 +888,120 @@ distortion_coefficients: !!opencv-matrix
         let e = load_calibration(&p).unwrap_err().to_string();
         assert!(
             e.contains("k0.yaml") && e.contains("camera_matrix.data[0]"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn deeply_nested_opencv_yaml_is_refused_before_opencv_parses_it() {
+        // 100000 nested flow sequences: libopencv's recursive parser overflows its stack
+        // (SIGABRT, the whole test binary dies) on this without the check.
+        let dir = tempfile::tempdir().unwrap();
+        let deep = format!(
+            "%YAML:1.0\n---\nimage_width: {}1{}\n",
+            "[".repeat(100_000),
+            "]".repeat(100_000)
+        );
+        let p = write(dir.path(), "deep.yaml", &deep);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("deep.yaml") && e.contains("line 3") && e.contains("nested deeper"),
+            "{e}"
+        );
+        // Block nesting by indentation and sequence markers counts too.
+        let mut block = String::from("%YAML:1.0\n---\na:\n");
+        for i in 1..40 {
+            block.push_str(&format!("{}k{i}:\n", " ".repeat(i)));
+        }
+        block.push_str(&format!(
+            "{}- - - - - - - - - - - - - - - - - - 1\n",
+            " ".repeat(41)
+        ));
+        let p = write(dir.path(), "block.yaml", &block);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(e.contains("nested deeper"), "{e}");
+        let dashes = format!("%YAML:1.0\n---\na: 1\nb:\n{}1\n", "- ".repeat(30));
+        let p = write(dir.path(), "dash.yaml", &dashes);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(e.contains("nested deeper"), "{e}");
+        // Brackets inside quotes or comments do not count; the shipped file passes.
+        let quoted = format!(
+            "{OPENCV}note: \"{}\" # {}\n",
+            "[".repeat(50),
+            "{".repeat(50)
+        );
+        check_opencv_yaml_structure(&quoted, Path::new("q.yaml")).unwrap();
+        let shipped = std::fs::read_to_string(calib_dir().join("opencv-640x480.yaml")).unwrap();
+        check_opencv_yaml_structure(&shipped, Path::new("s.yaml")).unwrap();
+    }
+
+    #[test]
+    fn oversized_or_device_files_are_refused_without_reading_them_whole() {
+        let e = load_calibration(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
+        let e = load_rig_or_calibration(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("larger than"), "{e}");
+    }
+
+    #[test]
+    fn four_opencv_coefficients_without_a_model_are_ambiguous() {
+        let dir = tempfile::tempdir().unwrap();
+        let four = OPENCV.replace("cols: 5", "cols: 4").replace(
+            "[ -0.2, 0.05, 0.001, 0.0, 0.0 ]",
+            "[ -0.02, 0.004, -0.001, 0.0002 ]",
+        );
+        let p = write(dir.path(), "four.yaml", &four);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("four.yaml") && e.contains("`distortion_model`") && e.contains("ambiguous"),
+            "{e}"
+        );
+        // Naming the model resolves it, either way.
+        for (model, fisheye) in [("equidistant", true), ("plumb_bob", false)] {
+            let p = write(
+                dir.path(),
+                "named.yaml",
+                &format!("{four}distortion_model: {model}\n"),
+            );
+            let m = load_calibration(&p).unwrap();
+            assert_eq!(m.distortion.is_fisheye(), fisheye, "{model}");
+        }
+        // A count that matches no model names the key too.
+        let three = OPENCV
+            .replace("cols: 5", "cols: 3")
+            .replace("[ -0.2, 0.05, 0.001, 0.0, 0.0 ]", "[ -0.2, 0.05, 0.001 ]");
+        let p = write(dir.path(), "three.yaml", &three);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("`distortion_model`") && e.contains("3 distortion"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_calibration_whose_lens_folds_back_names_the_coefficients() {
+        let folded = ROS
+            .replace(
+                "distortion_model: plumb_bob",
+                "distortion_model: equidistant",
+            )
+            .replace(
+                "  cols: 5\n  data: [-0.1, 0.01, 0.0, 0.0, 0.0]",
+                "  cols: 4\n  data: [-0.35, 0.05, 0.0, 0.0]",
+            )
+            .replace(
+                "[500.0, 0.0, 319.5, 0.0, 500.0",
+                "[200.0, 0.0, 319.5, 0.0, 200.0",
+            );
+        let e = err_of(&folded);
+        assert!(
+            e.contains("cam.yaml")
+                && e.contains("`distortion_coefficients.data`")
+                && e.contains("folds back"),
             "{e}"
         );
     }

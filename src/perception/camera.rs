@@ -90,10 +90,44 @@ pub struct CameraModel {
     max_radius: f64,
 }
 
+/// Why camera parameters do not make a usable model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter is NaN or infinite.
+    #[error("intrinsics and distortion coefficients must be finite")]
+    NonFinite,
+    /// fx or fy is zero or negative.
+    #[error("focal lengths must be positive (fx = {fx}, fy = {fy})")]
+    NonPositiveFocal { fx: f64, fy: f64 },
+    /// Width or height is zero.
+    #[error("image size must be positive ({width}x{height})")]
+    ZeroSize { width: u32, height: u32 },
+    /// An image corner cannot be unprojected.
+    #[error(
+        "the distortion cannot be inverted at pixel ({u:.1}, {v:.1}): it is too strong for this image size"
+    )]
+    NotInvertible { u: f64, v: f64 },
+    /// The radial distortion stops increasing inside the image: rays at different angles
+    /// land on the same pixel radius (the lens model folds back into the image).
+    #[error(
+        "the radial distortion folds back inside the image: the distorted radius stops increasing at normalized radius {fold_radius:.4} ({fold_deg:.1} deg off axis), but the image reaches {image_radius:.4}; the coefficients do not describe a real lens over this image"
+    )]
+    FoldsBack {
+        /// Undistorted radius (pinhole: |(x/z, y/z)|; fisheye: theta in radians) of the fold.
+        fold_radius: f64,
+        /// The same as an angle off the optical axis, degrees.
+        fold_deg: f64,
+        /// The largest undistorted radius the image corners and edges reach.
+        image_radius: f64,
+    },
+}
+
+/// Samples of the radial profile checked for monotonicity over the model's trusted region.
+const MONOTONIC_SAMPLES: usize = 4096;
+
 impl CameraModel {
-    /// Builds a model and computes its valid region. `None` if the parameters are not finite,
-    /// a focal length is not positive, the size is zero, or the image corners cannot be
-    /// unprojected (a distortion so strong that the model is not invertible over the image).
+    /// Builds a model and computes its valid region. `None` if the parameters are not usable;
+    /// [`Self::try_new`] says why.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         name: impl Into<String>,
@@ -105,10 +139,37 @@ impl CameraModel {
         cy: f64,
         distortion: Distortion,
     ) -> Option<Self> {
+        Self::try_new(name, width, height, fx, fy, cx, cy, distortion).ok()
+    }
+
+    /// Builds a model and computes its valid region: refused if the parameters are not finite,
+    /// a focal length is not positive, the size is zero, an image corner cannot be unprojected
+    /// (a distortion so strong that the model is not invertible over the image), or the
+    /// radial distortion is not strictly increasing out to the image corners (it folds back
+    /// inside the image). The trusted region ends 25 % beyond the farthest corner, or earlier
+    /// where the profile stops increasing. Tangential terms are small and not part of the
+    /// monotonicity check.
+    #[allow(clippy::too_many_arguments)]
+    pub fn try_new(
+        name: impl Into<String>,
+        width: u32,
+        height: u32,
+        fx: f64,
+        fy: f64,
+        cx: f64,
+        cy: f64,
+        distortion: Distortion,
+    ) -> Result<Self, ModelError> {
         let finite = [fx, fy, cx, cy].iter().all(|v| v.is_finite())
             && distortion.coefficients().iter().all(|v| v.is_finite());
-        if !finite || fx <= 0.0 || fy <= 0.0 || width == 0 || height == 0 {
-            return None;
+        if !finite {
+            return Err(ModelError::NonFinite);
+        }
+        if fx <= 0.0 || fy <= 0.0 {
+            return Err(ModelError::NonPositiveFocal { fx, fy });
+        }
+        if width == 0 || height == 0 {
+            return Err(ModelError::ZeroSize { width, height });
         }
         let mut model = CameraModel {
             name: name.into(),
@@ -133,15 +194,70 @@ impl CameraModel {
             (-0.5, h / 2.0),
         ] {
             let d = model.normalized_distorted(Point2::new(u, v));
-            let r = model.undistort_radius(d)?;
+            let r = model
+                .undistort_radius(d)
+                .ok_or(ModelError::NotInvertible { u, v })?;
             r_max = r_max.max(r);
         }
-        model.max_radius = if model.distortion.is_fisheye() {
+        let trusted = if model.distortion.is_fisheye() {
             (1.25 * r_max).min(std::f64::consts::PI * 0.95)
         } else {
             1.25 * r_max
         };
-        Some(model)
+        model.max_radius = match model.first_fold(trusted) {
+            Some(fold) if fold <= r_max => {
+                let fold_deg = if model.distortion.is_fisheye() {
+                    fold.to_degrees()
+                } else {
+                    fold.atan().to_degrees()
+                };
+                return Err(ModelError::FoldsBack {
+                    fold_radius: fold,
+                    fold_deg,
+                    image_radius: r_max,
+                });
+            }
+            Some(fold) => fold,
+            None => trusted,
+        };
+        Ok(model)
+    }
+
+    /// The radial profile: the distorted radius as a function of the undistorted one
+    /// (pinhole: normalized radius times the radial term; fisheye: theta_d(theta)).
+    fn radial_profile(&self, r: f64) -> f64 {
+        match &self.distortion {
+            Distortion::None => r,
+            Distortion::PlumbBob(k) => {
+                let r2 = r * r;
+                r * (1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4])))
+            }
+            Distortion::RationalPolynomial(k) => {
+                let r2 = r * r;
+                r * (1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4])))
+                    / (1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7])))
+            }
+            Distortion::Equidistant(k) => {
+                let t2 = r * r;
+                r * (1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
+            }
+        }
+    }
+
+    /// The smallest sampled radius in `(0, up_to]` after which the radial profile stops
+    /// strictly increasing (a maximum, a pole or NaN), or `None` if it increases throughout.
+    fn first_fold(&self, up_to: f64) -> Option<f64> {
+        let mut prev = self.radial_profile(0.0);
+        for i in 1..=MONOTONIC_SAMPLES {
+            let r = up_to * i as f64 / MONOTONIC_SAMPLES as f64;
+            let f = self.radial_profile(r);
+            // `!(f > prev)` also catches NaN.
+            if !(f > prev) {
+                return Some(up_to * (i - 1) as f64 / MONOTONIC_SAMPLES as f64);
+            }
+            prev = f;
+        }
+        None
     }
 
     /// A distortion-free pinhole camera.
@@ -521,6 +637,55 @@ mod tests {
         let f = fisheye();
         assert!(f.project(&Vector3::new(1.0, 0.0, 0.2)).is_some());
         assert!(f.project(&Vector3::new(0.0, 0.0, -1.0)).is_none());
+    }
+
+    #[test]
+    fn a_distortion_that_folds_back_inside_the_image_is_refused() {
+        // theta_d = t - 0.35 t^3 + 0.05 t^5 rises to 0.717 at t = 1.21 rad, dips to 0.688 at
+        // 1.66 rad and rises again: the image corner (theta_d = 2.0 at f = 200 px) is reached
+        // only on the outer branch (t = 2.53 rad), so Newton inverts every corner, and rays
+        // 1.21..1.66 rad off axis land at the same radii as rays nearer the axis.
+        let fish = Distortion::Equidistant([-0.35, 0.05, 0.0, 0.0]);
+        let e = CameraModel::try_new("f", 640, 480, 200.0, 200.0, 319.5, 239.5, fish).unwrap_err();
+        match e {
+            ModelError::FoldsBack {
+                fold_radius,
+                image_radius,
+                ..
+            } => {
+                assert!((fold_radius - 1.208).abs() < 0.01, "{fold_radius}");
+                assert!(image_radius > 2.4, "{image_radius}");
+            }
+            other => panic!("{other}"),
+        }
+        // A fold just beyond the image is not refused, but the trusted region ends there:
+        // r_d = r - 0.22 r^3 peaks at r = 1.231, the corner (r_d = 0.8) is at r = 1.068, so
+        // the region (1.25 x 1.068 = 1.335) is cut to the fold.
+        let edge = CameraModel::try_new(
+            "e",
+            640,
+            480,
+            500.0,
+            500.0,
+            319.5,
+            239.5,
+            Distortion::PlumbBob([-0.22, 0.0, 0.0, 0.0, 0.0]),
+        )
+        .unwrap();
+        assert!(
+            (edge.max_radius - 1.231).abs() < 0.002,
+            "{}",
+            edge.max_radius
+        );
+        assert!(edge.project(&Vector3::new(1.3, 0.0, 1.0)).is_none());
+        // The shipped models are monotonic over their images.
+        for cam in [plumb(), rational(), fisheye()] {
+            assert!(
+                cam.first_fold(cam.max_radius * 0.999).is_none(),
+                "{}",
+                cam.name
+            );
+        }
     }
 
     #[test]

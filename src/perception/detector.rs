@@ -19,6 +19,18 @@ pub const DEFAULT_DECIMATE: f64 = 2.0;
 pub const DEFAULT_MAX_HAMMING: u32 = 2;
 /// Default decode sharpening: libapriltag's default (0.25).
 pub const DEFAULT_DECODE_SHARPENING: f64 = 0.25;
+/// Default minimum decision margin: detections below it are skipped as likely false positives.
+/// libapriltag's decision margin is the mean, over the data bits, of how far each bit's
+/// sampled intensity lies from the black/white threshold (0..255 scale). Measured here
+/// (`perception::tests::decision_margin_*`) on rendered tag16h5 tags (seen from 0.5 to 3 m, with
+/// blur and noise) the true detections had margins of at least ~50, while false positives
+/// on random noise and textured images stayed below ~30; 35 separates them with room on both
+/// sides. Set it to 0 to keep everything (libapriltag's own behaviour).
+pub const DEFAULT_MIN_DECISION_MARGIN: f64 = 35.0;
+/// Default budget for libapriltag's decode table (see [`FamilyKind::decode_table_bytes`]):
+/// 512 MB admits every family at max hamming 2 except tagStandard52h13 (6.3 GB), and
+/// tag36h11 at 3 (1.24 GB) only with a larger budget.
+pub const DEFAULT_DECODE_TABLE_BUDGET_BYTES: u64 = 512_000_000;
 /// The largest thread count the field's type check accepts before the single-thread rule.
 pub const MAX_THREADS: u32 = 64;
 
@@ -46,10 +58,20 @@ pub struct DetectorConfig {
     /// crashes (SIGSEGV) under load, see [`SINGLE_THREAD_REASON`]; run one detector per
     /// camera in parallel instead (what `brule run` does).
     pub threads: u32,
-    /// Max corrected bits, 0..=[`FamilyKind::max_safe_hamming`].
+    /// Max corrected bits, 0..=3, and only as far as the decode table fits
+    /// `decode_table_budget_bytes`.
     pub max_hamming: u32,
     /// Decode sharpening (libapriltag's `decode_sharpening`, >= 0).
     pub decode_sharpening: f64,
+    /// Detections whose decision margin is below this do not become observations (0..=255;
+    /// default [`DEFAULT_MIN_DECISION_MARGIN`]): [`super::TagObserver`] reports them as skipped
+    /// (`LowMargin`); the detector itself returns every detection. Small families (tag16h5)
+    /// otherwise report tags in noise and texture.
+    pub min_decision_margin: f64,
+    /// Most bytes libapriltag may allocate for the family's decode table (default
+    /// [`DEFAULT_DECODE_TABLE_BUDGET_BYTES`]); a family and max hamming needing more are
+    /// refused before anything is allocated.
+    pub decode_table_budget_bytes: u64,
 }
 
 impl Default for DetectorConfig {
@@ -62,6 +84,8 @@ impl Default for DetectorConfig {
             threads: 1,
             max_hamming: DEFAULT_MAX_HAMMING,
             decode_sharpening: DEFAULT_DECODE_SHARPENING,
+            min_decision_margin: DEFAULT_MIN_DECISION_MARGIN,
+            decode_table_budget_bytes: DEFAULT_DECODE_TABLE_BUDGET_BYTES,
         }
     }
 }
@@ -110,12 +134,28 @@ impl DetectorConfig {
                 "a finite number >= 0",
             );
         }
-        let max_safe = self.family.max_safe_hamming();
-        if self.max_hamming > max_safe {
-            return Err(DetectorError::MaxHammingTooLarge {
+        if !(self.min_decision_margin.is_finite()
+            && (0.0..=255.0).contains(&self.min_decision_margin))
+        {
+            return bad(
+                "min_decision_margin",
+                self.min_decision_margin,
+                "a finite number in [0, 255]",
+            );
+        }
+        let needed = self.family.decode_table_bytes(self.max_hamming);
+        if needed.is_none_or(|b| b > self.decode_table_budget_bytes) {
+            let largest_fitting = (0..=3u32).rev().find(|&h| {
+                self.family
+                    .decode_table_bytes(h)
+                    .is_some_and(|b| b <= self.decode_table_budget_bytes)
+            });
+            return Err(DetectorError::DecodeTableTooLarge {
                 family: self.family,
                 max_hamming: self.max_hamming,
-                max_safe,
+                needed_bytes: needed,
+                budget_bytes: self.decode_table_budget_bytes,
+                largest_fitting,
             });
         }
         Ok(())
@@ -139,14 +179,20 @@ pub enum DetectorError {
         value: f64,
         expected: &'static str,
     },
-    /// The max hamming would make libapriltag allocate a huge decode table.
+    /// The max hamming would make libapriltag allocate a decode table over the budget (or
+    /// one it cannot size at all).
     #[error(
-        "detector config: max_hamming {max_hamming} is too large for {family} (at most {max_safe})"
+        "detector config: `max_hamming` {max_hamming} for {family} needs a {} decode table, over the budget of {} (`decode_table_budget_bytes`); {}",
+        needed_bytes.map_or_else(|| "unsupported (libapriltag handles at most 3, and its table size must fit a C int)".to_string(), format_bytes),
+        format_bytes(*budget_bytes),
+        largest_fitting.map_or_else(|| "no max hamming fits: raise the budget".to_string(), |h| format!("use max_hamming <= {h} or raise the budget"))
     )]
-    MaxHammingTooLarge {
+    DecodeTableTooLarge {
         family: FamilyKind,
         max_hamming: u32,
-        max_safe: u32,
+        needed_bytes: Option<u64>,
+        budget_bytes: u64,
+        largest_fitting: Option<u32>,
     },
     /// The image was refused before reaching C.
     #[error("invalid image: {0}")]
@@ -154,6 +200,16 @@ pub enum DetectorError {
     /// libapriltag failed.
     #[error("libapriltag: {0}")]
     Library(#[from] FfiError),
+}
+
+/// `bytes` as MB/GB (10^6, 10^9) for messages.
+fn format_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.2} GB", b / 1e9)
+    } else {
+        format!("{:.1} MB", b / 1e6)
+    }
 }
 
 /// One detected tag. Pixel coordinates use OpenCV's convention (pixel centres at integers).
@@ -259,8 +315,8 @@ impl Detector {
         &self.config
     }
 
-    /// Changes decimate, blur, refine edges, threads or sharpening without rebuilding the decode
-    /// table. The family and max hamming cannot change (create a new detector for that).
+    /// Changes decimate, blur, refine edges, threads, sharpening or the margin without
+    /// rebuilding the decode table. The family and max hamming cannot change (create a new detector for that).
     pub fn set_tuning(&mut self, config: DetectorConfig) -> Result<(), DetectorError> {
         config.validate()?;
         if config.family != self.config.family || config.max_hamming != self.config.max_hamming {
@@ -382,6 +438,63 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("threads"), "{e}");
         fresh_detectors(1, 3);
+    }
+
+    #[test]
+    fn decode_tables_over_the_budget_are_refused_before_allocating() {
+        // 6.3 GB: refused under the default budget, naming the sizes and what would fit.
+        let e = Detector::new(DetectorConfig {
+            family: FamilyKind::TagStandard52h13,
+            max_hamming: 2,
+            ..Default::default()
+        })
+        .unwrap_err();
+        let msg = e.to_string();
+        assert!(
+            matches!(e, DetectorError::DecodeTableTooLarge { .. })
+                && msg.contains("6.32 GB")
+                && msg.contains("max_hamming <= 1"),
+            "{msg}"
+        );
+        let t36 = DetectorConfig {
+            max_hamming: 3,
+            ..Default::default()
+        };
+        assert!(t36.validate().is_err());
+        // With a budget that covers it, the same config validates (not built: 1.24 GB).
+        assert!(
+            DetectorConfig {
+                decode_table_budget_bytes: 2_000_000_000,
+                ..t36
+            }
+            .validate()
+            .is_ok()
+        );
+        // Unsupported whatever the budget.
+        let e = DetectorConfig {
+            family: FamilyKind::TagStandard52h13,
+            max_hamming: 3,
+            decode_table_budget_bytes: u64::MAX,
+            ..Default::default()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(e.to_string().contains("unsupported"), "{e}");
+        // The shipped defaults and the Spot settings fit.
+        Detector::new(DetectorConfig::spot()).unwrap();
+    }
+
+    #[test]
+    fn min_decision_margin_is_range_checked() {
+        for bad in [-1.0, 256.0, f64::NAN] {
+            let e = DetectorConfig {
+                min_decision_margin: bad,
+                ..Default::default()
+            }
+            .validate()
+            .unwrap_err();
+            assert!(e.to_string().contains("min_decision_margin"), "{e}");
+        }
     }
 
     /// Stress (minutes): `BRULE_STRESS_THREADS=2 BRULE_STRESS_ITERS=1500 cargo test --lib

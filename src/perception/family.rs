@@ -59,13 +59,69 @@ impl FamilyKind {
         }
     }
 
-    /// The largest max-hamming whose decode table stays small (well under 1 GB): libapriltag
-    /// allocates `3 * ncodes * sum_{k<=h} C(nbits, k)` entries. 3 for up to 36 bits, 2 above
-    /// (tagStandard41h12 at 3 would need about 1.2 GB).
-    pub fn max_safe_hamming(self) -> u32 {
-        if self.nbits() <= 36 { 3 } else { 2 }
+    /// Number of codes (tag ids) in the family, as libapriltag 3.3 defines it.
+    pub fn ncodes(self) -> u64 {
+        match self {
+            FamilyKind::Tag16h5 => 30,
+            FamilyKind::Tag25h9 => 35,
+            FamilyKind::Tag36h11 => 587,
+            FamilyKind::TagCircle21h7 => 38,
+            FamilyKind::TagStandard41h12 => 2115,
+            FamilyKind::TagStandard52h13 => 48714,
+        }
+    }
+
+    /// Bytes libapriltag 3.3 allocates (and touches) for this family's decode table at
+    /// `max_hamming`, or `None` for a max hamming libapriltag does not support (> 3) or whose
+    /// table size overflows its `int` arithmetic (undefined behaviour in C).
+    ///
+    /// The codes within hamming distance h of a code number `sum_{k<=h} C(nbits, k)`, but
+    /// `quick_decode_init` (apriltag.c, 3.3) sizes its open-addressing hash table by ordered bit
+    /// tuples, three slots per entry:
+    /// `capacity = ncodes * (1 + n + n(n-1) + n(n-1)(n-2))` (terms up to h), `nentries =
+    /// 3 * capacity`, each a 16-byte `struct quick_decode_entry` (u64 code, u16 id, two u8,
+    /// padded), all written at init. So tagStandard52h13 at 2 takes 6.3 GB and tag36h11 at 3
+    /// takes 1.24 GB (the figures measured in issue 12).
+    pub fn decode_table_bytes(self, max_hamming: u32) -> Option<u64> {
+        if max_hamming > 3 {
+            return None;
+        }
+        let n = u64::from(self.nbits());
+        let ncodes = self.ncodes();
+        // Ordered tuples of k distinct bit positions, k = 0..=max_hamming.
+        let mut per_code = 0u64;
+        let mut tuples = 1u64;
+        for k in 0..=u64::from(max_hamming) {
+            per_code += tuples;
+            tuples *= n - k;
+        }
+        let capacity = ncodes * per_code;
+        let nentries = 3 * capacity;
+        // libapriltag keeps both in a C `int`.
+        if nentries > i32::MAX as u64 {
+            return None;
+        }
+        Some(nentries * DECODE_ENTRY_BYTES)
+    }
+
+    /// The number of distinct codewords within `max_hamming` bits of some tag
+    /// (`ncodes * sum_{k<=h} C(nbits, k)`): what the decode table holds, as opposed to what it
+    /// allocates ([`Self::decode_table_bytes`]).
+    pub fn codes_within_hamming(self, max_hamming: u32) -> u64 {
+        let n = u64::from(self.nbits());
+        let mut total = 0u64;
+        let mut binom = 1u64;
+        for k in 0..=u64::from(max_hamming) {
+            total += binom;
+            binom = binom * (n - k) / (k + 1);
+        }
+        self.ncodes() * total
     }
 }
+
+/// `sizeof(struct quick_decode_entry)` in libapriltag 3.3 on 64-bit targets: `uint64_t rcode;
+/// uint16_t id; uint8_t hamming; uint8_t rotation;` = 12 bytes, padded to 16.
+pub const DECODE_ENTRY_BYTES: u64 = 16;
 
 impl fmt::Display for FamilyKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -173,6 +229,41 @@ mod tests {
             assert_eq!(k.name().parse::<FamilyKind>().unwrap(), k);
         }
         assert!("tag36h10".parse::<FamilyKind>().is_err());
+    }
+
+    #[test]
+    fn ncodes_match_the_library_layouts() {
+        for k in FamilyKind::ALL {
+            let layout = FamilyLayout::load(k).unwrap();
+            assert_eq!(layout.len() as u64, k.ncodes(), "{k}");
+            assert_eq!(layout.bits.len() as u32, k.nbits(), "{k}");
+        }
+    }
+
+    #[test]
+    fn decode_table_estimate_matches_the_measured_allocations() {
+        // Measured in issue 12 (peak RSS of a detector): 6.2 GB and 1.3 GB.
+        let big = FamilyKind::TagStandard52h13.decode_table_bytes(2).unwrap();
+        assert_eq!(big, 48714 * (1 + 52 + 52 * 51) * 3 * 16);
+        assert!((6.0e9..6.5e9).contains(&(big as f64)), "{big}");
+        let t36 = FamilyKind::Tag36h11.decode_table_bytes(3).unwrap();
+        assert!((1.2e9..1.3e9).contains(&(t36 as f64)), "{t36}");
+        // Small tables: tag16h5 at 0 is 30 codes x 3 slots.
+        assert_eq!(FamilyKind::Tag16h5.decode_table_bytes(0), Some(30 * 3 * 16));
+        // tagStandard52h13 at 3 overflows libapriltag's `int`; above 3 is unsupported.
+        assert_eq!(FamilyKind::TagStandard52h13.decode_table_bytes(3), None);
+        assert_eq!(FamilyKind::Tag16h5.decode_table_bytes(4), None);
+        // The table holds the distinct codewords, fewer than its slots.
+        assert_eq!(
+            FamilyKind::Tag36h11.codes_within_hamming(2),
+            587 * (1 + 36 + 36 * 35 / 2)
+        );
+        for k in FamilyKind::ALL {
+            for h in 0..=2 {
+                let slots = k.decode_table_bytes(h).unwrap() / DECODE_ENTRY_BYTES;
+                assert!(slots >= 3 * k.codes_within_hamming(h), "{k} {h}");
+            }
+        }
     }
 
     #[test]

@@ -221,29 +221,58 @@ impl GrayImage {
         }
     }
 
-    /// Reads an image with OpenCV `imread` as 8-bit grey (colour images are converted).
-    pub fn read(path: &std::path::Path) -> Result<Self, opencv::Error> {
+    /// Reads an image file as 8-bit grey (colour images are converted): at most
+    /// [`MAX_IMAGE_FILE_BYTES`] are read, a PNG or JPEG must be structurally complete
+    /// ([`check_encoded_image`]: libpng and libjpeg decode a truncated file into a partly grey
+    /// picture without an error), then OpenCV decodes the bytes (`imdecode`; any format it
+    /// knows).
+    pub fn read(path: &std::path::Path) -> Result<Self, ImageFileError> {
         use opencv::prelude::*;
-        let mat = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_GRAYSCALE)?;
+        use std::io::Read;
+        let io = |source| ImageFileError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut bytes = Vec::new();
+        std::fs::File::open(path)
+            .map_err(io)?
+            .take(MAX_IMAGE_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        if bytes.len() as u64 > MAX_IMAGE_FILE_BYTES {
+            return Err(ImageFileError::TooLarge {
+                path: path.to_path_buf(),
+            });
+        }
+        check_encoded_image(&bytes).map_err(|(format, why)| ImageFileError::Damaged {
+            path: path.to_path_buf(),
+            format,
+            why,
+        })?;
+        let decode_err = |why: String| ImageFileError::Decode {
+            path: path.to_path_buf(),
+            why,
+        };
+        let buf = opencv::core::Vector::<u8>::from_slice(&bytes);
+        let mat = opencv::imgcodecs::imdecode(&buf, opencv::imgcodecs::IMREAD_GRAYSCALE)
+            .map_err(|e| decode_err(e.message))?;
         if mat.empty() {
-            return Err(opencv::Error::new(
-                opencv::core::StsError,
-                format!("cannot read image {}", path.display()),
+            return Err(decode_err(
+                "not an image format OpenCV reads, or damaged".into(),
             ));
         }
         let mat = if mat.is_continuous() {
             mat
         } else {
-            mat.try_clone()?
+            mat.try_clone().map_err(|e| decode_err(e.message))?
         };
         let (w, h) = (mat.cols().max(0) as usize, mat.rows().max(0) as usize);
-        let data = mat.data_bytes()?.to_vec();
-        GrayImage::from_vec(w, h, data).ok_or_else(|| {
-            opencv::Error::new(
-                opencv::core::StsError,
-                "unexpected image layout".to_string(),
-            )
-        })
+        let data = mat
+            .data_bytes()
+            .map_err(|e| decode_err(e.message))?
+            .to_vec();
+        GrayImage::from_vec(w, h, data)
+            .ok_or_else(|| decode_err("unexpected image layout".to_string()))
     }
 
     /// Writes the image as binary PGM (P5), the format Debian's `apriltag` command reads.
@@ -254,9 +283,216 @@ impl GrayImage {
     }
 }
 
+/// Largest image file read, bytes (256 MiB: far above any camera frame).
+pub const MAX_IMAGE_FILE_BYTES: u64 = 256 * 1024 * 1024;
+
+/// Why an image file could not be read. Each names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageFileError {
+    /// The file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file is larger than [`MAX_IMAGE_FILE_BYTES`].
+    #[error("{}: larger than {MAX_IMAGE_FILE_BYTES} bytes", path.display())]
+    TooLarge { path: std::path::PathBuf },
+    /// A PNG or JPEG that is cut off or fails its checksums.
+    #[error("{}: damaged {format} file: {why}", path.display())]
+    Damaged {
+        path: std::path::PathBuf,
+        format: &'static str,
+        why: String,
+    },
+    /// OpenCV could not decode the bytes.
+    #[error("{}: cannot decode the image: {why}", path.display())]
+    Decode {
+        path: std::path::PathBuf,
+        why: String,
+    },
+}
+
+const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
+
+/// Checks that PNG and JPEG bytes are complete before a decoder sees them (other formats pass
+/// through): a PNG must be a sequence of chunks with matching CRCs ending in `IEND`; a JPEG
+/// must be a sequence of well-formed segments, its entropy-coded data ending in a marker, up
+/// to the end-of-image marker. `Err((format, why))` otherwise.
+pub fn check_encoded_image(bytes: &[u8]) -> Result<(), (&'static str, String)> {
+    if bytes.starts_with(PNG_SIGNATURE) {
+        check_png(bytes).map_err(|why| ("PNG", why))
+    } else if bytes.starts_with(&[0xFF, 0xD8]) {
+        check_jpeg(bytes).map_err(|why| ("JPEG", why))
+    } else {
+        Ok(())
+    }
+}
+
+fn check_png(bytes: &[u8]) -> Result<(), String> {
+    let mut pos = PNG_SIGNATURE.len();
+    loop {
+        let Some(head) = bytes.get(pos..pos + 8) else {
+            return Err(format!(
+                "ends at byte {} before the IEND chunk (truncated)",
+                bytes.len()
+            ));
+        };
+        let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
+        let kind = &head[4..8];
+        let name = String::from_utf8_lossy(kind).into_owned();
+        let end = pos
+            .checked_add(12)
+            .and_then(|p| p.checked_add(len))
+            .ok_or_else(|| format!("chunk `{name}` at byte {pos} has an impossible length"))?;
+        let Some(chunk) = bytes.get(pos + 4..end) else {
+            return Err(format!(
+                "chunk `{name}` at byte {pos} needs {len} bytes of data but the file ends at byte {} (truncated)",
+                bytes.len()
+            ));
+        };
+        let (body, crc) = chunk.split_at(chunk.len() - 4);
+        let stored = u32::from_be_bytes([crc[0], crc[1], crc[2], crc[3]]);
+        if crc32(body) != stored {
+            return Err(format!(
+                "chunk `{name}` at byte {pos} fails its CRC (corrupt)"
+            ));
+        }
+        if kind == b"IEND" {
+            return Ok(());
+        }
+        pos = end;
+    }
+}
+
+fn check_jpeg(bytes: &[u8]) -> Result<(), String> {
+    let truncated = |what: &str| format!("ends at byte {} {what} (truncated)", bytes.len());
+    let mut pos = 2;
+    loop {
+        // Markers may be preceded by fill bytes 0xFF.
+        while bytes.get(pos) == Some(&0xFF) && bytes.get(pos + 1) == Some(&0xFF) {
+            pos += 1;
+        }
+        let (Some(&ff), Some(&marker)) = (bytes.get(pos), bytes.get(pos + 1)) else {
+            return Err(truncated("before the end-of-image marker"));
+        };
+        if ff != 0xFF {
+            return Err(format!(
+                "expected a marker at byte {pos}, found 0x{ff:02x} (corrupt)"
+            ));
+        }
+        match marker {
+            0xD9 => return Ok(()),
+            0x01 | 0xD0..=0xD7 => pos += 2,
+            _ => {
+                let Some(len) = bytes.get(pos + 2..pos + 4) else {
+                    return Err(truncated("inside a segment header"));
+                };
+                let len = usize::from(u16::from_be_bytes([len[0], len[1]]));
+                if len < 2 {
+                    return Err(format!(
+                        "segment 0x{marker:02x} at byte {pos} has length {len} (corrupt)"
+                    ));
+                }
+                pos += 2 + len;
+                if pos > bytes.len() {
+                    return Err(truncated(&format!("inside segment 0x{marker:02x}")));
+                }
+                if marker == 0xDA {
+                    // Entropy-coded data: runs to the next marker that is neither a stuffed
+                    // 0xFF00 nor a restart marker.
+                    loop {
+                        match (bytes.get(pos), bytes.get(pos + 1)) {
+                            (Some(0xFF), Some(0x00 | 0xD0..=0xD7)) => pos += 2,
+                            (Some(0xFF), Some(0xFF)) => pos += 1,
+                            (Some(0xFF), Some(_)) => break,
+                            (Some(_), _) => pos += 1,
+                            (None, _) => return Err(truncated("inside the image data")),
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// CRC-32 (ISO-HDLC, as PNG uses), bitwise: images are checked once per read.
+fn crc32(data: &[u8]) -> u32 {
+    let mut crc = 0xFFFF_FFFFu32;
+    for &b in data {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            let mask = (crc & 1).wrapping_neg();
+            crc = (crc >> 1) ^ (0xEDB8_8320 & mask);
+        }
+    }
+    !crc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn crc32_matches_the_check_value() {
+        assert_eq!(crc32(b"123456789"), 0xCBF4_3926);
+    }
+
+    /// A 64x48 image with structure (so JPEG has real entropy-coded data).
+    fn textured() -> GrayImage {
+        let mut img = GrayImage::filled(64, 48, 0);
+        for (i, p) in img.data_mut().iter_mut().enumerate() {
+            *p = ((i * 37) % 251) as u8;
+        }
+        img
+    }
+
+    #[test]
+    fn truncated_or_corrupt_png_and_jpeg_files_are_errors_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        for ext in ["png", "jpg"] {
+            let path = dir.path().join(format!("full.{ext}"));
+            textured().write(&path).unwrap();
+            let full = std::fs::read(&path).unwrap();
+            let back = GrayImage::read(&path).unwrap();
+            assert_eq!((back.width(), back.height()), (64, 48));
+            // Cut anywhere after the signature: never an image.
+            for frac in [0.3, 0.6, 0.9, 0.99] {
+                let cut = ((full.len() as f64) * frac) as usize;
+                let p = dir.path().join(format!("cut{cut}.{ext}"));
+                std::fs::write(&p, &full[..cut]).unwrap();
+                let e = GrayImage::read(&p).unwrap_err().to_string();
+                assert!(
+                    e.contains(&format!("cut{cut}.{ext}")) && e.contains("truncated"),
+                    "{ext} cut at {cut} of {}: {e}",
+                    full.len()
+                );
+            }
+            let p = dir.path().join(format!("cut2.{ext}"));
+            std::fs::write(&p, &full[..full.len() - 2]).unwrap();
+            assert!(GrayImage::read(&p).is_err(), "{ext}: last 2 bytes cut");
+        }
+        // A flipped byte in a PNG fails its chunk CRC.
+        let path = dir.path().join("full.png");
+        let mut bytes = std::fs::read(&path).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x40;
+        let p = dir.path().join("flip.png");
+        std::fs::write(&p, &bytes).unwrap();
+        let e = GrayImage::read(&p).unwrap_err().to_string();
+        assert!(e.contains("flip.png") && e.contains("CRC"), "{e}");
+        // Not an image at all, and a missing file.
+        let p = dir.path().join("text.png");
+        std::fs::write(&p, b"hello").unwrap();
+        assert!(
+            GrayImage::read(&p)
+                .unwrap_err()
+                .to_string()
+                .contains("text.png")
+        );
+        assert!(GrayImage::read(&dir.path().join("none.png")).is_err());
+    }
 
     #[test]
     fn rejects_zero_by_zero() {

@@ -24,9 +24,10 @@ pub mod rig;
 pub mod tags;
 
 pub use calib::{
-    CalibError, load_calibration, load_rig, load_rig_or_calibration, write_ros_calibration,
+    CalibError, load_calibration, load_rig, load_rig_or_calibration, parse_calibration,
+    write_ros_calibration,
 };
-pub use camera::{CameraError, CameraModel, Distortion};
+pub use camera::{CameraError, CameraModel, Distortion, ModelError};
 pub use detector::{Detection, Detector, DetectorConfig, DetectorError};
 pub use family::{FamilyKind, FamilyLayout};
 pub use ffi::{FfiError, library_tag_image};

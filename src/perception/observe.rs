@@ -77,7 +77,8 @@ pub enum ObserveError {
 pub struct TagObserver {
     detector: Detector,
     rig: CameraRig,
-    /// Detections with a lower decision margin are skipped (0 keeps everything).
+    /// Detections with a lower decision margin are skipped as [`SkipReason::LowMargin`] (0
+    /// keeps everything); from [`DetectorConfig::min_decision_margin`].
     pub min_decision_margin: f64,
     detections: Vec<Detection>,
 }
@@ -85,10 +86,11 @@ pub struct TagObserver {
 impl TagObserver {
     /// Creates the detector for `config`.
     pub fn new(config: DetectorConfig, rig: CameraRig) -> Result<Self, DetectorError> {
+        let min_decision_margin = config.min_decision_margin;
         Ok(TagObserver {
             detector: Detector::new(config)?,
             rig,
-            min_decision_margin: 0.0,
+            min_decision_margin,
             detections: Vec::new(),
         })
     }

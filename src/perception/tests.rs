@@ -401,3 +401,139 @@ proptest! {
         }
     }
 }
+
+/// Decision margins of tag16h5 detections: true tags rendered from 1 to 4 m with blur and
+/// noise, and everything the detector reports on images without tags (random blocks, which
+/// are full of quads, and smoothed noise). Returns (true-positive margins, false-positive
+/// margins).
+fn tag16h5_margins() -> (Vec<f64>, Vec<f64>) {
+    use rand::{RngExt, SeedableRng};
+    let family = FamilyLayout::load(FamilyKind::Tag16h5).unwrap();
+    let rig = pinhole_rig();
+    let cam = &rig.cameras[0];
+    let config = DetectorConfig {
+        family: FamilyKind::Tag16h5,
+        decimate: 1.0,
+        ..Default::default()
+    };
+    let mut detector = Detector::new(config).unwrap();
+    let (mut tp, mut fp) = (Vec::new(), Vec::new());
+    let robot = pose(0.0, 0.0, 0.0);
+    let mut seed = 0;
+    for &range in &[1.0, 2.0, 3.0, 4.0] {
+        for &(blur, noise) in &[(0.0, 0.0), (0.8, 3.0), (1.5, 8.0)] {
+            seed += 1;
+            let tags = scene(&robot, 0.16, &[-0.3, 0.0, 0.3], &[range; 3], 3 * seed);
+            let options = RenderOptions {
+                blur_sigma_px: blur,
+                noise_std: noise,
+                seed: u64::from(seed),
+                ..RenderOptions::default()
+            };
+            let image = render(cam, &robot, &family, &tags, &options).unwrap();
+            for d in detector.detect(&image.view().unwrap()).unwrap() {
+                let truth = tags.iter().find(|t| t.id % 30 == d.id);
+                let projected = truth.and_then(|t| project_tag_corners(cam, &robot, t));
+                let near = projected.is_some_and(|c| {
+                    let centre = c.iter().fold(Point2::origin(), |a, p| a + p.coords / 4.0);
+                    (centre - d.centre_px).norm() < 5.0
+                });
+                if near {
+                    tp.push(d.decision_margin)
+                } else {
+                    fp.push(d.decision_margin)
+                }
+            }
+        }
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
+    let (w, h) = (320usize, 240usize);
+    for k in 0..60 {
+        let cell = [3usize, 5, 8, 12][k % 4];
+        let mut data = vec![0u8; w * h];
+        let blocks: Vec<u8> = (0..(w / cell + 1) * (h / cell + 1))
+            .map(|_| if rng.random::<bool>() { 230 } else { 25 })
+            .collect();
+        for y in 0..h {
+            for x in 0..w {
+                let b = blocks[(y / cell) * (w / cell + 1) + x / cell];
+                let n: i32 = rng.random_range(-10..=10);
+                data[y * w + x] = (i32::from(b) + n).clamp(0, 255) as u8;
+            }
+        }
+        let view = ImageView::new(w, h, w, &data).unwrap();
+        fp.extend(
+            detector
+                .detect(&view)
+                .unwrap()
+                .iter()
+                .map(|d| d.decision_margin),
+        );
+    }
+    (tp, fp)
+}
+
+/// The default `min_decision_margin` keeps every true tag16h5 tag and rejects every false
+/// positive of [`tag16h5_margins`]; without it (0) false positives would become landmarks.
+#[test]
+fn decision_margin_default_separates_tag16h5_tags_from_false_positives() {
+    let (tp, fp) = tag16h5_margins();
+    let min_tp = tp.iter().copied().fold(f64::INFINITY, f64::min);
+    let max_fp = fp.iter().copied().fold(0.0, f64::max);
+    println!(
+        "tag16h5: {} true detections, margin >= {min_tp:.1}; {} false positives, margin <= {max_fp:.1}",
+        tp.len(),
+        fp.len()
+    );
+    assert!(tp.len() >= 30, "{} true detections", tp.len());
+    assert!(
+        !fp.is_empty(),
+        "the noise images must produce false positives"
+    );
+    let default = detector::DEFAULT_MIN_DECISION_MARGIN;
+    assert!(
+        max_fp < default,
+        "false positive margin {max_fp} >= default {default}"
+    );
+    assert!(
+        min_tp > default,
+        "true tag margin {min_tp} <= default {default}"
+    );
+}
+
+/// The observer skips low-margin detections (reported as `LowMargin`), so they never become
+/// observations.
+#[test]
+fn low_margin_detections_are_skipped_by_the_observer() {
+    let mut rig = pinhole_rig();
+    rig.tag_sizes = TagSizes::uniform(0.16);
+    let config = DetectorConfig {
+        family: FamilyKind::Tag16h5,
+        decimate: 1.0,
+        ..Default::default()
+    };
+    let observer = TagObserver::new(config, rig).unwrap();
+    assert_eq!(
+        observer.min_decision_margin,
+        detector::DEFAULT_MIN_DECISION_MARGIN
+    );
+    let det = Detection {
+        family: FamilyKind::Tag16h5,
+        id: 3,
+        hamming: 0,
+        decision_margin: detector::DEFAULT_MIN_DECISION_MARGIN - 1.0,
+        centre_px: Point2::new(320.0, 240.0),
+        corners_px: [
+            Point2::new(300.0, 260.0),
+            Point2::new(340.0, 260.0),
+            Point2::new(340.0, 220.0),
+            Point2::new(300.0, 220.0),
+        ],
+        homography: nalgebra::Matrix3::new(20.0, 0.0, 320.0, 0.0, -20.0, 240.0, 0.0, 0.0, 1.0),
+    };
+    let frame = observer
+        .observations_from(0, crate::types::Stamp::default(), [det])
+        .unwrap();
+    assert!(frame.observations.is_empty());
+    assert!(matches!(frame.skipped[0].1, SkipReason::LowMargin));
+}

@@ -23,11 +23,14 @@
 //! Topics and types are listed in [`topics`].
 
 mod reader;
+mod recover;
 mod writer;
 
 pub use reader::{
-    LoggedMessage, LoggedPlan, RawLog, RunLogData, parse_raw, read_raw, read_run_log, topic_types,
+    LoggedMessage, LoggedPlan, MAX_CHUNK_UNCOMPRESSED_BYTES, RawLog, RunLogData, SalvagedTail,
+    parse_raw, parse_run_log, read_raw, read_run_log, topic_types,
 };
+pub use recover::{RecoverReport, recover_log};
 pub use writer::{ExecutorStateRecord, LogSummary, RunLog, RunLogOptions, WatchdogRecord};
 
 use std::collections::BTreeMap;

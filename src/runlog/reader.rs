@@ -2,8 +2,17 @@
 //! that decodes our topics ([`read_run_log`]).
 //!
 //! Truncation: records are scanned front to back; a chunk's messages are kept only when the
-//! whole chunk decoded and its CRC matched, so a file cut anywhere yields exactly the messages
-//! of its complete chunks, with [`RawLog::truncated`] saying why the scan stopped.
+//! whole chunk decoded and its CRC matched, so a file cut anywhere yields the messages of its
+//! complete chunks, with [`RawLog::truncated`] saying why the scan stopped. A chunk the writer
+//! never closed (it streams chunks to the file and writes their sizes at the end) gives its
+//! complete records too ([`RawLog::salvaged`]).
+//!
+//! Bounded memory: every length in the file is checked against the bytes that are there
+//! before anything is allocated, and a chunk's declared uncompressed size against
+//! [`MAX_CHUNK_UNCOMPRESSED_BYTES`]. The mcap crate's own chunk reader
+//! (`mcap::read::ChunkReader`) sets no record length limit, so a corrupt record length inside
+//! a chunk made it allocate until the process aborted; chunks are decoded here with its sans-io
+//! reader and an explicit limit instead.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -40,8 +49,36 @@ pub struct LoggedMessage {
     pub sequence: u32,
     /// Log time, nanoseconds (our stamps).
     pub log_time: u64,
+    /// Publish time, nanoseconds.
+    pub publish_time: u64,
+    /// The channel id in the file (a key of [`RawLog::channels`]).
+    pub channel_id: u16,
     /// The payload.
     pub data: Vec<u8>,
+}
+
+/// A schema record as stored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoggedSchema {
+    /// Type name (`package/msg/Type`).
+    pub name: String,
+    /// Schema encoding (`ros2msg` for ours).
+    pub encoding: String,
+    /// The schema text.
+    pub data: Vec<u8>,
+}
+
+/// A channel record as stored.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoggedChannel {
+    /// Topic.
+    pub topic: String,
+    /// Schema id (0: none; else a key of [`RawLog::schemas`]).
+    pub schema_id: u16,
+    /// Message encoding (`cdr`).
+    pub message_encoding: String,
+    /// Channel metadata (rosbag2 keeps QoS profiles here).
+    pub metadata: BTreeMap<String, String>,
 }
 
 /// The result of a raw scan.
@@ -53,10 +90,17 @@ pub struct RawLog {
     pub messages: Vec<LoggedMessage>,
     /// Metadata records by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Schema records seen, by id.
+    pub schemas: BTreeMap<u16, LoggedSchema>,
+    /// Channel records seen, by id.
+    pub channels: BTreeMap<u16, LoggedChannel>,
     /// Complete chunks read.
     pub chunks: usize,
     /// `Some(reason)` when the file ended early or a damaged record stopped the scan.
     pub truncated: Option<String>,
+    /// Set when the file ends inside a chunk the writer never closed (kill -9): how many of
+    /// its messages were complete and are included in `messages`.
+    pub salvaged: Option<SalvagedTail>,
 }
 
 /// Scans `path` and returns every message up to the last complete chunk. Errors only when the
@@ -90,33 +134,35 @@ pub fn parse_raw(buf: &[u8], path: &Path) -> Result<RawLog, RunLogError> {
     })
 }
 
-struct ChannelInfo {
-    topic: String,
-    schema_id: u16,
-    encoding: String,
-}
-
 #[derive(Default)]
 struct Scanner {
-    schemas: HashMap<u16, String>,
-    channels: HashMap<u16, ChannelInfo>,
+    schemas: BTreeMap<u16, LoggedSchema>,
+    channels: BTreeMap<u16, LoggedChannel>,
 }
 
 impl Scanner {
     /// Handles a record that may appear inside or outside chunks. Returns a message if it was one.
     fn record(&mut self, record: Record<'_>) -> Result<Option<LoggedMessage>, String> {
         match record {
-            Record::Schema { header, .. } => {
-                self.schemas.insert(header.id, header.name);
+            Record::Schema { header, data } => {
+                self.schemas.insert(
+                    header.id,
+                    LoggedSchema {
+                        name: header.name,
+                        encoding: header.encoding,
+                        data: data.into_owned(),
+                    },
+                );
                 Ok(None)
             }
             Record::Channel(c) => {
                 self.channels.insert(
                     c.id,
-                    ChannelInfo {
+                    LoggedChannel {
                         topic: c.topic,
                         schema_id: c.schema_id,
-                        encoding: c.message_encoding,
+                        message_encoding: c.message_encoding,
+                        metadata: c.metadata,
                     },
                 );
                 Ok(None)
@@ -130,10 +176,16 @@ impl Scanner {
                 })?;
                 Ok(Some(LoggedMessage {
                     topic: ch.topic.clone(),
-                    schema_name: self.schemas.get(&ch.schema_id).cloned().unwrap_or_default(),
-                    message_encoding: ch.encoding.clone(),
+                    schema_name: self
+                        .schemas
+                        .get(&ch.schema_id)
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default(),
+                    message_encoding: ch.message_encoding.clone(),
                     sequence: header.sequence,
                     log_time: header.log_time,
+                    publish_time: header.publish_time,
+                    channel_id: header.channel_id,
                     data: data.into_owned(),
                 }))
             }
@@ -142,20 +194,258 @@ impl Scanner {
     }
 }
 
+/// Most bytes a chunk may declare uncompressed. The reader allocates a chunk's declared size
+/// before decompressing it, so this bounds the memory one (possibly corrupt) chunk can take.
+/// brule writes 256 KiB chunks; rosbag2 and Foxglove write a few MiB.
+pub const MAX_CHUNK_UNCOMPRESSED_BYTES: u64 = 128 * 1024 * 1024;
+
+/// Opcode and length prefix of every MCAP record.
+const RECORD_PREFIX_BYTES: usize = 9;
+
+/// Fixed part of a chunk header: start and end time, uncompressed size, CRC, compression
+/// string length (the string follows), compressed size.
+const MIN_CHUNK_HEADER_BYTES: usize = 8 + 8 + 8 + 4 + 4 + 8;
+
+/// What became of the last chunk when the writer was killed while it was open.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SalvagedTail {
+    /// Messages decoded from the complete records of the unfinished chunk (no CRC to check
+    /// them against: the writer never wrote it).
+    pub messages: usize,
+}
+
+/// One top-level record: opcode and body, borrowed from the file.
+struct TopRecord<'a> {
+    opcode: u8,
+    body: &'a [u8],
+}
+
+/// The top-level records of an MCAP file, parsed here rather than by the mcap crate so that
+/// every length is checked against the bytes that are actually there before anything is
+/// allocated. Ends at the footer, at the end of the data, or with `Err((offset, why))` at the
+/// first record that does not fit.
+fn top_level_records(buf: &[u8]) -> impl Iterator<Item = Result<TopRecord<'_>, (usize, String)>> {
+    let mut pos = mcap::MAGIC.len();
+    let mut done = false;
+    std::iter::from_fn(move || {
+        if done || pos >= buf.len() {
+            return None;
+        }
+        let rest = &buf[pos..];
+        if rest.len() < RECORD_PREFIX_BYTES {
+            done = true;
+            return Some(Err((
+                pos,
+                format!("record at byte {pos} is cut off in its length prefix"),
+            )));
+        }
+        let opcode = rest[0];
+        let mut len_bytes = [0u8; 8];
+        len_bytes.copy_from_slice(&rest[1..RECORD_PREFIX_BYTES]);
+        let len = u64::from_le_bytes(len_bytes);
+        let available = (rest.len() - RECORD_PREFIX_BYTES) as u64;
+        if len > available {
+            done = true;
+            return Some(Err((
+                pos,
+                format!(
+                    "record 0x{opcode:02x} at byte {pos} declares {len} bytes but only {available} follow"
+                ),
+            )));
+        }
+        // `len <= available < buf.len()`, so it fits in usize.
+        let len = len as usize;
+        let body = &rest[RECORD_PREFIX_BYTES..RECORD_PREFIX_BYTES + len];
+        pos += RECORD_PREFIX_BYTES + len;
+        if opcode == mcap::records::op::FOOTER {
+            done = true;
+        }
+        Some(Ok(TopRecord { opcode, body }))
+    })
+}
+
+/// Feeds `parts` (in order) to a sans-io reader whenever it asks for bytes.
+struct Feed<'a> {
+    parts: Vec<&'a [u8]>,
+}
+
+impl Feed<'_> {
+    fn fill(&mut self, dst: &mut [u8]) -> usize {
+        let mut written = 0;
+        while written < dst.len() {
+            let Some(first) = self.parts.first_mut() else {
+                break;
+            };
+            let n = first.len().min(dst.len() - written);
+            dst[written..written + n].copy_from_slice(&first[..n]);
+            *first = &first[n..];
+            written += n;
+            if first.is_empty() {
+                self.parts.remove(0);
+            }
+        }
+        written
+    }
+}
+
+/// Decodes the records of one chunk (`body` is the chunk record's body) with the mcap crate's
+/// sans-io reader, with its record length limit set to what the chunk can hold: the declared
+/// uncompressed size (itself at most [`MAX_CHUNK_UNCOMPRESSED_BYTES`]) or the chunk's own
+/// bytes, whichever is larger. (`mcap::read::ChunkReader` sets no limit, so a bogus record
+/// length inside a chunk made it allocate without bound.) With `check_crc` the chunk is
+/// decompressed whole and its CRC checked before any record is returned.
+///
+/// Returns the records decoded and, if decoding stopped early, why.
+fn chunk_records(body: &[u8], check_crc: bool) -> (Vec<Record<'static>>, Option<String>) {
+    let mut records = Vec::new();
+    let header = match mcap::parse_record(mcap::records::op::CHUNK, body) {
+        Ok(Record::Chunk { header, .. }) => header,
+        Ok(_) => return (records, Some("not a chunk".into())),
+        Err(e) => return (records, Some(format!("chunk header: {e}"))),
+    };
+    if header.uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES {
+        return (
+            records,
+            Some(format!(
+                "the chunk declares {} bytes uncompressed, over the limit of {MAX_CHUNK_UNCOMPRESSED_BYTES}",
+                header.uncompressed_size
+            )),
+        );
+    }
+    if header.compression.is_empty() && header.uncompressed_size != header.compressed_size {
+        return (
+            records,
+            Some(format!(
+                "an uncompressed chunk declares {} bytes stored but {} bytes uncompressed",
+                header.compressed_size, header.uncompressed_size
+            )),
+        );
+    }
+    // Both are at most MAX_CHUNK_UNCOMPRESSED_BYTES or the file length, so they fit in usize.
+    let limit = (header.uncompressed_size as usize).max(body.len());
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(check_crc)
+            .with_prevalidate_chunk_crcs(check_crc)
+            .with_record_length_limit(limit),
+    );
+    let mut prefix = [0u8; RECORD_PREFIX_BYTES];
+    prefix[0] = mcap::records::op::CHUNK;
+    prefix[1..].copy_from_slice(&(body.len() as u64).to_le_bytes());
+    let mut feed = Feed {
+        parts: vec![&prefix, body],
+    };
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let n = feed.fill(reader.insert(need));
+                reader.notify_read(n);
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
+                match mcap::parse_record(opcode, data) {
+                    Ok(r) => records.push(r.into_owned()),
+                    Err(e) => return (records, Some(e.to_string())),
+                }
+            }
+            Err(e) => return (records, Some(e.to_string())),
+        }
+    }
+    (records, None)
+}
+
+/// The body of an unfinished chunk (the writer streams a chunk to the file with placeholder
+/// sizes and fills them in when it closes the chunk), rewritten with the sizes of the bytes
+/// that are there and no CRC, so that its complete records can be decoded. `None` if not even
+/// the header is there.
+fn unfinished_chunk_body(rest: &[u8]) -> Option<Vec<u8>> {
+    let body = rest.get(RECORD_PREFIX_BYTES..)?;
+    let fixed = body.get(..MIN_CHUNK_HEADER_BYTES)?;
+    let mut len4 = [0u8; 4];
+    len4.copy_from_slice(&fixed[28..32]);
+    let compression_len = u32::from_le_bytes(len4) as usize;
+    let header_len = MIN_CHUNK_HEADER_BYTES.checked_add(compression_len)?;
+    let data = body.get(header_len..)?;
+    let compression = body.get(32..32 + compression_len)?;
+    let mut out = Vec::with_capacity(header_len + data.len());
+    out.extend_from_slice(&fixed[..16]); // start and end time
+    let uncompressed = if compression.is_empty() {
+        data.len() as u64
+    } else {
+        MAX_CHUNK_UNCOMPRESSED_BYTES
+    };
+    out.extend_from_slice(&uncompressed.to_le_bytes());
+    out.extend_from_slice(&0u32.to_le_bytes()); // no CRC
+    out.extend_from_slice(&(compression_len as u32).to_le_bytes());
+    out.extend_from_slice(compression);
+    out.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    out.extend_from_slice(data);
+    Some(out)
+}
+
 /// Scans a buffer that starts with the MCAP magic. `Err` only if nothing was recoverable.
 fn scan(buf: &[u8]) -> Result<RawLog, String> {
     let mut out = RawLog::default();
     let mut scanner = Scanner::default();
-    let reader =
-        mcap::read::LinearReader::new_with_options(buf, mcap::read::Options::IgnoreEndMagic.into())
-            .map_err(|e| e.to_string())?;
     let mut footer = false;
     let mut header = false;
-    'records: for record in reader {
-        let record = match record {
+    for record in top_level_records(buf) {
+        let TopRecord { opcode, body } = match record {
+            Ok(r) => r,
+            Err((offset, why)) => {
+                out.truncated = Some(why);
+                if buf.get(offset) == Some(&mcap::records::op::CHUNK)
+                    && let Some(body) = unfinished_chunk_body(&buf[offset..])
+                {
+                    let (records, _) = chunk_records(&body, false);
+                    let before = out.messages.len();
+                    for r in records {
+                        match scanner.record(r) {
+                            Ok(Some(m)) => out.messages.push(m),
+                            Ok(None) => {}
+                            Err(_) => break,
+                        }
+                    }
+                    let salvaged = out.messages.len() - before;
+                    out.salvaged = Some(SalvagedTail { messages: salvaged });
+                    if let Some(t) = out.truncated.as_mut() {
+                        t.push_str(&format!(
+                            "; the unfinished last chunk gave {salvaged} complete messages"
+                        ));
+                    }
+                }
+                break;
+            }
+        };
+        if opcode == mcap::records::op::CHUNK {
+            let (records, stopped) = chunk_records(body, true);
+            if let Some(why) = stopped {
+                out.truncated = Some(format!("chunk {}: {why}", out.chunks));
+                break;
+            }
+            let mut pending = Vec::new();
+            for r in records {
+                match scanner.record(r) {
+                    Ok(Some(m)) => pending.push(m),
+                    Ok(None) => {}
+                    Err(e) => {
+                        out.truncated = Some(format!("chunk {}: {e}", out.chunks));
+                        break;
+                    }
+                }
+            }
+            if out.truncated.is_some() {
+                break;
+            }
+            out.chunks += 1;
+            out.messages.append(&mut pending);
+            continue;
+        }
+        let record = match mcap::parse_record(opcode, body) {
             Ok(r) => r,
             Err(e) => {
-                out.truncated = Some(format!("scan stopped: {e}"));
+                out.truncated = Some(format!("record 0x{opcode:02x}: {e}"));
                 break;
             }
         };
@@ -164,38 +454,13 @@ fn scan(buf: &[u8]) -> Result<RawLog, String> {
                 header = true;
                 out.profile = h.profile;
             }
-            Record::Chunk { header, data } => {
-                let inner = match mcap::read::ChunkReader::new(header, &data) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        out.truncated = Some(format!("chunk {}: {e}", out.chunks));
-                        break;
-                    }
-                };
-                let mut pending = Vec::new();
-                for rec in inner {
-                    match rec
-                        .map_err(|e| e.to_string())
-                        .and_then(|r| scanner.record(r))
-                    {
-                        Ok(Some(m)) => pending.push(m),
-                        Ok(None) => {}
-                        Err(e) => {
-                            out.truncated = Some(format!("chunk {}: {e}", out.chunks));
-                            break 'records;
-                        }
-                    }
-                }
-                out.chunks += 1;
-                out.messages.append(&mut pending);
-            }
             Record::Metadata(m) => {
                 out.metadata.insert(m.name, m.metadata);
             }
             Record::Footer(_) => {
                 footer = true;
             }
-            other => match scanner.record(other) {
+            other => match scanner.record(other.into_owned()) {
                 Ok(Some(m)) => out.messages.push(m),
                 Ok(None) => {}
                 Err(e) => {
@@ -208,6 +473,8 @@ fn scan(buf: &[u8]) -> Result<RawLog, String> {
     if out.truncated.is_none() && !footer {
         out.truncated = Some("the file ends without a footer (writer did not finish)".into());
     }
+    out.schemas = scanner.schemas;
+    out.channels = scanner.channels;
     if !header {
         return Err(out
             .truncated
@@ -284,7 +551,17 @@ fn nan_to_none(x: f64) -> Option<f64> {
 /// up to the last complete chunk. A foreign MCAP (no `brule_run` metadata) is an error.
 pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
     let path = path.as_ref();
-    let raw = read_raw(path)?;
+    let buf = std::fs::read(path).map_err(|source| RunLogError::Io {
+        path: path.to_path_buf(),
+        what: "cannot read run log",
+        source,
+    })?;
+    parse_run_log(&buf, path)
+}
+
+/// [`read_run_log`] on bytes already in memory; `path` only names the file in errors.
+pub fn parse_run_log(buf: &[u8], path: &Path) -> Result<RunLogData, RunLogError> {
+    let raw = parse_raw(buf, path)?;
     let meta_map = raw
         .metadata
         .get(METADATA_NAME)
@@ -508,4 +785,82 @@ pub fn topic_types() -> Vec<(&'static str, &'static str)> {
         (topics::GROUND_TRUTH, PoseStamped::type_name()),
         (topics::RUN_METADATA, StringMsg::type_name()),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runlog::{RunLog, RunLogOptions};
+
+    /// A small finished log, uncompressed so its chunk records can be edited in place.
+    fn plain_log(dir: &Path) -> (PathBuf, Vec<u8>) {
+        let path = dir.join("plain.mcap");
+        let options = RunLogOptions {
+            compress: false,
+            ..RunLogOptions::default()
+        };
+        let log = RunLog::create_with(&path, &RunMetadata::new("p", "brule"), options).unwrap();
+        log.close().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        (path, bytes)
+    }
+
+    /// Offset of the first chunk record's body.
+    fn first_chunk_body(buf: &[u8]) -> usize {
+        let mut pos = mcap::MAGIC.len();
+        for r in top_level_records(buf) {
+            let r = r.unwrap();
+            if r.opcode == mcap::records::op::CHUNK {
+                return pos + RECORD_PREFIX_BYTES;
+            }
+            pos += RECORD_PREFIX_BYTES + r.body.len();
+        }
+        panic!("no chunk");
+    }
+
+    #[test]
+    fn a_bogus_record_length_inside_a_chunk_is_an_error_not_an_allocation() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, mut bytes) = plain_log(dir.path());
+        let body = first_chunk_body(&bytes);
+        // Uncompressed chunk: no compression string, records start after the 40-byte header.
+        assert_eq!(&bytes[body + 28..body + 32], &[0, 0, 0, 0]);
+        // No CRC (0), so nothing stops the reader before it meets the length: 2^40 bytes
+        // (mcap's ChunkReader tried to allocate this and aborted the process).
+        bytes[body + 24..body + 28].copy_from_slice(&0u32.to_le_bytes());
+        let first_record = body + MIN_CHUNK_HEADER_BYTES;
+        bytes[first_record + 1..first_record + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
+        let raw = parse_raw(&bytes, &path).unwrap();
+        let why = raw.truncated.unwrap();
+        assert!(why.contains("chunk 0"), "{why}");
+        assert_eq!(raw.chunks, 0);
+        // The typed reader gives a clear error or a partial log, never an abort.
+        let _ = parse_run_log(&bytes, &path);
+    }
+
+    #[test]
+    fn a_chunk_declaring_more_than_the_limit_uncompressed_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, mut bytes) = plain_log(dir.path());
+        let body = first_chunk_body(&bytes);
+        bytes[body + 16..body + 24].copy_from_slice(&(1u64 << 45).to_le_bytes());
+        let raw = parse_raw(&bytes, &path).unwrap();
+        let why = raw.truncated.unwrap();
+        assert!(why.contains("over the limit"), "{why}");
+        // Declared and stored sizes of an uncompressed chunk must agree.
+        let (_, mut bytes) = plain_log(dir.path());
+        bytes[body + 16..body + 24].copy_from_slice(&7u64.to_le_bytes());
+        let raw = parse_raw(&bytes, &path).unwrap();
+        assert!(raw.truncated.unwrap().contains("uncompressed chunk"));
+    }
+
+    #[test]
+    fn bogus_top_level_lengths_are_checked_against_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, mut bytes) = plain_log(dir.path());
+        // The header record's length.
+        bytes[9..17].copy_from_slice(&u64::MAX.to_le_bytes());
+        let e = parse_raw(&bytes, &path).unwrap_err().to_string();
+        assert!(e.contains("declares") && e.contains("plain.mcap"), "{e}");
+    }
 }

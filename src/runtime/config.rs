@@ -219,6 +219,11 @@ pub struct DetectionSection {
     pub max_frame_age_s: f64,
     /// Frames queued per camera waiting for a detector (more are dropped and counted).
     pub queue_depth: usize,
+    /// Detections with a lower decision margin are skipped, not observed (0..=255; see
+    /// `perception::detector::DEFAULT_MIN_DECISION_MARGIN`).
+    pub min_decision_margin: f64,
+    /// Most memory libapriltag may take for the family's decode table, MB (10^6 bytes).
+    pub decode_table_budget_mb: u64,
 }
 
 impl Default for DetectionSection {
@@ -232,6 +237,9 @@ impl Default for DetectionSection {
             max_range_m: 2.5,
             max_frame_age_s: 0.5,
             queue_depth: 1,
+            min_decision_margin: crate::perception::detector::DEFAULT_MIN_DECISION_MARGIN,
+            decode_table_budget_mb: crate::perception::detector::DEFAULT_DECODE_TABLE_BUDGET_BYTES
+                / 1_000_000,
         }
     }
 }

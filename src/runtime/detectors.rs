@@ -256,6 +256,8 @@ pub fn detector_config(launch: &Launch) -> Result<DetectorConfig, ConfigError> {
         family,
         decimate: d.decimate,
         threads,
+        min_decision_margin: d.min_decision_margin,
+        decode_table_budget_bytes: d.decode_table_budget_mb.saturating_mul(1_000_000),
         ..Default::default()
     };
     config.validate().map_err(|e| {
