@@ -25,7 +25,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tokio::sync::watch;
 
 use crate::analysis::AnalysisOptions;
-use crate::analysis::pipeline::{Analysis, analyze_logs};
+use crate::analysis::pipeline::{Analysis, AnalysisProgress, analyze_logs};
 use crate::map::{GroupKind, Map};
 use crate::runtime::{Launch, PlannerChoice, RunOptions, RunSummary, RuntimeError, run_launch};
 
@@ -256,7 +256,28 @@ pub async fn run_trial(
     }
     bar.finish_and_clear();
     let paths: Vec<PathBuf> = runs.iter().map(|r| r.log.clone()).collect();
-    let analysis = analyze_logs(&paths, &spec.analysis, spec.progress);
+    let abar = if spec.progress {
+        ProgressBar::new(paths.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut analysis_spec = spec.analysis.clone();
+    analysis_spec.condition.get_or_insert_with(|| {
+        let mode = match spec.absence {
+            AbsenceMode::IgnoreList => "ignore list",
+            AbsenceMode::Physical => "physical",
+        };
+        format!(
+            "absence: {mode}, odometry drift x{}",
+            spec.odometry_drift_scale
+        )
+    });
+    let analysis = analyze_logs(&paths, &analysis_spec, &mut |p| {
+        if let AnalysisProgress::Finished { .. } = p {
+            abar.inc(1);
+        }
+    });
+    abar.finish_and_clear();
     Ok(TrialOutcome { runs, analysis })
 }
 

@@ -5,10 +5,11 @@
 //! must decode what we send.
 //!
 //! Runs only inside a private network namespace (like `tests/ros_loopback.rs`) and when a
-//! Python with `cyclonedds` is found: `$BRULE_CYCLONEDDS_PYTHON`, else
-//! `target/pyvenv-cyclonedds/bin/python`. Create it (network needed, once) with
-//! `python3 -m venv target/pyvenv-cyclonedds && target/pyvenv-cyclonedds/bin/pip install cyclonedds`.
-//! Otherwise the test prints why and returns.
+//! Python with `cyclonedds` is found: `$BRULE_CYCLONEDDS_PYTHON`, else `target/pyvenv/bin/python`
+//! (`.ci/test` makes it), else `target/pyvenv-cyclonedds/bin/python`. Create one (network
+//! needed, once) with `python3 -m venv target/pyvenv && target/pyvenv/bin/pip install cyclonedds`.
+//! Otherwise the test prints why and returns; under `CI=true` it fails
+//! (`brule::ros::peers::skip_test`).
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -26,44 +27,30 @@ use brule::sensors::{
 /// this keeps it so if the test is ever run elsewhere).
 const CYCLONE_LOOPBACK_ONLY: &str = r#"<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>"#;
 
+/// A Python with `cyclonedds`: `$BRULE_CYCLONEDDS_PYTHON`, else `target/pyvenv/bin/python`
+/// (what `.ci/test` makes), else `target/pyvenv-cyclonedds/bin/python`.
 fn python_with_cyclonedds() -> Result<PathBuf, String> {
-    let py = std::env::var_os("BRULE_CYCLONEDDS_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/pyvenv-cyclonedds/bin/python")
-        });
-    if !py.exists() {
-        return Err(format!(
-            "no Python with cyclonedds at {} (create it: python3 -m venv target/pyvenv-cyclonedds && \
-             target/pyvenv-cyclonedds/bin/pip install cyclonedds, or set BRULE_CYCLONEDDS_PYTHON)",
-            py.display()
-        ));
-    }
-    let ok = Command::new(&py)
-        .args(["-c", "import cyclonedds.domain"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if ok {
-        Ok(py)
-    } else {
-        Err(format!("{} cannot import cyclonedds", py.display()))
-    }
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    brule::ros::peers::python_with(
+        "cyclonedds.domain",
+        "BRULE_CYCLONEDDS_PYTHON",
+        &[
+            root.join("target/pyvenv/bin/python"),
+            root.join("target/pyvenv-cyclonedds/bin/python"),
+        ],
+    )
 }
 
 #[test]
 fn cyclone_dds_peer_and_our_node_understand_each_other() {
     let test = "cyclone_dds_peer_and_our_node_understand_each_other";
-    if let Err(why) = brule::ros::netns::check_private_loopback_netns() {
-        eprintln!("SKIPPED {test}: {why}");
+    if !brule::ros::peers::in_private_netns(test) {
         return;
     }
     let py = match python_with_cyclonedds() {
         Ok(p) => p,
         Err(why) => {
-            eprintln!("SKIPPED {test}: {why}");
+            brule::ros::peers::skip_test(test, &why);
             return;
         }
     };
@@ -224,5 +211,85 @@ fn cyclone_dds_peer_and_our_node_understand_each_other() {
     assert!((2.0 * last[2].atan2(last[3]) - 0.9).abs() < 1e-12);
     eprintln!(
         "Cyclone -> brule: first odometry after {odom_ms:?} ms, first 230 KB image after {frame_ms} ms"
+    );
+}
+
+/// Start-up against a peer that is already running (a robot's drivers, a simulator): the time
+/// from creating our node to the first odometry must be within 2 s of what a Cyclone DDS
+/// participant needs for the same (measured here, same peer, same namespace). Needs `lo` with
+/// the MULTICAST flag (`ip link set lo multicast on`, as `.ci/test` does); see
+/// `brule::ros::discovery` for why and for what happens without it.
+#[test]
+fn a_running_cyclone_peer_is_discovered_as_fast_as_cyclone_discovers_it() {
+    let test = "a_running_cyclone_peer_is_discovered_as_fast_as_cyclone_discovers_it";
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let checks = brule::ros::discovery::multicast_interfaces(&[std::net::Ipv4Addr::LOCALHOST]);
+    if let Some(why) = brule::ros::discovery::multicast_warning(&checks) {
+        brule::ros::peers::skip_test(test, &why);
+        return;
+    }
+    let py = match python_with_cyclonedds() {
+        Ok(p) => p,
+        Err(why) => {
+            brule::ros::peers::skip_test(test, &why);
+            return;
+        }
+    };
+    let domain = 214u16;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/interop");
+    let mut peer = Command::new(&py)
+        .arg(dir.join("cyclone_peer.py"))
+        .args([domain.to_string(), "40".to_string()])
+        .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK_ONLY)
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start the Cyclone peer");
+    // Let the peer finish its own start-up announcements: we join a running system.
+    std::thread::sleep(Duration::from_secs(3));
+    let baseline = Command::new(&py)
+        .arg(dir.join("cyclone_first_odom.py"))
+        .args([domain.to_string(), "15".to_string()])
+        .env("CYCLONEDDS_URI", CYCLONE_LOOPBACK_ONLY)
+        .output()
+        .expect("run the Cyclone listener");
+    let line = String::from_utf8_lossy(&baseline.stdout).to_string();
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_default();
+    let Some(cyclone_s) = v["first_odom_s"].as_f64() else {
+        let _ = peer.kill();
+        panic!("the Cyclone listener got no odometry: {line:?}");
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let ours = rt.block_on(async {
+        let config = RosConfig {
+            domain_id: Some(domain),
+            ..RosConfig::default()
+        };
+        let started = Instant::now();
+        let mut robot = connect(&config, Arc::new(WallClock)).expect("robot node");
+        tokio::time::timeout(Duration::from_secs(15), async {
+            loop {
+                if let Ok(Some(_)) = robot.odometry.next_reading().await {
+                    break started.elapsed().as_secs_f64();
+                }
+            }
+        })
+        .await
+    });
+    let _ = peer.kill();
+    let _ = peer.wait();
+    let ours = ours.expect("no odometry from the running Cyclone peer within 15 s");
+    eprintln!(
+        "first odometry from a running Cyclone peer: brule {ours:.3} s, Cyclone {cyclone_s:.3} s"
+    );
+    assert!(
+        ours <= cyclone_s + 2.0,
+        "brule needed {ours:.3} s, Cyclone {cyclone_s:.3} s"
     );
 }

@@ -29,13 +29,7 @@ use futures::StreamExt;
 use nalgebra::Matrix3;
 
 fn in_private_netns(test: &str) -> bool {
-    match brule::ros::netns::check_private_loopback_netns() {
-        Ok(()) => true,
-        Err(why) => {
-            eprintln!("SKIPPED {test}: {why}");
-            false
-        }
-    }
+    brule::ros::peers::in_private_netns(test)
 }
 
 fn runtime() -> tokio::runtime::Runtime {

@@ -94,13 +94,7 @@ ros:
 "#;
 
 fn in_private_netns(test: &str) -> bool {
-    match brule::ros::netns::check_private_loopback_netns() {
-        Ok(()) => true,
-        Err(why) => {
-            eprintln!("SKIPPED {test}: {why}");
-            false
-        }
-    }
+    brule::ros::peers::in_private_netns(test)
 }
 
 /// Counts frames and checks their size; finds nothing (the test is about the plumbing).

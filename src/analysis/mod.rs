@@ -10,12 +10,14 @@
 //! evo, and SVG plots.
 //!
 //! Pieces: [`crosstrack`] (sampling the nominal path every metre, two-way nearest-neighbour
-//! matching, signed error, positive = left), [`stats`], [`reestimate`] (the offline estimator
+//! matching, signed error, positive = left), [`stats`], [`pose_error`] (APE and RPE as evo
+//! computes them, NEES over time with chi-square bounds), [`reestimate`] (the offline estimator
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
 pub mod crosstrack;
 pub mod pipeline;
 pub mod plots;
+pub mod pose_error;
 pub mod reestimate;
 pub mod report;
 pub mod stats;
@@ -30,7 +32,12 @@ use crate::geometry::{Pose2, log};
 use crate::runlog::{RunLogData, RunLogError};
 use crate::types::Stamp;
 use crosstrack::{NominalSample, cross_track_errors, sample_path};
+use pose_error::{NeesSeries, PoseError, ape, nees_series, rpe};
 use stats::{ErrorStats, mean_std};
+
+/// Largest stamp difference at which two trajectories' poses are compared, s (the simulator's
+/// truth is sampled at the estimate rate on its own clock, so 10 ms, evo's default, can miss).
+pub const ASSOCIATION_MAX_DT_S: f64 = 0.05;
 
 /// Errors of the analysis. Each names the log it concerns.
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +91,12 @@ pub struct AnalysisOptions {
     pub spacing_m: f64,
     /// Smooth the re-estimate with Rauch-Tung-Striebel and use it as the reference.
     pub smooth: bool,
+    /// Pose pairs `delta` frames apart for the RPE (evo's `--delta`, unit frames; 0 = 1).
+    pub rpe_delta_frames: usize,
+    /// The condition the runs were made under, for plot titles and summary.md (e.g.
+    /// `absence: ignore list, odometry drift x2`; `brule trial` fills it). Planners and the
+    /// absence mode seen in the logs are named anyway.
+    pub condition: Option<String>,
 }
 
 impl Default for AnalysisOptions {
@@ -91,6 +104,8 @@ impl Default for AnalysisOptions {
         Self {
             spacing_m: 1.0,
             smooth: false,
+            rpe_delta_frames: 1,
+            condition: None,
         }
     }
 }
@@ -111,6 +126,10 @@ pub struct RunAnalysis {
     /// Tags the online estimator ignored (absent by fiat, as on Spot).
     #[serde(default)]
     pub ignored_tag_ids: Vec<u32>,
+    /// Whether the world's presence is known (false for a real robot: then the present and
+    /// absent lists are empty and mean nothing).
+    #[serde(default = "presence_known_default")]
+    pub presence_known: bool,
     /// Roadmap node ids of the plan (the first plan of the log).
     pub plan_node_ids: Vec<usize>,
     /// Plan node positions, map frame, metres.
@@ -137,6 +156,9 @@ pub struct RunAnalysis {
     pub goal_error_online_m: Option<f64>,
     /// |final true position - goal|, metres (simulation).
     pub goal_error_true_m: Option<f64>,
+    /// The executor's goal tolerance from the logged launch config, metres.
+    #[serde(default)]
+    pub goal_tolerance_m: Option<f64>,
     /// From the plan to the executor's final state (or the last odometry), seconds.
     pub duration_s: f64,
     /// The executor's last state name, if logged.
@@ -145,6 +167,24 @@ pub struct RunAnalysis {
     pub nees_online_vs_reference: Option<f64>,
     /// Mean NEES (3 dof) of the online estimate against the simulator's truth.
     pub nees_online_vs_truth: Option<f64>,
+    /// APE of the online estimate against the reference.
+    #[serde(default)]
+    pub ape_online_vs_reference: PoseError,
+    /// RPE of the online estimate against the reference.
+    #[serde(default)]
+    pub rpe_online_vs_reference: PoseError,
+    /// APE of the online estimate against the simulator's truth, when logged.
+    #[serde(default)]
+    pub ape_online_vs_truth: Option<PoseError>,
+    /// RPE of the online estimate against the simulator's truth, when logged.
+    #[serde(default)]
+    pub rpe_online_vs_truth: Option<PoseError>,
+    /// NEES over time of the online estimate against the reference.
+    #[serde(default)]
+    pub nees_series_vs_reference: NeesSeries,
+    /// NEES over time of the online estimate against the truth, when logged.
+    #[serde(default)]
+    pub nees_series_vs_truth: Option<NeesSeries>,
     /// Detections in the log, and how many the online estimator masked.
     pub detections: usize,
     /// Masked detections.
@@ -161,7 +201,25 @@ pub struct RunAnalysis {
     pub ground_truth: Vec<TrajectoryPoint>,
 }
 
+fn presence_known_default() -> bool {
+    true
+}
+
 impl RunAnalysis {
+    /// How absence was made in this run: `ignore list` (tags masked from the estimator),
+    /// `physical` (tags absent from the world), `none`, or `unknown` (a real robot).
+    pub fn absence_mode(&self) -> &'static str {
+        if !self.ignored_tag_ids.is_empty() {
+            "ignore list"
+        } else if !self.presence_known {
+            "unknown"
+        } else if !self.absent_tag_ids.is_empty() {
+            "physical"
+        } else {
+            "none"
+        }
+    }
+
     /// A label of the presence configuration: `present 200,206 / absent 209 / ignored 206`.
     pub fn presence_label(&self) -> String {
         let ids = |v: &[u32]| {
@@ -171,6 +229,9 @@ impl RunAnalysis {
                 .join(",")
         };
         let mut parts = Vec::new();
+        if !self.presence_known {
+            parts.push("presence unknown".to_string());
+        }
         if !self.present_tag_ids.is_empty() {
             parts.push(format!("present {}", ids(&self.present_tag_ids)));
         }
@@ -236,7 +297,7 @@ fn missing(data: &RunLogData, what: impl Into<String>) -> AnalysisError {
 }
 
 /// The pose of `traj` nearest in time to `stamp` (trajectories are in stamp order).
-fn at_stamp(traj: &[TrajectoryPoint], stamp: Stamp) -> Option<&TrajectoryPoint> {
+pub(crate) fn at_stamp(traj: &[TrajectoryPoint], stamp: Stamp) -> Option<&TrajectoryPoint> {
     let i = traj.partition_point(|p| p.stamp < stamp);
     let after = traj.get(i);
     let before = i.checked_sub(1).and_then(|j| traj.get(j));
@@ -251,6 +312,23 @@ fn at_stamp(traj: &[TrajectoryPoint], stamp: Stamp) -> Option<&TrajectoryPoint> 
         (Some(b), None) => Some(b),
         (None, a) => a,
     }
+}
+
+/// The goal tolerance in a launch config's text (`execution.goal.goal_tolerance_m`, else the
+/// executor's default), metres; `None` when the text is not a YAML mapping (an older log, or
+/// one whose config could not be read).
+pub fn goal_tolerance_from_config(config_yaml: &str) -> Option<f64> {
+    let v: serde_json::Value = serde_saphyr::from_str(config_yaml).ok()?;
+    if !v.is_object() {
+        return None;
+    }
+    Some(
+        v.pointer("/execution/goal/goal_tolerance_m")
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or_else(|| {
+                crate::execution::checks::GoalCheckParams::default().goal_tolerance_m
+            }),
+    )
 }
 
 /// Mean NEES of `estimate` (with covariances) against `truth`, matched by nearest stamp within
@@ -368,6 +446,7 @@ pub fn analyze_run(
         present_tag_ids: data.metadata.present_tag_ids.clone(),
         absent_tag_ids: data.metadata.absent_tag_ids.clone(),
         ignored_tag_ids: data.metadata.ignored_tag_ids.clone(),
+        presence_known: data.metadata.presence_known,
         plan_node_ids: plan.report.node_ids.clone(),
         plan_xy_m: plan_xy.iter().map(xy).collect(),
         sample_arc_length_m: samples.iter().map(|s| s.arc_length_m).collect(),
@@ -384,10 +463,31 @@ pub fn analyze_run(
         goal_error_m,
         goal_error_online_m: online.last().map(|p| (p.position() - goal).norm()),
         goal_error_true_m: ground_truth.last().map(|p| (p.position() - goal).norm()),
+        goal_tolerance_m: goal_tolerance_from_config(&data.metadata.config_yaml),
         duration_s: end.seconds_since(start).max(0.0),
         final_state: terminal.map(|s| s.state.clone()),
-        nees_online_vs_reference: mean_nees(&online, &reference.trajectory, 0.05),
-        nees_online_vs_truth: mean_nees(&online, &ground_truth, 0.05),
+        nees_online_vs_reference: mean_nees(&online, &reference.trajectory, ASSOCIATION_MAX_DT_S),
+        nees_online_vs_truth: mean_nees(&online, &ground_truth, ASSOCIATION_MAX_DT_S),
+        ape_online_vs_reference: ape(&online, &reference.trajectory, ASSOCIATION_MAX_DT_S),
+        rpe_online_vs_reference: rpe(
+            &online,
+            &reference.trajectory,
+            ASSOCIATION_MAX_DT_S,
+            options.rpe_delta_frames,
+        ),
+        ape_online_vs_truth: (!ground_truth.is_empty())
+            .then(|| ape(&online, &ground_truth, ASSOCIATION_MAX_DT_S)),
+        rpe_online_vs_truth: (!ground_truth.is_empty()).then(|| {
+            rpe(
+                &online,
+                &ground_truth,
+                ASSOCIATION_MAX_DT_S,
+                options.rpe_delta_frames,
+            )
+        }),
+        nees_series_vs_reference: nees_series(&online, &reference.trajectory, ASSOCIATION_MAX_DT_S),
+        nees_series_vs_truth: (!ground_truth.is_empty())
+            .then(|| nees_series(&online, &ground_truth, ASSOCIATION_MAX_DT_S)),
         detections: data.detections.len(),
         detections_masked: data.detections.iter().filter(|d| d.masked).count(),
         detections_used_offline: reference.detections_used,

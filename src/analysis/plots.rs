@@ -1,11 +1,18 @@
 //! Plots of an analysis, each as SVG and PNG (plotters; text in the embedded DejaVu Sans so no
 //! system font is needed):
 //! - `trajectories.svg`: each run's reference trajectory over the map, coloured by planner,
-//!   the plans dashed, landmarks marked present (filled) or absent in some run (hollow, red);
+//!   the plans dashed, start (triangle) and goal (cross), landmarks marked present (filled) or
+//!   absent in some run (hollow, red), with a legend for each;
 //! - `cross_track.svg`: cross-track error against arc length, one panel per planner, every run
 //!   thin, the mean across runs bold and the mean +- 2 sigma band shaded;
-//! - `goal_error.svg`: box plots of the goal error per planner (box = quartiles, whiskers =
-//!   the extreme values within 1.5 IQR, every run a dot).
+//! - `goal_error.svg`: box plots per planner of the goal error against the re-estimate and, in
+//!   simulation, the true goal error (box = quartiles, whiskers = the extreme values within
+//!   1.5 IQR, every run a dot), with a line at the goal tolerance;
+//! - `nees.svg`: NEES of the online estimate over time (against the truth where logged, else
+//!   the re-estimate), log scale, with the chi-square(3) 95 % bounds.
+//!
+//! Every title names the condition ([`condition_label`]: planners, absence mode, and what the
+//! caller adds, e.g. the trial's drift scale).
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -66,38 +73,63 @@ fn padded(lo: f64, hi: f64, frac: f64, min_span: f64) -> (f64, f64) {
     (mid - span * (0.5 + frac), mid + span * (0.5 + frac))
 }
 
-/// Writes the three plots; returns their paths.
+/// The condition of a set of runs for titles: the planners, then `condition` when the caller
+/// gives one (a trial names its absence mode and drift scale), else the absence modes seen in
+/// the runs (`absence: ignore list`).
+pub fn condition_label(runs: &[RunAnalysis], condition: Option<&str>) -> String {
+    let mut planners: Vec<&str> = Vec::new();
+    let mut modes: Vec<&str> = Vec::new();
+    for r in runs {
+        if !planners.contains(&r.planner.as_str()) {
+            planners.push(&r.planner);
+        }
+        if !modes.contains(&r.absence_mode()) {
+            modes.push(r.absence_mode());
+        }
+    }
+    let rest = condition.map_or_else(|| format!("absence: {}", modes.join(", ")), str::to_string);
+    format!("planners {}; {rest}", planners.join(", "))
+}
+
+/// Writes the four plots; returns their paths. `condition` goes into every title.
 pub fn write_plots(
     out_dir: &Path,
     runs: &[RunAnalysis],
     planners: &[PlannerSummary],
     landmarks: &[LandmarkInfo],
+    condition: &str,
 ) -> Result<Vec<PathBuf>, AnalysisError> {
     register_font();
     let mut out = Vec::new();
     let (tsize, bounds) = trajectories_size(runs, landmarks);
     let csize = (1000, 320 * planners.len().max(1) as u32);
-    let gsize = (220 * planners.len().max(1) as u32 + 200, 500);
+    let gsize = (260 * planners.len().max(1) as u32 + 300, 500);
+    let nsize = (1000, 420);
     for ext in ["svg", "png"] {
         let a = out_dir.join(format!("trajectories.{ext}"));
         let b = out_dir.join(format!("cross_track.{ext}"));
         let c = out_dir.join(format!("goal_error.{ext}"));
+        let d = out_dir.join(format!("nees.{ext}"));
         if ext == "svg" {
             let area = SVGBackend::new(&a, tsize).into_drawing_area();
-            trajectories(&a, &area, bounds, runs, planners, landmarks)?;
+            trajectories(&a, &area, bounds, runs, planners, landmarks, condition)?;
             let area = SVGBackend::new(&b, csize).into_drawing_area();
-            cross_track(&b, &area, runs, planners)?;
+            cross_track(&b, &area, runs, planners, condition)?;
             let area = SVGBackend::new(&c, gsize).into_drawing_area();
-            goal_error(&c, &area, planners)?;
+            goal_error(&c, &area, runs, planners, condition)?;
+            let area = SVGBackend::new(&d, nsize).into_drawing_area();
+            nees(&d, &area, runs, planners, condition)?;
         } else {
             let area = BitMapBackend::new(&a, tsize).into_drawing_area();
-            trajectories(&a, &area, bounds, runs, planners, landmarks)?;
+            trajectories(&a, &area, bounds, runs, planners, landmarks, condition)?;
             let area = BitMapBackend::new(&b, csize).into_drawing_area();
-            cross_track(&b, &area, runs, planners)?;
+            cross_track(&b, &area, runs, planners, condition)?;
             let area = BitMapBackend::new(&c, gsize).into_drawing_area();
-            goal_error(&c, &area, planners)?;
+            goal_error(&c, &area, runs, planners, condition)?;
+            let area = BitMapBackend::new(&d, nsize).into_drawing_area();
+            nees(&d, &area, runs, planners, condition)?;
         }
-        out.extend([a, b, c]);
+        out.extend([a, b, c, d]);
     }
     Ok(out)
 }
@@ -157,6 +189,7 @@ fn trajectories<DB: DrawingBackend>(
     runs: &[RunAnalysis],
     planners: &[PlannerSummary],
     landmarks: &[LandmarkInfo],
+    condition: &str,
 ) -> Result<(), AnalysisError>
 where
     DB::ErrorType: 'static,
@@ -165,8 +198,8 @@ where
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
     let mut chart = ChartBuilder::on(root)
         .caption(
-            "Trajectories (reference = offline re-estimate)",
-            ("sans-serif", 22),
+            format!("Trajectories (reference = offline re-estimate), {condition}"),
+            ("sans-serif", 18),
         )
         .margin(10)
         .x_label_area_size(40)
@@ -181,10 +214,12 @@ where
         .draw()
         .map_err(|e| plot_err(path, e))?;
     let mut labelled: Vec<String> = Vec::new();
+    let mut marks_labelled = false;
     for r in runs {
         let c = color(planner_index(planners, &r.planner));
         let plan: Vec<(f64, f64)> = r.plan_xy_m.iter().map(|p| (p[0], p[1])).collect();
-        chart
+        let start = plan.first().copied();
+        let plan_series = chart
             .draw_series(DashedLineSeries::new(
                 plan,
                 6,
@@ -192,6 +227,24 @@ where
                 c.mix(0.6).stroke_width(1),
             ))
             .map_err(|e| plot_err(path, e))?;
+        if !marks_labelled {
+            plan_series.label("plan (dashed)").legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6).stroke_width(1))
+            });
+        }
+        if let Some(st) = start {
+            let s = chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    st,
+                    8,
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(|e| plot_err(path, e))?;
+            if !marks_labelled {
+                s.label("start")
+                    .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, BLACK.stroke_width(2)));
+            }
+        }
         let traj: Vec<(f64, f64)> = r
             .reference_trajectory
             .iter()
@@ -210,9 +263,14 @@ where
             });
         }
         let g = (r.goal_xy_m[0], r.goal_xy_m[1]);
-        chart
+        let goal = chart
             .draw_series(std::iter::once(Cross::new(g, 8, BLACK.stroke_width(2))))
             .map_err(|e| plot_err(path, e))?;
+        if !marks_labelled {
+            goal.label("goal")
+                .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
+            marks_labelled = true;
+        }
     }
     for l in landmarks {
         let (present, absent) = landmark_style(l, runs);
@@ -252,6 +310,7 @@ fn cross_track<DB: DrawingBackend>(
     root: &Area<'_, DB>,
     runs: &[RunAnalysis],
     planners: &[PlannerSummary],
+    condition: &str,
 ) -> Result<(), AnalysisError>
 where
     DB::ErrorType: 'static,
@@ -281,10 +340,10 @@ where
         let mut chart = ChartBuilder::on(area)
             .caption(
                 format!(
-                    "{}: cross-track error (mean ± 2σ over {} runs; + = left of path)",
+                    "{}: cross-track error (mean ± 2σ over {} runs; + = left of path), {condition}",
                     p.planner, p.runs
                 ),
-                ("sans-serif", 18),
+                ("sans-serif", 15),
             )
             .margin(10)
             .x_label_area_size(35)
@@ -368,22 +427,35 @@ pub fn box_stats(values: &[f64]) -> Option<[f64; 5]> {
 fn goal_error<DB: DrawingBackend>(
     path: &Path,
     root: &Area<'_, DB>,
+    runs: &[RunAnalysis],
     planners: &[PlannerSummary],
+    condition: &str,
 ) -> Result<(), AnalysisError>
 where
     DB::ErrorType: 'static,
 {
     let n = planners.len().max(1);
     root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let true_errors = |p: &PlannerSummary| -> Vec<f64> {
+        runs.iter()
+            .filter(|r| r.planner == p.planner)
+            .filter_map(|r| r.goal_error_true_m)
+            .collect()
+    };
+    let tolerance = runs.iter().find_map(|r| r.goal_tolerance_m);
     let ymax = planners
         .iter()
-        .flat_map(|p| p.goal_errors_m.iter().copied())
+        .flat_map(|p| p.goal_errors_m.iter().copied().chain(true_errors(p)))
+        .chain(tolerance)
         .filter(|v| v.is_finite())
         .fold(0.1f64, f64::max)
         * 1.15;
     let names: Vec<String> = planners.iter().map(|p| p.planner.clone()).collect();
     let mut chart = ChartBuilder::on(root)
-        .caption("Goal error per planner", ("sans-serif", 22))
+        .caption(
+            format!("Goal error per planner, {condition}"),
+            ("sans-serif", 16),
+        )
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(60)
@@ -404,46 +476,191 @@ where
         .y_desc("|final position - goal| (m)")
         .draw()
         .map_err(|e| plot_err(path, e))?;
+    let mut legend = [false; 2];
     for (i, p) in planners.iter().enumerate() {
         let c = color(i);
-        let x = i as f64;
-        let Some([lo, q1, q2, q3, hi]) = box_stats(&p.goal_errors_m) else {
+        let truth = true_errors(p);
+        // Against the re-estimate on the left (filled), the true error on the right (hatched
+        // look: outline only), each at a quarter of the slot.
+        for (k, (values, label, filled)) in [
+            (&p.goal_errors_m, "vs re-estimate (filled)", true),
+            (&truth, "true (outline)", false),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let Some([lo, q1, q2, q3, hi]) = box_stats(values) else {
+                continue;
+            };
+            let x = i as f64 + if k == 0 { -0.2 } else { 0.2 };
+            let hw = 0.15;
+            let fill = if filled {
+                c.mix(0.35).filled()
+            } else {
+                WHITE.filled()
+            };
+            let boxes = chart
+                .draw_series([
+                    Rectangle::new([(x - hw, q1), (x + hw, q3)], fill),
+                    Rectangle::new([(x - hw, q1), (x + hw, q3)], c.stroke_width(2)),
+                ])
+                .map_err(|e| plot_err(path, e))?;
+            if let Some(done) = legend.get_mut(k)
+                && !*done
+            {
+                *done = true;
+                let swatch = if filled {
+                    BLACK.mix(0.35).filled()
+                } else {
+                    BLACK.stroke_width(1)
+                };
+                boxes
+                    .label(label)
+                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], swatch));
+            }
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x - hw, q2), (x + hw, q2)], c.stroke_width(3)),
+                    PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(1)),
+                    PathElement::new(vec![(x, q1), (x, lo)], c.stroke_width(1)),
+                    PathElement::new(
+                        vec![(x - hw / 2.0, hi), (x + hw / 2.0, hi)],
+                        c.stroke_width(1),
+                    ),
+                    PathElement::new(
+                        vec![(x - hw / 2.0, lo), (x + hw / 2.0, lo)],
+                        c.stroke_width(1),
+                    ),
+                ])
+                .map_err(|e| plot_err(path, e))?;
+            chart
+                .draw_series(values.iter().enumerate().map(|(j, v)| {
+                    Circle::new(
+                        (x - 0.08 + 0.16 * (j as f64 + 0.5) / values.len() as f64, *v),
+                        3,
+                        BLACK.filled(),
+                    )
+                }))
+                .map_err(|e| plot_err(path, e))?;
+        }
+    }
+    if let Some(tol) = tolerance {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(-0.5, tol), (n as f64 - 0.5, tol)],
+                8,
+                5,
+                RED.stroke_width(2),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("goal tolerance {tol:.2} m"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    root.present().map_err(|e| plot_err(path, e))
+}
+
+/// NEES of every run's online estimate over time since its first estimate (against the truth
+/// where logged, else the re-estimate), log scale, with the chi-square(3) 95 % bounds.
+fn nees<DB: DrawingBackend>(
+    path: &Path,
+    root: &Area<'_, DB>,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    condition: &str,
+) -> Result<(), AnalysisError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+    let series: Vec<(&RunAnalysis, &super::pose_error::NeesSeries)> = runs
+        .iter()
+        .map(|r| {
+            (
+                r,
+                r.nees_series_vs_truth
+                    .as_ref()
+                    .unwrap_or(&r.nees_series_vs_reference),
+            )
+        })
+        .collect();
+    let against = if runs.iter().any(|r| r.nees_series_vs_truth.is_some()) {
+        "truth"
+    } else {
+        "re-estimate"
+    };
+    let (lower, upper) = super::pose_error::chi_square_bounds(3.0, 0.05).unwrap_or((0.216, 9.348));
+    let tmax = series
+        .iter()
+        .filter_map(|(_, s)| Some(s.stamp_s.last()? - s.stamp_s.first()?))
+        .fold(1.0f64, f64::max);
+    let vals = series
+        .iter()
+        .flat_map(|(_, s)| s.nees.iter().copied())
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let (vmin, vmax) = vals.fold((lower, upper), |(a, b), v| (a.min(v), b.max(v)));
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            format!("NEES of the online estimate vs {against} (3 dof), {condition}"),
+            ("sans-serif", 16),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..tmax, ((vmin * 0.5).max(1e-6)..vmax * 2.0).log_scale())
+        .map_err(|e| plot_err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc("time since the first estimate (s)")
+        .y_desc("NEES")
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
+    let mut labelled: Vec<String> = Vec::new();
+    for (r, s) in &series {
+        let Some(t0) = s.stamp_s.first().copied() else {
             continue;
         };
-        let hw = 0.25;
-        chart
-            .draw_series([
-                Rectangle::new([(x - hw, q1), (x + hw, q3)], c.mix(0.3).filled()),
-                Rectangle::new([(x - hw, q1), (x + hw, q3)], c.stroke_width(2)),
-            ])
+        let c = color(planner_index(planners, &r.planner));
+        let line = chart
+            .draw_series(LineSeries::new(
+                s.stamp_s
+                    .iter()
+                    .zip(&s.nees)
+                    .filter(|(_, v)| **v > 0.0)
+                    .map(|(t, v)| (t - t0, *v)),
+                c.mix(0.7).stroke_width(1),
+            ))
             .map_err(|e| plot_err(path, e))?;
-        chart
-            .draw_series([
-                PathElement::new(vec![(x - hw, q2), (x + hw, q2)], c.stroke_width(3)),
-                PathElement::new(vec![(x, q3), (x, hi)], c.stroke_width(1)),
-                PathElement::new(vec![(x, q1), (x, lo)], c.stroke_width(1)),
-                PathElement::new(
-                    vec![(x - hw / 2.0, hi), (x + hw / 2.0, hi)],
-                    c.stroke_width(1),
-                ),
-                PathElement::new(
-                    vec![(x - hw / 2.0, lo), (x + hw / 2.0, lo)],
-                    c.stroke_width(1),
-                ),
-            ])
-            .map_err(|e| plot_err(path, e))?;
-        chart
-            .draw_series(p.goal_errors_m.iter().enumerate().map(|(k, v)| {
-                Circle::new(
-                    (
-                        x - 0.1 + 0.2 * (k as f64 + 0.5) / p.goal_errors_m.len() as f64,
-                        *v,
-                    ),
-                    4,
-                    BLACK.filled(),
-                )
-            }))
-            .map_err(|e| plot_err(path, e))?;
+        if !labelled.contains(&r.planner) {
+            labelled.push(r.planner.clone());
+            line.label(r.planner.clone()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+            });
+        }
     }
+    for (b, name) in [(lower, "2.5 %"), (upper, "97.5 %")] {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(0.0, b), (tmax, b)],
+                8,
+                5,
+                BLACK.stroke_width(1),
+            ))
+            .map_err(|e| plot_err(path, e))?
+            .label(format!("chi-square(3) {name}: {b:.2}"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| plot_err(path, e))?;
     root.present().map_err(|e| plot_err(path, e))
 }

@@ -3,19 +3,22 @@
 //!
 //! Layout of the output directory:
 //! - `summary.md`: per-planner and per-run tables (cross-track mean, std, RMSE, max, p95; goal
-//!   error; time), the table the paper reports.
+//!   error; time; NEES against the reference and, in simulation, the truth), the table the paper
+//!   reports, then APE and RPE of the online estimate (evo's statistics) against the re-estimate
+//!   and the truth.
 //! - `runs.csv`, `planners.csv`: the same numbers, one row per run / planner.
 //! - `analysis.json`: every run's raw arrays (arc length, cross-track error, sample positions)
 //!   and trajectories with stamps, plus the planner aggregates and their bands.
 //! - `tum/<run>.online.tum`, `tum/<run>.reference.tum`, `tum/<run>.truth.tum` (when logged):
 //!   `timestamp tx ty tz qx qy qz qw`, seconds and metres, for `evo_ape tum a.tum b.tum`.
-//! - `trajectories`, `cross_track`, `goal_error`, each `.svg` and `.png`.
+//! - `trajectories`, `cross_track`, `goal_error`, `nees`, each `.svg` and `.png`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use super::pose_error::{NeesSeries, PoseError, PoseErrorStats};
 use super::{AnalysisError, PlannerSummary, RunAnalysis, TrajectoryPoint};
 use crate::runlog::LandmarkInfo;
 
@@ -119,17 +122,17 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
     let _ = writeln!(s, "\n## Per run\n");
     let _ = writeln!(
         s,
-        "| run | planner | world | samples | cross-track mean (cm) | std | RMSE | max abs | p95 abs | goal error (cm) | true goal error (cm) | online goal error (cm) | time (s) | detections (masked / used offline) | NEES online vs ref | final state |"
+        "| run | planner | world | samples | cross-track mean (cm) | std | RMSE | max abs | p95 abs | goal error (cm) | true goal error (cm) | online goal error (cm) | time (s) | detections (masked / used offline) | NEES online vs ref | NEES online vs truth | final state |"
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in runs {
         let c = &r.cross_track;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} ({} / {}) | {} | {}{} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} ({} / {}) | {} | {} | {}{} |",
             r.run_id,
             r.planner,
             r.presence_label(),
@@ -148,6 +151,7 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
             r.detections_used_offline,
             r.nees_online_vs_reference
                 .map_or_else(|| "-".into(), |v| format!("{v:.2}")),
+            nees_cell(r.nees_online_vs_truth, r.nees_series_vs_truth.as_ref()),
             r.final_state.as_deref().unwrap_or("-"),
             if r.truncated.is_some() {
                 " (log truncated)"
@@ -156,7 +160,87 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
             },
         );
     }
+    pose_error_tables(&mut s, runs);
     s
+}
+
+/// Mean NEES with the fraction of samples inside the chi-square(3) 95 % bounds.
+fn nees_cell(mean: Option<f64>, series: Option<&NeesSeries>) -> String {
+    match (mean, series.and_then(|s| s.fraction_inside)) {
+        (Some(m), Some(f)) => format!("{m:.2} ({:.0} % in 95 % bounds)", 100.0 * f),
+        (Some(m), None) => format!("{m:.2}"),
+        _ => "-".into(),
+    }
+}
+
+fn deg(x: f64) -> String {
+    if x.is_finite() {
+        format!("{:.2}", x.to_degrees())
+    } else {
+        "-".into()
+    }
+}
+
+fn stats_cells(t: Option<&PoseErrorStats>, r: Option<&PoseErrorStats>) -> String {
+    let t = t.copied();
+    let r = r.copied();
+    match (t, r) {
+        (Some(t), Some(r)) => format!(
+            "{} | {} | {} | {} | {} | {} | {} | {} | {} | {}",
+            t.n,
+            cm(t.rmse),
+            cm(t.mean),
+            cm(t.median),
+            cm(t.std),
+            cm(t.min),
+            cm(t.max),
+            deg(r.rmse),
+            deg(r.mean),
+            deg(r.max)
+        ),
+        _ => "0 | - | - | - | - | - | - | - | - | -".into(),
+    }
+}
+
+/// The APE and RPE tables of summary.md (evo's statistics; translation in cm, rotation in deg).
+fn pose_error_tables(s: &mut String, runs: &[RunAnalysis]) {
+    let header = "| run | against | pairs | trans RMSE (cm) | mean | median | std | min | max | rot RMSE (deg) | mean | max |";
+    let rule = "|---|---|---|---|---|---|---|---|---|---|---|---|";
+    type Pick = fn(&RunAnalysis) -> [(&'static str, Option<&PoseError>); 2];
+    let tables: [(&str, Pick); 2] = [
+        (
+            "Absolute pose error of the online estimate (evo APE, no alignment)",
+            |r| {
+                [
+                    ("re-estimate", Some(&r.ape_online_vs_reference)),
+                    ("truth", r.ape_online_vs_truth.as_ref()),
+                ]
+            },
+        ),
+        (
+            "Relative pose error of the online estimate (evo RPE, consecutive frames)",
+            |r| {
+                [
+                    ("re-estimate", Some(&r.rpe_online_vs_reference)),
+                    ("truth", r.rpe_online_vs_truth.as_ref()),
+                ]
+            },
+        ),
+    ];
+    for (title, pick) in tables {
+        let _ = writeln!(s, "\n## {title}\n\n{header}\n{rule}");
+        for r in runs {
+            for (against, e) in pick(r) {
+                let Some(e) = e else { continue };
+                let _ = writeln!(
+                    s,
+                    "| {} | {against} | {} |",
+                    r.run_id,
+                    stats_cells(e.translation.as_ref(), e.rotation.as_ref())
+                );
+            }
+        }
+    }
 }
 
 fn csv_err(path: &Path, e: csv::Error) -> AnalysisError {
@@ -167,13 +251,27 @@ fn opt(x: Option<f64>) -> String {
     x.map_or_else(String::new, |v| format!("{v}"))
 }
 
+/// The RMSE of the translation (`true`) or rotation part, empty when unknown.
+fn rmse(e: Option<&PoseError>, translation: bool) -> String {
+    let s = e.and_then(|e| {
+        if translation {
+            e.translation
+        } else {
+            e.rotation
+        }
+    });
+    opt(s.map(|s| s.rmse))
+}
+
 fn write_runs_csv(path: &Path, runs: &[RunAnalysis]) -> Result<(), AnalysisError> {
     let mut w = csv::Writer::from_path(path).map_err(|e| csv_err(path, e))?;
     w.write_record([
         "run_id",
         "planner",
+        "presence_known",
         "present_tag_ids",
         "absent_tag_ids",
+        "ignored_tag_ids",
         "samples",
         "cross_track_mean_m",
         "cross_track_std_m",
@@ -189,6 +287,15 @@ fn write_runs_csv(path: &Path, runs: &[RunAnalysis]) -> Result<(), AnalysisError
         "detections_used_offline",
         "nees_online_vs_reference",
         "nees_online_vs_truth",
+        "ape_vs_reference_trans_rmse_m",
+        "ape_vs_reference_rot_rmse_rad",
+        "rpe_vs_reference_trans_rmse_m",
+        "rpe_vs_reference_rot_rmse_rad",
+        "ape_vs_truth_trans_rmse_m",
+        "ape_vs_truth_rot_rmse_rad",
+        "rpe_vs_truth_trans_rmse_m",
+        "rpe_vs_truth_rot_rmse_rad",
+        "goal_tolerance_m",
         "final_state",
         "truncated",
         "log_path",
@@ -205,8 +312,10 @@ fn write_runs_csv(path: &Path, runs: &[RunAnalysis]) -> Result<(), AnalysisError
         w.write_record([
             r.run_id.clone(),
             r.planner.clone(),
+            r.presence_known.to_string(),
             ids(&r.present_tag_ids),
             ids(&r.absent_tag_ids),
+            ids(&r.ignored_tag_ids),
             c.n.to_string(),
             c.mean.to_string(),
             c.std.to_string(),
@@ -222,6 +331,15 @@ fn write_runs_csv(path: &Path, runs: &[RunAnalysis]) -> Result<(), AnalysisError
             r.detections_used_offline.to_string(),
             opt(r.nees_online_vs_reference),
             opt(r.nees_online_vs_truth),
+            rmse(Some(&r.ape_online_vs_reference), true),
+            rmse(Some(&r.ape_online_vs_reference), false),
+            rmse(Some(&r.rpe_online_vs_reference), true),
+            rmse(Some(&r.rpe_online_vs_reference), false),
+            rmse(r.ape_online_vs_truth.as_ref(), true),
+            rmse(r.ape_online_vs_truth.as_ref(), false),
+            rmse(r.rpe_online_vs_truth.as_ref(), true),
+            rmse(r.rpe_online_vs_truth.as_ref(), false),
+            opt(r.goal_tolerance_m),
             r.final_state.clone().unwrap_or_default(),
             r.truncated.clone().unwrap_or_default(),
             r.log_path.display().to_string(),
@@ -303,8 +421,10 @@ struct RunJson<'a> {
     run_id: &'a str,
     planner: &'a str,
     log_path: String,
+    presence_known: bool,
     present_tag_ids: &'a [u32],
     absent_tag_ids: &'a [u32],
+    ignored_tag_ids: &'a [u32],
     plan_node_ids: &'a [usize],
     plan_xy_m: &'a [[f64; 2]],
     reference: super::ReferenceKind,
@@ -320,6 +440,13 @@ struct RunJson<'a> {
     duration_s: f64,
     nees_online_vs_reference: Option<f64>,
     nees_online_vs_truth: Option<f64>,
+    goal_tolerance_m: Option<f64>,
+    ape_online_vs_reference: &'a PoseError,
+    rpe_online_vs_reference: &'a PoseError,
+    ape_online_vs_truth: Option<&'a PoseError>,
+    rpe_online_vs_truth: Option<&'a PoseError>,
+    nees_series_vs_reference: &'a NeesSeries,
+    nees_series_vs_truth: Option<&'a NeesSeries>,
     truncated: &'a Option<String>,
     online: TrajectoryJson,
     reference_trajectory: TrajectoryJson,
@@ -348,8 +475,10 @@ pub fn json(
                 run_id: &r.run_id,
                 planner: &r.planner,
                 log_path: r.log_path.display().to_string(),
+                presence_known: r.presence_known,
                 present_tag_ids: &r.present_tag_ids,
                 absent_tag_ids: &r.absent_tag_ids,
+                ignored_tag_ids: &r.ignored_tag_ids,
                 plan_node_ids: &r.plan_node_ids,
                 plan_xy_m: &r.plan_xy_m,
                 reference: r.reference,
@@ -365,6 +494,13 @@ pub fn json(
                 duration_s: r.duration_s,
                 nees_online_vs_reference: r.nees_online_vs_reference,
                 nees_online_vs_truth: r.nees_online_vs_truth,
+                goal_tolerance_m: r.goal_tolerance_m,
+                ape_online_vs_reference: &r.ape_online_vs_reference,
+                rpe_online_vs_reference: &r.rpe_online_vs_reference,
+                ape_online_vs_truth: r.ape_online_vs_truth.as_ref(),
+                rpe_online_vs_truth: r.rpe_online_vs_truth.as_ref(),
+                nees_series_vs_reference: &r.nees_series_vs_reference,
+                nees_series_vs_truth: r.nees_series_vs_truth.as_ref(),
                 truncated: &r.truncated,
                 online: TrajectoryJson::of(&r.online),
                 reference_trajectory: TrajectoryJson::of(&r.reference_trajectory),
@@ -377,17 +513,20 @@ pub fn json(
 }
 
 /// Writes every output into `out_dir` (created if needed). `landmarks` are drawn on the
-/// trajectory plot (from the first run's metadata).
+/// trajectory plot (from the first run's metadata); `condition` (e.g. the trial's absence mode
+/// and drift scale) goes into the plot titles and the summary.
 pub fn write_report(
     out_dir: &Path,
     runs: &[RunAnalysis],
     planners: &[PlannerSummary],
     landmarks: &[LandmarkInfo],
+    condition: Option<&str>,
 ) -> Result<ReportFiles, AnalysisError> {
     let mut files = ReportFiles::default();
     std::fs::create_dir_all(out_dir).map_err(|e| out_err(out_dir, e))?;
+    let label = super::plots::condition_label(runs, condition);
     let md = format!(
-        "# Run analysis\n\nCross-track error of the reference trajectory (the estimator re-run offline with every detection) against the nominal path sampled every metre; positive = robot left of the path. Goal error = |final reference position - goal node|.\n\n{}",
+        "# Run analysis\n\nCondition: {label}.\n\nCross-track error of the reference trajectory (the estimator re-run offline with every detection) against the nominal path sampled every metre; positive = robot left of the path. Goal error = |final reference position - goal node|.\n\n{}",
         markdown(runs, planners)
     );
     write_file(&out_dir.join("summary.md"), &md, &mut files)?;
@@ -416,7 +555,7 @@ pub fn write_report(
             write_file(&p, &tum_text(t), &mut files)?;
         }
     }
-    for p in super::plots::write_plots(out_dir, runs, planners, landmarks)? {
+    for p in super::plots::write_plots(out_dir, runs, planners, landmarks, &label)? {
         files.files.push(p);
     }
     Ok(files)

@@ -228,7 +228,7 @@ fn the_report_writes_tables_json_tum_and_plots() {
             present: false,
         },
     ];
-    let files = write_report(dir.path(), &runs, &planners, &landmarks).unwrap();
+    let files = write_report(dir.path(), &runs, &planners, &landmarks, None).unwrap();
     for name in [
         "summary.md",
         "runs.csv",

@@ -234,7 +234,8 @@ fn print_e2e_numbers() {
         if !smooth {
             let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/e2e-report");
             let planners = super::summarize(std::slice::from_ref(&run), 1.0);
-            super::report::write_report(&out, std::slice::from_ref(&run), &planners, &[]).unwrap();
+            super::report::write_report(&out, std::slice::from_ref(&run), &planners, &[], None)
+                .unwrap();
         }
     }
 }

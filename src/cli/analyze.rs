@@ -4,13 +4,14 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::analysis::AnalysisOptions;
-use crate::analysis::pipeline::analyze_logs;
+use crate::analysis::pipeline::{AnalysisProgress, analyze_logs};
 use crate::analysis::report::markdown;
 
 /// Arguments of `brule analyze`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Run logs (MCAP files written by `brule run --log`).
+    /// Run logs written by `brule run --log`: the path given to `--log` (`run.mcap` or `run`),
+    /// the rosbag2 bag directory it made, or an MCAP file.
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
     /// Output directory for summary.md, runs.csv, planners.csv, analysis.json, tum/ and plots.
@@ -22,6 +23,9 @@ pub struct Args {
     /// Use the Rauch-Tung-Striebel smoothed re-estimate as the reference.
     #[arg(long)]
     pub smooth: bool,
+    /// RPE pose pairs this many frames apart (evo's `--delta`, unit frames).
+    #[arg(long, default_value_t = 1)]
+    pub rpe_delta: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -38,8 +42,24 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let options = AnalysisOptions {
         spacing_m: args.spacing_m,
         smooth: args.smooth,
+        rpe_delta_frames: args.rpe_delta,
+        condition: None,
     };
-    let analysis = analyze_logs(&args.logs, &options, !args.quiet);
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(args.logs.len() as u64)
+    };
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    let analysis = analyze_logs(&args.logs, &options, &mut |p| match p {
+        AnalysisProgress::Started { path, .. } => bar.set_message(path.display().to_string()),
+        AnalysisProgress::Finished { .. } => bar.inc(1),
+    });
+    bar.finish_and_clear();
     for (path, e) in &analysis.failures {
         eprintln!("error: {}: {e}", path.display());
     }

@@ -160,3 +160,13 @@ float64[] covariance\n",
     deps: &[&HEADER_DEF],
 };
 ros_message!(LandmarkArray, LANDMARK_ARRAY_DEF);
+
+/// Every message of the package, for tools and for the test that checks these definitions
+/// against the ROS 2 interface package in `ros2/brule_msgs/msg/`.
+pub static ALL: [&MsgDef; 5] = [
+    &EXECUTOR_STATE_DEF,
+    &LANDMARK_ARRAY_DEF,
+    &PLAN_INFO_DEF,
+    &TAG_DETECTION_DEF,
+    &WATCHDOG_EVENT_DEF,
+];

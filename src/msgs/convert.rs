@@ -3,6 +3,13 @@
 //! Planar poses become 3-D poses with z = 0 and a pure yaw quaternion; the reverse direction
 //! flattens (drops z, roll and pitch) and rejects non-finite or zero quaternions. A planar
 //! covariance over (x, y, theta) maps to rows/columns 0, 1, 5 of the 6x6 ROS covariance.
+//!
+//! Covariance frames: the crate keeps pose covariances in the robot's body frame; a ROS
+//! `PoseWithCovariance` expresses its covariance in the frame of the message's header (the
+//! parent: `map` for the estimate, `odom` for `Odometry.pose`), while `Odometry.twist` is in
+//! the child frame. [`covariance_to_parent_frame`] and [`covariance_to_body_frame`] convert
+//! between the two (`C_parent = J C_body J^T`, `J = diag(R(yaw), 1)`), and every message builder
+//! here that takes a body-frame covariance rotates it.
 //! Everything arriving from outside is validated: NaN/Inf give [`MsgError::NonFinite`].
 
 use nalgebra::{Matrix2, Matrix3};
@@ -166,12 +173,51 @@ pub fn planar_from_covariance36(cov: &[f64; 36]) -> Result<Matrix3<f64>, MsgErro
     Ok(out)
 }
 
-/// A planar pose with its body-frame (x, y, theta) covariance as a ROS `PoseWithCovariance`.
-pub fn pose_with_covariance(p: &Pose2, cov: &Matrix3<f64>) -> PoseWithCovariance {
+/// The Jacobian `diag(R(yaw), 1)` that takes body-frame (x, y, theta) errors into a parent
+/// frame in which the body has heading `yaw_rad`.
+fn body_to_parent_jacobian(yaw_rad: f64) -> Matrix3<f64> {
+    let (s, c) = yaw_rad.sin_cos();
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// A body-frame planar (x, y, theta) covariance expressed in the parent frame in which the body
+/// has heading `yaw_rad` (radians): `J C_body J^T`, `J = diag(R(yaw), 1)`. The theta variance and
+/// the position block's eigenvalues are unchanged.
+pub fn covariance_to_parent_frame(yaw_rad: f64, cov_body: &Matrix3<f64>) -> Matrix3<f64> {
+    let j = body_to_parent_jacobian(yaw_rad);
+    j * cov_body * j.transpose()
+}
+
+/// The inverse of [`covariance_to_parent_frame`]: a parent-frame planar covariance seen in the
+/// body frame (`J^T C_parent J`).
+pub fn covariance_to_body_frame(yaw_rad: f64, cov_parent: &Matrix3<f64>) -> Matrix3<f64> {
+    let j = body_to_parent_jacobian(yaw_rad);
+    j.transpose() * cov_parent * j
+}
+
+/// A planar pose with a (x, y, theta) covariance already in the pose's parent frame, as a ROS
+/// `PoseWithCovariance` (no rotation).
+pub fn pose_with_covariance(p: &Pose2, cov_parent: &Matrix3<f64>) -> PoseWithCovariance {
     PoseWithCovariance {
         pose: pose_from_pose2(p),
-        covariance: covariance36_from_planar(cov),
+        covariance: covariance36_from_planar(cov_parent),
     }
+}
+
+/// A planar pose with its body-frame (x, y, theta) covariance as a ROS `PoseWithCovariance`,
+/// the covariance rotated into the parent (header) frame as the message definition says.
+pub fn pose_with_body_covariance(p: &Pose2, cov_body: &Matrix3<f64>) -> PoseWithCovariance {
+    pose_with_covariance(p, &covariance_to_parent_frame(heading(p), cov_body))
+}
+
+/// The planar pose and body-frame covariance of a ROS `PoseWithCovariance` whose covariance is
+/// in the parent (header) frame; rejects NaN/Inf.
+pub fn pose2_and_body_covariance(
+    p: &PoseWithCovariance,
+) -> Result<(Pose2, Matrix3<f64>), MsgError> {
+    let pose = pose2_from_pose(&p.pose)?;
+    let cov = planar_from_covariance36(&p.covariance)?;
+    Ok((pose, covariance_to_body_frame(heading(&pose), &cov)))
 }
 
 /// A detection (and whether it was masked) as a `TagDetection` message in `base_link`.
@@ -226,17 +272,19 @@ pub fn range_bearing_from_tag_detection(
 }
 
 /// An odometry sample (`odom_from_robot`) as `nav_msgs/Odometry` with frames `odom` and
-/// `base_link`, its body-frame planar covariance (zeros if unknown) and planar body velocity.
+/// `base_link`, its body-frame planar covariance (zeros if unknown) rotated into `odom` (the
+/// header frame, where the message definition puts the pose covariance), and planar body
+/// velocity (child frame, twist covariance unknown: zeros).
 pub fn odometry_from_sample(
     sample: &OdometrySample,
-    covariance: &Matrix3<f64>,
+    covariance_body: &Matrix3<f64>,
     linear_mps: f64,
     angular_radps: f64,
 ) -> Odometry {
     let mut out = Odometry {
         header: Header::new(sample.stamp, "odom"),
         child_frame_id: "base_link".into(),
-        pose: pose_with_covariance(&sample.odom_from_robot, covariance),
+        pose: pose_with_body_covariance(&sample.odom_from_robot, covariance_body),
         ..Odometry::default()
     };
     out.twist.twist.linear.x = linear_mps;

@@ -494,3 +494,91 @@ fn odometry_conversion_keeps_frames_pose_and_covariance() {
     );
     assert!((back.odom_from_robot.rotation.angle() + 0.5).abs() < 1e-12);
 }
+
+/// The ROS 2 interface package `ros2/brule_msgs` holds exactly the crate's definitions: one
+/// `msg/<Type>.msg` per message with the same text as the schema embedded in run logs, each
+/// listed in `CMakeLists.txt`'s `rosidl_generate_interfaces`, and the package depends on every
+/// package the definitions use.
+#[test]
+fn the_ros_interface_package_matches_the_crate_definitions() {
+    let pkg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("ros2/brule_msgs");
+    let cmake = std::fs::read_to_string(pkg.join("CMakeLists.txt")).unwrap();
+    let package_xml = std::fs::read_to_string(pkg.join("package.xml")).unwrap();
+    assert!(package_xml.contains("<name>brule_msgs</name>"));
+    assert!(package_xml.contains("<member_of_group>rosidl_interface_packages</member_of_group>"));
+    let mut names = Vec::new();
+    for def in crate::msgs::brule_msgs::ALL {
+        let ty = def
+            .name
+            .strip_prefix("brule_msgs/msg/")
+            .unwrap_or_else(|| panic!("{} is not in brule_msgs", def.name));
+        let file = pkg.join("msg").join(format!("{ty}.msg"));
+        let text =
+            std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        assert_eq!(
+            text,
+            def.text,
+            "{} differs from {}",
+            file.display(),
+            def.name
+        );
+        assert!(
+            cmake.contains(&format!("\"msg/{ty}.msg\"")),
+            "CMakeLists.txt does not list msg/{ty}.msg"
+        );
+        for dep in def.deps {
+            let dep_pkg = dep.name.split('/').next().unwrap_or_default();
+            assert!(
+                package_xml.contains(&format!("<depend>{dep_pkg}</depend>"))
+                    && cmake.contains(&format!("find_package({dep_pkg} REQUIRED)")),
+                "{} uses {dep_pkg}, which the package does not depend on",
+                def.name
+            );
+        }
+        names.push(format!("{ty}.msg"));
+    }
+    let mut on_disk: Vec<String> = std::fs::read_dir(pkg.join("msg"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    on_disk.sort();
+    names.sort();
+    assert_eq!(on_disk, names, "msg/ has files the crate does not define");
+}
+
+/// A body-frame covariance with correlations, rotated into the parent frame by hand: at yaw
+/// 30 degrees, R = [[c, -s], [s, c]] with c = sqrt(3)/2, s = 1/2, C_parent = J C J^T.
+#[test]
+fn body_covariance_is_rotated_into_the_header_frame_of_the_6x6_layout() {
+    use crate::msgs::convert::{
+        covariance_to_body_frame, covariance_to_parent_frame, pose_with_body_covariance,
+    };
+    let body = Matrix3::new(0.04, 0.01, 0.002, 0.01, 0.09, -0.003, 0.002, -0.003, 0.01);
+    let yaw = std::f64::consts::FRAC_PI_6;
+    let (c, s) = (3f64.sqrt() / 2.0, 0.5);
+    // Position block R P R^T, entry by entry.
+    let xx = c * c * 0.04 - 2.0 * c * s * 0.01 + s * s * 0.09;
+    let yy = s * s * 0.04 + 2.0 * c * s * 0.01 + c * c * 0.09;
+    let xy = c * s * 0.04 + (c * c - s * s) * 0.01 - c * s * 0.09;
+    // Cross terms R [p_xt, p_yt]^T.
+    let xt = c * 0.002 - s * (-0.003);
+    let yt = s * 0.002 + c * (-0.003);
+    let want = Matrix3::new(xx, xy, xt, xy, yy, yt, xt, yt, 0.01);
+    let got = covariance_to_parent_frame(yaw, &body);
+    assert!((got - want).abs().max() < 1e-15, "{got} vs {want}");
+    assert!((covariance_to_body_frame(yaw, &got) - body).abs().max() < 1e-15);
+    // In the message: rows/columns x = 0, y = 1, yaw = 5 of the row-major 6x6.
+    let m = pose_with_body_covariance(&pose(1.0, 2.0, yaw), &body);
+    let at = |r: usize, col: usize| m.covariance[r * 6 + col];
+    assert!((at(0, 0) - xx).abs() < 1e-15 && (at(1, 1) - yy).abs() < 1e-15);
+    assert!((at(0, 1) - xy).abs() < 1e-15 && (at(1, 0) - xy).abs() < 1e-15);
+    assert!((at(0, 5) - xt).abs() < 1e-15 && (at(5, 1) - yt).abs() < 1e-15);
+    assert_eq!(at(5, 5), 0.01);
+    for (r, col) in [(2, 2), (3, 3), (4, 4), (0, 2), (2, 5)] {
+        assert_eq!(
+            at(r, col),
+            0.0,
+            "({r}, {col}) is not part of the planar block"
+        );
+    }
+}

@@ -20,6 +20,17 @@ pub const MAX_DOMAIN_ID: u16 = 232;
 /// (6.2 MB) with margin; anything larger is rejected and counted, never allocated twice.
 pub const DEFAULT_MAX_IMAGE_BYTES: usize = 8 * 1024 * 1024;
 
+/// Default of [`RosConfig::startup_timeout_s`]: how long a ROS run waits for its first
+/// estimate (odometry, every camera and the estimator fresh) before it gives up, s. Discovery
+/// with a Cyclone or Fast DDS peer on the same host takes about 1-2 s; 10 s leaves room for a
+/// robot whose drivers start at the same time.
+pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 10.0;
+
+/// Accepted range of [`RosConfig::startup_timeout_s`], s: at least one discovery round trip
+/// (SPDP announcements go out every few hundred ms at start), at most ten minutes (a robot that
+/// has not produced data by then is not coming up; waiting longer hides the fault).
+pub const STARTUP_TIMEOUT_RANGE_S: std::ops::RangeInclusive<f64> = 0.5..=600.0;
+
 /// Default depth of every subscription's DDS history (keep-last): small, so a slow consumer
 /// sees the newest data, not a backlog.
 pub const DEFAULT_SENSOR_QUEUE_DEPTH: usize = 2;
@@ -136,6 +147,9 @@ fn default_max_image_bytes() -> usize {
 fn default_queue_depth() -> usize {
     DEFAULT_SENSOR_QUEUE_DEPTH
 }
+fn default_startup_timeout_s() -> f64 {
+    DEFAULT_STARTUP_TIMEOUT_S
+}
 fn default_true() -> bool {
     true
 }
@@ -199,6 +213,15 @@ pub struct RosConfig {
     /// Publish the `map -> odom` transform on `tf_topic` (REP-105: only one node may).
     #[serde(default = "default_true")]
     pub publish_tf: bool,
+    /// Also publish `odom_frame -> base_frame` on `tf_topic` from each odometry message
+    /// received. Off by default: the robot's driver usually publishes it, and two publishers
+    /// of one transform make TF jump (REP-105).
+    #[serde(default)]
+    pub publish_odom_tf: bool,
+    /// How long `brule run` waits for the first estimate (every input fresh) before it aborts,
+    /// s, in [`STARTUP_TIMEOUT_RANGE_S`] (default [`DEFAULT_STARTUP_TIMEOUT_S`]).
+    #[serde(default = "default_startup_timeout_s")]
+    pub startup_timeout_s: f64,
     /// `tf2_msgs/TFMessage` output.
     #[serde(default = "default_tf_topic")]
     pub tf_topic: String,
@@ -247,6 +270,8 @@ impl Default for RosConfig {
             detections_topic: default_detections_topic(),
             diagnostics_topic: default_diagnostics_topic(),
             publish_tf: true,
+            publish_odom_tf: false,
+            startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             tf_topic: default_tf_topic(),
             map_frame: default_map_frame(),
             odom_frame: default_odom_frame(),
@@ -451,6 +476,18 @@ impl RosConfig {
                 "must be positive",
             ));
         }
+        if !STARTUP_TIMEOUT_RANGE_S.contains(&self.startup_timeout_s) {
+            return Err(ConfigError::invalid(
+                file,
+                key("startup_timeout_s"),
+                format!(
+                    "must be in {}..={} s, got {}",
+                    STARTUP_TIMEOUT_RANGE_S.start(),
+                    STARTUP_TIMEOUT_RANGE_S.end(),
+                    self.startup_timeout_s
+                ),
+            ));
+        }
         if !(1..=1000).contains(&self.sensor_queue_depth) {
             return Err(ConfigError::invalid(
                 file,
@@ -532,11 +569,24 @@ mod tests {
             ("map_frame: /map\n", "ros.map_frame"),
             ("max_image_bytes: 0\n", "ros.max_image_bytes"),
             ("sensor_queue_depth: 0\n", "ros.sensor_queue_depth"),
+            ("startup_timeout_s: 0.1\n", "ros.startup_timeout_s"),
+            ("startup_timeout_s: 601\n", "ros.startup_timeout_s"),
+            ("startup_timeout_s: .nan\n", "ros.startup_timeout_s"),
         ];
         for (text, key) in cases {
             let msg = parse(text).unwrap_err().to_string();
             assert!(msg.contains(&format!("`{key}`")), "{text:?} -> {msg}");
         }
+    }
+
+    #[test]
+    fn startup_timeout_and_odom_tf_are_configurable() {
+        let c = parse("startup_timeout_s: 3.5\npublish_odom_tf: true\n").unwrap();
+        assert_eq!(c.startup_timeout_s, 3.5);
+        assert!(c.publish_odom_tf);
+        let d = parse("{}").unwrap();
+        assert_eq!(d.startup_timeout_s, DEFAULT_STARTUP_TIMEOUT_S);
+        assert!(!d.publish_odom_tf);
     }
 
     #[test]

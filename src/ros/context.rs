@@ -76,6 +76,11 @@ impl RosNode {
     pub fn new(config: &RosConfig) -> Result<Self, RosError> {
         let domain_id = config.resolve_domain_id()?;
         let handle = tokio::runtime::Handle::try_current().map_err(|_| RosError::NoRuntime)?;
+        if let Some(w) = super::discovery::multicast_warning(
+            &super::discovery::multicast_interfaces(&config.networks),
+        ) {
+            tracing::warn!("{w}");
+        }
         let networks: Vec<IpAddr> = config.networks.iter().copied().map(IpAddr::V4).collect();
         let participant = DomainParticipantBuilder::new(domain_id)
             .with_only_networks(networks)
@@ -226,8 +231,7 @@ mod dds_tests {
     /// Two nodes (two participants) in one process find each other over 127.0.0.1 only.
     #[test]
     fn two_nodes_talk_over_loopback() {
-        if let Err(why) = super::super::netns::check_private_loopback_netns() {
-            eprintln!("SKIPPED two_nodes_talk_over_loopback: {why}");
+        if !super::super::peers::in_private_netns("two_nodes_talk_over_loopback") {
             return;
         }
         let rt = tokio::runtime::Builder::new_multi_thread()

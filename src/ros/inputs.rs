@@ -19,14 +19,17 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use futures::future::BoxFuture;
 use nalgebra::Matrix3;
-use ros2_client::{Gid, MessageInfo, Subscription};
+use ros2_client::{Gid, MessageInfo, Publisher, Subscription};
 
 use super::context::RosNode;
 use super::image::{ImageError, check_camera_info, check_size_matches, frame_from_image};
-use crate::geometry::pose;
-use crate::msgs::convert::PLANAR_COVARIANCE_INDICES;
+use crate::geometry::{heading, pose};
+use crate::msgs::convert::{PLANAR_COVARIANCE_INDICES, transform_from_pose2};
+use crate::msgs::geometry_msgs::TransformStamped;
 use crate::msgs::nav_msgs::Odometry as OdometryMsg;
 use crate::msgs::sensor_msgs::{CameraInfo, Image};
+use crate::msgs::std_msgs::Header;
+use crate::msgs::tf2_msgs::TfMessage;
 use crate::sensors::{BodyTwist, Camera, Frame, Odometry, OdometryReading, SensorError};
 use crate::types::OdometrySample;
 
@@ -183,7 +186,8 @@ fn transport(name: &str, e: impl std::fmt::Display) -> SensorError {
     }
 }
 
-/// `nav_msgs/Odometry` subscriber as an [`Odometry`] source.
+/// `nav_msgs/Odometry` subscriber as an [`Odometry`] source; with `ros.publish_odom_tf` it
+/// also republishes each accepted reading as the `odom -> base_link` transform.
 pub struct RosOdometry {
     name: String,
     sub: Subscription<OdometryMsg>,
@@ -191,7 +195,41 @@ pub struct RosOdometry {
     base_frame: String,
     gaps: GapCounter,
     counters: Arc<InputCounters>,
+    odom_tf: Option<OdomTf>,
     _node: Arc<RosNode>,
+}
+
+/// The `odom -> base_link` TF publisher of [`RosOdometry`] and its failure count.
+pub(crate) struct OdomTf {
+    publisher: Publisher<TfMessage>,
+    failures: u64,
+}
+
+impl OdomTf {
+    pub(crate) fn new(publisher: Publisher<TfMessage>) -> Self {
+        Self {
+            publisher,
+            failures: 0,
+        }
+    }
+}
+
+/// The `odom_frame -> base_frame` transform of a reading, or `None` when its pose is not
+/// finite (TF must never carry NaN).
+pub fn odom_to_base_message(
+    r: &OdometryReading,
+    odom_frame: &str,
+    base_frame: &str,
+) -> Option<TfMessage> {
+    let p = &r.sample.odom_from_robot;
+    let finite = p.translation.vector.iter().all(|x| x.is_finite()) && heading(p).is_finite();
+    finite.then(|| TfMessage {
+        transforms: vec![TransformStamped {
+            header: Header::new(r.sample.stamp, odom_frame),
+            child_frame_id: base_frame.to_string(),
+            transform: transform_from_pose2(p),
+        }],
+    })
 }
 
 impl RosOdometry {
@@ -209,13 +247,39 @@ impl RosOdometry {
             base_frame: base_frame.to_string(),
             gaps: GapCounter::default(),
             counters: Arc::default(),
+            odom_tf: None,
             _node: node,
         }
+    }
+
+    /// Republishes each accepted reading on `odom_tf` (see the type's doc).
+    pub(crate) fn with_odom_tf(mut self, odom_tf: Option<OdomTf>) -> Self {
+        self.odom_tf = odom_tf;
+        self
     }
 
     /// The counts of this input, shared (they keep updating).
     pub fn counters(&self) -> Arc<InputCounters> {
         self.counters.clone()
+    }
+
+    fn republish_tf(&mut self, r: &OdometryReading) {
+        let Some(tf) = self.odom_tf.as_mut() else {
+            return;
+        };
+        let Some(msg) = odom_to_base_message(r, &self.odom_frame, &self.base_frame) else {
+            return;
+        };
+        if let Err(e) = tf.publisher.publish(msg) {
+            tf.failures += 1;
+            if tf.failures.is_power_of_two() {
+                tracing::warn!(
+                    "{}: cannot publish odom -> base TF ({} failures so far): {e:?}",
+                    self.name,
+                    tf.failures
+                );
+            }
+        }
     }
 }
 
@@ -237,6 +301,7 @@ impl Odometry for RosOdometry {
             match reading_from_odometry(&msg, &self.odom_frame, &self.base_frame) {
                 Ok(r) => {
                     self.counters.accepted.fetch_add(1, Ordering::Relaxed);
+                    self.republish_tf(&r);
                     Ok(Some(r))
                 }
                 Err(e) => {

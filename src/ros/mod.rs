@@ -4,7 +4,9 @@
 //! `sensor_msgs/CameraInfo`, each validated (finite, bounded size, consistent layout) and
 //! turned into the crate's sensor types. What flows out: velocity commands (`Twist` or
 //! `TwistStamped` on `cmd_vel`), the estimate (`PoseWithCovarianceStamped`), the plan
-//! (`nav_msgs/Path`), TF `map -> odom`, tag detections and `/diagnostics`.
+//! (`nav_msgs/Path`), TF `map -> odom` (and `odom -> base_link` from the odometry when
+//! `publish_odom_tf` is set), tag detections and `/diagnostics`. Pose covariances are published
+//! in their header's frame, as the message definitions say.
 //!
 //! Network safety: every participant is built with only the configured interface addresses
 //! (127.0.0.1 by default) and same-host loopback discovery, one participant per node
@@ -18,10 +20,12 @@
 
 pub mod config;
 pub mod context;
+pub mod discovery;
 pub mod image;
 pub mod inputs;
 pub mod netns;
 pub mod outputs;
+pub mod peers;
 pub mod robot;
 
 pub use config::{CmdVelKind, RosCameraTopics, RosConfig, RosDistroFamily, SensorReliability};

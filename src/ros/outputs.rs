@@ -24,10 +24,10 @@ use tokio::sync::watch;
 
 use super::config::RosConfig;
 use super::context::RosNode;
-use crate::geometry::heading;
 use crate::msgs::brule_msgs::TagDetection;
 use crate::msgs::convert::{
-    pose_from_pose2, pose_with_covariance, tag_detection_from_range_bearing, transform_from_pose2,
+    covariance_to_parent_frame, pose_from_pose2, pose_with_body_covariance,
+    tag_detection_from_range_bearing, transform_from_pose2,
 };
 use crate::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::msgs::geometry_msgs::{
@@ -67,11 +67,10 @@ pub fn twist_from_command(cmd: &VelocityCommand) -> Twist {
     t
 }
 
-/// Rotates a body-frame planar covariance into the frame the pose is expressed in.
+/// Rotates a body-frame planar covariance into the frame the pose is expressed in (see
+/// [`covariance_to_parent_frame`]).
 pub fn covariance_in_parent_frame(yaw_rad: f64, cov_body: &Matrix3<f64>) -> Matrix3<f64> {
-    let (s, c) = yaw_rad.sin_cos();
-    let j = Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0);
-    j * cov_body * j.transpose()
+    covariance_to_parent_frame(yaw_rad, cov_body)
 }
 
 fn publish_err(topic: &str, e: impl std::fmt::Debug) -> SensorError {
@@ -284,10 +283,9 @@ impl RosTelemetry {
 
 /// The estimate as `PoseWithCovarianceStamped` in `map_frame`.
 pub fn estimate_message(e: &EstimateReport, map_frame: &str) -> PoseWithCovarianceStamped {
-    let cov = covariance_in_parent_frame(heading(&e.map_from_robot), &e.covariance_body);
     PoseWithCovarianceStamped {
         header: Header::new(e.stamp, map_frame),
-        pose: pose_with_covariance(&e.map_from_robot, &cov),
+        pose: pose_with_body_covariance(&e.map_from_robot, &e.covariance_body),
     }
 }
 
@@ -391,7 +389,7 @@ impl Telemetry for RosTelemetry {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::pose;
+    use crate::geometry::{heading, pose};
     use crate::msgs::convert::{planar_from_covariance36, pose2_from_pose, pose2_from_transform};
 
     #[test]

@@ -9,7 +9,7 @@ use std::sync::Arc;
 use super::RosError;
 use super::config::{CmdVelKind, RosConfig, SensorReliability};
 use super::context::RosNode;
-use super::inputs::{RosCamera, RosOdometry};
+use super::inputs::{OdomTf, RosCamera, RosOdometry};
 use super::outputs::{
     CmdPublisher, RosCommandSink, RosTelemetry, TelemetryPublishers, latched_qos, publisher_qos,
 };
@@ -108,6 +108,15 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
             &publisher_qos(10),
         )?,
     };
+    let odom_tf = if config.publish_odom_tf {
+        Some(OdomTf::new(node.publisher::<TfMessage>(
+            &config.tf_topic,
+            TfMessage::type_name(),
+            &publisher_qos(100),
+        )?))
+    } else {
+        None
+    };
     let domain_id = node.domain_id();
     let node = Arc::new(node);
     let odometry = RosOdometry::new(
@@ -116,7 +125,8 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
         &config.odom_frame,
         &config.base_frame,
         node.clone(),
-    );
+    )
+    .with_odom_tf(odom_tf);
     let cameras = camera_subs
         .into_iter()
         .enumerate()

@@ -20,8 +20,16 @@
 //!   OS at each close: a run killed with SIGKILL leaves a file that [`read_run_log`] reads back
 //!   up to its last complete chunk (at most ~`flush_interval_s` of data lost).
 //!
+//! - pose covariances are in the header's frame (format version 2; version 0/1 logs carried the
+//!   body-frame matrix and are read as such, see [`RunMetadata::format_version`]), `/tf` holds
+//!   `map -> odom` and `odom -> base_link`;
+//! - with [`RunLogOptions::rosbag2`] (what `brule run --log` uses) the log is a rosbag2 bag
+//!   directory with `metadata.yaml`, every channel carrying its `offered_qos_profiles`
+//!   ([`bag`]).
+//!
 //! Topics and types are listed in [`topics`].
 
+pub mod bag;
 mod reader;
 mod writer;
 
@@ -40,16 +48,21 @@ use crate::msgs::MsgError;
 /// Name of the MCAP Metadata record holding the [`RunMetadata`].
 pub const METADATA_NAME: &str = "brule_run";
 
+/// The run-log format this build writes ([`RunMetadata::format_version`]): 2 = pose
+/// covariances in the header frame, `odom -> base_link` on `/tf`, metadata at the first stamp.
+pub const LOG_FORMAT_VERSION: u32 = 2;
+
 /// Topic names and the message type each carries.
 pub mod topics {
-    /// `nav_msgs/msg/Odometry`: `odom -> base_link` with body-frame covariance and twist.
+    /// `nav_msgs/msg/Odometry`: `odom -> base_link`, pose covariance in `odom`, body twist.
     pub const ODOMETRY: &str = "/odom";
     /// `brule_msgs/msg/TagDetection`: every detection, with its masked flag.
     pub const DETECTIONS: &str = "/brule/detections";
-    /// `geometry_msgs/msg/PoseWithCovarianceStamped`: the online estimate, map frame,
-    /// body-frame (x, y, yaw) covariance.
+    /// `geometry_msgs/msg/PoseWithCovarianceStamped`: the online estimate, map frame, its
+    /// (x, y, yaw) covariance in the map frame.
     pub const ESTIMATE: &str = "/estimate";
-    /// `tf2_msgs/msg/TFMessage`: `map -> odom` from the estimate (REP-105).
+    /// `tf2_msgs/msg/TFMessage`: `map -> odom` from the estimate and `odom -> base_link` from
+    /// the odometry (REP-105).
     pub const TF: &str = "/tf";
     /// `nav_msgs/msg/Path`: the plan's node poses in the map frame.
     pub const PLAN_PATH: &str = "/plan";
@@ -87,7 +100,8 @@ pub struct LandmarkInfo {
     pub x_m: f64,
     /// Mapped position, map frame, metres.
     pub y_m: f64,
-    /// True when the landmark existed in the (simulated) world of this run.
+    /// True when the landmark existed in the (simulated) world of this run. When the run's
+    /// [`RunMetadata::presence_known`] is false this is only what the run assumed.
     pub present: bool,
 }
 
@@ -96,9 +110,13 @@ pub struct LandmarkInfo {
 /// `estimator` and `prior` hold the estimator's configuration and prior map as JSON (the
 /// serde form of `crate::estimation`'s types), so the offline re-estimate runs the same filter
 /// from the same prior; `Value::Null` when the runtime did not provide them.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct RunMetadata {
+    /// The log format ([`LOG_FORMAT_VERSION`] for logs written by this build). Absent in logs of
+    /// earlier builds, which read as 0: their pose covariances are body-frame.
+    #[serde(default)]
+    pub format_version: u32,
     /// `CARGO_PKG_VERSION` of the binary that wrote the log.
     pub crate_version: String,
     /// A name for the run (unique within a trial), e.g. `brule-present206-r0`.
@@ -115,6 +133,11 @@ pub struct RunMetadata {
     pub map_yaml: String,
     /// The LEPD over landmark presence (its description or YAML).
     pub lepd: String,
+    /// Whether the world's landmark presence is known (simulation: yes; a real robot: no, and
+    /// then `present_tag_ids`/`absent_tag_ids` are empty and say nothing). Absent in earlier
+    /// logs: read as known.
+    #[serde(default = "known")]
+    pub presence_known: bool,
     /// Tag ids physically present in this run's world.
     pub present_tag_ids: Vec<u32>,
     /// Tag ids physically absent in this run's world.
@@ -135,7 +158,51 @@ pub struct RunMetadata {
     pub extra: BTreeMap<String, String>,
 }
 
+fn known() -> bool {
+    true
+}
+
+impl Default for RunMetadata {
+    /// Empty metadata of the current format, presence known.
+    fn default() -> Self {
+        Self {
+            format_version: LOG_FORMAT_VERSION,
+            crate_version: String::new(),
+            run_id: String::new(),
+            planner: String::new(),
+            config_path: String::new(),
+            config_yaml: String::new(),
+            map_path: String::new(),
+            map_yaml: String::new(),
+            lepd: String::new(),
+            presence_known: true,
+            present_tag_ids: Vec::new(),
+            absent_tag_ids: Vec::new(),
+            ignored_tag_ids: Vec::new(),
+            seeds: BTreeMap::new(),
+            landmarks: Vec::new(),
+            goal_xy_m: None,
+            estimator: serde_json::Value::Null,
+            prior: serde_json::Value::Null,
+            extra: BTreeMap::new(),
+        }
+    }
+}
+
 impl RunMetadata {
+    /// The same metadata for a run whose world's presence is unknown (a real robot): no present
+    /// or absent ids, `presence_known` false, every landmark marked present as mapped (what the
+    /// run assumed, not what was observed).
+    pub fn with_presence_unknown(mut self) -> Self {
+        self.presence_known = false;
+        self.present_tag_ids.clear();
+        self.absent_tag_ids.clear();
+        for l in &mut self.landmarks {
+            l.present = true;
+        }
+        self
+    }
+
     /// Metadata with this crate's version filled in and everything else empty.
     pub fn new(run_id: impl Into<String>, planner: impl Into<String>) -> Self {
         Self {
@@ -211,3 +278,5 @@ pub enum RunLogError {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_bag;

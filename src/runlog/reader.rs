@@ -15,7 +15,7 @@ use super::{METADATA_NAME, RunLogError, RunMetadata, topics};
 use crate::geometry::Pose2;
 use crate::msgs::brule_msgs::{ExecutorState, PlanInfo, TagDetection, WatchdogEvent};
 use crate::msgs::convert::{
-    planar_from_covariance36, pose2_from_pose, pose2_from_transform,
+    covariance_to_body_frame, planar_from_covariance36, pose2_from_pose, pose2_from_transform,
     range_bearing_from_tag_detection, sample_from_odometry,
 };
 use crate::msgs::geometry_msgs::{PoseStamped, PoseWithCovarianceStamped, TwistStamped};
@@ -62,7 +62,9 @@ pub struct RawLog {
 /// Scans `path` and returns every message up to the last complete chunk. Errors only when the
 /// file cannot be read, is empty, is not MCAP, or is cut before anything could be recovered.
 pub fn read_raw(path: impl AsRef<Path>) -> Result<RawLog, RunLogError> {
-    let path = path.as_ref();
+    // A rosbag2 bag directory (or the `run.mcap` spelling of one) names its MCAP file.
+    let file = super::bag::resolve_log_file(path.as_ref());
+    let path = file.as_path();
     let buf = std::fs::read(path).map_err(|source| RunLogError::Io {
         path: path.to_path_buf(),
         what: "cannot read run log",
@@ -330,6 +332,15 @@ pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
     let mut paths: HashMap<Stamp, Vec<Pose2>> = HashMap::new();
     let mut infos: Vec<PlanInfo> = Vec::new();
     let invalid = |topic: &str, e: MsgError| (topic.to_string(), e.to_string());
+    // Format 2 and later write pose covariances in the header frame; earlier, body frame.
+    let header_frame_covariance = data.metadata.format_version >= 2;
+    let to_body = |p: &Pose2, c: nalgebra::Matrix3<f64>| {
+        if header_frame_covariance {
+            covariance_to_body_frame(crate::geometry::heading(p), &c)
+        } else {
+            c
+        }
+    };
 
     for m in &raw.messages {
         match m.topic.as_str() {
@@ -337,6 +348,7 @@ pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
                 let msg: Odometry = decode(path, m)?;
                 let reading = sample_from_odometry(&msg).and_then(|sample| {
                     let cov = planar_from_covariance36(&msg.pose.covariance)?;
+                    let cov = to_body(&sample.odom_from_robot, cov);
                     Ok(OdometryReading {
                         sample,
                         covariance_body: cov,
@@ -367,7 +379,7 @@ pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
                     Ok((
                         Stamp::from(msg.header.stamp),
                         p,
-                        planar_from_covariance36(&msg.pose.covariance)?,
+                        to_body(&p, planar_from_covariance36(&msg.pose.covariance)?),
                     ))
                 });
                 match r {

@@ -453,29 +453,18 @@ fn a_writer_killed_with_sigkill_leaves_every_flushed_message() {
 }
 
 /// The Python interpreter that has `rosbags`, if any: `$BRULE_ROSBAGS_PYTHON`, the venv
-/// `target/rosbags-venv` (`python3 -m venv target/rosbags-venv && target/rosbags-venv/bin/pip
-/// install rosbags`), or `python3`.
-fn python_with_rosbags() -> Result<std::path::PathBuf, String> {
-    let mut candidates = Vec::new();
-    if let Ok(p) = std::env::var("BRULE_ROSBAGS_PYTHON") {
-        candidates.push(std::path::PathBuf::from(p));
-    }
-    candidates.push(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/rosbags-venv/bin/python"),
-    );
-    candidates.push("python3".into());
-    for c in &candidates {
-        let ok = Command::new(c)
-            .args(["-c", "import rosbags.highlevel"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if ok {
-            return Ok(c.clone());
-        }
-    }
-    Err(format!("no python with `rosbags` among {candidates:?}"))
+/// `target/pyvenv` (what `.ci/test` makes), `target/rosbags-venv`, or `python3`.
+pub(crate) fn python_with_rosbags() -> Result<std::path::PathBuf, String> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    crate::ros::peers::python_with(
+        "rosbags.highlevel",
+        "BRULE_ROSBAGS_PYTHON",
+        &[
+            root.join("target/pyvenv/bin/python"),
+            root.join("target/rosbags-venv/bin/python"),
+            "python3".into(),
+        ],
+    )
 }
 
 /// Python `rosbags` opens a run log as a bare MCAP and decodes every topic (ours included)
@@ -485,7 +474,10 @@ fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
     let python = match python_with_rosbags() {
         Ok(p) => p,
         Err(reason) => {
-            println!("SKIPPED rosbags compatibility: {reason}");
+            crate::ros::peers::skip_test(
+                "rosbags_decodes_every_topic_from_the_embedded_schemas",
+                &reason,
+            );
             return;
         }
     };
@@ -622,8 +614,13 @@ fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
     let est = by_topic(topics::ESTIMATE)[0];
     assert_eq!(est["pose"]["covariance"][0], 0.5);
     assert_eq!(est["header"]["frame_id"], "map");
+    let map_odom = by_topic(topics::TF)
+        .into_iter()
+        .find(|m| m["transforms"][0]["header"]["frame_id"] == "map")
+        .expect("map -> odom on /tf");
+    assert_eq!(map_odom["transforms"][0]["child_frame_id"], "odom");
     assert_eq!(
-        by_topic(topics::TF)[0]["transforms"][0]["transform"]["translation"]["x"],
+        map_odom["transforms"][0]["transform"]["translation"]["x"],
         0.25
     );
     assert_eq!(

@@ -1,4 +1,11 @@
 //! The run-log writer: typed `log_*` calls in, CDR messages in zstd chunks out.
+//!
+//! Conventions of what is written (REP-103/105 and the message definitions): pose covariances
+//! are in the header's frame (`map` for the estimate, `odom` for odometry; rotated from the
+//! crate's body-frame matrices), `/tf` carries `map -> odom` (from each estimate) and
+//! `odom -> base_link` (from each odometry reading) so a viewer can place the robot from the
+//! log alone, and the run metadata message is stamped with the run's first stamp (not 0). With
+//! [`RunLogOptions::rosbag2`] the log is a rosbag2 bag directory (see [`super::bag`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -8,14 +15,15 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{Matrix2, Vector2};
 
+use super::bag::{self, TopicRecord};
 use super::{METADATA_NAME, RunLogError, RunMetadata, topics};
 use crate::geometry::Pose2;
 use crate::msgs::brule_msgs::{
     ExecutorState, LandmarkArray, PlanInfo, TagDetection, WatchdogEvent,
 };
 use crate::msgs::convert::{
-    odometry_from_sample, pose_from_pose2, pose_with_covariance, tag_detection_from_range_bearing,
-    transform_from_pose2,
+    odometry_from_sample, pose_from_pose2, pose_with_body_covariance,
+    tag_detection_from_range_bearing, transform_from_pose2,
 };
 use crate::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use crate::msgs::geometry_msgs::{
@@ -45,6 +53,10 @@ pub struct RunLogOptions {
     /// Record raw camera frames (`sensor_msgs/Image`, mono8). Off by default: they dominate
     /// the file size and the analysis does not need them.
     pub log_images: bool,
+    /// Write a rosbag2 bag directory (`<bag>/<bag>_0.mcap` + `metadata.yaml`, see
+    /// [`super::bag`]) instead of a bare MCAP at the given path. Off by default (the bare file
+    /// is what the low-level tests and tools want); `brule run --log` turns it on.
+    pub rosbag2: bool,
 }
 
 impl Default for RunLogOptions {
@@ -54,6 +66,7 @@ impl Default for RunLogOptions {
             flush_interval_s: 1.0,
             compress: true,
             log_images: false,
+            rosbag2: false,
         }
     }
 }
@@ -95,8 +108,10 @@ pub struct WatchdogRecord {
 /// What [`RunLog::close`] reports.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LogSummary {
-    /// The file written.
+    /// The file written (the MCAP; inside the bag directory when there is one).
     pub path: PathBuf,
+    /// The rosbag2 bag directory holding `path` and `metadata.yaml`, when written as a bag.
+    pub bag_dir: Option<PathBuf>,
     /// Messages written, all topics.
     pub messages: u64,
     /// Messages per topic.
@@ -113,10 +128,19 @@ pub struct RunLog {
     writer: mcap::Writer<BufWriter<File>>,
     options: RunLogOptions,
     planner: String,
+    run_id: String,
     channels: HashMap<String, u16>,
+    /// Message type of each topic, for `metadata.yaml`.
+    topic_types: BTreeMap<String, String>,
     sequences: HashMap<u16, u32>,
     per_topic: BTreeMap<String, u64>,
     messages: u64,
+    /// Earliest and latest log time written, ns.
+    span_ns: Option<(u64, u64)>,
+    /// The run metadata JSON, written on [`topics::RUN_METADATA`] with the first message's
+    /// stamp (a wall-clock run starts decades after time 0).
+    pending_metadata: Option<String>,
+    bag_dir: Option<PathBuf>,
     last_flush: Instant,
 }
 
@@ -145,7 +169,27 @@ impl RunLog {
         metadata: &RunMetadata,
         options: RunLogOptions,
     ) -> Result<Self, RunLogError> {
-        let path = path.as_ref().to_path_buf();
+        let given = path.as_ref().to_path_buf();
+        let (path, bag_dir) = if options.rosbag2 {
+            let (dir, file) = bag::bag_paths(&given);
+            std::fs::create_dir_all(&dir).map_err(|source| RunLogError::Io {
+                path: dir.clone(),
+                what: "cannot create the bag directory",
+                source,
+            })?;
+            // A metadata.yaml of an earlier run would describe a file about to be replaced.
+            let stale = dir.join(bag::METADATA_FILE);
+            if stale.exists() {
+                std::fs::remove_file(&stale).map_err(|source| RunLogError::Io {
+                    path: stale.clone(),
+                    what: "cannot remove the earlier bag metadata",
+                    source,
+                })?;
+            }
+            (file, Some(dir))
+        } else {
+            (given, None)
+        };
         let file = File::create(&path).map_err(|source| RunLogError::Io {
             path: path.clone(),
             what: "cannot create run log",
@@ -173,10 +217,15 @@ impl RunLog {
             writer,
             options,
             planner: metadata.planner.clone(),
+            run_id: metadata.run_id.clone(),
             channels: HashMap::new(),
+            topic_types: BTreeMap::new(),
             sequences: HashMap::new(),
             per_topic: BTreeMap::new(),
             messages: 0,
+            span_ns: None,
+            pending_metadata: None,
+            bag_dir,
             last_flush: Instant::now(),
         };
         log.write_metadata(metadata)?;
@@ -214,11 +263,7 @@ impl RunLog {
                 metadata: map,
             })
             .map_err(|e| self.write_err(e))?;
-        self.write(
-            topics::RUN_METADATA,
-            Stamp::default(),
-            &StringMsg { data: json },
-        )?;
+        self.pending_metadata = Some(json);
         self.flush()
     }
 
@@ -240,15 +285,31 @@ impl RunLog {
             .map_err(|e| self.write_err(e))?;
         let id = self
             .writer
-            .add_channel(schema_id, topic, "cdr", &BTreeMap::new())
+            .add_channel(schema_id, topic, "cdr", &bag::channel_metadata(topic))
             .map_err(|e| self.write_err(e))?;
         self.channels.insert(topic.to_string(), id);
+        self.topic_types
+            .insert(topic.to_string(), T::type_name().to_string());
         Ok(id)
     }
 
     /// Writes one message on `topic` with log and publish time `stamp`. The generic entry point
     /// under every `log_*` method; use it for topics of your own.
     pub fn write<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        stamp: Stamp,
+        msg: &T,
+    ) -> Result<(), RunLogError> {
+        if stamp.nanos >= 0
+            && let Some(json) = self.pending_metadata.take()
+        {
+            self.write_message(topics::RUN_METADATA, stamp, &StringMsg { data: json })?;
+        }
+        self.write_message(topic, stamp, msg)
+    }
+
+    fn write_message<T: RosMessage>(
         &mut self,
         topic: &str,
         stamp: Stamp,
@@ -281,6 +342,10 @@ impl RunLog {
             .map_err(|e| self.write_err(e))?;
         self.messages += 1;
         *self.per_topic.entry(topic.to_string()).or_insert(0) += 1;
+        self.span_ns = Some(match self.span_ns {
+            None => (log_time, log_time),
+            Some((a, b)) => (a.min(log_time), b.max(log_time)),
+        });
         if self.last_flush.elapsed()
             >= Duration::from_secs_f64(self.options.flush_interval_s.max(0.0))
         {
@@ -296,13 +361,28 @@ impl RunLog {
         Ok(())
     }
 
-    /// Odometry (`/odom`, `nav_msgs/Odometry`, frames `odom` -> `base_link`).
+    /// Odometry (`/odom`, `nav_msgs/Odometry`, frames `odom` -> `base_link`, pose covariance
+    /// rotated into `odom`) and its `odom -> base_link` transform on `/tf`. A reading with a
+    /// non-finite pose (fault injection) is logged on `/odom` only: TF must not carry NaN.
     pub fn log_odometry(&mut self, reading: &OdometryReading) -> Result<(), RunLogError> {
         let (v, w) = reading
             .twist
             .map_or((0.0, 0.0), |t| (t.linear_mps, t.angular_radps));
+        let stamp = reading.sample.stamp;
         let msg = odometry_from_sample(&reading.sample, &reading.covariance_body, v, w);
-        self.write(topics::ODOMETRY, reading.sample.stamp, &msg)
+        self.write(topics::ODOMETRY, stamp, &msg)?;
+        let p = &reading.sample.odom_from_robot;
+        if p.translation.vector.iter().all(|x| x.is_finite()) && p.rotation.angle().is_finite() {
+            let tf = TfMessage {
+                transforms: vec![TransformStamped {
+                    header: Header::new(stamp, "odom"),
+                    child_frame_id: "base_link".into(),
+                    transform: transform_from_pose2(p),
+                }],
+            };
+            self.write(topics::TF, stamp, &tf)?;
+        }
+        Ok(())
     }
 
     /// One detection with its masked flag (`/brule/detections`).
@@ -317,11 +397,12 @@ impl RunLog {
         detections.iter().try_for_each(|d| self.log_detection(d))
     }
 
-    /// The online estimate (`/estimate`) and the `map -> odom` transform (`/tf`).
+    /// The online estimate (`/estimate`, covariance rotated into `map`) and the `map -> odom`
+    /// transform (`/tf`).
     pub fn log_estimate(&mut self, estimate: &EstimateReport) -> Result<(), RunLogError> {
         let msg = PoseWithCovarianceStamped {
             header: Header::new(estimate.stamp, "map"),
-            pose: pose_with_covariance(&estimate.map_from_robot, &estimate.covariance_body),
+            pose: pose_with_body_covariance(&estimate.map_from_robot, &estimate.covariance_body),
         };
         self.write(topics::ESTIMATE, estimate.stamp, &msg)?;
         let tf = TfMessage {
@@ -514,6 +595,14 @@ impl RunLog {
 
     /// Finishes the file (last chunk, indexes, summary, footer) and reports what was written.
     pub fn close(mut self) -> Result<LogSummary, RunLogError> {
+        if let Some(json) = self.pending_metadata.take() {
+            // Nothing else was written: the metadata has no run stamp to take.
+            self.write_message(
+                topics::RUN_METADATA,
+                Stamp::default(),
+                &StringMsg { data: json },
+            )?;
+        }
         self.writer.finish().map_err(|e| self.write_err(e))?;
         let path = self.path.clone();
         let messages = self.messages;
@@ -533,13 +622,66 @@ impl RunLog {
                 what: "reading run log size",
                 source,
             })?;
+        if let Some(dir) = &self.bag_dir {
+            write_bag_metadata(
+                dir,
+                &path,
+                &self.run_id,
+                &self.topic_types,
+                self.span_ns,
+                &per_topic,
+            )?;
+        }
         Ok(LogSummary {
             path,
+            bag_dir: self.bag_dir.clone(),
             messages,
             per_topic,
             bytes,
         })
     }
+}
+
+/// Writes `metadata.yaml` of the bag directory `dir` for the MCAP file `mcap` (written last, as
+/// rosbag2 does).
+fn write_bag_metadata(
+    dir: &Path,
+    mcap: &Path,
+    run_id: &str,
+    topic_types: &BTreeMap<String, String>,
+    span_ns: Option<(u64, u64)>,
+    per_topic: &BTreeMap<String, u64>,
+) -> Result<(), RunLogError> {
+    let records: Vec<TopicRecord> = topic_types
+        .iter()
+        .map(|(topic, type_name)| TopicRecord {
+            topic: topic.clone(),
+            type_name: type_name.clone(),
+            count: per_topic.get(topic).copied().unwrap_or(0),
+        })
+        .collect();
+    let file_name = mcap
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let custom = BTreeMap::from([
+        ("brule_run_id".to_string(), run_id.to_string()),
+        (
+            "brule_log_format".to_string(),
+            super::LOG_FORMAT_VERSION.to_string(),
+        ),
+    ]);
+    let meta = bag::bag_metadata(&file_name, &records, span_ns, custom);
+    let path = dir.join(bag::METADATA_FILE);
+    let text = serde_saphyr::to_string(&meta).map_err(|e| RunLogError::Write {
+        path: path.clone(),
+        message: format!("bag metadata: {e}"),
+    })?;
+    std::fs::write(&path, text).map_err(|source| RunLogError::Io {
+        path,
+        what: "cannot write the bag metadata",
+        source,
+    })
 }
 
 fn telemetry_err(e: RunLogError) -> SensorError {

@@ -161,6 +161,7 @@ impl SharedLog {
     ) -> Result<Self, RunLogError> {
         let options = RunLogOptions {
             log_images,
+            rosbag2: true,
             ..RunLogOptions::default()
         };
         let log = RunLog::create_with(path, metadata, options)?;

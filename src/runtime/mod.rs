@@ -315,7 +315,12 @@ pub fn pipeline_params(launch: &Launch, options: &RunOptions) -> PipelineParams 
         executor: c.execution,
         max_frame_age_s: c.detection.max_frame_age_s,
         queue_depth: c.detection.queue_depth,
-        startup_timeout_s: 10.0,
+        startup_timeout_s: c
+            .ros
+            .as_ref()
+            .map_or(crate::ros::config::DEFAULT_STARTUP_TIMEOUT_S, |r| {
+                r.startup_timeout_s
+            }),
         progress_interval_s: c.run.progress_interval_s,
         masked_ids: options
             .masked_ids
@@ -795,6 +800,12 @@ pub async fn run_launch(
                 estimator: &config,
                 prior: &prior,
             });
+            // A real robot's world: which tags exist is unknown, not "all absent".
+            let meta = if launch.config.robot.kind == RobotKind::Sim {
+                meta
+            } else {
+                meta.with_presence_unknown()
+            };
             Some(
                 logging::SharedLog::create(path, &meta, launch.config.run.log_images).map_err(
                     |e| RuntimeError::Unsupported(format!("cannot start the run log: {e}")),

@@ -322,6 +322,44 @@ impl CommandSink for SharedSink {
     }
 }
 
+/// A [`RunObserver`] shared with `run_ros`, so that the final stop sent after the pipeline
+/// has ended still reaches the run log.
+#[derive(Clone)]
+struct SharedObserver(Arc<Mutex<Box<dyn RunObserver>>>);
+
+impl SharedObserver {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn RunObserver>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl RunObserver for SharedObserver {
+    fn on_event(&mut self, e: &RunEvent) {
+        self.lock().on_event(e);
+    }
+    fn on_odometry(&mut self, r: &crate::sensors::OdometryReading, accepted: bool) {
+        self.lock().on_odometry(r, accepted);
+    }
+    fn on_detections(&mut self, d: &[DetectionReport]) {
+        self.lock().on_detections(d);
+    }
+    fn on_estimate(&mut self, e: &EstimateReport) {
+        self.lock().on_estimate(e);
+    }
+    fn on_plan(&mut self, p: &PlanReport) {
+        self.lock().on_plan(p);
+    }
+    fn on_command(&mut self, c: &VelocityCommand, s: crate::execution::ExecState) {
+        self.lock().on_command(c, s);
+    }
+    fn on_frame(&mut self, f: &Frame) {
+        self.lock().on_frame(f);
+    }
+    fn on_ground_truth(&mut self, stamp: Stamp, p: &crate::geometry::Pose2) {
+        self.lock().on_ground_truth(stamp, p);
+    }
+}
+
 /// How long the node stays up after the final stop, so DDS can deliver it (and repair it
 /// for reliable subscribers) before the participant goes, s.
 pub const FINAL_STOP_LINGER_S: f64 = 0.2;
@@ -479,12 +517,26 @@ pub async fn run_ros(
     let params = pipeline_params(&launch, &options);
     let masked_tags = params.masked_ids.clone();
     let wall = std::time::Instant::now();
-    let outcome = run_pipeline(io, detectors, estimator, plan, params, cancel, observer).await;
+    let observer = SharedObserver(Arc::new(Mutex::new(observer)));
+    let mut final_observer = observer.clone();
+    let outcome = run_pipeline(
+        io,
+        detectors,
+        estimator,
+        plan,
+        params,
+        cancel,
+        Box::new(observer),
+    )
+    .await;
     health_task.abort();
-    // The pipeline stopped the robot; say it once more and give DDS time to deliver it before
-    // the node is dropped (a base that missed it would keep its last command).
-    if let Err(e) = final_sink.stop(clock.now()) {
-        tracing::error!("could not send the final stop: {e}");
+    // The pipeline stopped the robot; say it once more (and log it) and give DDS time to
+    // deliver it before the node is dropped (a base that missed it would keep its last command).
+    let now = clock.now();
+    let final_stop = VelocityCommand::zero(now, now);
+    match final_sink.send_velocity(&final_stop) {
+        Ok(()) => final_observer.on_command(&final_stop, outcome.state),
+        Err(e) => tracing::error!("could not send the final stop: {e}"),
     }
     tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;
     drop(final_sink);
