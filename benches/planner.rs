@@ -8,7 +8,11 @@
 //! the iterative EKF, and the peak resident memory (VmHWM). Ratios and numbers, no pass/fail.
 //!
 //! Options (after `--`): `--pairs N` start/goal pairs (default 5), `--quick` (skip the
-//! 1000-sized planners).
+//! 1000-sized planners), `--only NAME` (planners whose name contains NAME), `--no-edge` (skip
+//! the one-edge comparison), `--fingerprint` (print every plan's nodes and final size bits,
+//! to check that an optimisation leaves results unchanged bit for bit). The fixed workload
+//! for instruction counts: `valgrind --tool=callgrind <bench binary> --only "BRULE K=1000"
+//! --pairs 1 --no-edge`.
 
 use std::hint::black_box;
 use std::sync::Arc;
@@ -56,6 +60,8 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(5);
     let quick = args.iter().any(|a| a == "--quick");
+    let no_edge = args.iter().any(|a| a == "--no-edge");
+    let fingerprint = args.iter().any(|a| a == "--fingerprint");
     let only: Option<String> = args
         .iter()
         .position(|a| a == "--only")
@@ -161,6 +167,18 @@ fn main() {
             match plan(&p, kind) {
                 Ok(pl) => {
                     times.push(t.elapsed().as_secs_f64());
+                    if fingerprint {
+                        println!(
+                            "  fingerprint {name} ({:.1},{:.1})->({:.1},{:.1}): size {:e} bits {:016x} nodes {:?}",
+                            s.x,
+                            s.y,
+                            g.x,
+                            g.y,
+                            pl.final_size,
+                            pl.final_size.to_bits(),
+                            pl.nodes
+                        );
+                    }
                     exp += pl.stats.expansions;
                     succ += pl.stats.successors;
                     sizes.push(pl.final_size);
@@ -173,7 +191,7 @@ fn main() {
         let med = median(&mut times);
         medians.insert(name.clone(), med);
         println!(
-            "{:<22} {:>6} {:>12.4} {:>12.4} {:>12} {:>12} {:>10.4}",
+            "{:<22} {:>6} {:>12.4} {:>12.4} {:>12} {:>12} {:>10.3e}",
             name,
             reps,
             med,
@@ -205,6 +223,10 @@ fn main() {
         );
     }
 
+    if no_edge {
+        println!("peak memory (VmHWM): {:.1} MB", peak_rss_mb());
+        return;
+    }
     // One edge: composed transform (build once, apply many) vs the iterative EKF.
     // the grid edge with the most landmarks near it
     let (a, b, near) = roadmap

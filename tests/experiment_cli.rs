@@ -116,13 +116,123 @@ fn a_killed_run_resumes_without_recomputing_finished_rows() {
     keys.sort();
     keys.dedup();
     assert_eq!(keys.len(), total_rows, "duplicate rows after resume");
+    // The values, not only the keys: the resumed run equals an uninterrupted one in every
+    // column but the wall time (evaluations do not depend on which plans came before).
+    let fresh_out = tmp.path().join("fresh");
+    let fresh = run_cmd(&envs, &fresh_out).output().unwrap();
+    assert!(fresh.status.success());
+    let fresh_lines =
+        complete_lines(&std::fs::read_to_string(fresh_out.join("results.csv")).unwrap());
+    assert_eq!(fresh_lines[0], after[0]);
+    let time_col = after[0]
+        .split(',')
+        .position(|c| c == "plan_time_s")
+        .unwrap();
+    let timeless = |lines: &[String]| {
+        let mut v: Vec<String> = lines[1..]
+            .iter()
+            .map(|l| {
+                let mut cols: Vec<&str> = l.split(',').collect();
+                cols[time_col] = "";
+                cols.join(",")
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(timeless(&after), timeless(&fresh_lines));
+}
+
+#[test]
+fn report_and_resume_refuse_a_repeated_row_naming_the_file_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    let out = tmp.path().join("out");
+    let first = Command::new(env!("CARGO_BIN_EXE_brule"))
+        .args(["experiment", "run", "--tier", "smoke", "--envs"])
+        .arg(&envs)
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--only",
+            "mutex",
+            "--trials",
+            "1",
+            "--sizes",
+            "1",
+            "--eval-samples",
+            "4",
+            "--quiet",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let results = out.join("results.csv");
+    let text = std::fs::read_to_string(&results).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // Row 2 again at the end (line 5 + 1): a repeat; then a conflicting copy.
+    for (name, extra) in [
+        ("repeat", lines[2].to_string()),
+        ("conflict", lines[2].replacen(",ok,", ",unreachable,", 1)),
+    ] {
+        std::fs::write(&results, format!("{text}{extra}\n")).unwrap();
+        let line = lines.len() + 1;
+        let report = Command::new(env!("CARGO_BIN_EXE_brule"))
+            .args(["experiment", "report", "--in"])
+            .arg(&results)
+            .arg("--out")
+            .arg(tmp.path().join("report"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&report.stderr);
+        assert!(!report.status.success(), "{name}: report accepted it");
+        assert!(
+            err.contains("results.csv")
+                && err.contains(&format!("line {line}"))
+                && err.contains(":3"),
+            "{name}: {err}"
+        );
+        let resume = Command::new(env!("CARGO_BIN_EXE_brule"))
+            .args(["experiment", "run", "--tier", "smoke", "--envs"])
+            .arg(&envs)
+            .arg("--out")
+            .arg(&out)
+            .args([
+                "--only",
+                "mutex",
+                "--trials",
+                "1",
+                "--sizes",
+                "1",
+                "--eval-samples",
+                "4",
+                "--quiet",
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&resume.stderr);
+        assert!(!resume.status.success(), "{name}: resume accepted it");
+        assert!(err.contains(&format!("line {line}")), "{name}: {err}");
+    }
 }
 
 #[test]
 fn out_of_range_overrides_are_refused_with_the_flag_named() {
     let tmp = tempfile::tempdir().unwrap();
     let envs = tiny_envs(tmp.path());
-    for (flag, value) in [("--eval-samples", "2000000"), ("--eval-samples", "0")] {
+    for (flag, value) in [
+        ("--eval-samples", "2000000"),
+        ("--eval-samples", "0"),
+        ("--trials", "0"),
+        ("--trials", "10000000000"),
+        ("--sizes", "0"),
+        ("--sizes", "1,1000000000"),
+        ("--sizes", "1,1"),
+    ] {
         let out = Command::new(env!("CARGO_BIN_EXE_brule"))
             .args(["experiment", "run", "--tier", "smoke", "--envs"])
             .arg(&envs)

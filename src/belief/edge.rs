@@ -22,7 +22,9 @@ const TURN_DONE_RAD: f64 = 1e-6;
 /// Driving stops when the remaining distance is at most this, m (as in the reference).
 const DRIVE_DONE_M: f64 = 1e-6;
 /// Heading resolution of the cache key, rad: node headings are edge directions, equal to
-/// rounding error, so any finer quantum only costs cache misses.
+/// rounding error, so any finer quantum only costs cache misses. The cache simulates from the
+/// key's heading (not from whichever start pose it saw first), so a transform does not depend
+/// on the order in which edges were asked for.
 const HEADING_QUANTUM_RAD: f64 = 1e-9;
 /// Safety bound on the number of steps of one edge (NaN or absurd inputs).
 const MAX_STEPS: usize = 1_000_000;
@@ -173,9 +175,19 @@ fn heading_key(p: &Pose2) -> i64 {
     (heading(p) / HEADING_QUANTUM_RAD).round() as i64
 }
 
+/// The start pose an edge is simulated from: the position of `p` and the heading of its key,
+/// so that every start pose with the same key gets the same transform, bit for bit.
+fn canonical_start(p: &Pose2, key: i64) -> Pose2 {
+    let t = p.translation.vector;
+    pose(t.x, t.y, key as f64 * HEADING_QUANTUM_RAD)
+}
+
 /// Edge transforms cached per (from node, to node, quantised start heading) and then per set
 /// of present landmarks near the edge. Node ids are whatever the caller uses (the search
 /// graph's indices). One cache serves every belief and every configuration of a plan call.
+/// The edge is simulated from the canonical start (position, quantised heading), so what the
+/// cache returns is a function of the key alone: evaluations do not depend on their order,
+/// and a resumed experiment reproduces an uninterrupted one bit for bit.
 #[derive(Debug, Default)]
 pub struct EdgeCache {
     map: HashMap<(usize, usize, i64), HashMap<LandmarkSet, EdgeSimulation>>,
@@ -203,14 +215,16 @@ impl EdgeCache {
         target: &Point2<f64>,
         present_near: &LandmarkSet,
     ) -> EdgeSimulation {
-        let inner = self.map.entry((from, to, heading_key(start))).or_default();
+        let key = heading_key(start);
+        let inner = self.map.entry((from, to, key)).or_default();
         if let Some(sim) = inner.get(present_near) {
             self.hits += 1;
             return *sim;
         }
         self.misses += 1;
         let present: Vec<LandmarkIndex> = present_near.iter().collect();
-        let sim = simulate_edge(models, landmarks_in_world, &present, start, target);
+        let start = canonical_start(start, key);
+        let sim = simulate_edge(models, landmarks_in_world, &present, &start, target);
         inner.insert(present_near.clone(), sim);
         sim
     }
@@ -308,5 +322,28 @@ mod tests {
         assert_eq!(c.stats(), (1, 3));
         let direct = simulate_edge(&m, &lms, &[0, 1], &s, &t);
         assert_eq!(direct, a);
+    }
+
+    #[test]
+    fn cached_transforms_do_not_depend_on_which_start_pose_came_first() {
+        // Two start headings one rounding error apart share a key; whichever is asked for
+        // first, both get the transform of the canonical heading.
+        let m = PlanningModels::default();
+        let lms = [Point2::new(1.0, 1.0), Point2::new(2.0, -1.0)];
+        let t = Point2::new(3.0, 0.5);
+        let all: LandmarkSet = [0, 1].into_iter().collect();
+        let h = 0.3;
+        let a = pose(0.0, 0.0, h);
+        let b = pose(0.0, 0.0, h + 3e-16);
+        let mut first_a = EdgeCache::new();
+        let x1 = first_a.get(&m, &lms, 0, 1, &a, &t, &all);
+        let x2 = first_a.get(&m, &lms, 0, 1, &b, &t, &all);
+        let mut first_b = EdgeCache::new();
+        let y2 = first_b.get(&m, &lms, 0, 1, &b, &t, &all);
+        let y1 = first_b.get(&m, &lms, 0, 1, &a, &t, &all);
+        assert_eq!((x1, x2), (y1, y2));
+        assert_eq!(x1, x2);
+        let mut fresh = EdgeCache::new();
+        assert_eq!(fresh.get(&m, &lms, 0, 1, &b, &t, &all), x1);
     }
 }

@@ -7,13 +7,15 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::stats::box_probability;
+use crate::stats::box_outside_probability;
 
 /// Which size the planner minimises.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum UncertaintyMetric {
-    /// `1 - P(|dx| < hx, |dy| < hy, |dtheta| < hth)` for each component, weighted sum over a
+    /// `1 - P(|dx| < hx, |dy| < hy, |dtheta| < hth)` for each component (the probability
+    /// outside the box, computed directly so that it keeps its relative precision when the
+    /// mass is near 1: never negative, meaningful down to 1e-300), weighted sum over a
     /// mixture. The box is axis-aligned in the robot body frame at the final pose
     /// (along-track, cross-track, heading), not in world x/y. The paper's metric, with
     /// half-widths 0.5 m, 0.5 m, 6 rad (6 rad effectively marginalises heading).
@@ -63,6 +65,9 @@ pub struct MetricError {
     /// What is wrong.
     pub message: String,
 }
+
+/// Relative margin of [`UncertaintyMetric::mixture_size_below`]'s pruning.
+const PRUNE_MARGIN: f64 = 1e-9;
 
 fn det2(c: &Matrix3<f64>) -> f64 {
     c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)]
@@ -118,7 +123,7 @@ impl UncertaintyMetric {
                     *cross_track_half_width_m,
                     *heading_half_width_rad,
                 );
-                1.0 - box_probability(cov, &h)
+                box_outside_probability(cov, &h)
             }
             Self::ExpectedTrace { position_only } => {
                 if *position_only {
@@ -138,11 +143,12 @@ impl UncertaintyMetric {
     }
 
     /// The mixture size if it is strictly below `bound`, else `None`, computed lazily: for
-    /// the box metric each component's mass is first bounded above by its smallest 1-D
-    /// marginal mass (`erf`, cheap), which bounds the size below; exact masses are then
-    /// computed heaviest component first, stopping as soon as the size provably reaches
-    /// `bound`. The search discards such successors anyway, so results are unchanged (a
-    /// margin of 1e-12 keeps near-ties exact). Other metrics are computed in full.
+    /// the box metric each component's outside probability is first bounded below by its
+    /// largest 1-D marginal tail (`erfc`, cheap), which bounds the size below; exact sizes
+    /// are then computed heaviest component first, stopping as soon as the size provably
+    /// reaches `bound`. The search discards such successors anyway, so results are unchanged
+    /// (a relative margin of 1e-9, far above the sizes' rounding and quadrature error, keeps
+    /// near-ties exact). Other metrics are computed in full.
     pub fn mixture_size_below(
         &self,
         components: &[(f64, &Matrix3<f64>)],
@@ -162,50 +168,58 @@ impl UncertaintyMetric {
             *cross_track_half_width_m,
             *heading_half_width_rad,
         ];
-        let prune_at = bound + 1e-12;
-        if bound.is_finite() {
-            let mut ub_sum = 0.0;
-            let mut ubs = Vec::with_capacity(components.len());
-            for &(w, c) in components {
-                // min over the axes of erf(h / sqrt(2 v)) = erf of the smallest argument
-                // (erf is increasing): one erf per component instead of three.
-                let arg = (0..3)
-                    .map(|i| {
-                        let v = c[(i, i)];
-                        if v > 0.0 {
-                            h[i] / (2.0 * v).sqrt()
-                        } else {
-                            f64::INFINITY
-                        }
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                let ub = if arg < f64::INFINITY {
-                    statrs::function::erf::erf(arg).min(1.0)
-                } else {
-                    1.0
-                };
-                ub_sum += w * ub;
-                ubs.push(ub);
-            }
-            if 1.0 - ub_sum > prune_at {
-                return None;
-            }
-            let mut order: Vec<usize> = (0..components.len()).collect();
-            order.sort_by(|&a, &b| components[b].0.total_cmp(&components[a].0));
-            let mut exact = 0.0;
-            let mut rest = ub_sum;
-            for i in order {
-                let (w, c) = components[i];
-                exact += w * (1.0 - self.gaussian_size(c));
-                rest -= w * ubs[i];
-                if 1.0 - exact - rest.max(0.0) > prune_at {
-                    return None;
-                }
-            }
-            let s = 1.0 - exact;
+        if !bound.is_finite() {
+            let s = self.mixture_size(components.iter().copied());
             return (s < bound).then_some(s);
         }
-        let s = self.mixture_size(components.iter().copied());
+        let prune_at = bound + bound.abs() * PRUNE_MARGIN;
+        let mut lb_sum = 0.0;
+        let mut lbs = Vec::with_capacity(components.len());
+        for &(w, c) in components {
+            // max over the axes of erfc(h / sqrt(2 v)) = erfc of the smallest argument (erfc
+            // is decreasing): one erfc per component instead of three.
+            let arg = (0..3)
+                .map(|i| {
+                    let v = c[(i, i)];
+                    if v > 0.0 {
+                        h[i] / (2.0 * v).sqrt()
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .fold(f64::INFINITY, f64::min);
+            let lb = if arg < f64::INFINITY {
+                libm::erfc(arg).min(1.0)
+            } else {
+                0.0
+            };
+            lb_sum += w * lb;
+            lbs.push(lb);
+        }
+        if lb_sum > prune_at {
+            return None;
+        }
+        let mut order: Vec<usize> = (0..components.len()).collect();
+        order.sort_by(|&a, &b| components[b].0.total_cmp(&components[a].0));
+        let mut sizes = vec![0.0; components.len()];
+        let mut exact = 0.0;
+        let mut rest = lb_sum;
+        for i in order {
+            let (w, c) = components[i];
+            let s = self.gaussian_size(c);
+            sizes[i] = s;
+            exact += w * s;
+            rest -= w * lbs[i];
+            if exact + rest.max(0.0) > prune_at {
+                return None;
+            }
+        }
+        // Summed again in the components' order: bit for bit what `mixture_size` gives.
+        let s: f64 = components
+            .iter()
+            .zip(&sizes)
+            .map(|(&(w, _), s)| w * s)
+            .sum();
         (s < bound).then_some(s)
     }
 
@@ -229,12 +243,6 @@ impl UncertaintyMetric {
                     }
                 }
                 dets.last().map_or(f64::NAN, |x| x.0)
-            }
-            Self::ProbMassInBox { .. } => {
-                // 1 - sum w (1 - size_c) keeps precision when sizes are near 1.
-                1.0 - components
-                    .map(|(w, c)| w * (1.0 - self.gaussian_size(c)))
-                    .sum::<f64>()
             }
             _ => components.map(|(w, c)| w * self.gaussian_size(c)).sum(),
         }
@@ -312,10 +320,10 @@ mod tests {
             ] {
                 match m.mixture_size_below(&comps, bound) {
                     Some(s) => {
-                        assert!((s - exact).abs() < 1e-14);
+                        assert_eq!(s, exact);
                         assert!(exact < bound);
                     }
-                    None => assert!(exact >= bound - 1e-12, "{exact} {bound}"),
+                    None => assert!(exact >= bound * (1.0 - 1e-9), "{exact} {bound}"),
                 }
                 if exact < bound - 1e-9 {
                     assert!(m.mixture_size_below(&comps, bound).is_some());

@@ -93,10 +93,25 @@ pub struct ReportArgs {
 /// memory; the paper uses 1000).
 pub const MAX_EVAL_SAMPLES: usize = 1_000_000;
 
+/// Upper bound of `--trials` (trial t's start and goal are the t-th draws of a sequence, and
+/// every unit is listed up front; the paper uses 200).
+pub const MAX_TRIALS: usize = 10_000;
+
+/// Upper bound of each `--sizes` entry (K components for BRULE, N samples and N inner searches
+/// for BRULE-E; the paper's largest is 1000).
+pub const MAX_PLANNER_SIZE: usize = 100_000;
+
+/// Upper bound of the number of `--sizes` entries.
+pub const MAX_SIZES: usize = 32;
+
 /// The run configuration from a tier and the command-line overrides.
 pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
     let mut c = RunConfig::tier(a.tier);
     if let Some(t) = a.trials {
+        anyhow::ensure!(
+            (1..=MAX_TRIALS).contains(&t),
+            "--trials must be in 1..={MAX_TRIALS}, got {t}"
+        );
         c.trials_per_env = t;
     }
     if let Some(m) = a.eval_samples {
@@ -108,8 +123,22 @@ pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
     }
     if let Some(sizes) = &a.sizes {
         anyhow::ensure!(
-            !sizes.is_empty() && sizes.iter().all(|&k| k > 0),
-            "--sizes must list positive sizes"
+            !sizes.is_empty() && sizes.len() <= MAX_SIZES,
+            "--sizes must list 1 to {MAX_SIZES} sizes, got {}",
+            sizes.len()
+        );
+        if let Some(bad) = sizes
+            .iter()
+            .find(|&&k| !(1..=MAX_PLANNER_SIZE).contains(&k))
+        {
+            anyhow::bail!("--sizes: each size must be in 1..={MAX_PLANNER_SIZE}, got {bad}");
+        }
+        let mut sorted = sizes.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        anyhow::ensure!(
+            sorted.len() == sizes.len(),
+            "--sizes lists a size twice: {sizes:?}"
         );
         c.planners = run::paper_planners(sizes);
     }
@@ -186,7 +215,24 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
                 .num_threads(a.threads.unwrap_or(0))
                 .build()
                 .context("starting the worker threads")?;
-            let summary = pool.install(|| run::run(&envs, &a.out, config, shard, !a.quiet))?;
+            let bar = if a.quiet {
+                indicatif::ProgressBar::hidden()
+            } else {
+                indicatif::ProgressBar::new(0)
+            };
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {pos}/{len} trials, ETA {eta} {msg}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            let progress = |p: run::Progress| {
+                bar.set_length(p.total as u64);
+                bar.set_position(p.done as u64);
+            };
+            let summary = pool.install(|| run::run(&envs, &a.out, config, shard, &progress));
+            bar.finish_and_clear();
+            let summary = summary?;
             println!(
                 "{}: wrote {} rows, skipped {} already done, {:.1} s",
                 summary.results.display(),
@@ -213,10 +259,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             } else {
                 vec![a.input.clone()]
             };
-            let mut rows = Vec::new();
-            for f in &files {
-                rows.extend(run::read_rows(f, false)?);
-            }
+            let rows = crate::experiments::rows::read_all(&files)?;
             anyhow::ensure!(!rows.is_empty(), "no result rows in {}", a.input.display());
             let written = report::write_report(&rows, &a.out)?;
             println!("wrote {} files to {}", written.len(), a.out.display());

@@ -141,6 +141,9 @@ pub struct PlanReport {
     pub planning_time_s: f64,
     /// Search states expanded.
     pub expansions: usize,
+    /// An unbiased evaluation of the chosen plan's expected size (exact over the presence
+    /// patterns near the plan, or Monte Carlo with its standard error), beside `final_size`.
+    pub evaluation: Option<planning::PlanEvaluation>,
 }
 
 fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
@@ -206,6 +209,7 @@ pub fn report(map: &Map, planner: &str, size: Option<usize>, seed: u64, plan: &P
         final_size: plan.final_size,
         planning_time_s: plan.planning_time_s,
         expansions: plan.stats.expansions,
+        evaluation: None,
     }
 }
 
@@ -229,6 +233,13 @@ pub fn format_text(r: &PlanReport) -> String {
         "final size {:.6e}, planning time {:.3} s, {} expansions",
         r.final_size, r.planning_time_s, r.expansions
     );
+    if let Some(e) = &r.evaluation {
+        let _ = writeln!(
+            s,
+            "evaluated expected size {:.6e} +- {:.1e} ({:?}, {} configurations)",
+            e.expected_size, e.standard_error, e.method, e.configurations
+        );
+    }
     for n in &r.nodes {
         let _ = writeln!(
             s,
@@ -334,7 +345,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     };
     let plan = planning::plan(&problem, &kind)
         .with_context(|| format!("planning on {file} with {name}"))?;
-    let rep = report(&map, name, size, args.seed, &plan);
+    let mut rep = report(&map, name, size, args.seed, &plan);
+    rep.evaluation = Some(
+        planning::evaluate_plan_unbiased(&problem, &plan.nodes, &Default::default())
+            .with_context(|| format!("evaluating the plan on {file}"))?,
+    );
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {

@@ -4,12 +4,15 @@
 //! array writing into one directory, or several directories). Out: `OUT/run.json` and
 //! `OUT/results.csv` with every row once, in a canonical order (environment, trial, planner
 //! in the run's planner order), so that merged shards compare equal to an unsharded run.
-//! Refuses inputs whose configurations differ, and rows that disagree.
+//! Refuses inputs whose configurations differ, rows that disagree or repeat within a file
+//! (the shared loader, [`super::rows`]), rows of units the run does not have, and an
+//! incomplete run: every (environment, trial, planner) of `run.json` must have its row, and
+//! the error names what is missing.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use super::run::{PlannerSpec, RUN_CONFIG_FILE, Row, RunConfig, RunError, read_rows};
+use super::rows::{RowKey, RowSet};
+use super::run::{PlannerSpec, RUN_CONFIG_FILE, Row, RunConfig, RunError, write_atomically};
 
 /// The outcome of a merge.
 #[derive(Debug, Clone, PartialEq)]
@@ -67,22 +70,30 @@ pub fn sort_rows(rows: &mut [Row], config: &RunConfig) {
     });
 }
 
-/// Two rows agree if every column but the wall time is equal (NaN equal to NaN).
-fn same_result(a: &Row, b: &Row) -> bool {
-    let f = |x: f64, y: f64| x == y || (x.is_nan() && y.is_nan());
-    a.key() == b.key()
-        && a.status == b.status
-        && f(a.expected_size, b.expected_size)
-        && f(a.regret, b.regret)
-        && a.eval_samples == b.eval_samples
-        && a.plan == b.plan
+/// Every row key the run described by `config` must produce.
+pub fn expected_keys(config: &RunConfig) -> Vec<RowKey> {
+    let mut keys = Vec::new();
+    for env in &config.environments {
+        for trial in 0..config.trials_per_env {
+            for p in &config.planners {
+                keys.push((env.clone(), trial, p.name().to_string(), p.size()));
+            }
+        }
+    }
+    keys
+}
+
+/// How many missing units to name in the error.
+const MISSING_SHOWN: usize = 10;
+
+fn describe(key: &RowKey) -> String {
+    format!("{} trial {} {} {}", key.0, key.1, key.2, key.3)
 }
 
 /// Merges the results in `inputs` into `out`.
 pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, RunError> {
     let mut config: Option<(PathBuf, RunConfig)> = None;
-    let mut by_key: BTreeMap<(String, usize, String, usize), Row> = BTreeMap::new();
-    let mut duplicates = 0;
+    let mut set = RowSet::new();
     let mut files = Vec::new();
     for dir in inputs {
         let c = load_config(dir)?;
@@ -98,30 +109,57 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, RunError> {
             Some(_) => {}
         }
         for file in result_files(dir)? {
-            for row in read_rows(&file, false)? {
-                match by_key.get(&row.key()) {
-                    Some(prev) if same_result(prev, &row) => duplicates += 1,
-                    Some(_) => {
-                        return Err(RunError::Csv {
-                            path: file.clone(),
-                            message: format!(
-                                "row {:?} disagrees with an earlier row for the same trial and planner",
-                                row.key()
-                            ),
-                        });
-                    }
-                    None => {
-                        by_key.insert(row.key(), row);
-                    }
-                }
-            }
+            set.add_file(&file, false, true)?;
             files.push(file);
         }
     }
-    let Some((_, config)) = config else {
+    let Some((config_dir, config)) = config else {
         return Err(RunError::NoEnvironments(vec![]));
     };
-    let mut rows: Vec<Row> = by_key.into_values().collect();
+    if config.environments.is_empty() {
+        return Err(RunError::Csv {
+            path: config_dir.join(RUN_CONFIG_FILE),
+            message: "lists no environments (written by an older brule?), so completeness cannot be checked; rerun the shards".into(),
+        });
+    }
+    let expected = expected_keys(&config);
+    let missing: Vec<&RowKey> = expected.iter().filter(|k| !set.contains(k)).collect();
+    let duplicates = set.duplicates;
+    let found = set.len();
+    let mut rows: Vec<Row> = set.into_rows();
+    let wanted: std::collections::BTreeSet<&RowKey> = expected.iter().collect();
+    if let Some(extra) = rows.iter().find(|r| !wanted.contains(&r.key())) {
+        return Err(RunError::Csv {
+            path: config_dir,
+            message: format!(
+                "a row for {} is not a unit of this run (environments {:?}, {} trials, planners {:?})",
+                describe(&extra.key()),
+                config.environments,
+                config.trials_per_env,
+                config.planners
+            ),
+        });
+    }
+    if !missing.is_empty() {
+        let shown: Vec<String> = missing
+            .iter()
+            .take(MISSING_SHOWN)
+            .map(|k| describe(k))
+            .collect();
+        return Err(RunError::Incomplete {
+            found,
+            expected: expected.len(),
+            missing: format!(
+                "{}{}",
+                shown.join(", "),
+                if missing.len() > MISSING_SHOWN {
+                    format!(" and {} more", missing.len() - MISSING_SHOWN)
+                } else {
+                    String::new()
+                }
+            ),
+        });
+    }
     sort_rows(&mut rows, &config);
     std::fs::create_dir_all(out).map_err(|source| RunError::Io {
         path: out.to_path_buf(),
@@ -132,10 +170,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, RunError> {
         path: cfg_path.clone(),
         message: e.to_string(),
     })?;
-    std::fs::write(&cfg_path, text + "\n").map_err(|source| RunError::Io {
-        path: cfg_path,
-        source,
-    })?;
+    write_atomically(&cfg_path, (text + "\n").as_bytes())?;
     let path = out.join("results.csv");
     write_rows(&path, &rows)?;
     Ok(MergeSummary {
@@ -145,15 +180,17 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<MergeSummary, RunError> {
     })
 }
 
-/// Writes rows as a CSV with a header.
+/// Writes rows as a CSV with a header (atomically: a reader sees the old file or the whole
+/// new one).
 pub fn write_rows(path: &Path, rows: &[Row]) -> Result<(), RunError> {
     let err = |e: &dyn std::fmt::Display| RunError::Csv {
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let mut w = csv::Writer::from_path(path).map_err(|e| err(&e))?;
+    let mut w = csv::Writer::from_writer(Vec::new());
     for r in rows {
         w.serialize(r).map_err(|e| err(&e))?;
     }
-    w.flush().map_err(|e| err(&e))
+    let bytes = w.into_inner().map_err(|e| err(&e))?;
+    write_atomically(path, &bytes)
 }

@@ -9,6 +9,7 @@
 pub mod generate;
 pub mod merge;
 pub mod report;
+pub mod rows;
 pub mod run;
 #[cfg(test)]
 mod tests;

@@ -335,11 +335,11 @@ pub fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| family | planner | size | trials | failed | timed out | regret p25 | regret p50 | regret p75 | regret mean ± s.e. | time p50 (s) | time p95 (s) |"
+        "| family | planner | size | trials | failed | timed out | regret p25 | regret p50 | regret p75 | regret mean ± s.e. | evaluated size mean | planner's own - evaluated | time p50 (s) | time p95 (s) |"
     );
     let _ = writeln!(
         s,
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     );
     let mut families: Vec<String> = rows.iter().map(|r| r.family.clone()).collect();
     families.sort();
@@ -368,12 +368,39 @@ pub fn table(rows: &[Row]) -> String {
                 .collect();
             let ok: Vec<&Row> = sel.iter().copied().filter(|r| r.status == "ok").collect();
             let regret: Vec<f64> = ok.iter().map(|r| r.regret).collect();
+            // The unbiased evaluation of each plan: exact where enumerated, else the mean
+            // over the evaluation configurations; and how far the planner's own figure is
+            // from it (bounded BRULE's is biased low).
+            let evaluated = |r: &Row| {
+                if r.exact_size.is_finite() {
+                    r.exact_size
+                } else {
+                    r.expected_size
+                }
+            };
+            let eval_sizes: Vec<f64> = ok
+                .iter()
+                .map(|r| evaluated(r))
+                .filter(|v| v.is_finite())
+                .collect();
+            let own_bias: Vec<f64> = ok
+                .iter()
+                .map(|r| r.planner_size - evaluated(r))
+                .filter(|v| v.is_finite())
+                .collect();
+            let mean = |v: &[f64]| {
+                if v.is_empty() {
+                    "-".to_string()
+                } else {
+                    format!("{:.3e}", v.iter().sum::<f64>() / v.len() as f64)
+                }
+            };
             let time: Vec<f64> = sel.iter().map(|r| r.plan_time_s).collect();
             let (rb, tb) = (BoxStats::of(&regret), BoxStats::of(&time));
             let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
             let _ = writeln!(
                 s,
-                "| {} | {} | {size} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {size} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 md_cell(fam),
                 md_cell(&planner),
                 sel.len(),
@@ -386,6 +413,8 @@ pub fn table(rows: &[Row]) -> String {
                     "{:.3e} ± {:.1e}",
                     b.mean, b.stderr
                 )),
+                mean(&eval_sizes),
+                mean(&own_bias),
                 tb.map_or("-".to_string(), |b| format!("{:.4}", b.p50)),
                 tb.map_or("-".to_string(), |b| format!("{:.4}", b.p95)),
             );
@@ -507,6 +536,9 @@ mod tests {
             timed_out: false,
             plan_time_s: 0.1,
             expected_size: 0.5,
+            expected_size_se: 0.01,
+            exact_size: 0.49,
+            planner_size: 0.4,
             regret: -0.1,
             eval_samples: 1,
             plan: "S G".into(),

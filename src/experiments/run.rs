@@ -115,6 +115,10 @@ pub struct RunConfig {
     pub max_envs_per_family: Option<usize>,
     /// Fingerprint of the environment directory (manifest and maps).
     pub envs_fingerprint: String,
+    /// The selected environments, in manifest order (filled by [`run`]): `merge` checks that
+    /// every (environment, trial, planner) has its row.
+    #[serde(default)]
+    pub environments: Vec<String>,
 }
 
 /// The planners of the paper: optimistic, BRULE and BRULE-E at each size, plus privileged.
@@ -153,6 +157,7 @@ impl RunConfig {
             env_filter: filter,
             max_envs_per_family: per_family,
             envs_fingerprint: String::new(),
+            environments: Vec::new(),
         }
     }
 }
@@ -183,6 +188,13 @@ pub enum RunError {
     /// Bad shard specification.
     #[error("bad shard `{0}`: expected I/N with 0 <= I < N")]
     BadShard(String),
+    /// `merge` found fewer rows than the run has units.
+    #[error("incomplete run: {found} of {expected} rows; missing {missing}")]
+    Incomplete {
+        found: usize,
+        expected: usize,
+        missing: String,
+    },
     /// No environment matched.
     #[error("no environment selected (filter {0:?})")]
     NoEnvironments(Vec<String>),
@@ -251,8 +263,22 @@ pub struct Row {
     pub timed_out: bool,
     /// Wall time of the planner call, seconds (privileged: mean per configuration).
     pub plan_time_s: f64,
-    /// Mean over the configurations of the plan's size (1 - mass) at the goal.
+    /// Mean over the configurations of the plan's size (1 - mass) at the goal: the
+    /// unbiased Monte Carlo evaluation the planners are compared by.
     pub expected_size: f64,
+    /// Standard error of `expected_size` (sample standard deviation over the configurations
+    /// / sqrt(n)).
+    #[serde(default = "nan")]
+    pub expected_size_se: f64,
+    /// The plan's exact expected size, by enumerating every presence pattern of the LEPD
+    /// members near the plan (`planning::evaluate_plan_unbiased`) when there are at most
+    /// [`EXACT_PATTERN_LIMIT`]; NaN otherwise and for the privileged row.
+    #[serde(default = "nan")]
+    pub exact_size: f64,
+    /// The planner's own figure for its plan (`Plan::final_size`; bounded BRULE's is biased
+    /// low); NaN for the privileged row.
+    #[serde(default = "nan")]
+    pub planner_size: f64,
     /// Mean over the configurations of (plan mass - privileged mass).
     pub regret: f64,
     /// Configurations evaluated (those where the privileged BRM found a plan).
@@ -280,6 +306,13 @@ impl Row {
         )
     }
 }
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// At most this many presence patterns are enumerated for a row's `exact_size`.
+pub const EXACT_PATTERN_LIMIT: usize = 4096;
 
 /// FNV-1a, 64 bit: a stable fingerprint (not for security).
 fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
@@ -444,6 +477,9 @@ pub fn run_trial(
         timed_out: false,
         plan_time_s: time,
         expected_size: size,
+        expected_size_se: f64::NAN,
+        exact_size: f64::NAN,
+        planner_size: f64::NAN,
         regret,
         eval_samples: n,
         plan,
@@ -512,13 +548,15 @@ pub fn run_trial(
             },
             PlannerSpec::Privileged => {
                 let n = usable.len().max(1) as f64;
-                let mean_size = usable.iter().map(|(_, _, s)| s).sum::<f64>() / n;
+                let sizes: Vec<f64> = usable.iter().map(|(_, _, s)| *s).collect();
+                let (mean_size, mean_se) = planning::mean_and_standard_error(&sizes);
                 // Regret of each privileged plan against itself, rolled out again like the
                 // other planners' plans: 0 unless the evaluation or the bookkeeping is off.
                 let mut regret = 0.0;
                 for (c, nodes, oracle_size) in &usable {
                     let again = evaluator.size(nodes, c).unwrap_or(f64::NAN);
-                    regret += (1.0 - again) - (1.0 - oracle_size);
+                    // mass difference (1 - again) - (1 - oracle) without forming 1 - size
+                    regret += oracle_size - again;
                 }
                 let regret = regret / n;
                 let mut r = row(
@@ -530,6 +568,7 @@ pub fn run_trial(
                     usable.len(),
                     String::new(),
                 );
+                r.expected_size_se = mean_se;
                 r.timed_out = oracle_timed_out;
                 emit(r)?;
                 continue;
@@ -540,15 +579,16 @@ pub fn run_trial(
         let time = t0.elapsed().as_secs_f64();
         match result {
             Ok(plan) => {
-                let mut sum_size = 0.0;
+                let mut sizes = Vec::with_capacity(usable.len());
                 let mut sum_regret = 0.0;
                 let mut n = 0usize;
                 let mut failed = None;
                 for (c, _, oracle_size) in &usable {
                     match evaluator.size(&plan.nodes, c) {
                         Ok(s) => {
-                            sum_size += s;
-                            sum_regret += (1.0 - s) - (1.0 - oracle_size);
+                            sizes.push(s);
+                            // (1 - s) - (1 - oracle) without forming 1 - size
+                            sum_regret += oracle_size - s;
                             n += 1;
                         }
                         Err(e) => {
@@ -558,15 +598,23 @@ pub fn run_trial(
                     }
                 }
                 let nf = n.max(1) as f64;
+                let (mean_size, mean_se) = planning::mean_and_standard_error(&sizes);
+                let exact =
+                    planning::exact_expected_size(&problem, &plan.nodes, EXACT_PATTERN_LIMIT)
+                        .ok()
+                        .flatten();
                 let mut r = row(
                     spec,
                     failed.unwrap_or_else(|| "ok".to_string()),
                     time,
-                    sum_size / nf,
+                    if n == 0 { f64::NAN } else { mean_size },
                     sum_regret / nf,
                     n,
                     plan_string(&plan.nodes),
                 );
+                r.expected_size_se = mean_se;
+                r.exact_size = exact.map_or(f64::NAN, |e| e.expected_size);
+                r.planner_size = plan.final_size;
                 r.timed_out = plan.stats.timed_out;
                 emit(r)?;
             }
@@ -584,32 +632,11 @@ pub fn run_trial(
     Ok(())
 }
 
-/// Reads the rows of a results CSV (missing file: none). A torn last line is removed from
-/// the file first when `repair` is set.
+/// Reads the rows of a results CSV (missing file: none), refusing repeated rows with the
+/// file and line (the shared loader, [`super::rows`]). A torn last line is removed from the
+/// file first when `repair` is set.
 pub fn read_rows(path: &Path, repair: bool) -> Result<Vec<Row>, RunError> {
-    let bytes = match std::fs::read(path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(io(path)(e)),
-    };
-    let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-    if repair && complete < bytes.len() {
-        let f = OpenOptions::new()
-            .write(true)
-            .open(path)
-            .map_err(io(path))?;
-        f.set_len(complete as u64).map_err(io(path))?;
-    }
-    let mut reader = csv::Reader::from_reader(bytes.get(..complete).unwrap_or(&[]));
-    reader
-        .deserialize()
-        .map(|r| {
-            r.map_err(|e| RunError::Csv {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })
-        })
-        .collect()
+    super::rows::read_rows(path, repair)
 }
 
 /// The run's configuration file.
@@ -635,10 +662,38 @@ pub fn check_or_write_config(out: &Path, config: &RunConfig) -> Result<(), RunEr
             Ok(())
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            std::fs::write(&path, new + "\n").map_err(io(&path))
+            // Written to a private file and hard-linked into place: the link either creates
+            // the complete file or fails because another task got there first, in which case
+            // that task's file is checked like any existing one. Nobody reads a partial file.
+            let tmp = out.join(format!(
+                ".{RUN_CONFIG_FILE}.{}.{}.tmp",
+                std::process::id(),
+                fnv1a(format!("{:?}", std::thread::current().id()).as_bytes(), 1)
+            ));
+            std::fs::write(&tmp, new + "\n").map_err(io(&tmp))?;
+            let linked = std::fs::hard_link(&tmp, &path);
+            let _ = std::fs::remove_file(&tmp);
+            match linked {
+                Ok(()) => Ok(()),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    check_or_write_config(out, config)
+                }
+                Err(e) => Err(io(&path)(e)),
+            }
         }
         Err(e) => Err(io(&path)(e)),
     }
+}
+
+/// Writes `text` to `path` atomically: a temporary file in the same directory, renamed over.
+pub fn write_atomically(path: &Path, text: &[u8]) -> Result<(), RunError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().to_string());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    std::fs::write(&tmp, text).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
 }
 
 /// Summary of a run.
@@ -654,18 +709,31 @@ pub struct RunSummary {
     pub elapsed_s: f64,
 }
 
+/// Progress of a run, reported after every finished work unit (an environment's trial).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    /// Units finished by this invocation.
+    pub done: usize,
+    /// Units this invocation has to do.
+    pub total: usize,
+}
+
+/// A progress callback that ignores its reports.
+pub fn no_progress(_: Progress) {}
+
 /// Runs (or resumes) `shard` of the experiment described by `config` on `envs_dir` into
-/// `out`. `progress`: show a progress bar on stderr.
+/// `out`, calling `progress` (from worker threads) as units finish.
 pub fn run(
     envs_dir: &Path,
     out: &Path,
     mut config: RunConfig,
     shard: Shard,
-    progress: bool,
+    progress: &(dyn Fn(Progress) + Sync),
 ) -> Result<RunSummary, RunError> {
     let t0 = Instant::now();
     let (envs, fingerprint) = load_envs(envs_dir, &config)?;
     config.envs_fingerprint = fingerprint;
+    config.environments = envs.iter().map(|e| e.entry.name.clone()).collect();
     std::fs::create_dir_all(out).map_err(io(out))?;
     check_or_write_config(out, &config)?;
     let results = out.join(shard.file_name());
@@ -712,17 +780,8 @@ pub fn run(
         .open(&results)
         .map_err(io(&results))?;
     let writer = Arc::new(StdMutex::new((file, fresh)));
-    let bar = if progress {
-        indicatif::ProgressBar::new(units.len() as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} trials, ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
+    let total = units.len();
+    let finished = std::sync::atomic::AtomicUsize::new(0);
     let written = StdMutex::new(0usize);
     let failure: StdMutex<Option<RunError>> = StdMutex::new(None);
     units.par_iter().for_each(|(ei, trial, todo)| {
@@ -742,9 +801,9 @@ pub fn run(
         {
             f.get_or_insert(e);
         }
-        bar.inc(1);
+        let done = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(Progress { done, total });
     });
-    bar.finish_and_clear();
     if let Some(e) = failure.into_inner().ok().flatten() {
         return Err(e);
     }

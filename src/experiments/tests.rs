@@ -66,7 +66,7 @@ fn every_planner_and_size_gets_a_row_and_privileged_regret_is_zero() {
     let envs = tiny_envs(tmp.path());
     let out = tmp.path().join("out");
     let config = tiny_config(2);
-    let s = run::run(&envs, &out, config.clone(), Shard::ALL, false).unwrap();
+    let s = run::run(&envs, &out, config.clone(), Shard::ALL, &run::no_progress).unwrap();
     assert_eq!(s.rows_written, 2 * 2 * config.planners.len());
     let rows = results(&out);
     for env in ["00-mutex", "01-independent"] {
@@ -116,11 +116,11 @@ fn shards_merged_equal_the_unsharded_run() {
     let envs = tiny_envs(tmp.path());
     let config = tiny_config(3);
     let whole = tmp.path().join("whole");
-    run::run(&envs, &whole, config.clone(), Shard::ALL, false).unwrap();
+    run::run(&envs, &whole, config.clone(), Shard::ALL, &run::no_progress).unwrap();
     let sharded = tmp.path().join("sharded");
     for i in 0..3 {
         let shard = Shard::parse(&format!("{i}/3")).unwrap();
-        run::run(&envs, &sharded, config.clone(), shard, false).unwrap();
+        run::run(&envs, &sharded, config.clone(), shard, &run::no_progress).unwrap();
     }
     assert_eq!(merge::result_files(&sharded).unwrap().len(), 3);
     let m1 = tmp.path().join("m1");
@@ -137,13 +137,13 @@ fn merge_and_resume_refuse_a_different_configuration() {
     let envs = tiny_envs(tmp.path());
     let a = tmp.path().join("a");
     let b = tmp.path().join("b");
-    run::run(&envs, &a, tiny_config(1), Shard::ALL, false).unwrap();
+    run::run(&envs, &a, tiny_config(1), Shard::ALL, &run::no_progress).unwrap();
     let mut other = tiny_config(1);
     other.eval_samples = 4;
-    run::run(&envs, &b, other.clone(), Shard::ALL, false).unwrap();
+    run::run(&envs, &b, other.clone(), Shard::ALL, &run::no_progress).unwrap();
     let err = merge::merge(&[a.clone(), b], &tmp.path().join("m")).unwrap_err();
     assert!(matches!(err, run::RunError::ConfigMismatch { .. }), "{err}");
-    let err = run::run(&envs, &a, other, Shard::ALL, false).unwrap_err();
+    let err = run::run(&envs, &a, other, Shard::ALL, &run::no_progress).unwrap_err();
     assert!(err.to_string().contains("different configuration"), "{err}");
 }
 
@@ -153,7 +153,7 @@ fn resume_skips_finished_rows_and_repairs_a_torn_line() {
     let envs = tiny_envs(tmp.path());
     let out = tmp.path().join("out");
     let config = tiny_config(2);
-    run::run(&envs, &out, config.clone(), Shard::ALL, false).unwrap();
+    run::run(&envs, &out, config.clone(), Shard::ALL, &run::no_progress).unwrap();
     let path = out.join("results.csv");
     let full = std::fs::read_to_string(&path).unwrap();
     let lines: Vec<&str> = full.lines().collect();
@@ -161,7 +161,7 @@ fn resume_skips_finished_rows_and_repairs_a_torn_line() {
     let kept: String = lines[..6].iter().map(|l| format!("{l}\n")).collect();
     let torn = &lines[6][..lines[6].len() / 2];
     std::fs::write(&path, format!("{kept}{torn}")).unwrap();
-    let s = run::run(&envs, &out, config.clone(), Shard::ALL, false).unwrap();
+    let s = run::run(&envs, &out, config.clone(), Shard::ALL, &run::no_progress).unwrap();
     assert_eq!(s.rows_skipped, 5);
     assert_eq!(s.rows_written, 2 * 2 * config.planners.len() - 5);
     let after = std::fs::read_to_string(&path).unwrap();
@@ -171,7 +171,7 @@ fn resume_skips_finished_rows_and_repairs_a_torn_line() {
     assert_eq!(keys.len(), rows.len());
     assert_eq!(rows.len(), 2 * 2 * config.planners.len());
     // Nothing left to do.
-    let s = run::run(&envs, &out, config, Shard::ALL, false).unwrap();
+    let s = run::run(&envs, &out, config, Shard::ALL, &run::no_progress).unwrap();
     assert_eq!(s.rows_written, 0);
 }
 
@@ -235,7 +235,7 @@ fn a_timeout_too_large_for_a_duration_means_no_limit() {
         planners: run::paper_planners(&[1]),
         ..tiny_config(1)
     };
-    let s = run::run(&envs, &out, config.clone(), Shard::ALL, false).unwrap();
+    let s = run::run(&envs, &out, config.clone(), Shard::ALL, &run::no_progress).unwrap();
     assert_eq!(s.rows_written, 2 * config.planners.len());
     assert!(
         results(&out)

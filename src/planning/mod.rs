@@ -3,17 +3,23 @@
 //!
 //! In: a [`PlanProblem`] (landmarks, roadmap, LEPD, start belief, goal, models, metric) and a
 //! [`PlannerKind`]. Out: a [`Plan`] (node sequence, waypoints, belief at every node). Entry
-//! points: [`plan`], [`evaluate_plan`] / [`PlanEvaluator`].
+//! points: [`plan`], [`evaluate_plan`] / [`PlanEvaluator`], and [`evaluate_plan_unbiased`]
+//! (the chosen plan's expected size, exact or Monte Carlo, independent of the planner).
 
 mod brm;
 mod brule;
 mod brule_e;
+pub mod evaluation;
 pub mod problem;
 pub mod roadmap;
 pub mod search;
 #[cfg(test)]
 mod tests;
 
+pub use evaluation::{
+    EvaluationMethod, EvaluationOptions, PlanEvaluation, evaluate_plan_unbiased,
+    exact_expected_size, mean_and_standard_error,
+};
 pub use problem::{
     BeliefSummary, Plan, PlanEvaluator, PlanProblem, PlannerKind, PlanningError, evaluate_plan,
     plan,

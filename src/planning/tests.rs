@@ -723,3 +723,62 @@ fn propagate_below_equals_propagate_then_size_below_bit_for_bit() {
     }
     assert!(compared > 100, "{compared}");
 }
+
+#[test]
+fn unbiased_evaluation_equals_brute_force_exactly_and_monte_carlo_within_its_error() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut mc_checked = 0;
+    let mut biased = 0;
+    for trial in 0..18 {
+        let sc = random_scenario(&mut rng, trial);
+        let p = sc.problem();
+        let chosen = plan(
+            &p,
+            &PlannerKind::Brule {
+                max_components: Some(1),
+                seed: 3,
+            },
+        )
+        .unwrap();
+        let truth = expected_size_brute_force(&p, &chosen.nodes);
+        let exact =
+            evaluate_plan_unbiased(&p, &chosen.nodes, &EvaluationOptions::default()).unwrap();
+        assert_eq!(exact.method, EvaluationMethod::Exact);
+        assert!(
+            (exact.expected_size - truth).abs() <= 1e-12 * truth.max(1e-300),
+            "trial {trial}: {} vs brute force {truth}",
+            exact.expected_size
+        );
+        assert_eq!(exact.standard_error, 0.0);
+        if (chosen.final_size - truth).abs() > 1e-9 {
+            biased += 1;
+        }
+        // Monte Carlo (exact enumeration disallowed): within 4.5 standard errors.
+        let mc = evaluate_plan_unbiased(
+            &p,
+            &chosen.nodes,
+            &EvaluationOptions {
+                max_exact_patterns: 0,
+                monte_carlo_samples: 4000,
+                seed: trial as u64,
+            },
+        )
+        .unwrap();
+        assert_eq!(mc.method, EvaluationMethod::MonteCarlo);
+        if mc.standard_error > 0.0 {
+            assert!(
+                (mc.expected_size - truth).abs() < 4.5 * mc.standard_error,
+                "trial {trial}: MC {} +- {} vs {truth}",
+                mc.expected_size,
+                mc.standard_error
+            );
+            mc_checked += 1;
+        } else {
+            assert!((mc.expected_size - truth).abs() <= 1e-12 * truth.max(1e-300));
+        }
+    }
+    // Not vacuous: some plans' sizes vary with the configuration, and K = 1's own figure is
+    // off the truth for some.
+    assert!(mc_checked >= 5, "{mc_checked}");
+    assert!(biased >= 3, "{biased}");
+}

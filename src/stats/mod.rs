@@ -10,7 +10,8 @@ mod quadrature;
 mod sampling;
 
 pub use normal::{
-    StatsError, bivariate_normal_cdf, box_probability, normal_cdf, trivariate_normal_cdf,
-    try_box_probability, try_trivariate_normal_cdf,
+    StatsError, bivariate_normal_cdf, box_outside_probability, box_probability, normal_cdf,
+    trivariate_normal_cdf, try_box_outside_probability, try_box_probability,
+    try_trivariate_normal_cdf,
 };
 pub use sampling::sample_without_replacement;

@@ -100,11 +100,18 @@ pub fn bivariate_normal_cdf(x: f64, y: f64, rho: f64) -> f64 {
     if y == f64::INFINITY {
         return normal_cdf(x);
     }
-    bvn_upper(-x, -y, rho.clamp(-1.0, 1.0)).clamp(0.0, 1.0)
+    bvn_upper(-x, -y, rho.clamp(-1.0, 1.0), ABSOLUTE_FLOOR_EXPONENT).clamp(0.0, 1.0)
 }
 
-/// Upper orthant P(X > h, Y > k) for finite h, k and r in [-1, 1].
-fn bvn_upper(h: f64, k: f64, r: f64) -> f64 {
+/// Terms `exp(e)` with `e < -ABSOLUTE_FLOOR_EXPONENT` are dropped where only absolute
+/// accuracy is needed: e^-100 = 4e-44.
+const ABSOLUTE_FLOOR_EXPONENT: f64 = 100.0;
+
+/// Upper orthant P(X > h, Y > k) for finite h, k and r in [-1, 1]. Terms `exp(e)` with
+/// `e < -floor` are dropped: [`ABSOLUTE_FLOOR_EXPONENT`] for probabilities used on an absolute
+/// scale, larger (up to the underflow at 745) where a tail probability must keep its relative
+/// precision.
+fn bvn_upper(h: f64, k: f64, r: f64, floor: f64) -> f64 {
     let rule = if r.abs() < 0.3 {
         gauss_legendre(6)
     } else if r.abs() < 0.75 {
@@ -138,7 +145,7 @@ fn bvn_upper(h: f64, k: f64, r: f64) -> f64 {
         // Closed form of int_0^a exp(-b2/(2x^2) - hk/2) (1 + c x^2 + c d x^4) dx.
         let ex = -0.5 * (b2 / a2 + hk);
         let mut analytic = 0.0;
-        if ex > -100.0 {
+        if ex > -floor {
             analytic = a
                 * ex.exp()
                 * (1.0 - c * (b2 - a2) * (1.0 - d * b2 / 5.0) / 3.0 + c * d * a2 * a2 / 5.0);
@@ -158,7 +165,7 @@ fn bvn_upper(h: f64, k: f64, r: f64) -> f64 {
             let xs = xv * xv;
             let rs = (1.0 - xs).sqrt();
             let ex = -0.5 * (b2 / xs + hk);
-            if ex > -100.0 {
+            if ex > -floor {
                 let exact = (-hk * (1.0 - rs) / (2.0 * (1.0 + rs))).exp() / rs;
                 let taylor = 1.0 + c * xs * (1.0 + d * xs);
                 rem += w * ex.exp() * (exact - taylor);
@@ -318,9 +325,9 @@ fn corr_of(r: [f64; 3], i: usize, j: usize) -> f64 {
 /// When the target correlation matrix is (near) singular, the conditional standard deviation
 /// of the third variable vanishes like sqrt(1 - t) at t = 1, which Gauss-Legendre in t
 /// resolves only by many bisections; in u it vanishes linearly and the integrand stays smooth.
-fn plackett_integral(f: &mut impl FnMut(f64) -> f64) -> f64 {
+fn plackett_integral(f: &mut impl FnMut(f64) -> f64, tol: f64) -> f64 {
     let mut g = |u: f64| 2.0 * u * f(1.0 - u * u);
-    adaptive(&mut g, 0.0, 1.0, PLACKETT_TOL, MAX_INTERVALS)
+    adaptive(&mut g, 0.0, 1.0, tol, MAX_INTERVALS)
 }
 
 /// Conditional standardised distribution of the third variable C given A = ha, B = hb, where
@@ -396,7 +403,7 @@ fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
         }
         v
     };
-    let integral = plackett_integral(&mut f);
+    let integral = plackett_integral(&mut f, PLACKETT_TOL);
     (base + integral / (2.0 * PI)).clamp(0.0, 1.0)
 }
 
@@ -462,31 +469,33 @@ fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
         let (s13, c13) = (t * a13).sin_cos();
         let mut v = 0.0;
         if a12 != 0.0 {
-            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23);
+            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23, NEGLIGIBLE_EXPONENT);
         }
         if a13 != 0.0 {
-            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23);
+            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23, NEGLIGIBLE_EXPONENT);
         }
         v
     };
-    let integral = plackett_integral(&mut f);
+    let integral = plackett_integral(&mut f, PLACKETT_TOL);
     (base + integral / PI).clamp(0.0, 1.0)
 }
 
 /// Half the corner sum for the pair (A, B) with third variable C: exp-part of phi2 (without
-/// 1/(2 pi cos theta)) at (+,+) times P(|C|<hc | +,+) minus the same at (+,-).
+/// 1/(2 pi cos theta)) at (+,+) times P(|C|<hc | +,+) minus the same at (+,-). Terms
+/// `exp(-q)` with `q >= cut` are dropped.
+#[allow(clippy::too_many_arguments)]
 #[inline]
-fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64) -> f64 {
+fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64, cut: f64) -> f64 {
     let base = (ha * ha + hb * hb) / (2.0 * rr);
     let cross = r * ha * hb / rr;
     let mut v = 0.0;
     let q_pp = base - cross;
-    if q_pp < NEGLIGIBLE_EXPONENT {
+    if q_pp < cut {
         let (m, sd) = conditional_third(ha, hb, r, rr, ra, rb);
         v += (-q_pp).exp() * cond_box(hc, m, sd);
     }
     let q_pm = base + cross;
-    if q_pm < NEGLIGIBLE_EXPONENT {
+    if q_pm < cut {
         let (m, sd) = conditional_third(ha, -hb, r, rr, ra, rb);
         v -= (-q_pm).exp() * cond_box(hc, m, sd);
     }
@@ -560,6 +569,201 @@ pub fn try_box_probability(
         1 => central_prob(h[0]),
         2 => box2(h[0], h[1], c(0, 1)),
         _ => box3([h[0], h[1], h[2]], [c(0, 1), c(0, 2), c(1, 2)]),
+    })
+}
+
+/// P(|Z| > z) for a standard normal Z with relative accuracy in the tail (erfc; 0 beyond
+/// z = 38.5, where it underflows).
+fn two_sided_tail(z: f64) -> f64 {
+    if z <= 0.0 {
+        return 1.0;
+    }
+    if z == f64::INFINITY {
+        return 0.0;
+    }
+    libm::erfc(z * FRAC_1_SQRT_2)
+}
+
+/// A coordinate whose two-sided tail is below this fraction of the largest tail is dropped
+/// from the outside probability: the outside probability is at least the largest tail, so the
+/// relative error is below 2^-60 = 8.7e-19, and a 6 rad heading half-width with a small
+/// heading variance still gives bit for bit the 2-D position answer.
+const TAIL_DROP_RATIO: f64 = 8.673617379884035e-19;
+
+/// The exponent floor for the tail routines when the answer is of order `scale`: terms below
+/// `scale * e^-NEGLIGIBLE_EXPONENT` are dropped (never fewer than on the absolute scale).
+fn relative_floor(scale: f64) -> f64 {
+    let log_scale = if scale > 0.0 { -scale.ln() } else { 745.0 };
+    (NEGLIGIBLE_EXPONENT + log_scale.max(0.0)).max(ABSOLUTE_FLOOR_EXPONENT)
+}
+
+/// P(|X| >= h1 or |Y| >= h2) for standard X, Y with correlation r (h >= 0 finite; `t1`,
+/// `t2` their two-sided tails), computed without forming 1 - P(inside): relative accuracy is
+/// kept however small it is.
+fn outside2(h1: f64, h2: f64, t1: f64, t2: f64, r: f64) -> f64 {
+    if r.abs() < 0.925 {
+        // 1 - P(|X|<h1) P(|Y|<h2) = t1 + (1 - t1) t2, minus the same Sheppard correction as
+        // in `box2`, (1/pi) int_0^asin(r) g. The correction is at most the smaller tail, so
+        // the subtraction loses at most a factor 2; but in the tails g is sharply peaked at
+        // the end (its exponent changes by `spread` over the interval), so the rule is chosen
+        // by the spread as well as by r (Gauss-Legendre's error bound for exp(spread t):
+        // below 1e-16 relative up to spread 0.9 / 7 / 20 for 6 / 12 / 20 points), and the
+        // adaptive rule with a tolerance relative to the tails beyond that.
+        let asr = r.asin();
+        let (sq, hk) = (0.5 * (h1 * h1 + h2 * h2), h1 * h2);
+        let g = |theta: f64| {
+            let (sn, cs) = theta.sin_cos();
+            let c2 = cs * cs;
+            let (a, b) = (sq / c2, hk * sn / c2);
+            (b - a).exp() - (-b - a).exp()
+        };
+        let spread = ((hk * r.abs() - sq) / ((1.0 - r) * (1.0 + r)) + sq).abs();
+        let by_r = if r.abs() < 0.3 {
+            6
+        } else if r.abs() < 0.75 {
+            12
+        } else {
+            20
+        };
+        let by_spread = if spread <= 0.9 {
+            6
+        } else if spread <= 7.0 {
+            12
+        } else if spread <= 20.0 {
+            20
+        } else {
+            0
+        };
+        let integral = if by_spread == 0 {
+            let mut g = g;
+            let tol = 1e-15 * t1.max(t2);
+            adaptive(&mut g, 0.0, asr, tol, MAX_INTERVALS)
+        } else {
+            let rule = gauss_legendre(by_r.max(by_spread));
+            let mut sum = 0.0;
+            for (x, w) in rule.nodes.iter().zip(&rule.weights) {
+                sum += w * g(asr * 0.5 * (x + 1.0));
+            }
+            sum * 0.5 * asr
+        };
+        // (1 - t1) is P(|X| < h1) to absolute 1e-16, enough for a factor of t2.
+        let v = t1 + (1.0 - t1) * t2 - integral / PI;
+        return v.clamp(0.0, 1.0);
+    }
+    // Inclusion-exclusion over the tails: P(|X|>h1) + P(|Y|>h2) - P(|X|>h1, |Y|>h2), the last
+    // being 2 [U(h1, h2; r) + U(h1, h2; -r)] with U the upper orthant. The subtraction loses
+    // at most a factor 2 (the joint tail is at most the smaller single tail).
+    let floor = relative_floor(t1.max(t2));
+    let joint = 2.0 * (bvn_upper(h1, h2, r, floor) + bvn_upper(h1, h2, -r, floor));
+    (t1 + t2 - joint.max(0.0)).clamp(0.0, 1.0)
+}
+
+/// P(|X_i| >= h_i for some i) for standard variables with correlations r = [r01, r02, r12]
+/// and finite h >= 0: the Plackett path of `box3` applied to the complement. The start
+/// (two correlations zero) is `t1 + (1 - t1) outside2`, and the path integral, whose integrand
+/// scales like the face densities, is subtracted; its tolerance is relative to the start,
+/// which is at most 3 times the answer (a union bound), so relative precision is kept.
+fn outside3(h: [f64; 3], tails: [f64; 3], r: [f64; 3]) -> f64 {
+    let widest = (0..3).max_by(|&a, &b| h[a].total_cmp(&h[b])).unwrap_or(0);
+    let [i, j, k] = if h[widest] >= WIDE_SIGMAS {
+        match widest {
+            0 => [0, 1, 2],
+            1 => [1, 0, 2],
+            _ => [2, 0, 1],
+        }
+    } else {
+        strongest_pair_last(r)
+    };
+    let (h1, h2, h3) = (h[i], h[j], h[k]);
+    let (r12, r13, r23) = (corr_of(r, i, j), corr_of(r, i, k), corr_of(r, j, k));
+    let t1 = tails[i];
+    let base = t1 + (1.0 - t1) * outside2(h2, h3, tails[j], tails[k], r23);
+    let (a12, a13) = (r12.asin(), r13.asin());
+    if (a12 == 0.0 && a13 == 0.0) || base == 0.0 {
+        return base.clamp(0.0, 1.0);
+    }
+    let cut = NEGLIGIBLE_EXPONENT + (-base.ln()).max(0.0);
+    let mut f = |t: f64| {
+        let (s12, c12) = (t * a12).sin_cos();
+        let (s13, c13) = (t * a13).sin_cos();
+        let mut v = 0.0;
+        if a12 != 0.0 {
+            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23, cut);
+        }
+        if a13 != 0.0 {
+            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23, cut);
+        }
+        v
+    };
+    let integral = plackett_integral(&mut f, PLACKETT_TOL * base.min(1.0));
+    (base - integral / PI).clamp(0.0, 1.0)
+}
+
+/// The probability OUTSIDE the box, `1 - box_probability(cov, half_widths)` = P(|x_i| >= h_i
+/// for some i) for x ~ N(0, cov), computed directly (complementary error functions and the
+/// complemented Plackett integral), never as a difference from 1: it is non-negative and keeps
+/// its relative precision down to about 1e-300 (below that, and when every standardised
+/// half-width exceeds 38.5, it underflows to 0). BRULE's size is this number.
+///
+/// A coordinate is dropped when its tail is below 2^-60 of the largest one. Invalid input
+/// returns NaN (see [`try_box_outside_probability`]).
+pub fn box_outside_probability(cov: &Matrix3<f64>, half_widths: &Vector3<f64>) -> f64 {
+    try_box_outside_probability(cov, half_widths).unwrap_or(f64::NAN)
+}
+
+/// [`box_outside_probability`] with the reason for rejecting invalid input.
+pub fn try_box_outside_probability(
+    cov: &Matrix3<f64>,
+    half_widths: &Vector3<f64>,
+) -> Result<f64, StatsError> {
+    for (axis, &w) in half_widths.iter().enumerate() {
+        if w.is_nan() {
+            return Err(StatsError::NotFinite {
+                name: "half_widths",
+            });
+        }
+        if w < 0.0 {
+            return Err(StatsError::NegativeHalfWidth { axis, value: w });
+        }
+    }
+    let st = standardise(cov)?;
+    let mut z = [0.0; 3];
+    let mut tails = [0.0; 3];
+    for i in 0..3 {
+        let w = half_widths[i];
+        if w == 0.0 {
+            return Ok(1.0); // |x| < 0 is impossible: certainly outside
+        }
+        z[i] = if st.sd[i] > 0.0 {
+            w / st.sd[i]
+        } else {
+            f64::INFINITY
+        };
+        tails[i] = two_sided_tail(z[i]);
+    }
+    let largest = tails.iter().copied().fold(0.0, f64::max);
+    if largest == 0.0 {
+        return Ok(0.0);
+    }
+    let mut keep: [usize; 3] = [0; 3];
+    let mut h = [0.0; 3];
+    let mut t = [0.0; 3];
+    let mut n = 0;
+    for i in 0..3 {
+        if tails[i] <= largest * TAIL_DROP_RATIO {
+            continue;
+        }
+        keep[n] = i;
+        h[n] = z[i];
+        t[n] = tails[i];
+        n += 1;
+    }
+    let c = |a: usize, b: usize| st.corr[(keep[a], keep[b])];
+    Ok(match n {
+        0 => 0.0,
+        1 => t[0],
+        2 => outside2(h[0], h[1], t[0], t[1], c(0, 1)),
+        _ => outside3(h, t, [c(0, 1), c(0, 2), c(1, 2)]),
     })
 }
 
@@ -875,6 +1079,210 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Integral of `f` over [a, b] in `panels` equal panels, each adaptive, to a tolerance
+    /// relative to a first fixed-rule estimate of the whole: keeps relative precision for
+    /// integrands of any magnitude (tail references).
+    fn integrate_relative(f: &mut impl FnMut(f64) -> f64, a: f64, b: f64, panels: usize) -> f64 {
+        let w = (b - a) / panels as f64;
+        let rough: f64 = (0..panels)
+            .map(|k| gauss_legendre(16).integrate(a + w * k as f64, a + w * (k + 1) as f64, f))
+            .sum();
+        let tol = 1e-15 * rough.abs() / panels as f64;
+        (0..panels)
+            .map(|k| {
+                let lo = a + w * k as f64;
+                adaptive(f, lo, lo + w, tol, 60)
+            })
+            .sum()
+    }
+
+    /// P(|Y| >= h) for Y ~ N(m, s^2), from the two tails (relative accuracy).
+    fn cond_tail(h: f64, m: f64, s: f64) -> f64 {
+        if s > 0.0 {
+            normal_cdf(-(h - m) / s) + normal_cdf(-(h + m) / s)
+        } else if m.abs() >= h {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    /// Slow tail reference for the outside probability, independent of the Plackett path:
+    /// P(|X0| >= h0) + P(|X0| < h0, |X1| >= h1) + P(|X0| < h0, |X1| < h1, |X2| >= h2), each
+    /// a (nested) integral of conditional tails, which keep relative precision. `dims` = 2
+    /// ignores the third coordinate.
+    fn outside_slow(cov: &Matrix3<f64>, h: &Vector3<f64>, dims: usize) -> f64 {
+        let s0 = cov[(0, 0)].sqrt();
+        let first = libm::erfc(h[0] / s0 * FRAC_1_SQRT_2);
+        // X1 | X0 = x: mean b1 x, variance v1.
+        let b1 = cov[(1, 0)] / cov[(0, 0)];
+        let v1 = cov[(1, 1)] - cov[(1, 0)] * b1;
+        let f0 = |x: f64| pdf(x / s0) / s0;
+        let mut second_f = |x: f64| f0(x) * cond_tail(h[1], b1 * x, v1.max(0.0).sqrt());
+        let second = integrate_relative(&mut second_f, -h[0], h[0], 64);
+        if dims == 2 {
+            return first + second;
+        }
+        // X2 | X0, X1: regression on both.
+        let s01 = nalgebra::Matrix2::new(cov[(0, 0)], cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]);
+        let c2 = nalgebra::Vector2::new(cov[(2, 0)], cov[(2, 1)]);
+        let inv = s01.try_inverse().expect("invertible position block");
+        let beta = inv * c2;
+        let v2 = (cov[(2, 2)] - c2.dot(&beta)).max(0.0);
+        let mut third_f = |x0: f64| {
+            let mut inner = |x1: f64| {
+                let m1 = b1 * x0;
+                let d1 = pdf((x1 - m1) / v1.sqrt()) / v1.sqrt();
+                d1 * cond_tail(h[2], beta[0] * x0 + beta[1] * x1, v2.sqrt())
+            };
+            f0(x0) * integrate_relative(&mut inner, -h[1], h[1], 24)
+        };
+        let third = integrate_relative(&mut third_f, -h[0], h[0], 24);
+        first + second + third
+    }
+
+    #[test]
+    fn outside_probability_of_a_diagonal_gaussian_keeps_relative_precision_to_1e_300() {
+        for z in [0.05, 0.5, 1.0, 2.0, 4.0, 8.0, 12.0, 20.0, 30.0, 36.0, 37.0] {
+            for (a, b) in [(1.0, 1.0), (1.3, 0.8), (1.0, 50.0)] {
+                let sd = Vector3::new(1.0, 1.0 / a, 1.0 / b);
+                let cov = Matrix3::from_diagonal(&sd.component_mul(&sd));
+                let h = Vector3::new(z, z, z);
+                let t: Vec<f64> = (0..3)
+                    .map(|i| libm::erfc(z / sd[i] * FRAC_1_SQRT_2))
+                    .collect();
+                // 1 - prod(1 - t_i), expanded so nothing cancels.
+                let want = t[0] + (1.0 - t[0]) * (t[1] + (1.0 - t[1]) * t[2]);
+                let got = box_outside_probability(&cov, &h);
+                assert!(want > 1e-300 || z > 30.0);
+                assert!(
+                    (got - want).abs() <= 1e-14 * want,
+                    "z={z} a={a} b={b}: {got:e} vs {want:e}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn outside_probability_is_one_minus_the_box_probability_where_that_has_digits() {
+        for cov in test_covariances() {
+            for h in [
+                Vector3::new(0.5, 0.5, 6.0),
+                Vector3::new(0.5, 0.5, 0.3),
+                Vector3::new(1.5, 0.2, 0.8),
+                Vector3::new(0.05, 0.05, 0.05),
+                Vector3::new(3.0, 2.0, 1.0),
+            ] {
+                let q = box_outside_probability(&cov, &h);
+                let p = box_probability(&cov, &h);
+                assert!((0.0..=1.0).contains(&q));
+                assert!(
+                    (q - (1.0 - p)).abs() < 1e-12,
+                    "{q} vs 1 - {p} for {cov} {h}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn outside_probability_matches_the_slow_tail_reference_from_1e_2_to_1e_300() {
+        use rand::RngExt;
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut worst: f64 = 0.0;
+        let mut smallest: f64 = 1.0;
+        for case in 0..24 {
+            // A random correlation structure and standard deviations from cm to m.
+            let a = Matrix3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let a: Matrix3<f64> = a;
+            let corr_like = a * a.transpose() + Matrix3::identity() * 0.2;
+            let d = Vector3::from_fn(|_, _| 10f64.powf(rng.random_range(-1.5..0.5)));
+            let scale = Matrix3::from_diagonal(&d.map(|v| v / 1.0));
+            let s = corr_like.diagonal().map(|v| 1.0 / v.sqrt());
+            let cov =
+                scale * Matrix3::from_diagonal(&s) * corr_like * Matrix3::from_diagonal(&s) * scale;
+            let z = [1.0, 3.0, 6.0, 10.0, 15.0, 22.0, 30.0, 36.0][case % 8];
+            // 2-D cases (heading dropped: the planner's usual case) and 3-D cases.
+            let three = case % 2 == 1 && z <= 15.0;
+            // One coordinate at z, the others wider (their tails are smaller).
+            let at_z = rng.random_range(0..if three { 3 } else { 2 });
+            let zs = Vector3::from_fn(|i, _| {
+                if i == at_z {
+                    z
+                } else {
+                    z * rng.random_range(1.0..1.6)
+                }
+            });
+            let mut h = Vector3::from_fn(|i, _| zs[i] * cov[(i, i)].sqrt());
+            if !three {
+                h[2] = f64::INFINITY;
+            }
+            let got = box_outside_probability(&cov, &h);
+            let want = outside_slow(&cov, &h, if three { 3 } else { 2 });
+            assert!(want > 0.0 && got > 0.0, "case {case}: {got:e} vs {want:e}");
+            let rel = (got - want).abs() / want;
+            worst = worst.max(rel);
+            smallest = smallest.min(want);
+            assert!(
+                rel < 1e-9,
+                "case {case} z={z}: {got:e} vs {want:e} (rel {rel:e}) {cov} {h}"
+            );
+        }
+        assert!(
+            smallest < 1e-250,
+            "the cases reach deep tails: {smallest:e}"
+        );
+        eprintln!("worst relative error {worst:e}, smallest probability {smallest:e}");
+    }
+
+    #[test]
+    fn outside_probability_matches_monte_carlo() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        let cov = Matrix3::new(0.3, 0.12, -0.05, 0.12, 0.2, 0.08, -0.05, 0.08, 0.1);
+        let h = Vector3::new(1.0, 0.9, 0.7);
+        let l = cov.cholesky().expect("spd").l();
+        let n = 200_000;
+        let mut outside = 0usize;
+        for _ in 0..n {
+            let z = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let x: Vector3<f64> = l * z;
+            if (0..3).any(|i| x[i].abs() >= h[i]) {
+                outside += 1;
+            }
+        }
+        let q = box_outside_probability(&cov, &h);
+        let mc = outside as f64 / n as f64;
+        let sigma = (q * (1.0 - q) / n as f64).sqrt();
+        assert!(
+            (mc - q).abs() < 4.0 * sigma,
+            "mc {mc} vs {q} (sigma {sigma})"
+        );
+    }
+
+    #[test]
+    fn outside_probability_edge_cases() {
+        let h = Vector3::new(0.5, 0.5, 6.0);
+        assert_eq!(box_outside_probability(&Matrix3::zeros(), &h), 0.0);
+        assert_eq!(
+            box_outside_probability(&Matrix3::identity(), &Vector3::new(0.0, 1.0, 1.0)),
+            1.0
+        );
+        // Far beyond 1e-300: underflows to 0, never negative.
+        let tiny = Matrix3::identity() * 1e-6;
+        assert_eq!(box_outside_probability(&tiny, &h), 0.0);
+        let mut bad = Matrix3::identity();
+        bad[(1, 1)] = f64::NAN;
+        assert!(box_outside_probability(&bad, &h).is_nan());
+        assert!(matches!(
+            try_box_outside_probability(&Matrix3::identity(), &Vector3::new(0.5, -1.0, 0.5)),
+            Err(StatsError::NegativeHalfWidth { axis: 1, .. })
+        ));
+        // A strongly correlated singular 2-D case: x1 = x0, so outside = P(|x0| >= min h).
+        let cov = Matrix3::new(1e-3, 1e-3, 0.0, 1e-3, 1e-3, 0.0, 0.0, 0.0, 1e-4);
+        let got = box_outside_probability(&cov, &Vector3::new(0.5, 0.6, 6.0));
+        let want = libm::erfc(0.5 / 1e-3f64.sqrt() * FRAC_1_SQRT_2);
+        assert!((got - want).abs() <= 1e-9 * want, "{got:e} vs {want:e}");
     }
 
     proptest::proptest! {
