@@ -3,7 +3,11 @@
 //!
 //! Facts this relies on (measured on Debian 12, libapriltag 3.3; see toolchain notes):
 //! - `apriltag.pc` links only `-lapriltag`; `image_u8_destroy` (needed to free the image that
-//!   `apriltag_to_image` returns) lives in `libapriltag-utils`, so that is linked explicitly.
+//!   `apriltag_to_image` returns) lives in `libapriltag-utils`, so that is linked explicitly
+//!   when the library directory has it (Debian 12's 3.3 and sid's 3.4.5, which also moved
+//!   `zarray` there, both ship it; a build that has it merged into `libapriltag` links only that).
+//!   The directory is `apriltag.pc`'s `libdir`, so a cross build (pkg-config pointed at the
+//!   arm64 `.pc` files) looks in the arm64 directory.
 //! - `zarray_get`/`zarray_size`/`apriltag_detector_add_family` are `static inline`; bindgen emits
 //!   nothing for them and the Rust side reads the structs directly instead.
 //! - `matd_destroy` is not exported; nothing here needs it (homographies are copied out and
@@ -32,7 +36,9 @@ fn main() {
         }
     };
     // image_u8_* live in libapriltag-utils, which apriltag.pc does not list.
-    println!("cargo:rustc-link-lib=apriltag-utils");
+    if has_apriltag_utils(&lib) {
+        println!("cargo:rustc-link-lib=apriltag-utils");
+    }
 
     let mut builder = bindgen::Builder::default()
         .header(HEADER)
@@ -64,4 +70,34 @@ fn main() {
         eprintln!("cannot write the apriltag bindings: {e}");
         std::process::exit(1);
     }
+}
+
+/// Whether `libapriltag-utils` is next to `libapriltag`: looked for in `apriltag.pc`'s `libdir`
+/// (Debian 12's file has none), its `-L` directories and the target's multiarch and plain
+/// library directories. When no directory holds `libapriltag` either, the layout is unknown and
+/// the library is linked (the Debian case).
+fn has_apriltag_utils(lib: &pkg_config::Library) -> bool {
+    let mut dirs: Vec<PathBuf> = lib.link_paths.clone();
+    if let Ok(libdir) = pkg_config::get_variable("apriltag", "libdir") {
+        if !libdir.is_empty() {
+            dirs.push(PathBuf::from(libdir));
+        }
+    }
+    let arch = env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_default();
+    for d in [
+        format!("/usr/lib/{arch}-linux-gnu"),
+        format!("/lib/{arch}-linux-gnu"),
+        "/usr/local/lib".to_string(),
+        "/usr/lib".to_string(),
+    ] {
+        dirs.push(PathBuf::from(d));
+    }
+    let has = |name: &str| {
+        dirs.iter().any(|d| {
+            [".so", ".a"]
+                .iter()
+                .any(|ext| d.join(format!("lib{name}{ext}")).exists())
+        })
+    };
+    has("apriltag-utils") || !has("apriltag")
 }
