@@ -78,10 +78,10 @@ fn main() {
 /// the library is linked (the Debian case).
 fn has_apriltag_utils(lib: &pkg_config::Library) -> bool {
     let mut dirs: Vec<PathBuf> = lib.link_paths.clone();
-    if let Ok(libdir) = pkg_config::get_variable("apriltag", "libdir") {
-        if !libdir.is_empty() {
-            dirs.push(PathBuf::from(libdir));
-        }
+    if let Ok(libdir) = pkg_config::get_variable("apriltag", "libdir")
+        && !libdir.is_empty()
+    {
+        dirs.push(PathBuf::from(libdir));
     }
     let arch = env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_default();
     for d in [

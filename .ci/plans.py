@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Plans recorded on x86_64 and compared on aarch64 (.ci/aarch64).
 
-  plans.py record RECORD.json BRULE_BINARY   run `brule plan --map M --planner P --json` for
-                                             every maps/*.yaml and planner, write the reports
+  plans.py cases                            the cases, one a line: NAME MAP ARGS...
+  plans.py record RECORD.json BRULE_BINARY   run `brule plan --map MAP ARGS --json` for every
+                                             case, write the reports
   plans.py compare RECORD.json NAME REPORT.json
                                              REPORT (aarch64) against RECORD[NAME] (NAME is
                                              `<map stem>.<planner>`): same path, node ids,
@@ -21,17 +22,34 @@ import os
 import subprocess
 import sys
 
-PLANNERS = ["brule", "brule-e", "brm-optimistic"]
+# Every map in maps/ with every planner: exact BRULE, BRULE with spot-xavier's bound K = 128,
+# BRULE-E (N = 100, seed 0), the optimistic BRM.
+PLANNERS = {
+    "brule": ["--planner", "brule"],
+    "brule-k128": ["--planner", "brule", "--size", "128"],
+    "brule-e": ["--planner", "brule-e"],
+    "brm-optimistic": ["--planner", "brm-optimistic"],
+}
+# Not a case: exact BRULE on paper-grid needs 6291456 mixture components, over the planner's
+# limit; it refuses after minutes of search (brule-k128 covers that map).
+EXCLUDED = {("paper-grid", "brule")}
 TOLERANCE = 1e-12
 IGNORED = {"planning_time_s"}
 
 
+def cases():
+    for m in sorted(glob.glob("maps/*.yaml")):
+        stem = os.path.basename(m)[: -len(".yaml")]
+        for p, args in PLANNERS.items():
+            if (stem, p) not in EXCLUDED:
+                yield f"{stem}.{p}", m, args
+
+
 def record(out, binary):
     plans = {}
-    for m in sorted(glob.glob("maps/*.yaml")):
-        for p in PLANNERS:
-            name = f"{os.path.basename(m)[:-5]}.{p}"
-            res = subprocess.run([binary, "plan", "--map", m, "--planner", p, "--json"],
+    for name, m, args in cases():
+        if True:
+            res = subprocess.run([binary, "plan", "--map", m, *args, "--json"],
                                  capture_output=True, text=True, check=True)
             rep = json.loads(res.stdout)
             for k in IGNORED:
@@ -91,7 +109,10 @@ def compare(record_file, name, report_file):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "record":
+    if len(sys.argv) == 2 and sys.argv[1] == "cases":
+        for name, m, args in cases():
+            print(name, m, *args)
+    elif len(sys.argv) == 4 and sys.argv[1] == "record":
         record(sys.argv[2], sys.argv[3])
     elif len(sys.argv) == 5 and sys.argv[1] == "compare":
         sys.exit(compare(sys.argv[2], sys.argv[3], sys.argv[4]))

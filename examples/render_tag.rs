@@ -44,7 +44,13 @@ fn run(out: &Path) -> anyhow::Result<f64> {
     // base_link at the world origin, so the true range is the tag centre's horizontal distance.
     let range_m = tag.centre_world_m.x.hypot(tag.centre_world_m.y);
     let world_from_base = brule::geometry::pose(0.0, 0.0, 0.0);
-    let image = render(camera, &world_from_base, &family, &[tag], &RenderOptions::default())?;
+    let image = render(
+        camera,
+        &world_from_base,
+        &family,
+        &[tag],
+        &RenderOptions::default(),
+    )?;
     image.write(out)?;
     Ok(range_m)
 }
