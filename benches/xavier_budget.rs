@@ -28,7 +28,8 @@ use brule::map::Map;
 use brule::perception::{
     FamilyLayout, GrayImage, RenderOptions, TagObserver, TagSizes, WorldTag, load_rig, render,
 };
-use brule::runtime::{self, Launch, PlannerChoice, ekf};
+use brule::planning::PlannerKind;
+use brule::runtime::{self, Launch, ekf};
 use brule::sensors::EstimateReport;
 use brule::types::{RangeBearing, Stamp};
 use nalgebra::{Matrix2, Point3};
@@ -148,8 +149,8 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
     let mut nodes = 0;
     for _ in 0..n {
         // A PlanFn is called once per run (FnOnce): a new one per call, as each run makes.
-        let plan = runtime::planner_fn(launch, map, PlannerChoice::Brule)
-            .unwrap_or_else(|e| panic!("{e}"));
+        let plan =
+            runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
         nodes = plan(black_box(&est))
             .unwrap_or_else(|e| panic!("{e}"))
             .node_ids
@@ -160,7 +161,7 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
 
 fn run_tick(launch: &Launch, map: &Map, n: usize) {
     let plan =
-        runtime::planner_fn(launch, map, PlannerChoice::Brule).unwrap_or_else(|e| panic!("{e}"));
+        runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
     let report = plan(&estimate(launch, map)).unwrap_or_else(|e| panic!("{e}"));
     let points = report
         .map_from_waypoints

@@ -107,6 +107,7 @@ mod tests {
                 out: PathBuf::from("unused"),
                 spacing_m,
                 smooth: false,
+                rpe_delta: 1,
                 quiet: true,
             })
             .unwrap_err()

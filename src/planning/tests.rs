@@ -809,7 +809,7 @@ fn unbiased_evaluation_equals_brute_force_exactly_and_monte_carlo_within_its_err
         let p = sc.problem();
         let chosen = plan(
             &p,
-            &PlannerKind::Brule {
+            &PlannerConfig::Brule {
                 max_components: Some(1),
                 seed: 3,
             },

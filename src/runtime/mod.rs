@@ -318,9 +318,7 @@ pub fn pipeline_params(launch: &Launch) -> PipelineParams {
         startup_timeout_s: c
             .ros
             .as_ref()
-            .map_or(config::STARTUP_TIMEOUT_S, |r| {
-                r.startup_timeout_s
-            }),
+            .map_or(config::STARTUP_TIMEOUT_S, |r| r.startup_timeout_s),
         progress_interval_s: c.run.progress_interval_s,
         masked_ids: c.estimation.masked_ids.clone(),
     }
