@@ -7,8 +7,8 @@
 //! run under `OUT/logs/`, the analysis under `OUT/analysis/` (see [`crate::analysis`]).
 //!
 //! How absence is made, two ways ([`AbsenceMode`]):
-//! - `ignore-list` (default, as the authors did on Spot, reference section 10): every tag stays
-//!   on the wall and the online estimator ignores the "absent" one. The offline re-estimate
+//! - `ignore-list` (default, as the authors did on Spot; docs/REFERENCE.md, Robot side): every
+//!   tag stays on the wall and the online estimator ignores the "absent" one. The offline re-estimate
 //!   uses every detection, so it is a better reference than the online estimate.
 //! - `physical`: the absent tag is removed from the simulated world; nobody sees it.
 //!

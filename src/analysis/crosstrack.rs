@@ -1,4 +1,4 @@
-//! Cross-track error of a trajectory against a nominal path (reference section 10, the
+//! Cross-track error of a trajectory against a nominal path (docs/REFERENCE.md, Robot side, the
 //! authors' `create_robot_experiment_plots.ipynb`).
 //!
 //! The nominal path (the plan's node positions, map frame) is sampled along each edge of

@@ -1,7 +1,7 @@
 //! The offline re-estimate: the run's estimator, rebuilt from the configuration and prior map
 //! stored in the log's metadata, re-run over the logged odometry and **every** detection (an
 //! empty ignore list, so masked detections are used too). This is the paper's ground truth
-//! for the real-robot runs (reference section 10: the "gt_estimator" bags).
+//! for the real-robot runs (docs/REFERENCE.md, Robot side: the "gt_estimator" bags).
 //!
 //! Replay: odometry and detections are merged in stamp order (odometry first at equal stamps)
 //! and fed to [`Estimator`](crate::estimation::Estimator). Offline, everything up to a stamp

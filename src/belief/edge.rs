@@ -1,7 +1,7 @@
 //! Simulating one roadmap edge: turn in place toward the target in steps of at most
 //! `max_turn_step_rad`, then drive straight in steps of at most `max_step_m`; every step lasts
 //! `step_dt_s` and is a process update followed by a measurement update at the new mean
-//! (reference section 1, "Edge simulation in planning").
+//! (docs/REFERENCE.md, Edges).
 //!
 //! In: models, landmark positions, the present landmarks near the edge, the start mean pose
 //! and the target point. Out: the end mean pose (the simulated absolute heading, the exact

@@ -1,5 +1,5 @@
 //! Uncertainty metrics: the "size" of a belief that the search minimises (lower is better for
-//! every metric; reference section 4).
+//! every metric; docs/REFERENCE.md, Metric).
 //!
 //! In: a covariance (robot body frame, (x_m, y_m, theta_rad)) or a mixture of weighted
 //! covariances. Out: one number.

@@ -1,6 +1,6 @@
 //! The BRULE belief: a Gaussian mixture over robot poses in which every component shares one
 //! mean and is keyed by a partial landmark-presence [`Assignment`] (a "consistent set" of
-//! evanescence configurations); reference section 3.
+//! evanescence configurations); docs/REFERENCE.md, BRULE.
 //!
 //! In: the parent belief, the LEPD, the LEPD members and the always-present landmarks near an
 //! edge, an edge-transform provider (usually an [`EdgeCache`](super::edge::EdgeCache)), an
@@ -16,9 +16,9 @@
 //! systematic resampling is used instead (K ticks over the parents, one conditioned LEPD
 //! sample each; duplicates merge).
 //!
-//! **Deviation from the reference (section 11.1):** the authors' `TransformComputer` sets the
-//! end heading of an edge to the target's bearing relative to the robot's current heading
-//! instead of the absolute heading. Here the mean after an edge carries the simulated absolute
+//! **Deviation from the authors' code (docs/REFERENCE.md, last section):** the authors'
+//! `TransformComputer` sets the end heading of an edge to the target's bearing relative to the
+//! robot's current heading instead of the absolute heading. Here the mean after an edge carries the simulated absolute
 //! heading, exactly as the plain BRM does, so BRULE and its evaluation use the same geometry.
 
 use std::collections::HashMap;

@@ -1,5 +1,5 @@
 //! The planning models: SE(2) process noise and range/bearing measurement information, with
-//! the reference implementation's default values (brule-reference.md section 1).
+//! the reference implementation's default values (docs/REFERENCE.md, Models).
 //!
 //! In: a motion increment (`old_robot_from_new_robot`) or a mean pose plus the present
 //! landmarks near it. Out: the process Jacobian `F = Adj(T^-1)` and noise `Q` (robot body
@@ -58,7 +58,7 @@ pub struct FieldOfView {
 
 /// Every parameter of the planner's motion and sensing models, SI units in the names.
 ///
-/// `Default` gives the values of the paper's simulations (reference section 1). The process
+/// `Default` gives the values of the paper's simulations (docs/REFERENCE.md, Models). The process
 /// noise added over one step of arclength `s` (m) and duration `dt` (s), in the robot frame at
 /// the end of the step, is `diag(a^2 s + p^2 dt, c^2 s + p^2 dt, h^2 s + hs^2 dt)`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

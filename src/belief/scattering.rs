@@ -1,5 +1,5 @@
 //! One-step transfer functions as 6x6 scattering matrices of 3x3 blocks, composed with the
-//! Redheffer star product (Prentice & Roy's BRM; reference section 2, covariance form).
+//! Redheffer star product (Prentice & Roy's BRM; docs/REFERENCE.md, Edges, covariance form).
 //!
 //! In: process Jacobians/noises and measurement informations. Out: one [`Scattering`] per
 //! edge, applied to any start covariance in constant time.

@@ -1,4 +1,4 @@
-//! `brule experiment ...`: the paper's simulation experiments (issue 3).
+//! `brule experiment ...`: the paper's simulation experiments.
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -1,4 +1,4 @@
-//! The paper's 66 simulation environments (brule-reference.md section 8), generated from one
+//! The paper's 66 simulation environments (docs/REFERENCE.md, Evaluation), generated from one
 //! seed and written as map files plus a manifest.
 //!
 //! In: a [`GeneratorOptions`] (seed and the choices where the reference generator and the

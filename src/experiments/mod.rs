@@ -1,4 +1,4 @@
-//! The paper's simulation experiments (issue 3): environment generation, trial runs, merging
+//! The paper's simulation experiments: environment generation, trial runs, merging
 //! of shards and the report.
 //!
 //! What flows in: a seed (generation), then the generated environment directory. What flows

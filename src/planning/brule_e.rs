@@ -1,6 +1,6 @@
-//! BRULE-E, the "expected BRM" baseline (reference section 7): draw N landmark
-//! configurations, plan a BRM in each, and return the candidate with the smallest mean size
-//! over the same N configurations. Failed inner plans are dropped; identical candidates are
+//! BRULE-E, the "expected BRM" baseline (docs/REFERENCE.md, BRULE-E and the baselines): draw
+//! N landmark configurations, plan a BRM in each, and return the candidate with the smallest
+//! mean size over the same N configurations. Failed inner plans are dropped; identical candidates are
 //! evaluated once (the reference evaluates duplicates again, with the same result). By
 //! default one edge cache serves every inner search and the evaluation (its key includes the
 //! present set), so configurations that agree near an edge share its transform; with

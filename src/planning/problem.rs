@@ -1,7 +1,7 @@
 //! The planner's entry point: a [`PlanProblem`] (map, LEPD, start belief, goal, models,
 //! metric) and a [`PlannerConfig`] in, a [`Plan`] out; and [`evaluate_plan`], the deterministic
-//! covariance rollout of a node sequence in one landmark configuration (reference section 8,
-//! "Rollout"), which the experiments' regret uses.
+//! covariance rollout of a node sequence in one landmark configuration (docs/REFERENCE.md,
+//! Evaluation), which the experiments' regret uses.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

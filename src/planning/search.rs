@@ -1,4 +1,4 @@
-//! The BRM search (reference section 5): breadth-first over (node, belief) states with
+//! The BRM search (docs/REFERENCE.md, Search): breadth-first over (node, belief) states with
 //! per-node dominance pruning, generic over the belief type (a single Gaussian for the BRM,
 //! a mixture for BRULE).
 //!
