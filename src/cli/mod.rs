@@ -109,6 +109,44 @@ mod tests {
         assert_eq!(a.odometry_drift_scale, -2.0);
     }
 
+    /// One planner type, one spelling: the command line, configs (serde) and logs (`name`).
+    #[test]
+    fn planner_kinds_have_one_name_everywhere() {
+        use crate::planning::PlannerKind;
+        let cli = parse(&[
+            "brule",
+            "trial",
+            "c.yaml",
+            "--planners",
+            "brule,brule-e,brm-optimistic",
+        ])
+        .unwrap();
+        let Sub::Trial(a) = cli.command else {
+            panic!("not trial")
+        };
+        assert_eq!(
+            a.planners,
+            [
+                PlannerKind::Brule,
+                PlannerKind::BruleE,
+                PlannerKind::BrmOptimistic
+            ]
+        );
+        for k in a.planners {
+            let yaml: PlannerKind =
+                crate::config::parse_yaml(k.name(), std::path::Path::new("k.yaml")).unwrap();
+            assert_eq!(yaml, k);
+            assert_eq!(k.name().parse::<PlannerKind>(), Ok(k));
+            assert_eq!(k.to_string(), k.name());
+        }
+        assert!(
+            "brule_e"
+                .parse::<PlannerKind>()
+                .unwrap_err()
+                .contains("brule-e")
+        );
+    }
+
     #[test]
     fn out_of_range_command_line_numbers_are_errors_not_panics() {
         let map = concat!(env!("CARGO_MANIFEST_DIR"), "/maps/mutex-stress.yaml");
