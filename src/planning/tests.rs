@@ -798,3 +798,78 @@ fn propagate_below_equals_propagate_then_size_below_bit_for_bit() {
     }
     assert!(compared > 100, "{compared}");
 }
+
+/// One range rule: a landmark exactly at the sensor range from an edge's end is kept by the
+/// edge filter and seen by the measurement model, so it shrinks the covariance (before, the
+/// filter's strict `<` dropped what the model would have seen).
+#[test]
+fn a_landmark_exactly_at_range_is_seen_by_filter_and_model_alike() {
+    let range = 3.0;
+    let lm = [Point2::new(2.0, 3.0)];
+    let (a, b) = (Point2::new(0.0, 0.0), Point2::new(2.0, 0.0));
+    assert_eq!(
+        crate::belief::landmarks_near_segment(&lm, &a, &b, range),
+        [0]
+    );
+    let models = PlanningModels {
+        max_sensor_range_m: range,
+        ..Default::default()
+    };
+    let seen = models.visible_in_robot(&pose(2.0, 0.0, 0.0), &lm[0]);
+    assert!(seen.is_some_and(|p| (p.coords.norm() - range).abs() < 1e-12));
+    assert!(
+        crate::belief::landmarks_near_segment(&lm, &a, &b, range - 1e-9).is_empty()
+            && models
+                .visible_in_robot(&pose(2.0, 0.0, 0.0), &Point2::new(2.0, 3.0 + 1e-9))
+                .is_none()
+    );
+    // Through the planner: the plan along that edge ends more certain with the landmark.
+    let roadmap = Roadmap::new(vec![Point2::new(1.0, 0.0)], &[]).unwrap();
+    let lepd: Arc<dyn Lepd> = Arc::new(Independent::new(vec![]).unwrap());
+    let final_size = |landmarks: &[Point2<f64>]| {
+        let p = PlanProblem {
+            landmarks,
+            roadmap: &roadmap,
+            lepd: lepd.clone(),
+            start_world_from_robot: pose(0.0, 0.0, 0.0),
+            start_cov_in_robot: models.initial_covariance(),
+            goal: Point2::new(2.0, 0.0),
+            connection_radius_m: 1.5,
+            models: models.clone(),
+            metric: UncertaintyMetric::default(),
+            timeout: None,
+        };
+        plan(&p, &PlannerConfig::OptimisticBrm).unwrap().final_size
+    };
+    let (with, without) = (final_size(&lm), final_size(&[]));
+    assert!(with < without - 1e-6, "{with} vs {without}");
+}
+
+/// An edge needing more steps than the walk allows is an error naming it, not a walk cut short.
+#[test]
+fn an_edge_longer_than_the_step_limit_is_an_error() {
+    let roadmap = Roadmap::new(
+        vec![Point2::new(0.0, 0.0), Point2::new(2.0e6, 0.0)],
+        &[(0, 1)],
+    )
+    .unwrap();
+    let models = PlanningModels::default();
+    let p = PlanProblem {
+        landmarks: &[],
+        roadmap: &roadmap,
+        lepd: Arc::new(Independent::new(vec![]).unwrap()),
+        start_world_from_robot: pose(-1.0, 0.0, 0.0),
+        start_cov_in_robot: models.initial_covariance(),
+        goal: Point2::new(2.0e6 + 1.0, 0.0),
+        connection_radius_m: 2.0,
+        models,
+        metric: UncertaintyMetric::default(),
+        timeout: None,
+    };
+    let e = plan(&p, &PlannerConfig::OptimisticBrm).unwrap_err();
+    assert!(
+        matches!(&e, PlanningError::InvalidProblem { field, message }
+            if field == "roadmap" && message.contains("1000000 steps")),
+        "{e}"
+    );
+}
