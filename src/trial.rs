@@ -21,7 +21,6 @@
 
 use std::path::{Path, PathBuf};
 
-use indicatif::{ProgressBar, ProgressStyle};
 use tokio::sync::watch;
 
 use crate::analysis::AnalysisOptions;
@@ -64,12 +63,41 @@ pub struct TrialSpec {
     pub out: PathBuf,
     /// Analysis options.
     pub analysis: AnalysisOptions,
-    /// Show progress bars.
-    pub progress: bool,
+    /// Show the analysis's progress bar.
+    pub analysis_progress: bool,
     /// Multiplies the simulated odometry drift (every `sim.physics.odometry` noise) while the
     /// estimator keeps its configured model: a robot whose odometry is worse than its
     /// estimator believes. 1 = the launch as written.
     pub odometry_drift_scale: f64,
+}
+
+/// How far a trial has got, reported to the caller's callback (the CLI draws a progress bar
+/// from it; the library prints nothing).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrialProgress<'a> {
+    /// A run starts.
+    RunStarted {
+        /// Its id (also its log's file stem).
+        run_id: &'a str,
+        /// Runs finished so far.
+        done: usize,
+        /// Runs in the trial.
+        total: usize,
+    },
+    /// A run finished.
+    RunFinished {
+        /// Whether it reached its goal.
+        reached: bool,
+        /// Runs finished so far (this one included).
+        done: usize,
+        /// Runs in the trial.
+        total: usize,
+    },
+    /// Every run is done; the logs are being analysed.
+    Analysing {
+        /// Number of logs.
+        logs: usize,
+    },
 }
 
 /// Errors that stop a trial.
@@ -168,6 +196,7 @@ pub async fn run_trial(
     launch: &Launch,
     spec: &TrialSpec,
     cancel: watch::Receiver<bool>,
+    progress: &mut (dyn FnMut(TrialProgress<'_>) + Send),
 ) -> Result<TrialOutcome, TrialError> {
     if spec.planners.is_empty() || spec.runs == 0 {
         return Err(TrialError::Invalid(
@@ -204,17 +233,8 @@ pub async fn run_trial(
         source,
     })?;
     let all_ids: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
-    let total = (spec.planners.len() * spec.runs) as u64;
-    let bar = if spec.progress {
-        ProgressBar::new(total)
-    } else {
-        ProgressBar::hidden()
-    };
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, ETA {eta} {msg}",
-    ) {
-        bar.set_style(style);
-    }
+    let total = spec.planners.len() * spec.runs;
+    let mut done = 0;
     let mut runs = Vec::new();
     for &planner in &spec.planners {
         for index in 0..spec.runs {
@@ -228,7 +248,11 @@ pub async fn run_trial(
                 return Err(TrialError::Invalid("no presence configuration".into()));
             };
             let run_id = format!("{}-{}-r{index}", planner.name(), configuration.label);
-            bar.set_message(run_id.clone());
+            progress(TrialProgress::RunStarted {
+                run_id: &run_id,
+                done,
+                total,
+            });
             let log = logs_dir.join(format!("{run_id}.mcap"));
             let (present_ids, masked_ids) = match spec.absence {
                 AbsenceMode::IgnoreList => (all_ids.clone(), configuration.absent_ids.clone()),
@@ -244,7 +268,12 @@ pub async fn run_trial(
                 run_id: Some(run_id),
             };
             let summary = run_launch(launch.clone(), options, cancel.clone(), false).await?;
-            bar.inc(1);
+            done += 1;
+            progress(TrialProgress::RunFinished {
+                reached: summary.reached,
+                done,
+                total,
+            });
             runs.push(TrialRun {
                 planner,
                 index,
@@ -254,9 +283,9 @@ pub async fn run_trial(
             });
         }
     }
-    bar.finish_and_clear();
+    progress(TrialProgress::Analysing { logs: runs.len() });
     let paths: Vec<PathBuf> = runs.iter().map(|r| r.log.clone()).collect();
-    let analysis = analyze_logs(&paths, &spec.analysis, spec.progress);
+    let analysis = analyze_logs(&paths, &spec.analysis, spec.analysis_progress);
     Ok(TrialOutcome { runs, analysis })
 }
 
@@ -330,7 +359,7 @@ mod tests {
             absence,
             out: out.to_path_buf(),
             analysis: AnalysisOptions::default(),
-            progress: false,
+            analysis_progress: false,
             odometry_drift_scale: 1.0,
         };
         let rt = tokio::runtime::Builder::new_multi_thread()
@@ -339,8 +368,21 @@ mod tests {
             .build()
             .unwrap();
         let (_tx, rx) = watch::channel(false);
-        rt.block_on(run_trial(&killian_launch(), &spec, rx))
-            .unwrap()
+        let mut finished = 0;
+        let outcome = rt
+            .block_on(run_trial(
+                &killian_launch(),
+                &spec,
+                rx,
+                &mut |p: TrialProgress<'_>| {
+                    if let TrialProgress::RunFinished { done, .. } = p {
+                        finished = done;
+                    }
+                },
+            ))
+            .unwrap();
+        assert_eq!(finished, 4, "the callback sees every run");
+        outcome
     }
 
     /// The whole trial, faster than real time: BRULE's plan passes both mutex landmarks (near

@@ -28,8 +28,9 @@ use brule::ros::outputs::{latched_qos, publisher_qos};
 use brule::ros::robot::subscription_qos;
 use brule::ros::{RosConfig, RosNode, SensorReliability};
 use brule::runtime::{
-    DeadReckoning, FrameDetector, Launch, NoObserver, RosRun, RunOptions, RunSummary, RuntimeError,
-    fixed_plan, goal_point, run_launch, run_ros, start_covariance, start_pose,
+    DeadReckoning, DetectError, FrameDetector, Launch, NoObserver, PlanError, RosRun, RunOptions,
+    RunSummary, RuntimeError, fixed_plan, goal_point, run_launch, run_ros, start_covariance,
+    start_pose,
 };
 use brule::sensors::{Clock, Frame, WallClock};
 use brule::types::{RangeBearing, Stamp};
@@ -109,8 +110,11 @@ struct CountingDetector {
 }
 
 impl FrameDetector for CountingDetector {
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
-        let mut f = self.frames.lock().map_err(|e| e.to_string())?;
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError> {
+        let mut f = self.frames.lock().map_err(|e| DetectError::Detector {
+            camera: "test".into(),
+            reason: e.to_string(),
+        })?;
         f.push((frame.width(), frame.height(), frame.stamp()));
         Ok(Vec::new())
     }
@@ -389,7 +393,7 @@ fn run_ros_with_injected_parts_reaches_the_goal_over_loopback() {
         })],
         plan: {
             let plan = plan.clone();
-            Box::new(move |_| Ok(plan))
+            Box::new(move |_| Ok(plan.clone()))
         },
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
@@ -467,7 +471,7 @@ fn ctrl_c_stops_the_ros_robot_where_it_is() {
         detectors: vec![Box::new(CountingDetector {
             frames: Arc::default(),
         })],
-        plan: Box::new(move |_| Ok(plan)),
+        plan: Box::new(move |_| Ok(plan.clone())),
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
         launch,
@@ -509,7 +513,7 @@ fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
     let run = RosRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
         detectors: Vec::new(),
-        plan: Box::new(|_| Err("unused".into())),
+        plan: Box::new(|_| Err(PlanError::Unavailable)),
         options: RunOptions {
             realtime: Some(false),
             ..RunOptions::default()

@@ -3,17 +3,25 @@
 //! `--runs` times across the presence configurations of the map's mutex pair, each run
 //! logged, then every log analysed. Prints the per-planner and per-run tables; exits non-zero
 //! if a run did not reach its goal or a log could not be analysed (everything else is still
-//! written).
+//! written). Ctrl-C, SIGTERM and SIGHUP stop the running robot, close its log and end the
+//! trial with exit status 128 + the signal's number, as `brule run` does.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::analysis::AnalysisOptions;
 use crate::analysis::report::markdown;
 use crate::runtime::{Launch, PlannerChoice};
-use crate::trial::{AbsenceMode, TrialSpec, run_trial, write_analysis};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::trial::{AbsenceMode, TrialProgress, TrialSpec, run_trial, write_analysis};
 
 /// Arguments of `brule trial`.
 #[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Exit status: 0 if every run reached its goal and every log was analysed; \
+1 otherwise; 128 + N when stopped by signal N (Ctrl-C/SIGINT 130, SIGTERM 143, SIGHUP 129): \
+the running robot is commanded to stop and its log is closed first."
+)]
 pub struct Args {
     /// The launch config (a simulated robot: launch-configs/sim-killian.yaml).
     pub config: PathBuf,
@@ -58,22 +66,42 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             smooth: args.smooth,
             ..AnalysisOptions::default()
         },
-        progress: !args.quiet,
+        analysis_progress: !args.quiet,
         odometry_drift_scale: args.odometry_drift_scale,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let outcome = rt.block_on(async {
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new((spec.planners.len() * spec.runs) as u64)
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, ETA {eta} {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    let (outcome, signal) = rt.block_on(async {
         let (cancel_tx, cancel_rx) = tokio::sync::watch::channel(false);
-        tokio::spawn(async move {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                eprintln!("Ctrl-C: stopping the robot and the trial");
-                let _ = cancel_tx.send(true);
-            }
-        });
-        run_trial(&launch, &spec, cancel_rx).await
-    })?;
+        let signal =
+            super::run::cancel_on_stop_signals(cancel_tx, "stopping the robot and the trial");
+        let mut show = |p: TrialProgress<'_>| match p {
+            TrialProgress::RunStarted { run_id, .. } => bar.set_message(run_id.to_string()),
+            TrialProgress::RunFinished { done, .. } => bar.set_position(done as u64),
+            TrialProgress::Analysing { .. } => bar.finish_and_clear(),
+        };
+        let outcome = run_trial(&launch, &spec, cancel_rx, &mut show).await;
+        (outcome, signal)
+    });
+    bar.finish_and_clear();
+    if let Some(code) = signal.exit_code() {
+        if let Err(e) = &outcome {
+            eprintln!("{e}");
+        }
+        return Ok(code);
+    }
+    let outcome = outcome?;
     let mut ok = true;
     for r in &outcome.runs {
         let s = &r.summary;

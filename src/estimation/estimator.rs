@@ -2,10 +2,11 @@
 //! cameras by stamp, interpolates odometry to each detection's stamp, applies masking, and
 //! reports what happened to every detection.
 //!
-//! Synchronous and non-blocking: a runtime task calls [`Estimator::push_odometry`],
-//! [`Estimator::push_observation`] and [`Estimator::camera_heartbeat`] as data arrives, then
-//! [`Estimator::advance`] on its timer (the Spot estimator runs at 20 Hz). An offline replay
-//! calls the same methods in log order and [`Estimator::flush`] at the end.
+//! Synchronous and non-blocking: the runtime's estimation stage calls it through the
+//! [`StateEstimator`](super::StateEstimator) seam (push an input, then [`Estimator::advance`]
+//! to the current time, after every input). An offline replay calls [`Estimator::push_odometry`],
+//! [`Estimator::push_observation`] and [`Estimator::camera_heartbeat`] in log order and
+//! [`Estimator::flush`] at the end.
 //!
 //! Time: the filter's state is valid at [`Estimator::filter_stamp`]. It only moves forward, to
 //! the latest time at which every detection has been seen (the reorder horizon) and odometry
@@ -21,9 +22,13 @@ use super::config::EstimatorConfig;
 use super::ekf::{EkfError, EkfSlam, LandmarkEstimate, PriorMap, StateSnapshot, UpdateInfo};
 use super::reorder::ReorderBuffer;
 use super::smoother::SmoothingNode;
-use super::validate::{RejectCounts, RejectReason, check_covariance2};
+use super::validate::{
+    EstimatorCounts, InputKind, RejectReason, check_covariance2, check_odometry,
+    check_odometry_sample,
+};
 use crate::config::ConfigError;
 use crate::geometry::{Pose2, adjoint, exp, log};
+use crate::sensors::OdometryReading;
 use crate::types::{OdometrySample, RangeBearing, Stamp};
 
 /// Errors constructing an estimator.
@@ -69,6 +74,8 @@ pub enum Event {
     InputRejected {
         /// Its stamp.
         stamp: Stamp,
+        /// Which kind of input.
+        input: InputKind,
         /// Why.
         reason: RejectReason,
     },
@@ -113,7 +120,7 @@ pub struct Estimator {
     /// Time of the EKF state and the odometry pose there (`None` before the first sample).
     filter: Option<(Stamp, Pose2)>,
     masked: BTreeSet<u32>,
-    counts: RejectCounts,
+    counts: EstimatorCounts,
     now: Option<Stamp>,
     events: Vec<Event>,
     records: Vec<SmoothingNode>,
@@ -132,7 +139,7 @@ impl Estimator {
             first_odometry: None,
             filter: None,
             masked: BTreeSet::new(),
-            counts: RejectCounts::default(),
+            counts: EstimatorCounts::default(),
             now: None,
             events: Vec::new(),
             records: Vec::new(),
@@ -150,7 +157,7 @@ impl Estimator {
     }
 
     /// Counters of refused, masked, used and added inputs since construction.
-    pub fn counts(&self) -> &RejectCounts {
+    pub fn counts(&self) -> &EstimatorCounts {
         &self.counts
     }
 
@@ -175,12 +182,38 @@ impl Estimator {
         &self.masked
     }
 
+    /// True if detections of `tag_id` are ignored (the one masking rule).
+    pub fn is_masked(&self, tag_id: u32) -> bool {
+        self.masked.contains(&tag_id)
+    }
+
     /// Adds an odometry sample. Refused (and counted) if non-finite or not strictly after
     /// the previous sample.
     pub fn push_odometry(&mut self, sample: OdometrySample) -> Result<(), RejectReason> {
-        let result = self.check_odometry(&sample);
+        let result = check_odometry_sample(&sample, self.last_odometry_stamp());
+        self.take_odometry(sample, result)
+    }
+
+    /// Adds an odometry reading as the runtime receives it: [`push_odometry`](Self::push_odometry)
+    /// with the whole reading (covariance, twist) checked finite as well.
+    pub fn push_odometry_reading(&mut self, reading: &OdometryReading) -> Result<(), RejectReason> {
+        let result = check_odometry(reading, self.last_odometry_stamp());
+        self.take_odometry(reading.sample.clone(), result)
+    }
+
+    fn last_odometry_stamp(&self) -> Option<Stamp> {
+        self.odometry.back().map(|o| o.stamp)
+    }
+
+    /// Stores a sample that passed validation (`result`), or counts and reports its refusal.
+    fn take_odometry(
+        &mut self,
+        sample: OdometrySample,
+        result: Result<(), RejectReason>,
+    ) -> Result<(), RejectReason> {
         match result {
             Ok(()) => {
+                self.counts.odometry_used += 1;
                 if self.filter.is_none() {
                     self.filter = Some((sample.stamp, sample.odom_from_robot));
                     self.first_odometry = Some(sample.stamp);
@@ -197,28 +230,15 @@ impl Estimator {
                 self.odometry.push_back(sample);
             }
             Err(reason) => {
-                self.counts.record(reason);
+                self.counts.record(InputKind::Odometry, reason);
                 self.events.push(Event::InputRejected {
                     stamp: sample.stamp,
+                    input: InputKind::Odometry,
                     reason,
                 });
             }
         }
         result
-    }
-
-    fn check_odometry(&self, sample: &OdometrySample) -> Result<(), RejectReason> {
-        if !super::ekf::pose_is_finite(&sample.odom_from_robot) {
-            return Err(RejectReason::NonFinite);
-        }
-        if self
-            .odometry
-            .back()
-            .is_some_and(|last| sample.stamp <= last.stamp)
-        {
-            return Err(RejectReason::TimeWentBackwards);
-        }
-        Ok(())
     }
 
     /// Adds a detection. It is validated now (finite values, symmetric positive-definite
@@ -273,8 +293,8 @@ impl Estimator {
     }
 
     fn reject(&mut self, obs: RangeBearing, reason: RejectReason) {
-        self.counts.record(reason);
-        let masked = self.masked.contains(&obs.tag_id);
+        self.counts.record(InputKind::Detection, reason);
+        let masked = self.is_masked(obs.tag_id);
         self.events.push(Event::Observation(ObservationEvent {
             observation: obs,
             masked,
@@ -287,8 +307,12 @@ impl Estimator {
     pub fn camera_heartbeat(&mut self, camera: usize, stamp: Stamp) -> Result<(), RejectReason> {
         let r = self.reorder.heartbeat(camera, stamp);
         if let Err(reason) = r {
-            self.counts.record(reason);
-            self.events.push(Event::InputRejected { stamp, reason });
+            self.counts.record(InputKind::Heartbeat, reason);
+            self.events.push(Event::InputRejected {
+                stamp,
+                input: InputKind::Heartbeat,
+                reason,
+            });
         }
         r
     }
@@ -342,7 +366,7 @@ impl Estimator {
             let Some((_, obs)) = self.reorder.pop_oldest() else {
                 break;
             };
-            if self.masked.contains(&obs.tag_id) {
+            if self.is_masked(obs.tag_id) {
                 self.counts.masked += 1;
                 self.events.push(Event::Observation(ObservationEvent {
                     observation: obs,
@@ -430,8 +454,12 @@ impl Estimator {
                 }
                 Err(reason) => {
                     // Unreachable for validated odometry; counted rather than lost silently.
-                    self.counts.record(reason);
-                    self.events.push(Event::InputRejected { stamp: s, reason });
+                    self.counts.record(InputKind::Odometry, reason);
+                    self.events.push(Event::InputRejected {
+                        stamp: s,
+                        input: InputKind::Odometry,
+                        reason,
+                    });
                 }
             }
             t = s;

@@ -6,21 +6,25 @@
 //! a [`PriorMap`] and the mask (tag ids to treat as absent). What flows out: an [`Estimate`]
 //! (robot pose in the map frame with its body-frame covariance, landmark estimates, stamp) and
 //! one [`Event`] per detection, masked or not, saying what was done with it, plus
-//! [`RejectCounts`].
+//! [`EstimatorCounts`].
 //!
 //! Pieces, in data order:
-//! - [`validate`]: [`RejectReason`], [`RejectCounts`], covariance checks.
+//! - [`validate`]: [`RejectReason`], [`EstimatorCounts`], the odometry rule, covariance checks.
 //! - [`reorder`]: [`ReorderBuffer`], time ordering across cameras with a bounded wait.
 //! - [`ekf`]: [`EkfSlam`], the filter (predict from SE(2) increments, Joseph-form
 //!   range/bearing update, gating, landmark addition).
 //! - [`estimator`]: [`Estimator`], the synchronous wrapper a runtime task or a log replay drives.
+//! - [`seam`]: [`StateEstimator`], the trait the runtime drives, implemented by [`Estimator`]
+//!   (EKF-SLAM) and [`dead_reckoning`]'s [`DeadReckoning`] (no map).
 //! - [`smoother`]: [`smooth_rts`] over steps the estimator recorded.
 //! - [`config`]: [`EkfConfig`], [`EstimatorConfig`] (reference simulation defaults, Spot preset).
 
 pub mod config;
+pub mod dead_reckoning;
 pub mod ekf;
 pub mod estimator;
 pub mod reorder;
+pub mod seam;
 pub mod smoother;
 pub mod validate;
 
@@ -28,11 +32,13 @@ pub mod validate;
 mod tests;
 
 pub use config::{EkfConfig, EstimatorConfig, UnmappedLandmarks};
+pub use dead_reckoning::DeadReckoning;
 pub use ekf::{
     EkfError, EkfSlam, LandmarkEstimate, PriorMap, StateSnapshot, UpdateInfo, measurement_model,
     process_noise,
 };
 pub use estimator::{Estimate, Estimator, EstimatorError, Event, ObservationEvent, Outcome};
 pub use reorder::ReorderBuffer;
+pub use seam::StateEstimator;
 pub use smoother::{SmoothError, SmoothingNode, smooth_rts};
-pub use validate::{RejectCounts, RejectReason};
+pub use validate::{EstimatorCounts, InputKind, RejectReason};

@@ -1,9 +1,26 @@
-//! Input validation: why an input was refused ([`RejectReason`]), a counter per reason
-//! ([`RejectCounts`]), and the checks themselves (finite values, symmetric positive-definite
-//! covariances). Nothing here panics or blocks: a bad input becomes a counted value.
+//! Input validation: why an input was refused ([`RejectReason`]), the estimator's one counts
+//! type ([`EstimatorCounts`]: per reason, and per kind of input), and the checks themselves
+//! (odometry, finite values, symmetric positive-definite covariances). Every estimator (EKF-SLAM,
+//! dead reckoning) validates its inputs here, once. Nothing here panics or blocks: a bad input
+//! becomes a counted value.
 
 use nalgebra::{DMatrix, Matrix2};
 use serde::{Deserialize, Serialize};
+
+use crate::sensors::OdometryReading;
+use crate::types::{OdometrySample, Stamp};
+
+/// Which kind of input an [`EstimatorCounts`] entry or a refusal is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InputKind {
+    /// An odometry sample.
+    Odometry,
+    /// A camera heartbeat ("every frame up to this stamp delivered").
+    Heartbeat,
+    /// A range/bearing detection.
+    Detection,
+}
 
 /// Why an odometry sample or a detection was not used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -64,9 +81,19 @@ impl std::fmt::Display for RejectReason {
     }
 }
 
-/// How many inputs were refused, per reason, plus how many detections were masked and used.
+/// What an estimator did with its inputs: refusals per reason (all kinds of input), and per
+/// kind of input how many were used, masked or refused. The one counts type of every
+/// estimator, reported in the run summary.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct RejectCounts {
+pub struct EstimatorCounts {
+    /// Odometry samples used.
+    pub odometry_used: u64,
+    /// Odometry samples refused (non-finite, stamp not increasing).
+    pub odometry_rejected: u64,
+    /// Camera heartbeats refused (a camera's stamps went back).
+    pub heartbeats_rejected: u64,
+    /// Detections refused (any reason below).
+    pub detections_rejected: u64,
     pub non_finite: u64,
     pub bad_covariance: u64,
     pub bad_range: u64,
@@ -84,10 +111,15 @@ pub struct RejectCounts {
     pub added: u64,
 }
 
-impl RejectCounts {
-    /// Adds one to the counter of `reason`.
-    pub fn record(&mut self, reason: RejectReason) {
+impl EstimatorCounts {
+    /// Counts one refused input of kind `input` for `reason`.
+    pub fn record(&mut self, input: InputKind, reason: RejectReason) {
         *self.slot(reason) += 1;
+        match input {
+            InputKind::Odometry => self.odometry_rejected += 1,
+            InputKind::Heartbeat => self.heartbeats_rejected += 1,
+            InputKind::Detection => self.detections_rejected += 1,
+        }
     }
 
     /// The counter of `reason`.
@@ -123,6 +155,30 @@ impl RejectCounts {
             RejectReason::Gated => &mut self.gated,
         }
     }
+}
+
+/// The odometry rule of every estimator: a finite pose, stamped strictly after `last` (the
+/// previous accepted sample). Refusals are [`RejectReason::NonFinite`] or
+/// [`RejectReason::TimeWentBackwards`] (also for a repeated stamp: frozen odometry).
+pub fn check_odometry_sample(
+    sample: &OdometrySample,
+    last: Option<Stamp>,
+) -> Result<(), RejectReason> {
+    if !super::ekf::pose_is_finite(&sample.odom_from_robot) {
+        return Err(RejectReason::NonFinite);
+    }
+    if last.is_some_and(|t| sample.stamp <= t) {
+        return Err(RejectReason::TimeWentBackwards);
+    }
+    Ok(())
+}
+
+/// [`check_odometry_sample`] plus the rest of a reading (covariance, twist) finite.
+pub fn check_odometry(reading: &OdometryReading, last: Option<Stamp>) -> Result<(), RejectReason> {
+    if !reading.is_finite() {
+        return Err(RejectReason::NonFinite);
+    }
+    check_odometry_sample(&reading.sample, last)
 }
 
 /// Relative tolerance for the symmetry check: `|A - A^T| <= SYMMETRY_TOL * max|A|` entrywise.
@@ -228,14 +284,47 @@ mod tests {
     }
 
     #[test]
-    fn counts_are_per_reason() {
-        let mut c = RejectCounts::default();
-        c.record(RejectReason::Gated);
-        c.record(RejectReason::Gated);
-        c.record(RejectReason::Stale);
+    fn counts_are_per_reason_and_per_kind_of_input() {
+        let mut c = EstimatorCounts::default();
+        c.record(InputKind::Detection, RejectReason::Gated);
+        c.record(InputKind::Detection, RejectReason::Gated);
+        c.record(InputKind::Detection, RejectReason::Stale);
+        c.record(InputKind::Heartbeat, RejectReason::TimeWentBackwards);
         assert_eq!(c.get(RejectReason::Gated), 2);
         assert_eq!(c.get(RejectReason::Stale), 1);
         assert_eq!(c.get(RejectReason::NonFinite), 0);
-        assert_eq!(c.total_rejected(), 3);
+        assert_eq!(c.total_rejected(), 4);
+        assert_eq!(c.detections_rejected, 3);
+        // A heartbeat refusal is not an odometry refusal.
+        assert_eq!((c.heartbeats_rejected, c.odometry_rejected), (1, 0));
+    }
+
+    #[test]
+    fn odometry_must_be_finite_and_strictly_increasing() {
+        use crate::geometry::pose;
+        let reading = |t: f64, x: f64| OdometryReading {
+            sample: OdometrySample {
+                stamp: Stamp::from_secs_f64(t),
+                odom_from_robot: pose(x, 0.0, 0.0),
+            },
+            covariance_body: nalgebra::Matrix3::identity(),
+            twist: None,
+        };
+        let last = Some(Stamp::from_secs_f64(1.0));
+        assert_eq!(check_odometry(&reading(1.1, 0.0), last), Ok(()));
+        assert_eq!(check_odometry(&reading(1.1, 0.0), None), Ok(()));
+        assert_eq!(
+            check_odometry(&reading(1.0, 0.0), last),
+            Err(RejectReason::TimeWentBackwards)
+        );
+        assert_eq!(
+            check_odometry(&reading(2.0, f64::NAN), last),
+            Err(RejectReason::NonFinite)
+        );
+        let mut bad_cov = reading(2.0, 0.0);
+        bad_cov.covariance_body[(0, 0)] = f64::INFINITY;
+        assert_eq!(check_odometry(&bad_cov, last), Err(RejectReason::NonFinite));
+        // The sample rule ignores the covariance (the EKF's process noise is its own).
+        assert_eq!(check_odometry_sample(&bad_cov.sample, last), Ok(()));
     }
 }

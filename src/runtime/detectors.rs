@@ -29,7 +29,7 @@ use nalgebra::Point3;
 
 use super::OracleDetector;
 use super::config::{DetectorKind, Launch};
-use super::pipeline::FrameDetector;
+use super::stages::{DetectError, DetectorCounts, FrameDetector};
 use crate::config::ConfigError;
 use crate::geometry::Pose2;
 use crate::perception::calib::{load_calibration, load_rig};
@@ -147,19 +147,6 @@ impl FrameRenderer for TagSceneRenderer {
     }
 }
 
-/// Counters of one [`AprilTagDetector`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct AprilTagCounts {
-    /// Frames processed.
-    pub frames: u64,
-    /// Tags turned into observations within range.
-    pub observations: u64,
-    /// Observations dropped beyond `detection.max_range_m`.
-    pub beyond_range: u64,
-    /// Detections without an observation (unknown size, pose failure, degenerate).
-    pub skipped: u64,
-}
-
 /// libapriltag + the camera model + the range/bearing model for the frames of one camera: a
 /// [`FrameDetector`] for the pipeline (it owns its libapriltag detector; the pipeline runs it
 /// on the blocking pool). Observations farther than `max_range_m` are dropped.
@@ -167,7 +154,7 @@ pub struct AprilTagDetector {
     camera: usize,
     observer: TagObserver,
     max_range_m: f64,
-    counts: AprilTagCounts,
+    counts: DetectorCounts,
 }
 
 impl std::fmt::Debug for AprilTagDetector {
@@ -188,24 +175,18 @@ impl AprilTagDetector {
             camera,
             observer,
             max_range_m,
-            counts: AprilTagCounts::default(),
+            counts: DetectorCounts::default(),
         }
-    }
-
-    /// What it has done so far.
-    pub fn counts(&self) -> AprilTagCounts {
-        self.counts
     }
 }
 
 impl FrameDetector for AprilTagDetector {
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError> {
         if frame.camera() != self.camera {
-            return Err(format!(
-                "apriltag detector of camera {} got a frame of camera {}",
-                self.camera,
-                frame.camera()
-            ));
+            return Err(DetectError::WrongCamera {
+                expected: self.camera,
+                got: frame.camera(),
+            });
         }
         let name = self
             .observer
@@ -220,11 +201,17 @@ impl FrameDetector for AprilTagDetector {
             frame.stride() as usize,
             frame.data(),
         )
-        .map_err(|e| format!("camera `{name}`: bad frame: {e}"))?;
+        .map_err(|e| DetectError::BadFrame {
+            camera: name.clone(),
+            reason: e.to_string(),
+        })?;
         let out = self
             .observer
             .observe(0, frame.stamp(), &view)
-            .map_err(|e| format!("camera `{name}`: {e}"))?;
+            .map_err(|e| DetectError::Detector {
+                camera: name.clone(),
+                reason: e.to_string(),
+            })?;
         self.counts.frames += 1;
         self.counts.skipped += out.skipped.len() as u64;
         let mut obs = Vec::with_capacity(out.observations.len());
@@ -239,6 +226,10 @@ impl FrameDetector for AprilTagDetector {
         }
         self.counts.observations += obs.len() as u64;
         Ok(obs)
+    }
+
+    fn counts(&self) -> DetectorCounts {
+        self.counts
     }
 }
 

@@ -172,7 +172,7 @@ fn bad_frames_are_errors_not_panics() {
     for (cam, w, h) in [(0, 64, 48), (0, 4, 4), (0, 1, 100), (1, 320, 240)] {
         let f = Frame::mono8(Stamp::default(), cam, w, h, w, vec![0; (w * h) as usize]).unwrap();
         let e = det.detect(&f).unwrap_err();
-        assert!(!e.is_empty());
+        assert!(!e.to_string().is_empty());
     }
     // A frame with a stride larger than its width is fine.
     let f = Frame::mono8(Stamp::default(), 0, 320, 240, 330, vec![90; 330 * 240]).unwrap();
@@ -305,7 +305,7 @@ fn a_short_apriltag_run_detects_the_start_tags_from_pixels_faster_than_real_time
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
         launch,
         map: map.clone(),
-        plan: Box::new(move |_| Ok(plan)),
+        plan: Box::new(move |_| Ok(plan.clone())),
         options: RunOptions {
             realtime: Some(false),
             ..Default::default()
@@ -409,7 +409,7 @@ fn the_shipped_apriltag_launch_reaches_the_goal_localising_on_detections() {
     assert!(s.reached, "{s}");
     assert_eq!(s.counts.detector_errors, 0, "{s}");
     assert!(s.counts.detections >= 50, "{s}");
-    assert!(s.estimator_counts.detections_used >= 50, "{s}");
+    assert!(s.estimator_counts.used >= 50, "{s}");
     // As the oracle run's bound (runtime::tests): the last leg to the goal has no tag.
     assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
 }

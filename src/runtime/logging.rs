@@ -10,7 +10,9 @@
 //! logging stops (a half-written message would make the rest unreadable).
 
 use std::path::Path;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+
+use parking_lot::Mutex;
 
 use crate::estimation::{EstimatorConfig, PriorMap};
 use crate::execution::ExecState;
@@ -21,7 +23,7 @@ use crate::runlog::{
     ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunLogOptions, RunMetadata,
     WatchdogRecord,
 };
-use crate::runtime::pipeline::{RunEvent, RunEventKind, RunObserver};
+use crate::runtime::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::sim::TruthHandle;
 use crate::sensors::{
     DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
@@ -179,7 +181,7 @@ impl SharedLog {
     }
 
     fn with(&self, f: impl FnOnce(&mut RunLog, &mut Progress) -> Result<(), RunLogError>) {
-        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        let mut s = self.state.lock();
         let LogState {
             log,
             error,
@@ -198,7 +200,7 @@ impl SharedLog {
 
     /// Finishes the file. Returns what was written, or the first write error of the run.
     pub fn close(&self) -> Result<LogSummary, RunLogError> {
-        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        let mut s = self.state.lock();
         let log = s.log.take();
         let closed = log.map(RunLog::close);
         match (s.error.take(), closed) {

@@ -1,5 +1,5 @@
 //! The runtime of `brule run`: builds the robot (simulated or ROS 2) from a launch config,
-//! wires the tokio pipeline ([`pipeline`]) and reports a [`RunSummary`].
+//! runs the pipeline of stages ([`stages`], one file per stage) and reports a [`RunSummary`].
 //!
 //! In: a [`Launch`] (validated config) and [`RunOptions`] (command-line overrides), an e-stop
 //! `watch` (Ctrl-C). Out: commands to the robot while it runs; a summary when it ends (reached
@@ -7,11 +7,11 @@
 
 pub mod config;
 pub mod detectors;
-pub mod ekf;
-pub mod estimator;
+pub mod estimator_setup;
 pub mod logging;
-pub mod pipeline;
+pub mod observer;
 pub mod ros_run;
+pub mod stages;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -30,23 +30,64 @@ use crate::sensors::sim::{
 use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanReport};
 use crate::types::{RangeBearing, Stamp};
 
+pub use crate::estimation::{DeadReckoning, EstimatorCounts, StateEstimator};
 pub use config::{Launch, LaunchConfig, PlannerChoice, RobotKind};
-pub use estimator::{DeadReckoning, EstimatorCounts, StateEstimator};
-pub use pipeline::{
-    FrameDetector, NoObserver, PipelineCounts, PipelineOutcome, PipelineParams, PlanFn, RobotIo,
-    RunEvent, RunEventKind, RunObserver, run_pipeline,
-};
+pub use observer::{NoObserver, PrintObserver, RunEvent, RunEventKind, RunObserver};
 pub use ros_run::{RosRun, run_ros};
+pub use stages::{
+    DetectError, DetectorCounts, FrameDetector, PipelineCounts, PipelineOutcome, PipelineParams,
+    PlanError, PlanFn, RobotIo, run_pipeline,
+};
 
-/// Errors that stop a run before it starts.
+/// Wall time the planner may take beyond `planner.timeout_s` before the run fails, s.
+pub const PLAN_BUDGET_GRACE_S: f64 = 5.0;
+
+/// Wall time the planner may take when `planner.timeout_s` is not set, s.
+pub const DEFAULT_PLAN_BUDGET_S: f64 = 300.0;
+
+/// Abort if no estimate arrives within this long of the start, s.
+pub const STARTUP_TIMEOUT_S: f64 = 10.0;
+
+/// Errors that stop a run before it starts (or leave it without a log).
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     /// A config, map or calibration file is wrong.
     #[error(transparent)]
     Config(#[from] ConfigError),
-    /// The launch asks for something this build cannot do.
-    #[error("{0}")]
-    Unsupported(String),
+    /// The ROS 2 middleware (DDS participant, topics) could not be set up.
+    #[error("ROS 2: {0}")]
+    Ros(String),
+    /// The run log could not be created.
+    #[error("cannot start the run log {}: {source}", path.display())]
+    RunLog {
+        /// The log file.
+        path: PathBuf,
+        /// Why (boxed: a run log error is large, and rare).
+        source: Box<crate::runlog::RunLogError>,
+    },
+    /// A tag id given for this run is not a landmark of the map.
+    #[error("{what}: tag {id} is not a landmark of {}", map.display())]
+    UnknownTag {
+        /// Which option named it.
+        what: &'static str,
+        /// The tag id.
+        id: u32,
+        /// The map file.
+        map: PathBuf,
+    },
+    /// A ROS 2 robot runs in real time only.
+    #[error("--realtime false: a ROS 2 robot runs in real time only")]
+    RealtimeOnly,
+    /// The number of detectors does not match the cameras.
+    #[error("{detectors} detector(s) for {cameras} camera(s) in {}", file.display())]
+    DetectorCount {
+        /// Detectors given.
+        detectors: usize,
+        /// Cameras in the launch.
+        cameras: usize,
+        /// The launch file.
+        file: PathBuf,
+    },
 }
 
 /// Command-line overrides of the launch config.
@@ -164,26 +205,40 @@ impl std::fmt::Display for RunSummary {
         let sum = |v: &[u64]| v.iter().sum::<u64>();
         writeln!(
             f,
-            "odometry: {} received, {} rejected before the estimator, {} rejected by it",
-            c.odometry_received, c.odometry_rejected, e.odometry_rejected
+            "odometry: {} received, {} used, {} rejected by the estimator",
+            c.odometry_received, e.odometry_used, e.odometry_rejected
         )?;
         writeln!(
             f,
-            "frames: {} received, {} dropped (queue full), {} dropped (late), {} detector errors",
+            "frames: {} received, {} dropped (queue full), {} dropped (late), {} detector errors, \
+             {} camera heartbeats refused",
             sum(&c.frames_received),
             sum(&c.frames_dropped_queue_full),
             sum(&c.frames_dropped_late),
-            c.detector_errors
+            c.detector_errors,
+            e.heartbeats_rejected
         )?;
         writeln!(
             f,
-            "detections: {} produced, {} used, {} masked, {} rejected",
-            c.detections, e.detections_used, e.detections_masked, e.detections_rejected
+            "detections: {} produced ({} beyond range, {} tags without an observation), {} used, \
+             {} masked, {} rejected",
+            c.detections,
+            c.detector.beyond_range,
+            c.detector.skipped,
+            e.used,
+            e.masked,
+            e.detections_rejected
         )?;
-        write!(
+        writeln!(
             f,
             "commands: {} sent ({} held by the watchdog, {} watchdog trips), {} sink errors",
             c.commands_sent, c.held_commands, c.watchdog_trips, c.sink_errors
+        )?;
+        write!(
+            f,
+            "errors: {} from the sources, {} telemetry publications failed, {} run-log records \
+             dropped (recorder queue full)",
+            c.source_errors, c.telemetry_errors, c.records_dropped
         )?;
         if let Some(l) = &self.log {
             write!(
@@ -216,17 +271,14 @@ impl OracleDetector {
 }
 
 impl FrameDetector for OracleDetector {
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, String> {
-        let obs = self
-            .store
-            .take(frame.camera(), frame.stamp())
-            .ok_or_else(|| {
-                format!(
-                    "oracle: no detections recorded for camera {} at {:?}",
-                    frame.camera(),
-                    frame.stamp()
-                )
-            })?;
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError> {
+        let obs =
+            self.store
+                .take(frame.camera(), frame.stamp())
+                .ok_or(DetectError::NoOracleData {
+                    camera: frame.camera(),
+                    stamp: frame.stamp(),
+                })?;
         Ok(obs
             .into_iter()
             .filter(|o| o.range_m <= self.max_range_m)
@@ -315,12 +367,18 @@ pub fn pipeline_params(launch: &Launch, options: &RunOptions) -> PipelineParams 
         executor: c.execution,
         max_frame_age_s: c.detection.max_frame_age_s,
         queue_depth: c.detection.queue_depth,
-        startup_timeout_s: 10.0,
+        startup_timeout_s: STARTUP_TIMEOUT_S,
         progress_interval_s: c.run.progress_interval_s,
         masked_ids: options
             .masked_ids
             .clone()
             .unwrap_or_else(|| c.estimation.masked_ids.clone()),
+        plan_budget_s: Some(
+            c.planner
+                .timeout_s
+                .map_or(DEFAULT_PLAN_BUDGET_S, |t| t + PLAN_BUDGET_GRACE_S),
+        ),
+        record_frames: c.run.log_images,
     }
 }
 
@@ -531,7 +589,7 @@ pub fn fixed_plan(
     nodes: &[usize],
     start: Point2<f64>,
     goal: Point2<f64>,
-) -> Result<PlanReport, String> {
+) -> Result<PlanReport, PlanError> {
     let n = map.roadmap().len();
     let mut pts = vec![start];
     let mut ids = vec![n];
@@ -540,7 +598,7 @@ pub fn fixed_plan(
             .roadmap()
             .nodes()
             .get(i)
-            .ok_or_else(|| format!("roadmap node {i} does not exist (the roadmap has {n})"))?;
+            .ok_or(PlanError::UnknownNode { node: i, len: n })?;
         pts.push(*p);
         ids.push(i);
     }
@@ -571,52 +629,6 @@ pub fn waypoint_poses(points: &[Point2<f64>]) -> Vec<Pose2> {
 
 #[cfg(test)]
 mod tests;
-
-/// Prints progress lines (plan, nodes reached with pose and uncertainty, watchdog holds, goal)
-/// to stdout, and passes every call on to an inner observer (the run log).
-pub struct PrintObserver {
-    inner: Box<dyn RunObserver>,
-    started: Option<Stamp>,
-}
-
-impl PrintObserver {
-    /// Prints, then forwards to `inner`.
-    pub fn new(inner: Box<dyn RunObserver>) -> Self {
-        Self {
-            inner,
-            started: None,
-        }
-    }
-}
-
-impl RunObserver for PrintObserver {
-    fn on_event(&mut self, e: &RunEvent) {
-        let t0 = *self.started.get_or_insert(e.stamp);
-        println!("[{:8.2} s] {}", e.stamp.seconds_since(t0), e.message);
-        self.inner.on_event(e);
-    }
-    fn on_odometry(&mut self, r: &crate::sensors::OdometryReading, accepted: bool) {
-        self.inner.on_odometry(r, accepted);
-    }
-    fn on_detections(&mut self, d: &[crate::sensors::DetectionReport]) {
-        self.inner.on_detections(d);
-    }
-    fn on_estimate(&mut self, e: &EstimateReport) {
-        self.inner.on_estimate(e);
-    }
-    fn on_plan(&mut self, p: &PlanReport) {
-        self.inner.on_plan(p);
-    }
-    fn on_command(&mut self, c: &crate::sensors::VelocityCommand, s: ExecState) {
-        self.inner.on_command(c, s);
-    }
-    fn on_frame(&mut self, frame: &Frame) {
-        self.inner.on_frame(frame);
-    }
-    fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
-        self.inner.on_ground_truth(stamp, map_from_robot);
-    }
-}
 
 /// The present tag ids of a simulated world (`sim.presence`).
 pub fn presence(launch: &Launch, map: &Map, seed: Option<u64>) -> Result<Vec<u32>, RuntimeError> {
@@ -688,50 +700,53 @@ pub fn planner_fn(
         PlannerChoice::BrmOptimistic => PlannerKind::OptimisticBrm,
     };
     let range = launch.config.detection.max_range_m;
-    Ok(Box::new(move |est: &EstimateReport| {
-        let models = PlanningModels {
-            max_sensor_range_m: map.scenario().max_sensor_range_m.unwrap_or(range),
-            ..Default::default()
-        };
-        let problem = PlanProblem {
-            landmarks: map.landmark_positions(),
-            roadmap: map.roadmap(),
-            lepd: map.lepd(),
-            start_world_from_robot: est.map_from_robot,
-            start_cov_in_robot: est.covariance_body,
-            goal,
-            connection_radius_m: map.scenario().connection_radius_m.unwrap_or(2.0),
-            models,
-            metric: UncertaintyMetric::default(),
-            timeout: p.timeout_s.map(std::time::Duration::from_secs_f64),
-        };
-        let plan = crate::planning::plan(&problem, &kind).map_err(|e| e.to_string())?;
-        let n = map.roadmap().len();
-        let node_ids = plan
-            .nodes
-            .iter()
-            .map(|x| match x {
-                PlanNode::Start => n,
-                PlanNode::Node(i) => *i,
-                PlanNode::Goal => n + 1,
+    Ok(Box::new(
+        move |est: &EstimateReport| -> Result<PlanReport, PlanError> {
+            let models = PlanningModels {
+                max_sensor_range_m: map.scenario().max_sensor_range_m.unwrap_or(range),
+                ..Default::default()
+            };
+            let problem = PlanProblem {
+                landmarks: map.landmark_positions(),
+                roadmap: map.roadmap(),
+                lepd: map.lepd(),
+                start_world_from_robot: est.map_from_robot,
+                start_cov_in_robot: est.covariance_body,
+                goal,
+                connection_radius_m: map.scenario().connection_radius_m.unwrap_or(2.0),
+                models,
+                metric: UncertaintyMetric::default(),
+                timeout: p.timeout_s.map(std::time::Duration::from_secs_f64),
+            };
+            let plan = crate::planning::plan(&problem, &kind)?;
+            let n = map.roadmap().len();
+            let node_ids = plan
+                .nodes
+                .iter()
+                .map(|x| match x {
+                    PlanNode::Start => n,
+                    PlanNode::Node(i) => *i,
+                    PlanNode::Goal => n + 1,
+                })
+                .collect();
+            Ok(PlanReport {
+                stamp: est.stamp,
+                node_ids,
+                map_from_waypoints: waypoint_poses(&plan.waypoints),
             })
-            .collect();
-        Ok(PlanReport {
-            stamp: est.stamp,
-            node_ids,
-            map_from_waypoints: waypoint_poses(&plan.waypoints),
-        })
-    }))
+        },
+    ))
 }
 
 /// Checks that every id names a landmark of the map; `what` names the option in the error.
-fn check_ids(ids: &[u32], map: &Map, what: &str) -> Result<(), RuntimeError> {
+fn check_ids(ids: &[u32], map: &Map, what: &'static str) -> Result<(), RuntimeError> {
     for id in ids {
         if map.index_of_id(*id).is_none() {
-            return Err(RuntimeError::Unsupported(format!(
-                "{what}: tag {id} is not a landmark of {}",
-                map.file().display()
-            )));
+            return Err(RuntimeError::UnknownTag {
+                what,
+                id: *id,
+                map: map.file().to_path_buf(),
+            });
         }
     }
     Ok(())
@@ -762,12 +777,12 @@ pub async fn run_launch(
     let goal = goal_point(&launch, &map)?;
     let planner = options.planner.unwrap_or(launch.config.planner.kind);
     let plan = planner_fn(&launch, &map, planner)?;
-    let config = ekf::estimator_config(&launch);
-    let prior = ekf::prior_map(&launch, &map, start);
-    let estimator = Box::new(ekf::EkfEstimator::new(
+    let config = estimator_setup::estimator_config(&launch);
+    let prior = estimator_setup::prior_map(&launch, &map, start);
+    let estimator = Box::new(estimator_setup::build_estimator(
+        &launch,
         config.clone(),
         &prior,
-        &launch.file,
     )?);
     let seed = options.seed.unwrap_or(launch.config.run.seed);
     let log_path = options
@@ -797,7 +812,10 @@ pub async fn run_launch(
             });
             Some(
                 logging::SharedLog::create(path, &meta, launch.config.run.log_images).map_err(
-                    |e| RuntimeError::Unsupported(format!("cannot start the run log: {e}")),
+                    |source| RuntimeError::RunLog {
+                        path: path.clone(),
+                        source: Box::new(source),
+                    },
                 )?,
             )
         }

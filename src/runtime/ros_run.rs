@@ -22,8 +22,10 @@
 //! a detector never turns pixels into ranges with the wrong camera model.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+
+use parking_lot::Mutex;
 
 use futures::future::BoxFuture;
 use tokio::sync::watch;
@@ -273,24 +275,18 @@ pub fn input_health(
 /// A [`Telemetry`] shared between the pipeline and the input health task.
 struct SharedTelemetry(Arc<Mutex<Box<dyn Telemetry>>>);
 
-impl SharedTelemetry {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn Telemetry>> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner())
-    }
-}
-
 impl Telemetry for SharedTelemetry {
     fn publish_estimate(&mut self, e: &EstimateReport) -> Result<(), SensorError> {
-        self.lock().publish_estimate(e)
+        self.0.lock().publish_estimate(e)
     }
     fn publish_plan(&mut self, p: &PlanReport) -> Result<(), SensorError> {
-        self.lock().publish_plan(p)
+        self.0.lock().publish_plan(p)
     }
     fn publish_detections(&mut self, d: &[DetectionReport]) -> Result<(), SensorError> {
-        self.lock().publish_detections(d)
+        self.0.lock().publish_detections(d)
     }
     fn publish_health(&mut self, h: &[HealthReport]) -> Result<(), SensorError> {
-        self.lock().publish_health(h)
+        self.0.lock().publish_health(h)
     }
 }
 
@@ -301,24 +297,18 @@ struct SharedSink {
     inner: Arc<Mutex<Box<dyn CommandSink>>>,
 }
 
-impl SharedSink {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Box<dyn CommandSink>> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
-    }
-}
-
 impl CommandSink for SharedSink {
     fn name(&self) -> &str {
         &self.name
     }
     fn send_velocity(&mut self, cmd: &VelocityCommand) -> Result<(), SensorError> {
-        self.lock().send_velocity(cmd)
+        self.inner.lock().send_velocity(cmd)
     }
     fn send_pose_goal(&mut self, goal: &BodyPoseGoal) -> Result<(), SensorError> {
-        self.lock().send_pose_goal(goal)
+        self.inner.lock().send_pose_goal(goal)
     }
     fn stop(&mut self, stamp: Stamp) -> Result<(), SensorError> {
-        self.lock().stop(stamp)
+        self.inner.lock().stop(stamp)
     }
 }
 
@@ -358,7 +348,7 @@ async fn report_input_health(
             ));
             *before = (snap, unfit);
         }
-        if let Err(e) = telemetry.lock().publish_health(&reports) {
+        if let Err(e) = telemetry.0.lock().publish_health(&reports) {
             tracing::debug!("input health: {e}");
         }
     }
@@ -404,17 +394,14 @@ pub async fn run_ros(
         return Err(ConfigError::invalid(&launch.file, "ros", "missing").into());
     };
     if options.realtime == Some(false) {
-        return Err(RuntimeError::Unsupported(
-            "--realtime false: a ROS 2 robot runs in real time only".into(),
-        ));
+        return Err(RuntimeError::RealtimeOnly);
     }
     if detectors.len() != c.cameras.len() {
-        return Err(RuntimeError::Unsupported(format!(
-            "{} detector(s) for {} camera(s) in {}",
-            detectors.len(),
-            c.cameras.len(),
-            launch.file.display()
-        )));
+        return Err(RuntimeError::DetectorCount {
+            detectors: detectors.len(),
+            cameras: c.cameras.len(),
+            file: launch.file.clone(),
+        });
     }
     if ros.cameras.len() != c.cameras.len() {
         return Err(ConfigError::invalid(
@@ -437,8 +424,7 @@ pub async fn run_ros(
         commands,
         telemetry,
         domain_id,
-    } = connect(ros, clock.clone())
-        .map_err(|e| RuntimeError::Unsupported(format!("ROS 2: {e}")))?;
+    } = connect(ros, clock.clone()).map_err(|e| RuntimeError::Ros(e.to_string()))?;
     tracing::info!(
         "{}: ROS 2 robot on domain {domain_id}, odometry {}, {} camera(s), commands on {}",
         c.name,

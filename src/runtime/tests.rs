@@ -29,7 +29,7 @@ fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> SimRu
         present: map.landmarks().iter().map(|l| l.id).collect(),
         launch,
         map,
-        plan: Box::new(move |_| Ok(plan)),
+        plan: Box::new(move |_| Ok(plan.clone())),
         estimator,
         options: RunOptions {
             realtime: Some(false),
@@ -132,7 +132,7 @@ fn odometry_freeze_holds_the_robot_then_it_resumes() {
         duration_s: 2.0,
     }]);
     check_fault_resumes(&s, 20.0, "odometry");
-    assert!(s.counts.odometry_rejected >= 99, "{s}");
+    assert!(s.estimator_counts.odometry_rejected >= 99, "{s}");
     assert!(
         events_of(&s, RunEventKind::InputRejected)
             .iter()
@@ -147,7 +147,7 @@ fn odometry_nan_holds_the_robot_then_it_resumes() {
         duration_s: 2.0,
     }]);
     check_fault_resumes(&s, 20.0, "odometry");
-    assert_eq!(s.counts.odometry_rejected, 100, "{s}");
+    assert_eq!(s.estimator_counts.odometry_rejected, 100, "{s}");
     assert!(
         events_of(&s, RunEventKind::InputRejected)
             .iter()
@@ -311,29 +311,190 @@ fn run_logs_hold_the_run_and_raw_frames_only_when_asked() {
     }
 }
 
-/// Faster than real time, a seeded run repeats: the simulation lets the pipeline take in each
-/// instant's data before the executor ticks, so task scheduling cannot change what the
-/// executor sees (before that, repeats differed by centimetres at the goal).
+/// Spins a thread per core (twice over) until dropped: a loaded machine.
+struct BusyLoad {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<u64>>,
+}
+
+impl BusyLoad {
+    fn start() -> Self {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let n = std::thread::available_parallelism().map_or(2, |n| n.get()) * 2;
+        let threads = (0..n)
+            .map(|i| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = i as u64 + 1;
+                    while !stop.load(Ordering::Relaxed) {
+                        x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
+                    }
+                    x
+                })
+            })
+            .collect();
+        Self { stop, threads }
+    }
+}
+
+impl Drop for BusyLoad {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Faster than real time, a seeded run repeats bit for bit, even while every core is busy:
+/// simulated time waits for every piece of work, and the estimation stage takes the inputs of
+/// each instant in (stamp, source) order rather than in arrival order. Checked on the final
+/// true and estimated poses, every command, and the run log's estimates, odometry,
+/// detections and ground truth.
 #[test]
-fn a_seeded_simulated_run_repeats() {
+fn a_seeded_simulated_run_repeats_bit_for_bit_under_load() {
+    use crate::runlog::read_run_log;
+    let dir = tempfile::tempdir().unwrap();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .unwrap();
-    let run = || {
+    let _load = BusyLoad::start();
+    let run = |i: usize| {
         let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let log = dir.path().join(format!("run{i}.mcap"));
         let options = RunOptions {
             realtime: Some(false),
             seed: Some(5),
+            planner: Some(PlannerChoice::BruleE),
+            log: Some(log.clone()),
             ..Default::default()
         };
-        rt.block_on(run_launch(killian(), options, cancel_rx, false))
-            .unwrap()
+        let s = rt
+            .block_on(run_launch(killian(), options, cancel_rx, false))
+            .unwrap();
+        (s, read_run_log(&log).unwrap())
     };
-    let (a, b) = (run(), run());
-    assert!(a.reached && b.reached);
-    let (ea, eb) = (a.final_error_true_m.unwrap(), b.final_error_true_m.unwrap());
-    assert!((ea - eb).abs() < 1e-3, "final true error {ea} vs {eb}");
-    assert!(a.counts.commands_sent.abs_diff(b.counts.commands_sent) <= 2);
+    let ((a, la), (b, lb)) = (run(0), run(1));
+    assert!(a.reached && b.reached, "{a}\n{b}");
+    let (ta, tb) = (a.truth.clone().unwrap(), b.truth.clone().unwrap());
+    assert_eq!(ta.world_from_robot, tb.world_from_robot, "final true pose");
+    assert_eq!(ta.stamp, tb.stamp);
+    assert_eq!(a.final_estimate, b.final_estimate, "final estimate");
+    assert_eq!(a.commands, b.commands, "every command");
+    assert_eq!(a.counts, b.counts);
+    assert_eq!(a.estimator_counts, b.estimator_counts);
+    assert_eq!(la.estimates, lb.estimates);
+    assert_eq!(la.odometry, lb.odometry);
+    assert_eq!(la.detections, lb.detections);
+    assert_eq!(la.ground_truth, lb.ground_truth);
+    assert_eq!(la.commands, lb.commands);
+    assert!(!la.estimates.is_empty() && !la.detections.is_empty());
+}
+
+/// The estimation stage's order of one instant's inputs: odometry first, then cameras by
+/// index, whatever order they arrive in (tokio decides that).
+#[test]
+fn inputs_of_one_instant_reach_the_estimator_by_stamp_then_source() {
+    use crate::sensors::{Clock, SimClock};
+    use crate::types::OdometrySample;
+    use stages::{EstimationInput, Held, StageContext};
+    use std::sync::Arc;
+
+    /// Records the order of the calls it gets.
+    struct Order(Arc<parking_lot::Mutex<Vec<String>>>);
+    impl StateEstimator for Order {
+        fn name(&self) -> &str {
+            "order"
+        }
+        fn push_odometry(
+            &mut self,
+            r: &crate::sensors::OdometryReading,
+        ) -> Result<(), crate::estimation::RejectReason> {
+            self.0.lock().push(format!("odom@{}", r.sample.stamp.nanos));
+            Ok(())
+        }
+        fn push_detections(
+            &mut self,
+            camera: usize,
+            stamp: Stamp,
+            _d: Vec<RangeBearing>,
+        ) -> Vec<crate::sensors::DetectionReport> {
+            self.0.lock().push(format!("cam{camera}@{}", stamp.nanos));
+            Vec::new()
+        }
+        fn advance(&mut self, _now: Stamp) {}
+        fn estimate(&self) -> Option<EstimateReport> {
+            None
+        }
+        fn set_masked(&mut self, _ids: &[u32]) {}
+        fn counts(&self) -> crate::estimation::EstimatorCounts {
+            Default::default()
+        }
+    }
+
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let clock = SimClock::new(Stamp { nanos: 100 });
+        let dyn_clock: Arc<dyn Clock> = Arc::new(clock.clone());
+        let (_shutdown_tx, shutdown_rx) = watch::channel(false);
+        let (record_tx, record_rx) = tokio::sync::mpsc::channel(1024);
+        // Records hold the clock until recorded: a recorder must take them.
+        let recorder = tokio::spawn(stages::Recorder::new(Box::new(NoObserver)).run(record_rx));
+        let ctx = StageContext::new(
+            dyn_clock.clone(),
+            shutdown_rx,
+            record_tx,
+            Box::new(crate::sensors::NoTelemetry),
+            3,
+        );
+        let calls = Arc::new(parking_lot::Mutex::new(Vec::new()));
+        let (tx, rx) = tokio::sync::mpsc::channel(16);
+        let (est_tx, _est_rx) = watch::channel(None);
+        let stage = tokio::spawn(
+            stages::Estimation::new(Box::new(Order(calls.clone()))).run(rx, est_tx, ctx),
+        );
+        let t = Stamp { nanos: 100 };
+        let odometry = EstimationInput::Odometry(crate::sensors::OdometryReading {
+            sample: OdometrySample {
+                stamp: t,
+                odom_from_robot: Pose2::identity(),
+            },
+            covariance_body: Matrix3::identity(),
+            twist: None,
+        });
+        let frame = |camera| EstimationInput::Detections {
+            camera,
+            stamp: t,
+            observations: Vec::new(),
+        };
+        // One message is still "on its way" (a detection on the blocking pool): its hold
+        // keeps the stage waiting for it although the others are queued first.
+        let late = dyn_clock.hold();
+        for input in [frame(2), frame(0)] {
+            tx.send(Held::new(input, &*dyn_clock)).await.unwrap();
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        assert!(
+            calls.lock().is_empty(),
+            "fed before the instant was complete"
+        );
+        tx.send(Held::new(odometry, &*dyn_clock)).await.unwrap();
+        tx.send(Held::new(frame(1), &*dyn_clock)).await.unwrap();
+        drop(late);
+        clock.wait_idle().await;
+        assert_eq!(
+            *calls.lock(),
+            vec!["odom@100", "cam0@100", "cam1@100", "cam2@100"]
+        );
+        drop(tx);
+        stage.await.unwrap();
+        recorder.await.unwrap();
+    });
 }

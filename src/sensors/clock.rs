@@ -13,11 +13,12 @@
 use std::collections::BTreeMap;
 use std::future::Future;
 use std::pin::Pin;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicI64, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
 use std::task::{Context, Poll, Waker};
 
 use futures::future::BoxFuture;
+use parking_lot::Mutex;
 use tokio::sync::Notify;
 
 use crate::types::Stamp;
@@ -35,6 +36,13 @@ pub trait Clock: Send + Sync {
     fn hold(&self) -> Hold;
     /// True for a simulated or replayed clock.
     fn is_simulated(&self) -> bool;
+    /// Resolves once at most `own` holds are alive: with `own` the holds the caller itself
+    /// keeps, no other work is in flight, so every input of the current instant has arrived.
+    /// This is how a stage sees the inputs of one simulated instant in a deterministic order.
+    /// Resolves at once for wall time (holds are empty there).
+    fn quiescent(&self, _own: usize) -> BoxFuture<'static, ()> {
+        Box::pin(std::future::ready(()))
+    }
 }
 
 /// Counts the work in flight under a simulated clock.
@@ -67,11 +75,15 @@ impl Activity {
     }
     /// Resolves when no hold is alive.
     pub async fn wait_idle(&self) {
+        self.wait_busy_at_most(0).await
+    }
+    /// Resolves when at most `n` holds are alive.
+    pub async fn wait_busy_at_most(&self, n: usize) {
         loop {
             let notified = self.inner.idle.notified();
             tokio::pin!(notified);
             notified.as_mut().enable();
-            if self.busy() == 0 {
+            if self.busy() <= n {
                 return;
             }
             notified.await;
@@ -99,9 +111,9 @@ impl Hold {
 
 impl Drop for Hold {
     fn drop(&mut self) {
-        if let Some(a) = self.activity.take()
-            && a.busy.fetch_sub(1, Ordering::SeqCst) == 1
-        {
+        if let Some(a) = self.activity.take() {
+            // Every release wakes the waiters: some wait for zero, a stage for its own count.
+            a.busy.fetch_sub(1, Ordering::SeqCst);
             a.idle.notify_waiters();
         }
     }
@@ -158,11 +170,6 @@ struct Slot {
     waker: Option<Waker>,
 }
 
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    // A panic while holding one of these locks leaves plain data behind; keep going.
-    m.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 impl SimClock {
     /// A simulated clock reading `start`.
     pub fn new(start: Stamp) -> Self {
@@ -183,7 +190,7 @@ impl SimClock {
     /// data of time `t` first, then calls [`SimClock::fire_due`], so that timers at `t` see
     /// the data of `t`). Returns true if the time went backwards.
     pub fn set_time_quiet(&self, t: Stamp) -> bool {
-        let _sleepers = lock(&self.inner.sleepers);
+        let _sleepers = self.inner.sleepers.lock();
         let before = self.inner.now_ns.swap(t.nanos, Ordering::SeqCst);
         t.nanos < before
     }
@@ -194,7 +201,7 @@ impl SimClock {
     }
 
     fn fire(&self, fire_all: bool) {
-        let mut sleepers = lock(&self.inner.sleepers);
+        let mut sleepers = self.inner.sleepers.lock();
         let now = self.inner.now_ns.load(Ordering::SeqCst);
         let keys: Vec<(i64, u64)> = sleepers
             .keys()
@@ -203,7 +210,7 @@ impl SimClock {
             .collect();
         for k in keys {
             if let Some(slot) = sleepers.remove(&k) {
-                let mut s = lock(&slot);
+                let mut s = slot.lock();
                 s.fired = true;
                 s.hold = Some(self.inner.activity.hold());
                 if let Some(w) = s.waker.take() {
@@ -215,7 +222,9 @@ impl SimClock {
 
     /// The earliest deadline anyone is sleeping for.
     pub fn next_deadline(&self) -> Option<Stamp> {
-        lock(&self.inner.sleepers)
+        self.inner
+            .sleepers
+            .lock()
             .keys()
             .next()
             .map(|(d, _)| Stamp { nanos: *d })
@@ -253,6 +262,10 @@ impl Clock for SimClock {
     fn is_simulated(&self) -> bool {
         true
     }
+    fn quiescent(&self, own: usize) -> BoxFuture<'static, ()> {
+        let activity = self.inner.activity.clone();
+        Box::pin(async move { activity.wait_busy_at_most(own).await })
+    }
 }
 
 struct SimSleep {
@@ -271,7 +284,7 @@ impl Future for SimSleep {
             return Poll::Ready(Hold::none());
         }
         {
-            let mut s = lock(&this.slot);
+            let mut s = this.slot.lock();
             if s.fired {
                 this.done = true;
                 return Poll::Ready(s.hold.take().unwrap_or_default());
@@ -279,7 +292,7 @@ impl Future for SimSleep {
             s.waker = Some(cx.waker().clone());
         }
         if this.key.is_none() {
-            let mut sleepers = lock(&this.clock.sleepers);
+            let mut sleepers = this.clock.sleepers.lock();
             if this.clock.now_ns.load(Ordering::SeqCst) >= this.deadline.nanos {
                 this.done = true;
                 return Poll::Ready(this.clock.activity.hold());
@@ -300,7 +313,7 @@ impl Drop for SimSleep {
         if let Some(k) = self.key
             && !self.done
         {
-            lock(&self.clock.sleepers).remove(&k);
+            self.clock.sleepers.lock().remove(&k);
         }
     }
 }

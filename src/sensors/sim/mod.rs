@@ -20,7 +20,9 @@ pub mod sources;
 pub mod world;
 
 use std::collections::BTreeMap;
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
+
+use parking_lot::Mutex;
 use std::time::Duration;
 
 use nalgebra::{Matrix2, Matrix3};
@@ -143,19 +145,16 @@ pub struct OracleStore {
 type OracleMap = BTreeMap<(usize, i64), Vec<RangeBearing>>;
 
 impl OracleStore {
-    fn lock(&self) -> MutexGuard<'_, OracleMap> {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner())
-    }
     /// Stores the detections of a frame (and forgets entries more than 60 s older).
     pub fn put(&self, camera: usize, stamp: Stamp, obs: Vec<RangeBearing>) {
-        let mut m = self.lock();
+        let mut m = self.inner.lock();
         let horizon = stamp.nanos.saturating_sub(60_000_000_000);
         m.retain(|(_, t), _| *t >= horizon);
         m.insert((camera, stamp.nanos), obs);
     }
     /// Takes the detections of a frame (`None` if this frame is unknown).
     pub fn take(&self, camera: usize, stamp: Stamp) -> Option<Vec<RangeBearing>> {
-        self.lock().remove(&(camera, stamp.nanos))
+        self.inner.lock().remove(&(camera, stamp.nanos))
     }
 }
 
@@ -182,7 +181,8 @@ pub struct Truth {
     pub frames_dropped_at_source: Vec<u64>,
     /// Odometry readings published.
     pub odometry_published: u64,
-    /// Steps where the pipeline did not go idle within the stall timeout (not real time).
+    /// Steps where the pipeline was busy for more than [`SLOW_STEP_WARNING_S`] of wall time
+    /// (simulated time waited for it; not real time).
     pub stalls: u64,
     /// Whether `max_duration_s` ran out.
     pub timed_out: bool,
@@ -191,10 +191,10 @@ pub struct Truth {
 impl TruthHandle {
     /// A snapshot.
     pub fn get(&self) -> Truth {
-        self.inner.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        self.inner.lock().clone()
     }
     fn update(&self, f: impl FnOnce(&mut Truth)) {
-        f(&mut self.inner.lock().unwrap_or_else(|e| e.into_inner()))
+        f(&mut self.inner.lock())
     }
 }
 
@@ -233,6 +233,9 @@ pub struct SimRobot {
     truth: TruthHandle,
     clock: SimClock,
 }
+
+/// Wall time after which a simulation step still waiting for the pipeline is reported, s.
+pub const SLOW_STEP_WARNING_S: f64 = 20.0;
 
 /// Queue depth between the simulation and each source (frames beyond it are dropped and
 /// counted at the source).
@@ -395,7 +398,8 @@ impl SimRobot {
         });
     }
 
-    /// Runs until `stop` turns true, every sender side is gone, or `max_duration_s` passes.
+    /// Runs until `stop` turns true, every sender side is gone, the stack stops the base
+    /// ([`CommandSink::stop`](crate::sensors::CommandSink::stop)), or `max_duration_s` passes.
     /// `realtime`: pace to the wall clock. Returns the final true state.
     pub async fn run(mut self, realtime: bool, mut stop: watch::Receiver<bool>) -> Truth {
         let clock = self.clock.clone();
@@ -452,16 +456,7 @@ impl SimRobot {
                 // Let the pipeline take in the data of `now` before any timer at `now` fires,
                 // so the executor's tick at `now` always sees the estimate with that data,
                 // whatever order tokio runs the tasks in: runs repeat exactly for a seed.
-                if tokio::time::timeout(Duration::from_secs(20), clock.wait_idle())
-                    .await
-                    .is_err()
-                {
-                    tracing::error!(
-                        busy = clock.busy(),
-                        "sim: the pipeline did not go idle within 20 s; continuing"
-                    );
-                    self.truth.update(|t| t.stalls += 1);
-                }
+                wait_idle_or_stop(&clock, &self.truth, &mut stop).await;
             }
             clock.fire_due();
             if realtime {
@@ -477,17 +472,15 @@ impl SimRobot {
                     _ = stop.changed() => {}
                 }
             } else {
-                tokio::select! {
-                    r = tokio::time::timeout(Duration::from_secs(20), clock.wait_idle()) => {
-                        if r.is_err() {
-                            tracing::error!(busy = clock.busy(), "sim: the pipeline did not go idle within 20 s; continuing");
-                            self.truth.update(|t| t.stalls += 1);
-                        }
-                    }
-                    _ = stop.changed() => {}
-                }
+                wait_idle_or_stop(&clock, &self.truth, &mut stop).await;
             }
             if self.odom_tx.is_closed() && self.cam_txs.iter().all(|t| t.is_closed()) {
+                break;
+            }
+            // The stack stopped the robot at `now` (its run is over): the world stops there
+            // too, at the same instant in every run of a seed, so nothing after the end (one
+            // more physics step, more data) depends on how fast the stack shuts down.
+            if self.base.stopped() {
                 break;
             }
             // Physics under the command in force at `now`.
@@ -531,6 +524,42 @@ impl SimRobot {
             });
         }
         self.truth.get()
+    }
+}
+
+/// Waits until the pipeline has done all the work in flight (no hold alive), or `stop`.
+///
+/// Simulated time never moves on while work is in flight, however long it takes: a plan
+/// can take minutes on a loaded machine, and moving on without it would make the run
+/// depend on the machine (an earlier 20 s timeout here did exactly that, and cost 20 s
+/// whenever planning took longer). A wait longer than [`SLOW_STEP_WARNING_S`] is
+/// reported once per step and counted in [`Truth::stalls`].
+async fn wait_idle_or_stop(
+    clock: &SimClock,
+    truth: &TruthHandle,
+    stop: &mut watch::Receiver<bool>,
+) {
+    let idle = clock.wait_idle();
+    tokio::pin!(idle);
+    let mut warned = false;
+    loop {
+        tokio::select! {
+            () = &mut idle => return,
+            r = stop.changed() => {
+                if r.is_err() || *stop.borrow() {
+                    return;
+                }
+            }
+            () = tokio::time::sleep(Duration::from_secs_f64(SLOW_STEP_WARNING_S)), if !warned => {
+                warned = true;
+                tracing::warn!(
+                    busy = clock.busy(),
+                    "sim: the pipeline has been busy for {SLOW_STEP_WARNING_S} s of wall time \
+                     (simulated time waits for it)"
+                );
+                truth.update(|t| t.stalls += 1);
+            }
+        }
     }
 }
 

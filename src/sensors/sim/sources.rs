@@ -2,7 +2,9 @@
 //! and odometry arrive through bounded queues fed by the simulation loop; commands land in a
 //! shared slot the loop reads every physics step.
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::Arc;
+
+use parking_lot::Mutex;
 
 use futures::future::BoxFuture;
 use tokio::sync::mpsc;
@@ -139,10 +141,6 @@ impl BaseState {
     }
 }
 
-fn lock(m: &Mutex<BaseState>) -> MutexGuard<'_, BaseState> {
-    m.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 /// The simulated base's command input.
 #[derive(Clone, Debug, Default)]
 pub struct SimBase {
@@ -156,11 +154,15 @@ impl SimBase {
     }
     /// A snapshot of what it has received.
     pub fn snapshot(&self) -> BaseState {
-        lock(&self.state).clone()
+        self.state.lock().clone()
     }
     /// The speeds at `now`.
     pub fn speeds_at(&self, now: Stamp) -> (f64, f64) {
-        lock(&self.state).speeds_at(now)
+        self.state.lock().speeds_at(now)
+    }
+    /// True once the stack has called [`CommandSink::stop`]: its run is over.
+    pub fn stopped(&self) -> bool {
+        self.state.lock().stops > 0
     }
 }
 
@@ -169,7 +171,7 @@ impl CommandSink for SimBase {
         "sim/base"
     }
     fn send_velocity(&mut self, cmd: &VelocityCommand) -> Result<(), SensorError> {
-        let mut s = lock(&self.state);
+        let mut s = self.state.lock();
         s.latest = Some(*cmd);
         if s.history.len() < BaseState::MAX_HISTORY {
             s.history.push(*cmd);
@@ -177,7 +179,7 @@ impl CommandSink for SimBase {
         Ok(())
     }
     fn stop(&mut self, stamp: Stamp) -> Result<(), SensorError> {
-        let mut s = lock(&self.state);
+        let mut s = self.state.lock();
         let zero = VelocityCommand::zero(stamp, stamp);
         s.latest = Some(zero);
         s.stops += 1;

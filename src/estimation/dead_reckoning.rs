@@ -1,51 +1,14 @@
-//! The estimator seam of the runtime: what the estimator task calls, whatever estimator runs
-//! behind it (EKF-SLAM from `crate::estimation`, or dead reckoning when there is no map to
-//! localise against).
+//! Dead reckoning behind the [`StateEstimator`] seam: the start prior carried along by
+//! odometry, for a robot with no map to localise against (and the tests of the runtime).
 
 use nalgebra::Matrix3;
 
+use super::seam::{StateEstimator, symmetric};
+use super::validate::{EstimatorCounts, InputKind, RejectReason, check_odometry};
 use crate::geometry::{Pose2, adjoint};
 use crate::sensors::{DetectionReport, EstimateReport, OdometryReading};
 use crate::types::{RangeBearing, Stamp};
-
-/// Counts of inputs the estimator refused, by reason.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct EstimatorCounts {
-    /// Odometry readings used.
-    pub odometry_used: u64,
-    /// Odometry readings rejected (stale, repeated, out of order, invalid).
-    pub odometry_rejected: u64,
-    /// Detections used in an update.
-    pub detections_used: u64,
-    /// Detections ignored because their tag is masked.
-    pub detections_masked: u64,
-    /// Detections rejected (gated, stale, unknown tag, invalid).
-    pub detections_rejected: u64,
-}
-
-/// What the runtime needs from an estimator. Calls are synchronous and cheap (microseconds to
-/// a millisecond); the runtime runs them on its estimator task.
-pub trait StateEstimator: Send {
-    /// A name for logs (`ekf-slam`, `dead-reckoning`).
-    fn name(&self) -> &str;
-    /// Adds an odometry reading (already checked finite by the runtime).
-    fn push_odometry(&mut self, reading: &OdometryReading);
-    /// Adds the detections of one frame; returns each one with its masked flag, for logging.
-    fn push_detections(
-        &mut self,
-        camera: usize,
-        stamp: Stamp,
-        detections: Vec<RangeBearing>,
-    ) -> Vec<DetectionReport>;
-    /// Brings the estimate up to `now` (releases buffered detections whose time has come).
-    fn advance(&mut self, now: Stamp);
-    /// The current estimate, once there is one.
-    fn estimate(&self) -> Option<EstimateReport>;
-    /// Sets the tag ids to ignore (the reference's ignore list).
-    fn set_masked(&mut self, ids: &[u32]);
-    /// Counts so far.
-    fn counts(&self) -> EstimatorCounts;
-}
+use std::collections::BTreeSet;
 
 /// Dead reckoning: the start prior carried along by odometry. The map frame is anchored at
 /// the first reading (`map_from_odom = start * odom_from_robot(first)^-1`); the covariance is
@@ -58,7 +21,7 @@ pub struct DeadReckoning {
     start_covariance: Matrix3<f64>,
     first: Option<OdometryReading>,
     latest: Option<(Stamp, Pose2, Matrix3<f64>, Pose2)>,
-    masked: Vec<u32>,
+    masked: BTreeSet<u32>,
     counts: EstimatorCounts,
 }
 
@@ -70,7 +33,7 @@ impl DeadReckoning {
             start_covariance,
             first: None,
             latest: None,
-            masked: Vec::new(),
+            masked: BTreeSet::new(),
             counts: EstimatorCounts::default(),
         }
     }
@@ -80,12 +43,10 @@ impl StateEstimator for DeadReckoning {
     fn name(&self) -> &str {
         "dead-reckoning"
     }
-    fn push_odometry(&mut self, r: &OdometryReading) {
-        if let Some((t, ..)) = self.latest
-            && r.sample.stamp <= t
-        {
-            self.counts.odometry_rejected += 1;
-            return;
+    fn push_odometry(&mut self, r: &OdometryReading) -> Result<(), RejectReason> {
+        if let Err(reason) = check_odometry(r, self.latest.map(|(t, ..)| t)) {
+            self.counts.record(InputKind::Odometry, reason);
+            return Err(reason);
         }
         let first = self.first.get_or_insert_with(|| r.clone());
         let map_from_odom = self.map_from_robot_start * first.sample.odom_from_robot.inverse();
@@ -95,7 +56,7 @@ impl StateEstimator for DeadReckoning {
         let g = adjoint(&first_from_now.inverse());
         let odo_cov = r.covariance_body - g * first.covariance_body * g.transpose();
         let cov = f * self.start_covariance * f.transpose() + odo_cov;
-        let cov = 0.5 * (cov + cov.transpose());
+        let cov = symmetric(cov);
         self.latest = Some((
             r.sample.stamp,
             map_from_odom * r.sample.odom_from_robot,
@@ -103,6 +64,7 @@ impl StateEstimator for DeadReckoning {
             map_from_odom,
         ));
         self.counts.odometry_used += 1;
+        Ok(())
     }
     fn push_detections(
         &mut self,
@@ -115,7 +77,7 @@ impl StateEstimator for DeadReckoning {
             .map(|o| {
                 let masked = self.masked.contains(&o.tag_id);
                 if masked {
-                    self.counts.detections_masked += 1;
+                    self.counts.masked += 1;
                 }
                 DetectionReport {
                     observation: o,
@@ -135,7 +97,7 @@ impl StateEstimator for DeadReckoning {
             })
     }
     fn set_masked(&mut self, ids: &[u32]) {
-        self.masked = ids.to_vec();
+        self.masked = ids.iter().copied().collect();
     }
     fn counts(&self) -> EstimatorCounts {
         self.counts.clone()
@@ -167,13 +129,13 @@ mod tests {
         assert!(d.estimate().is_none());
         // Odometry starts somewhere arbitrary in its own frame.
         let o0 = pose(5.0, 2.0, 0.3);
-        d.push_odometry(&reading(0.0, o0, Matrix3::zeros()));
+        assert_eq!(d.push_odometry(&reading(0.0, o0, Matrix3::zeros())), Ok(()));
         let e = d.estimate().unwrap();
         assert!((e.map_from_robot.translation.vector - start.translation.vector).norm() < 1e-12);
         // Drive 2 m forward in the body frame: the map pose moves 2 m along +y.
         let inc = pose(2.0, 0.0, 0.0);
         let q = Matrix3::from_diagonal(&nalgebra::Vector3::new(0.004, 0.001, 0.0001));
-        d.push_odometry(&reading(1.0, o0 * inc, q));
+        assert_eq!(d.push_odometry(&reading(1.0, o0 * inc, q)), Ok(()));
         let e = d.estimate().unwrap();
         assert!(
             (e.map_from_robot.translation.vector - nalgebra::Vector2::new(-1.0, 1.0)).norm()
@@ -186,8 +148,14 @@ mod tests {
             "{}",
             e.covariance_body
         );
-        // Repeated stamps are refused.
-        d.push_odometry(&reading(1.0, o0, q));
-        assert_eq!(d.counts().odometry_rejected, 1);
+        // Repeated stamps and NaN are refused, by the one odometry rule.
+        assert_eq!(
+            d.push_odometry(&reading(1.0, o0, q)),
+            Err(RejectReason::TimeWentBackwards)
+        );
+        let mut nan = reading(2.0, o0, q);
+        nan.sample.odom_from_robot.translation.vector.x = f64::NAN;
+        assert_eq!(d.push_odometry(&nan), Err(RejectReason::NonFinite));
+        assert_eq!(d.counts().odometry_rejected, 2);
     }
 }

@@ -1,0 +1,175 @@
+//! Detection (one per camera): turns each queued frame into range/bearing observations with
+//! the camera's [`FrameDetector`] on tokio's blocking pool, and passes them (possibly none:
+//! the frame is also the camera's heartbeat) to the estimation stage. A frame older than
+//! `max_frame_age_s` by the time the detector is free is dropped and counted.
+
+use tokio::sync::mpsc;
+
+use super::context::{Held, StageContext};
+use super::estimation::EstimationInput;
+use crate::sensors::Frame;
+use crate::types::{RangeBearing, Stamp};
+
+/// Why a detector could not process a frame.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// A frame of another camera reached this camera's detector (a wiring error).
+    #[error("the detector of camera {expected} got a frame of camera {got}")]
+    WrongCamera {
+        /// This detector's camera.
+        expected: usize,
+        /// The frame's camera.
+        got: usize,
+    },
+    /// The frame cannot be read as an image (size, stride, too small for the detector).
+    #[error("camera `{camera}`: bad frame: {reason}")]
+    BadFrame {
+        /// Camera name.
+        camera: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The detector itself failed on the frame.
+    #[error("camera `{camera}`: {reason}")]
+    Detector {
+        /// Camera name.
+        camera: String,
+        /// What failed.
+        reason: String,
+    },
+    /// The simulation's oracle has no detections for this frame.
+    #[error("oracle: no detections recorded for camera {camera} at {stamp:?}")]
+    NoOracleData {
+        /// Camera index.
+        camera: usize,
+        /// The frame's stamp.
+        stamp: Stamp,
+    },
+}
+
+/// What a detector has done so far (zero for detectors that do not count).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DetectorCounts {
+    /// Frames processed.
+    pub frames: u64,
+    /// Tags turned into observations within range.
+    pub observations: u64,
+    /// Observations dropped beyond `detection.max_range_m`.
+    pub beyond_range: u64,
+    /// Detections without an observation (unknown size, pose failure, degenerate).
+    pub skipped: u64,
+}
+
+impl std::ops::AddAssign for DetectorCounts {
+    fn add_assign(&mut self, o: Self) {
+        self.frames += o.frames;
+        self.observations += o.observations;
+        self.beyond_range += o.beyond_range;
+        self.skipped += o.skipped;
+    }
+}
+
+/// Turns a frame into range/bearing observations (libapriltag + camera model, or the
+/// simulation's oracle). Runs on the blocking pool, one detector per camera.
+pub trait FrameDetector: Send + 'static {
+    /// The detections in `frame` (body-frame range and bearing, stamped with the frame).
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError>;
+    /// Its counters, for the run summary.
+    fn counts(&self) -> DetectorCounts {
+        DetectorCounts::default()
+    }
+}
+
+/// The detection stage of one camera.
+pub struct Detection {
+    camera: usize,
+    detector: Box<dyn FrameDetector>,
+    max_frame_age_s: f64,
+}
+
+/// What one detection stage did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DetectionStageReport {
+    /// The camera's index.
+    pub camera: usize,
+    /// Frames dropped as late (older than `max_frame_age_s` when the detector was free).
+    pub dropped_late: u64,
+    /// Frames the detector failed on.
+    pub errors: u64,
+    /// Observations produced.
+    pub detections: u64,
+    /// The detector's own counters.
+    pub detector: DetectorCounts,
+    /// True if the detector panicked (the camera was disabled from then on).
+    pub panicked: bool,
+}
+
+impl Detection {
+    /// Runs `detector` on the frames of `camera`.
+    pub fn new(camera: usize, detector: Box<dyn FrameDetector>, max_frame_age_s: f64) -> Self {
+        Self {
+            camera,
+            detector,
+            max_frame_age_s,
+        }
+    }
+
+    /// Runs until the camera intake is gone (or the estimation stage, or the detector panics).
+    pub async fn run(
+        self,
+        mut input: mpsc::Receiver<Held<Frame>>,
+        output: mpsc::Sender<Held<EstimationInput>>,
+        ctx: StageContext,
+    ) -> DetectionStageReport {
+        let Self {
+            camera,
+            mut detector,
+            max_frame_age_s,
+        } = self;
+        let mut report = DetectionStageReport {
+            camera,
+            ..Default::default()
+        };
+        while let Some(Held { value: frame, hold }) = input.recv().await {
+            let stamp = frame.stamp();
+            if ctx.now().seconds_since(stamp) > max_frame_age_s {
+                report.dropped_late += 1;
+                continue;
+            }
+            let joined = tokio::task::spawn_blocking(move || {
+                let r = detector.detect(&frame);
+                (detector, r)
+            })
+            .await;
+            let Ok((d, result)) = joined else {
+                tracing::error!("camera {camera}: the detector panicked; camera disabled");
+                report.panicked = true;
+                return report;
+            };
+            detector = d;
+            let obs = match result {
+                Ok(obs) => obs,
+                Err(e) => {
+                    report.errors += 1;
+                    tracing::warn!("camera {camera}: detection failed: {e}");
+                    // The frame still tells the estimator that the camera is at `stamp`.
+                    Vec::new()
+                }
+            };
+            report.detections += obs.len() as u64;
+            let msg = Held {
+                value: EstimationInput::Detections {
+                    camera,
+                    stamp,
+                    observations: obs,
+                },
+                hold,
+            };
+            if output.send(msg).await.is_err() {
+                break;
+            }
+        }
+        report.detector = detector.counts();
+        report
+    }
+}

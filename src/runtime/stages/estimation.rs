@@ -1,0 +1,173 @@
+//! Estimation: feeds odometry and each frame's detections to the [`StateEstimator`] and
+//! publishes the estimate (a `watch`: the executor always reads the latest, never a queue of
+//! old ones). Marks odometry and the estimate fresh for the watchdog.
+//!
+//! Order: under a simulated clock the stage collects every input of the current instant
+//! (until no other work is in flight: [`Clock::quiescent`](crate::sensors::Clock::quiescent))
+//! and feeds them sorted by (stamp, source: odometry first, then cameras by index), so a
+//! seeded run gives the same estimates whatever the machine's load or tokio's task order.
+//! Under wall time each input is fed as it arrives.
+
+use tokio::sync::{mpsc, watch};
+
+use super::context::{Held, StageContext};
+use super::recorder::Record;
+use crate::estimation::{EstimatorCounts, RejectReason, StateEstimator};
+use crate::runtime::RunEventKind;
+use crate::sensors::{EstimateReport, OdometryReading};
+use crate::types::{RangeBearing, Stamp};
+
+/// An input of the estimator.
+#[derive(Clone, Debug)]
+pub enum EstimationInput {
+    /// An odometry reading (not validated yet: the estimator does that).
+    Odometry(OdometryReading),
+    /// The observations of one frame (possibly none: the frame is also a heartbeat).
+    Detections {
+        /// The camera's index.
+        camera: usize,
+        /// The frame's stamp.
+        stamp: Stamp,
+        /// Body-frame range and bearing of each tag seen.
+        observations: Vec<RangeBearing>,
+    },
+}
+
+impl EstimationInput {
+    /// The deterministic order of inputs of one instant: by stamp, then odometry before the
+    /// cameras, cameras by index.
+    fn order_key(&self) -> (Stamp, usize) {
+        match self {
+            EstimationInput::Odometry(r) => (r.sample.stamp, 0),
+            EstimationInput::Detections { camera, stamp, .. } => (*stamp, camera.saturating_add(1)),
+        }
+    }
+}
+
+/// The estimation stage.
+pub struct Estimation {
+    estimator: Box<dyn StateEstimator>,
+    /// Odometry refusals in a row (the first of a burst becomes an event; all are counted).
+    rejected_burst: u64,
+}
+
+impl Estimation {
+    /// Drives `estimator`.
+    pub fn new(estimator: Box<dyn StateEstimator>) -> Self {
+        Self {
+            estimator,
+            rejected_burst: 0,
+        }
+    }
+
+    /// Runs until every input stage is gone; returns the estimator's counts.
+    pub async fn run(
+        mut self,
+        mut input: mpsc::Receiver<Held<EstimationInput>>,
+        output: watch::Sender<Option<EstimateReport>>,
+        ctx: StageContext,
+    ) -> EstimatorCounts {
+        let simulated = ctx.clock().is_simulated();
+        let mut batch: Vec<Held<EstimationInput>> = Vec::new();
+        loop {
+            if batch.is_empty() {
+                match input.recv().await {
+                    Some(m) => batch.push(m),
+                    None => break,
+                }
+            }
+            if simulated {
+                // Take in everything of this instant: a message on its way holds the clock,
+                // so quiescence with only our own holds alive means nothing more is coming.
+                let quiet = ctx.clock().quiescent(batch.len());
+                tokio::pin!(quiet);
+                loop {
+                    tokio::select! {
+                        biased;
+                        m = input.recv() => match m {
+                            Some(m) => batch.push(m),
+                            None => break,
+                        },
+                        () = &mut quiet => break,
+                    }
+                    quiet.set(ctx.clock().quiescent(batch.len()));
+                }
+                // Stable: inputs with equal keys keep their arrival order (one frame per
+                // camera and instant, so this does not happen in a simulation).
+                batch.sort_by_key(|m| m.value.order_key());
+            }
+            for Held { value, hold } in batch.drain(..) {
+                self.feed(value, &output, &ctx);
+                drop(hold);
+            }
+        }
+        self.estimator.counts()
+    }
+
+    fn feed(
+        &mut self,
+        input: EstimationInput,
+        output: &watch::Sender<Option<EstimateReport>>,
+        ctx: &StageContext,
+    ) {
+        match input {
+            EstimationInput::Odometry(reading) => {
+                let result = self.estimator.push_odometry(&reading);
+                let stamp = reading.sample.stamp;
+                ctx.record(Record::Odometry(reading, result.is_ok()));
+                match result {
+                    Ok(()) => {
+                        self.rejected_burst = 0;
+                        ctx.update_stamps(|s| s.odometry = Some(stamp));
+                    }
+                    Err(why) => {
+                        self.rejected_burst += 1;
+                        if self.rejected_burst == 1 {
+                            ctx.event(
+                                ctx.now(),
+                                RunEventKind::InputRejected,
+                                format!("odometry rejected: {}", odometry_refusal(why)),
+                                None,
+                                Vec::new(),
+                            );
+                        }
+                        return;
+                    }
+                }
+            }
+            EstimationInput::Detections {
+                camera,
+                stamp,
+                observations,
+            } => {
+                let reports = self.estimator.push_detections(camera, stamp, observations);
+                if !reports.is_empty() {
+                    ctx.publish(|t| t.publish_detections(&reports));
+                    ctx.record(Record::Detections(reports));
+                }
+            }
+        }
+        self.estimator.advance(ctx.now());
+        if let Some(e) = self.estimator.estimate() {
+            let newer = output
+                .borrow()
+                .as_ref()
+                .is_none_or(|old| e.stamp > old.stamp);
+            if newer {
+                ctx.update_stamps(|s| s.estimate = Some(e.stamp));
+                ctx.publish(|t| t.publish_estimate(&e));
+                ctx.record(Record::Estimate(e.clone()));
+                output.send_replace(Some(e));
+            }
+        }
+    }
+}
+
+/// The words of an odometry refusal in the run's events.
+fn odometry_refusal(why: RejectReason) -> String {
+    match why {
+        RejectReason::NonFinite => "NaN/Inf".into(),
+        RejectReason::TimeWentBackwards => "stamp not increasing (frozen or reordered)".into(),
+        other => other.to_string(),
+    }
+}

@@ -1,0 +1,310 @@
+//! The runtime as stages: one type per stage, each in its own file, owning its state and run
+//! as `async fn run(self, inputs, outputs, ctx) -> Report`, connected by bounded channels.
+//! [`run_pipeline`] wires them; [`StageContext`] holds what they share (clock, shutdown,
+//! watchdog stamps, events, telemetry, the recorder's queue).
+//!
+//! ```text
+//!  camera_intake (per camera) --Frame, queue_depth, drop when full--> detection (per camera,
+//!        |                                                             blocking pool)
+//!        | marks the camera fresh                                          |
+//!        v                                                                 | observations (64)
+//!  odometry_intake --OdometryReading (64, never dropped)--> estimation <---+
+//!                                                              | estimate (watch)
+//!                                  plan request (1) +----------+
+//!                         planning <----------------| execution (control clock, watchdog)
+//!                 (blocking pool, budget) --plan (watch)--^   |
+//!                                                             v commands
+//!                                                           CommandSink
+//!  every stage --Record (4096; full: dropped and counted)--> recorder --> RunObserver (run log)
+//! ```
+//!
+//! Every message carries a clock [`Hold`](crate::sensors::Hold): under a simulated clock time
+//! does not move on until the work it triggered is done, and the estimation stage feeds the
+//! inputs of one instant in a fixed order, so a seeded simulated run repeats bit for bit.
+
+pub mod camera_intake;
+pub mod context;
+pub mod detection;
+pub mod estimation;
+pub mod execution;
+pub mod odometry_intake;
+pub mod planning;
+pub mod recorder;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::sync::{mpsc, watch};
+
+pub use camera_intake::{CameraIntake, CameraIntakeReport};
+pub use context::{Held, StageContext};
+pub use detection::{DetectError, Detection, DetectionStageReport, DetectorCounts, FrameDetector};
+pub use estimation::{Estimation, EstimationInput};
+pub use execution::{Execution, ExecutionInputs, ExecutionReport, pose_text};
+pub use odometry_intake::{OdometryIntake, OdometryIntakeReport};
+pub use planning::{PlanError, PlanFn, PlanUpdate, Planning, PlanningReport};
+pub use recorder::{RECORD_QUEUE_DEPTH, Record, Recorder, RecorderReport};
+
+use crate::estimation::{EstimatorCounts, StateEstimator};
+use crate::execution::{ExecState, ExecutorParams};
+use crate::runtime::{RunEvent, RunEventKind, RunObserver};
+use crate::sensors::{
+    Camera, Clock, CommandSink, EstimateReport, Odometry, PlanReport, Telemetry, Ticker,
+};
+use crate::types::Stamp;
+
+/// Inputs queued for the estimation stage (odometry waits when it is full; it never is for
+/// long: the estimator takes microseconds per input).
+pub const ESTIMATION_QUEUE_DEPTH: usize = 64;
+
+/// Pipeline knobs (from the launch config).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PipelineParams {
+    /// Executor, followers, watchdog.
+    pub executor: ExecutorParams,
+    /// Frames older than this when a detector is free are dropped, s.
+    pub max_frame_age_s: f64,
+    /// Frames queued per camera.
+    pub queue_depth: usize,
+    /// Abort if no estimate arrives within this long of the start, s.
+    pub startup_timeout_s: f64,
+    /// Progress line interval, s.
+    pub progress_interval_s: f64,
+    /// Tag ids the estimator ignores.
+    pub masked_ids: Vec<u32>,
+    /// Wall time the planner may take before the run fails (`None`: no limit).
+    pub plan_budget_s: Option<f64>,
+    /// Hand every raw frame to the observer (the run log keeps images only when asked).
+    pub record_frames: bool,
+}
+
+/// Counters of the pipeline (all inputs that were dropped or failed outside the estimator).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PipelineCounts {
+    /// Odometry readings received.
+    pub odometry_received: u64,
+    /// Frames received, per camera.
+    pub frames_received: Vec<u64>,
+    /// Frames dropped because the camera's detector queue was full, per camera.
+    pub frames_dropped_queue_full: Vec<u64>,
+    /// Frames dropped as late (older than max_frame_age_s at the detector), per camera.
+    pub frames_dropped_late: Vec<u64>,
+    /// Errors reported by the sources (odometry and cameras; other than closing).
+    pub source_errors: u64,
+    /// Frames the detector failed on.
+    pub detector_errors: u64,
+    /// Detections produced.
+    pub detections: u64,
+    /// The detectors' own counters, summed over cameras.
+    pub detector: DetectorCounts,
+    /// Commands sent.
+    pub commands_sent: u64,
+    /// Zero commands sent while the executor was held by the watchdog.
+    pub held_commands: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Sink errors.
+    pub sink_errors: u64,
+    /// Telemetry publications (estimate, plan, detections, health) that failed.
+    pub telemetry_errors: u64,
+    /// Records dropped because the recorder's queue was full (missing from the run log).
+    pub records_dropped: u64,
+}
+
+/// The robot's sources and sinks.
+pub struct RobotIo {
+    /// The clock every stage uses.
+    pub clock: Arc<dyn Clock>,
+    /// Cameras, index = camera id.
+    pub cameras: Vec<Box<dyn Camera>>,
+    /// Odometry.
+    pub odometry: Box<dyn Odometry>,
+    /// Command sink.
+    pub sink: Box<dyn CommandSink>,
+    /// Telemetry sink.
+    pub telemetry: Box<dyn Telemetry>,
+}
+
+/// How the pipeline ended.
+#[derive(Clone, Debug)]
+pub struct PipelineOutcome {
+    /// Final executor state (`Aborted` if it never started).
+    pub state: ExecState,
+    /// The plan, if one was made.
+    pub plan: Option<PlanReport>,
+    /// Every event.
+    pub events: Vec<RunEvent>,
+    /// Pipeline counters.
+    pub counts: PipelineCounts,
+    /// Estimator counters.
+    pub estimator_counts: EstimatorCounts,
+    /// The last estimate.
+    pub final_estimate: Option<EstimateReport>,
+    /// Run clock at the start.
+    pub started: Stamp,
+    /// Run clock at the end.
+    pub ended: Stamp,
+    /// Plan nodes reached, in order.
+    pub nodes_reached: Vec<usize>,
+    /// Why it failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// Runs the pipeline until the execution stage reaches a terminal state (goal, abort,
+/// cancel). `cancel` is the e-stop: true stops the robot and ends the run. The observer gets
+/// every record through the recorder stage, and is dropped once the run has ended.
+pub async fn run_pipeline(
+    io: RobotIo,
+    detectors: Vec<Box<dyn FrameDetector>>,
+    mut estimator: Box<dyn StateEstimator>,
+    plan: PlanFn,
+    params: PipelineParams,
+    cancel: watch::Receiver<bool>,
+    observer: Box<dyn RunObserver>,
+) -> PipelineOutcome {
+    let RobotIo {
+        clock,
+        cameras,
+        odometry,
+        sink,
+        telemetry,
+    } = io;
+    let n_cam = cameras.len();
+    let started = clock.now();
+    let (shutdown_tx, shutdown_rx) = watch::channel(false);
+    let (record_tx, record_rx) = mpsc::channel(RECORD_QUEUE_DEPTH);
+    let ctx = StageContext::new(clock.clone(), shutdown_rx, record_tx, telemetry, n_cam);
+    let view = ctx.view();
+    estimator.set_masked(&params.masked_ids);
+    ctx.event(
+        started,
+        RunEventKind::Started,
+        format!(
+            "run started: {n_cam} cameras, estimator {}",
+            estimator.name()
+        ),
+        None,
+        Vec::new(),
+    );
+    // The control ticker is made before anything is spawned, so a simulated clock waits for
+    // the execution stage's first tick.
+    let ticker = Ticker::new(clock.clone(), 1.0 / params.executor.control_rate_hz);
+    let recorder = tokio::spawn(Recorder::new(observer).run(record_rx));
+
+    let (est_tx, est_rx) = mpsc::channel(ESTIMATION_QUEUE_DEPTH);
+    let odometry_task =
+        tokio::spawn(OdometryIntake::new(odometry).run(est_tx.clone(), ctx.clone()));
+    let mut camera_tasks = Vec::with_capacity(n_cam);
+    let mut detection_tasks = Vec::with_capacity(n_cam);
+    for (camera, detector) in cameras.into_iter().zip(detectors) {
+        let index = camera.index();
+        let (frame_tx, frame_rx) = mpsc::channel(params.queue_depth.max(1));
+        camera_tasks.push(tokio::spawn(
+            CameraIntake::new(camera, params.record_frames).run(frame_tx, ctx.clone()),
+        ));
+        detection_tasks.push(tokio::spawn(
+            Detection::new(index, detector, params.max_frame_age_s).run(
+                frame_rx,
+                est_tx.clone(),
+                ctx.clone(),
+            ),
+        ));
+    }
+    drop(est_tx);
+    let (estimate_tx, estimate_rx) = watch::channel(None);
+    let estimation_task =
+        tokio::spawn(Estimation::new(estimator).run(est_rx, estimate_tx, ctx.clone()));
+    let (request_tx, request_rx) = mpsc::channel(1);
+    let (plan_tx, plan_rx) = watch::channel(None);
+    let budget = params
+        .plan_budget_s
+        .filter(|b| b.is_finite() && *b > 0.0)
+        .and_then(|b| Duration::try_from_secs_f64(b).ok());
+    let planning_task =
+        tokio::spawn(Planning::new(plan, budget).run(request_rx, plan_tx, ctx.clone()));
+
+    let execution = Execution::new(
+        sink,
+        params.executor,
+        ticker,
+        started,
+        params.startup_timeout_s,
+        params.progress_interval_s,
+    )
+    .run(
+        ExecutionInputs {
+            estimates: estimate_rx.clone(),
+            plans: plan_rx,
+            cancel,
+        },
+        request_tx,
+        ctx.clone(),
+    )
+    .await;
+
+    // Stop the intake stages; the others end as their inputs close.
+    let _ = shutdown_tx.send(true);
+    let mut counts = PipelineCounts {
+        commands_sent: execution.commands_sent,
+        held_commands: execution.held_commands,
+        watchdog_trips: execution.watchdog_trips,
+        sink_errors: execution.sink_errors,
+        frames_received: vec![0; n_cam],
+        frames_dropped_queue_full: vec![0; n_cam],
+        frames_dropped_late: vec![0; n_cam],
+        ..Default::default()
+    };
+    if let Ok(r) = odometry_task.await {
+        counts.odometry_received = r.received;
+        counts.source_errors += r.source_errors;
+    }
+    for t in camera_tasks {
+        if let Ok(r) = t.await {
+            if let Some(c) = counts.frames_received.get_mut(r.camera) {
+                *c += r.received;
+            }
+            if let Some(c) = counts.frames_dropped_queue_full.get_mut(r.camera) {
+                *c += r.dropped_queue_full;
+            }
+            counts.source_errors += r.source_errors;
+        }
+    }
+    for t in detection_tasks {
+        if let Ok(r) = t.await {
+            if let Some(c) = counts.frames_dropped_late.get_mut(r.camera) {
+                *c += r.dropped_late;
+            }
+            counts.detector_errors += r.errors + u64::from(r.panicked);
+            counts.detections += r.detections;
+            counts.detector += r.detector;
+        }
+    }
+    let estimator_counts = estimation_task.await.unwrap_or_default();
+    // A plan still being made when the run ended is not waited for (the blocking job
+    // finishes on its own; its outcome is not needed any more).
+    planning_task.abort();
+    if let Err(e) = planning_task.await
+        && e.is_panic()
+    {
+        tracing::error!("planning stage: {e}");
+    }
+    drop(ctx);
+    if let Err(e) = recorder.await {
+        tracing::error!("recorder stage: {e}");
+    }
+    counts.telemetry_errors = view.telemetry_errors();
+    counts.records_dropped = view.records_dropped();
+    let final_estimate = estimate_rx.borrow().clone();
+    PipelineOutcome {
+        state: execution.state,
+        plan: execution.plan,
+        events: view.events(),
+        counts,
+        estimator_counts,
+        final_estimate,
+        started,
+        ended: execution.ended,
+        nodes_reached: execution.nodes_reached,
+        failure: execution.failure,
+    }
+}

@@ -1,0 +1,78 @@
+//! The recorder stage: takes every [`Record`] from a bounded queue and hands it to the run's
+//! [`RunObserver`] (the MCAP run log, progress lines), off the control path.
+//!
+//! When the queue is full the sending stage drops the record and counts it
+//! (`PipelineCounts::records_dropped`, in the run summary): a slow disk costs log lines,
+//! never a late command. Records carry a clock hold, so a simulated run records every
+//! instant before time moves on and its log does not depend on the machine's speed.
+
+use tokio::sync::mpsc;
+
+use super::context::Held;
+use crate::execution::ExecState;
+use crate::runtime::{RunEvent, RunObserver};
+use crate::sensors::{
+    DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
+};
+
+/// Records queued for the observer before new ones are dropped. A simulated instant makes a
+/// few dozen at most; a wall-clock run has seconds of slack at its rates.
+pub const RECORD_QUEUE_DEPTH: usize = 4096;
+
+/// One thing worth recording.
+#[derive(Debug)]
+pub enum Record {
+    /// An event of the run.
+    Event(RunEvent),
+    /// An odometry reading as received, and whether the estimator took it.
+    Odometry(OdometryReading, bool),
+    /// The detections of one frame, with masked flags.
+    Detections(Vec<DetectionReport>),
+    /// A new estimate.
+    Estimate(EstimateReport),
+    /// The plan.
+    Plan(PlanReport),
+    /// A command sent, with the executor state it came from.
+    Command(VelocityCommand, ExecState),
+    /// A raw frame (only sent when the run log keeps images).
+    Frame(Frame),
+}
+
+/// The recorder stage.
+pub struct Recorder {
+    observer: Box<dyn RunObserver>,
+}
+
+/// What the recorder did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RecorderReport {
+    /// Records handed to the observer.
+    pub recorded: u64,
+}
+
+impl Recorder {
+    /// Records into `observer`.
+    pub fn new(observer: Box<dyn RunObserver>) -> Self {
+        Self { observer }
+    }
+
+    /// Runs until every sender is gone (every other stage has finished).
+    pub async fn run(mut self, mut input: mpsc::Receiver<Held<Record>>) -> RecorderReport {
+        let mut report = RecorderReport::default();
+        while let Some(Held { value, hold }) = input.recv().await {
+            let o = &mut self.observer;
+            match &value {
+                Record::Event(e) => o.on_event(e),
+                Record::Odometry(r, accepted) => o.on_odometry(r, *accepted),
+                Record::Detections(d) => o.on_detections(d),
+                Record::Estimate(e) => o.on_estimate(e),
+                Record::Plan(p) => o.on_plan(p),
+                Record::Command(c, s) => o.on_command(c, *s),
+                Record::Frame(f) => o.on_frame(f),
+            }
+            report.recorded += 1;
+            drop(hold);
+        }
+        report
+    }
+}
