@@ -29,7 +29,7 @@ use brule::perception::{
     FamilyLayout, GrayImage, RenderOptions, TagObserver, TagSizes, WorldTag, load_rig, render,
 };
 use brule::planning::PlannerKind;
-use brule::runtime::{self, Launch, ekf};
+use brule::runtime::{self, Launch, estimator_setup};
 use brule::sensors::EstimateReport;
 use brule::types::{RangeBearing, Stamp};
 use nalgebra::{Matrix2, Point3};
@@ -99,8 +99,8 @@ fn run_detect(launch: &Launch, with_tag: bool, n: usize) -> usize {
 
 fn filter(launch: &Launch, map: &Map) -> (EkfSlam, Vec<RangeBearing>) {
     let start = runtime::start_pose(launch, map).unwrap_or_else(|e| panic!("{e}"));
-    let prior = ekf::prior_map(launch, map, start);
-    let cfg = ekf::estimator_config(launch).ekf;
+    let prior = estimator_setup::prior_map(launch, map, start);
+    let cfg = estimator_setup::estimator_config(launch).ekf;
     let ekf = EkfSlam::from_prior(cfg, &prior).unwrap_or_else(|e| panic!("{e}"));
     let obs = map
         .landmarks()
@@ -148,8 +148,8 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
     let est = estimate(launch, map);
     let mut nodes = 0;
     for _ in 0..n {
-        // A PlanFn is called once per run (FnOnce): a new one per call, as each run makes.
-        let plan =
+        // A fresh PlanFn per call, as each run makes one (no state carried between calls).
+        let mut plan =
             runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
         nodes = plan(black_box(&est))
             .unwrap_or_else(|e| panic!("{e}"))
@@ -160,7 +160,7 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
 }
 
 fn run_tick(launch: &Launch, map: &Map, n: usize) {
-    let plan =
+    let mut plan =
         runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
     let report = plan(&estimate(launch, map)).unwrap_or_else(|e| panic!("{e}"));
     let points = report
