@@ -244,6 +244,12 @@ pub async fn run_trial(
                 run_id: Some(run_id),
             };
             let summary = run_launch(launch.clone(), options, cancel.clone(), false).await?;
+            // The log is a rosbag2 bag directory named after the path given.
+            let log = summary
+                .log
+                .as_ref()
+                .and_then(|l| l.bag_dir.clone())
+                .unwrap_or(log);
             bar.inc(1);
             runs.push(TrialRun {
                 planner,

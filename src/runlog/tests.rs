@@ -146,7 +146,8 @@ fn every_topic_round_trips_through_a_closed_log() {
     let frame = Frame::mono8(ms(14), 1, 8, 4, 8, (0..32).collect()).unwrap();
     assert!(log.log_image(&frame).unwrap());
     let summary = log.close().unwrap();
-    assert_eq!(summary.messages, 1 + 2 + 200 + 1 + 2 + 8);
+    // As before, plus one `odom -> base_link` transform on /tf per odometry reading (200).
+    assert_eq!(summary.messages, 1 + 2 + 200 + 200 + 1 + 2 + 8);
     assert!(summary.bytes > 0);
 
     let data = read_run_log(&path).unwrap();

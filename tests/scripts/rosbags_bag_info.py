@@ -23,10 +23,10 @@ def main():
                 "read": read[conn.topic],
                 "qos": [
                     {
-                        "history": int(q.history),
+                        "history": q.history.value,
                         "depth": q.depth,
-                        "reliability": int(q.reliability),
-                        "durability": int(q.durability),
+                        "reliability": q.reliability.value,
+                        "durability": q.durability.value,
                     }
                     for q in conn.ext.offered_qos_profiles
                 ],
