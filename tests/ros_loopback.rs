@@ -563,3 +563,75 @@ fn estimate_tf_detections_and_diagnostics_reach_ros_subscribers() {
         assert_eq!(st.hardware_id, "/brule");
     });
 }
+
+/// With `publish_odom_tf`, each odometry message received is republished as the
+/// `odom -> base_link` transform (its stamp and pose), next to nothing else on `/tf`.
+#[test]
+fn odometry_is_republished_as_odom_to_base_tf_when_configured() {
+    use brule::msgs::convert::pose2_from_transform;
+    use brule::msgs::tf2_msgs::TfMessage;
+
+    if !in_private_netns("odometry_is_republished_as_odom_to_base_tf_when_configured") {
+        return;
+    }
+    let rt = runtime();
+    rt.block_on(async {
+        let config = RosConfig {
+            publish_odom_tf: true,
+            ..robot_config(216)
+        };
+        let mut robot = connect(&config, Arc::new(WallClock)).expect("robot node");
+        let mut tester = RosNode::new(&RosConfig {
+            node_name: "driver".into(),
+            ..config.clone()
+        })
+        .expect("test node");
+        let odom_pub = tester
+            .publisher::<OdometryMsg>("/odom", OdometryMsg::type_name(), &publisher_qos(10))
+            .unwrap();
+        let tf_sub = tester
+            .subscription::<TfMessage>(
+                "/tf",
+                TfMessage::type_name(),
+                &subscription_qos(SensorReliability::Reliable, 50),
+            )
+            .unwrap();
+        let odometry = &mut robot.odometry;
+        let check = async {
+            let tf = tf_sub.async_stream();
+            futures::pin_mut!(tf);
+            let mut k = 0u32;
+            loop {
+                k += 1;
+                odom_pub
+                    .publish(test_odometry(k))
+                    .expect("publish odometry");
+                let window = tokio::time::sleep(Duration::from_millis(50));
+                tokio::pin!(window);
+                loop {
+                    tokio::select! {
+                        r = odometry.next_reading() => { r.expect("odometry"); }
+                        Some(Ok((m, _))) = tf.next() => return m,
+                        _ = &mut window => break,
+                    }
+                }
+            }
+        };
+        let m: TfMessage = tokio::time::timeout(Duration::from_secs(20), check)
+            .await
+            .expect("an odom -> base_link transform within 20 s");
+        let t = m.transforms.first().expect("one transform");
+        assert_eq!(
+            (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
+            ("odom", "base_link")
+        );
+        // It is one of the messages sent: pose and stamp of the same k.
+        let k = (Stamp::from(t.header.stamp).nanos - 1_000_000_000) / 20_000_000;
+        let p = pose2_from_transform(&t.transform).unwrap();
+        assert!(
+            (p.translation.vector.x - 0.1 * k as f64).abs() < 1e-12,
+            "k {k}"
+        );
+        assert!((heading(&p) - 0.01 * k as f64).abs() < 1e-12, "k {k}");
+    });
+}

@@ -422,10 +422,13 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
     let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
     let goal = goal_point(&launch, &map).expect("goal");
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    let (summary, paths, diags, base) = drive(
-        &ros,
-        run_launch(launch, RunOptions::default(), cancel_rx, false),
-    );
+    let log = dir.path().join("ros-run.mcap");
+    let options = RunOptions {
+        log: Some(log.clone()),
+        ..RunOptions::default()
+    };
+    let (summary, paths, diags, base) = drive(&ros, run_launch(launch, options, cancel_rx, false));
+    check_ros_log(&log, &summary);
     // The Path is the plan the planner made: start, its roadmap nodes, goal.
     let n = map.roadmap().len();
     let ids = &summary.plan_nodes;
@@ -441,6 +444,37 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
         goal,
         &want.map_from_waypoints,
     );
+}
+
+/// The log of a ROS run: a rosbag2 bag; presence unknown (not "every tag absent"); the
+/// metadata stamped on the wall clock, not at 0; every command the pipeline sent and then the
+/// final stop `run_ros` sends after the pipeline ends.
+fn check_ros_log(log: &FsPath, summary: &RunSummary) {
+    let bag = log.with_extension("");
+    assert!(bag.join("metadata.yaml").is_file(), "{}", bag.display());
+    let data = brule::runlog::read_run_log(log).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!data.metadata.presence_known);
+    assert!(data.metadata.absent_tag_ids.is_empty() && data.metadata.present_tag_ids.is_empty());
+    let raw = brule::runlog::read_raw(log).unwrap_or_else(|e| panic!("{e}"));
+    let meta = raw
+        .messages
+        .iter()
+        .find(|m| m.topic == brule::runlog::topics::RUN_METADATA)
+        .expect("run metadata message");
+    let first = raw.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+    assert_eq!(meta.log_time, first);
+    assert!(
+        meta.log_time > 1_600_000_000_000_000_000,
+        "wall-clock stamp"
+    );
+    assert_eq!(
+        data.commands.len() as u64,
+        summary.counts.commands_sent + 1,
+        "every command and the final stop"
+    );
+    let last = data.commands.last().expect("commands");
+    assert_eq!((last.linear_mps, last.angular_radps), (0.0, 0.0));
+    assert!(data.commands.windows(2).all(|w| w[0].stamp <= w[1].stamp));
 }
 
 #[test]

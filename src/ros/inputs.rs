@@ -471,6 +471,27 @@ mod tests {
     }
 
     #[test]
+    fn odom_tf_carries_the_reading_and_never_nan() {
+        let mut r = reading_from_odometry(
+            &odom(1.0, 2.0, 0.7, &Matrix3::identity()),
+            "odom",
+            "base_link",
+        )
+        .expect("valid");
+        let tf = odom_to_base_message(&r, "odom", "base_link").expect("finite pose");
+        let t = &tf.transforms[0];
+        assert_eq!(
+            (t.header.frame_id.as_str(), t.child_frame_id.as_str()),
+            ("odom", "base_link")
+        );
+        assert_eq!(crate::types::Stamp::from(t.header.stamp), r.sample.stamp);
+        let p = crate::msgs::convert::pose2_from_transform(&t.transform).unwrap();
+        assert!((heading(&p) - 0.7).abs() < 1e-12);
+        r.sample.odom_from_robot = pose(f64::NAN, 0.0, 0.0);
+        assert!(odom_to_base_message(&r, "odom", "base_link").is_none());
+    }
+
+    #[test]
     fn covariance_is_rotated_into_the_body_frame() {
         // Robot facing +y (yaw 90 deg): variance along odom x is variance along body -y.
         let cov_odom = Matrix3::from_diagonal(&nalgebra::Vector3::new(4.0, 1.0, 0.25));
