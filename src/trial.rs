@@ -289,6 +289,12 @@ pub async fn run_trial(
                 done,
                 total,
             });
+            // The log is a rosbag2 bag directory named after the path given.
+            let log = summary
+                .log
+                .as_ref()
+                .and_then(|l| l.bag_dir.clone())
+                .unwrap_or(log);
             runs.push(TrialRun {
                 planner,
                 index,
