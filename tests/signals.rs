@@ -22,11 +22,10 @@ fn killian() -> String {
 fn wait_for_line(child: &mut Child, needle: &str) -> Vec<String> {
     let stdout = child.stdout.take().expect("stdout is piped");
     let (tx, rx) = std::sync::mpsc::channel();
+    // Drains stdout to the end (a closed pipe would make the child's next print fail).
     std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
+            let _ = tx.send(line);
         }
     });
     let mut seen = Vec::new();
