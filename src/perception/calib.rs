@@ -995,7 +995,7 @@ distortion_coefficients: !!opencv-matrix
             )
             .replace(
                 "[500.0, 0.0, 319.5, 0.0, 500.0",
-                "[200.0, 0.0, 319.5, 0.0, 200.0",
+                "[400.0, 0.0, 319.5, 0.0, 400.0",
             );
         let e = err_of(&folded);
         assert!(

@@ -642,11 +642,12 @@ mod tests {
     #[test]
     fn a_distortion_that_folds_back_inside_the_image_is_refused() {
         // theta_d = t - 0.35 t^3 + 0.05 t^5 rises to 0.717 at t = 1.21 rad, dips to 0.688 at
-        // 1.66 rad and rises again: the image corner (theta_d = 2.0 at f = 200 px) is reached
-        // only on the outer branch (t = 2.53 rad), so Newton inverts every corner, and rays
-        // 1.21..1.66 rad off axis land at the same radii as rays nearer the axis.
+        // 1.66 rad and rises again: the image corner (theta_d = 1.0 at f = 400 px) is reached
+        // only on the outer branch (t = 2.17 rad), so Newton inverts every corner (the model
+        // was accepted before the monotonicity check), and rays 1.21..1.66 rad off axis land
+        // at the same radii as rays nearer the axis.
         let fish = Distortion::Equidistant([-0.35, 0.05, 0.0, 0.0]);
-        let e = CameraModel::try_new("f", 640, 480, 200.0, 200.0, 319.5, 239.5, fish).unwrap_err();
+        let e = CameraModel::try_new("f", 640, 480, 400.0, 400.0, 319.5, 239.5, fish).unwrap_err();
         match e {
             ModelError::FoldsBack {
                 fold_radius,
@@ -654,7 +655,7 @@ mod tests {
                 ..
             } => {
                 assert!((fold_radius - 1.208).abs() < 0.01, "{fold_radius}");
-                assert!(image_radius > 2.4, "{image_radius}");
+                assert!((image_radius - 2.17).abs() < 0.01, "{image_radius}");
             }
             other => panic!("{other}"),
         }

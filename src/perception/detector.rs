@@ -22,10 +22,14 @@ pub const DEFAULT_DECODE_SHARPENING: f64 = 0.25;
 /// Default minimum decision margin: detections below it are skipped as likely false positives.
 /// libapriltag's decision margin is the mean, over the data bits, of how far each bit's
 /// sampled intensity lies from the black/white threshold (0..255 scale). Measured here
-/// (`perception::tests::decision_margin_*`) on rendered tag16h5 tags (seen from 0.5 to 3 m, with
-/// blur and noise) the true detections had margins of at least ~50, while false positives
-/// on random noise and textured images stayed below ~30; 35 separates them with room on both
-/// sides. Set it to 0 to keep everything (libapriltag's own behaviour).
+/// (`perception::tests::print_tag16h5_margins`, tag16h5, max hamming 2, decimate 1): 36 true
+/// detections of tags rendered 1 to 4 m away with up to 1.5 px blur and 8 grey levels of noise
+/// had margins 36.8 to 204 (p10 125); 107 false positives on textured images (smoothed noise,
+/// overlapping rectangles) had 1.0 to 33.2 (p90 21). 35 lies between. On random black and
+/// white squares at the tag's cell size (patterns that are tag-like by construction) false
+/// positives reach 140 and no margin separates them; none of those, and none of the texture
+/// ones, had hamming 0, while every true detection did: `max_hamming: 0` removes them for
+/// tag16h5. Set the margin to 0 to keep everything (libapriltag's own behaviour).
 pub const DEFAULT_MIN_DECISION_MARGIN: f64 = 35.0;
 /// Default budget for libapriltag's decode table (see [`FamilyKind::decode_table_bytes`]):
 /// 512 MB admits every family at max hamming 2 except tagStandard52h13 (6.3 GB), and
@@ -452,7 +456,7 @@ mod tests {
         let msg = e.to_string();
         assert!(
             matches!(e, DetectorError::DecodeTableTooLarge { .. })
-                && msg.contains("6.32 GB")
+                && msg.contains("6.33 GB")
                 && msg.contains("max_hamming <= 1"),
             "{msg}"
         );

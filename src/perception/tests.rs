@@ -402,11 +402,15 @@ proptest! {
     }
 }
 
+/// One detection's decision margin and corrected bits.
+type Margin = (f64, u32);
+
 /// Decision margins of tag16h5 detections: true tags rendered from 1 to 4 m with blur and
-/// noise, and everything the detector reports on images without tags (random blocks, which
-/// are full of quads, and smoothed noise). Returns (true-positive margins, false-positive
-/// margins).
-fn tag16h5_margins() -> (Vec<f64>, Vec<f64>) {
+/// noise, and everything the detector reports on images without tags: `texture` (smoothed
+/// noise and overlapping grey rectangles, like walls, floors and clutter) and `blocks`
+/// (random black/white squares at the tag's cell size, an adversarial image full of tag-like
+/// patterns). Returns (true positives, texture false positives, block false positives).
+fn tag16h5_margins() -> (Vec<Margin>, Vec<Margin>, Vec<Margin>) {
     use rand::{RngExt, SeedableRng};
     let family = FamilyLayout::load(FamilyKind::Tag16h5).unwrap();
     let rig = pinhole_rig();
@@ -417,13 +421,19 @@ fn tag16h5_margins() -> (Vec<f64>, Vec<f64>) {
         ..Default::default()
     };
     let mut detector = Detector::new(config).unwrap();
-    let (mut tp, mut fp) = (Vec::new(), Vec::new());
+    let (mut tp, mut texture, mut blocks) = (Vec::new(), Vec::new(), Vec::new());
     let robot = pose(0.0, 0.0, 0.0);
-    let mut seed = 0;
+    let mut seed = 0u32;
     for &range in &[1.0, 2.0, 3.0, 4.0] {
         for &(blur, noise) in &[(0.0, 0.0), (0.8, 3.0), (1.5, 8.0)] {
             seed += 1;
-            let tags = scene(&robot, 0.16, &[-0.3, 0.0, 0.3], &[range; 3], 3 * seed);
+            let tags = scene(
+                &robot,
+                0.16,
+                &[-0.3, 0.0, 0.3],
+                &[range; 3],
+                (3 * seed) % 27,
+            );
             let options = RenderOptions {
                 blur_sigma_px: blur,
                 noise_std: noise,
@@ -432,63 +442,114 @@ fn tag16h5_margins() -> (Vec<f64>, Vec<f64>) {
             };
             let image = render(cam, &robot, &family, &tags, &options).unwrap();
             for d in detector.detect(&image.view().unwrap()).unwrap() {
-                let truth = tags.iter().find(|t| t.id % 30 == d.id);
+                let truth = tags.iter().find(|t| t.id == d.id);
                 let projected = truth.and_then(|t| project_tag_corners(cam, &robot, t));
                 let near = projected.is_some_and(|c| {
                     let centre = c.iter().fold(Point2::origin(), |a, p| a + p.coords / 4.0);
                     (centre - d.centre_px).norm() < 5.0
                 });
-                if near {
-                    tp.push(d.decision_margin)
-                } else {
-                    fp.push(d.decision_margin)
-                }
+                let m = (d.decision_margin, d.hamming);
+                if near { tp.push(m) } else { texture.push(m) }
             }
         }
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(16);
     let (w, h) = (320usize, 240usize);
-    for k in 0..60 {
-        let cell = [3usize, 5, 8, 12][k % 4];
-        let mut data = vec![0u8; w * h];
-        let blocks: Vec<u8> = (0..(w / cell + 1) * (h / cell + 1))
-            .map(|_| if rng.random::<bool>() { 230 } else { 25 })
-            .collect();
-        for y in 0..h {
-            for x in 0..w {
-                let b = blocks[(y / cell) * (w / cell + 1) + x / cell];
-                let n: i32 = rng.random_range(-10..=10);
-                data[y * w + x] = (i32::from(b) + n).clamp(0, 255) as u8;
+    for k in 0..40 {
+        // Texture: overlapping rectangles of random grey on smoothed noise.
+        let mut data: Vec<f64> = (0..w * h).map(|_| rng.random_range(0.0..255.0)).collect();
+        for _ in 0..3 {
+            let prev = data.clone();
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    let i = y * w + x;
+                    data[i] =
+                        (prev[i] * 4.0 + prev[i - 1] + prev[i + 1] + prev[i - w] + prev[i + w])
+                            / 8.0;
+                }
             }
         }
-        let view = ImageView::new(w, h, w, &data).unwrap();
-        fp.extend(
+        for _ in 0..(5 + k % 20) {
+            let (x0, y0) = (rng.random_range(0..w), rng.random_range(0..h));
+            let (rw, rh) = (rng.random_range(4..80), rng.random_range(4..80));
+            let g = rng.random_range(0.0..255.0);
+            for y in y0..(y0 + rh).min(h) {
+                for x in x0..(x0 + rw).min(w) {
+                    data[y * w + x] = 0.3 * data[y * w + x] + 0.7 * g;
+                }
+            }
+        }
+        let bytes: Vec<u8> = data.iter().map(|v| v.clamp(0.0, 255.0) as u8).collect();
+        let view = ImageView::new(w, h, w, &bytes).unwrap();
+        texture.extend(
             detector
                 .detect(&view)
                 .unwrap()
                 .iter()
-                .map(|d| d.decision_margin),
+                .map(|d| (d.decision_margin, d.hamming)),
+        );
+        // Blocks at a tag-cell scale.
+        let cell = [3usize, 5, 8, 12][k % 4];
+        let cells: Vec<u8> = (0..(w / cell + 1) * (h / cell + 1))
+            .map(|_| if rng.random::<bool>() { 230 } else { 25 })
+            .collect();
+        let bytes: Vec<u8> = (0..w * h)
+            .map(|i| cells[(i / w / cell) * (w / cell + 1) + (i % w) / cell])
+            .collect();
+        let view = ImageView::new(w, h, w, &bytes).unwrap();
+        blocks.extend(
+            detector
+                .detect(&view)
+                .unwrap()
+                .iter()
+                .map(|d| (d.decision_margin, d.hamming)),
         );
     }
-    (tp, fp)
+    (tp, texture, blocks)
+}
+
+fn summary(name: &str, v: &[Margin]) -> String {
+    let mut m: Vec<f64> = v.iter().map(|x| x.0).collect();
+    m.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        m.get(((m.len() as f64 - 1.0) * p) as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let h0 = v.iter().filter(|x| x.1 == 0).count();
+    format!(
+        "{name}: {} (hamming 0: {h0}), margin min {:.1} p10 {:.1} p50 {:.1} p90 {:.1} max {:.1}",
+        v.len(),
+        q(0.0),
+        q(0.1),
+        q(0.5),
+        q(0.9),
+        q(1.0)
+    )
+}
+
+#[test]
+#[ignore = "prints the decision margin distributions"]
+fn print_tag16h5_margins() {
+    let (tp, texture, blocks) = tag16h5_margins();
+    println!("{}", summary("true", &tp));
+    println!("{}", summary("texture", &texture));
+    println!("{}", summary("blocks", &blocks));
 }
 
 /// The default `min_decision_margin` keeps every true tag16h5 tag and rejects every false
-/// positive of [`tag16h5_margins`]; without it (0) false positives would become landmarks.
+/// positive on textured images ([`tag16h5_margins`]); without it (0) they would become
+/// landmarks.
 #[test]
 fn decision_margin_default_separates_tag16h5_tags_from_false_positives() {
-    let (tp, fp) = tag16h5_margins();
-    let min_tp = tp.iter().copied().fold(f64::INFINITY, f64::min);
-    let max_fp = fp.iter().copied().fold(0.0, f64::max);
-    println!(
-        "tag16h5: {} true detections, margin >= {min_tp:.1}; {} false positives, margin <= {max_fp:.1}",
-        tp.len(),
-        fp.len()
-    );
+    let (tp, texture, _) = tag16h5_margins();
+    let min_tp = tp.iter().map(|m| m.0).fold(f64::INFINITY, f64::min);
+    let max_fp = texture.iter().map(|m| m.0).fold(0.0, f64::max);
+    println!("{}\n{}", summary("true", &tp), summary("texture", &texture));
     assert!(tp.len() >= 30, "{} true detections", tp.len());
     assert!(
-        !fp.is_empty(),
-        "the noise images must produce false positives"
+        !texture.is_empty(),
+        "the textured images must produce false positives"
     );
     let default = detector::DEFAULT_MIN_DECISION_MARGIN;
     assert!(

@@ -264,6 +264,19 @@ fn top_level_records(buf: &[u8]) -> impl Iterator<Item = Result<TopRecord<'_>, (
     })
 }
 
+/// Parses a record of a kind the reader uses (header, footer, schema, channel, message, chunk,
+/// metadata); `None` for the others (attachments, indexes, statistics, data end), which are
+/// skipped without being parsed: `mcap::parse_record` panics on an attachment record shorter
+/// than its fixed fields (found by fuzzing, mcap 0.26), and nothing here needs them.
+fn parse_used(opcode: u8, body: &[u8]) -> Option<mcap::McapResult<Record<'_>>> {
+    use mcap::records::op;
+    matches!(
+        opcode,
+        op::HEADER | op::FOOTER | op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK | op::METADATA
+    )
+    .then(|| mcap::parse_record(opcode, body))
+}
+
 /// Feeds `parts` (in order) to a sans-io reader whenever it asks for bytes.
 struct Feed<'a> {
     parts: Vec<&'a [u8]>,
@@ -344,9 +357,10 @@ fn chunk_records(body: &[u8], check_crc: bool) -> (Vec<Record<'static>>, Option<
                 reader.notify_read(n);
             }
             Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
-                match mcap::parse_record(opcode, data) {
-                    Ok(r) => records.push(r.into_owned()),
-                    Err(e) => return (records, Some(e.to_string())),
+                match parse_used(opcode, data) {
+                    Some(Ok(r)) => records.push(r.into_owned()),
+                    Some(Err(e)) => return (records, Some(e.to_string())),
+                    None => {}
                 }
             }
             Err(e) => return (records, Some(e.to_string())),
@@ -442,12 +456,13 @@ fn scan(buf: &[u8]) -> Result<RawLog, String> {
             out.messages.append(&mut pending);
             continue;
         }
-        let record = match mcap::parse_record(opcode, body) {
-            Ok(r) => r,
-            Err(e) => {
+        let record = match parse_used(opcode, body) {
+            Some(Ok(r)) => r,
+            Some(Err(e)) => {
                 out.truncated = Some(format!("record 0x{opcode:02x}: {e}"));
                 break;
             }
+            None => continue,
         };
         match record {
             Record::Header(h) => {
@@ -852,6 +867,38 @@ mod tests {
         bytes[body + 16..body + 24].copy_from_slice(&7u64.to_le_bytes());
         let raw = parse_raw(&bytes, &path).unwrap();
         assert!(raw.truncated.unwrap().contains("uncompressed chunk"));
+    }
+
+    /// Fuzzing found (mcap 0.26): an attachment record shorter than its fixed fields made
+    /// `mcap::parse_record` panic (slice index starts at 32 but ends at 29).
+    #[test]
+    fn a_short_attachment_record_is_skipped_not_a_panic() {
+        let input: &[u8] = &[
+            0x89, 0x4d, 0x43, 0x41, 0x50, 0x30, 0x0d, 0x0a, 0x09, 0x21, 0x00, 0x00, 0x00, 0x00,
+            0x00, 0x00, 0x00, 0x04, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x02, 0x00, 0x00, 0x00,
+            0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+            0x2b, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x0d, 0x0a, 0x09, 0x36,
+            0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x2b, 0x00, 0x00, 0x00, 0x00,
+            0x00, 0x4e,
+        ];
+        let e = parse_raw(input, Path::new("crash.mcap"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("crash.mcap"), "{e}");
+        // The same record after a valid header: skipped, the log reads.
+        let dir = tempfile::tempdir().unwrap();
+        let (path, bytes) = plain_log(dir.path());
+        let mut with = bytes[..8].to_vec();
+        let header_len = u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+        with.extend_from_slice(&bytes[8..17 + header_len]);
+        with.extend_from_slice(&input[8..8 + 9 + 0x21]);
+        with.extend_from_slice(&bytes[17 + header_len..]);
+        let raw = parse_raw(&with, &path).unwrap();
+        assert_eq!(raw.truncated, None);
+        assert_eq!(
+            raw.messages.len(),
+            parse_raw(&bytes, &path).unwrap().messages.len()
+        );
     }
 
     #[test]
