@@ -440,6 +440,225 @@ pub fn check_opencv_yaml_structure(text: &str, file: &Path) -> Result<(), Config
     Ok(())
 }
 
+/// Largest `rows`/`cols` of an `!!opencv-matrix` accepted (OpenCV allocates rows x cols before
+/// it reads the data; a calibration matrix is at most 3x4, a distortion vector 1x14).
+pub const MAX_OPENCV_MATRIX_SIDE: u32 = 64;
+
+/// Checks that an OpenCV YAML text uses only the constructs of a calibration file, which is
+/// all OpenCV is then asked to parse: an optional `%YAML:1.0` first line and one `---`,
+/// comments, and top-level `key: value` lines whose value is a scalar (number, plain word or
+/// quoted string), a flow list of scalars `[ a, b, ... ]` (which may continue over lines), or
+/// `!!opencv-matrix` followed by indented `rows`, `cols`, `dt` and `data` lines. No control
+/// characters. libopencv 4.6's YAML parser loops forever on some malformed files (fuzzing
+/// found a 29-byte one with block sequences) and aborts on deep nesting; this grammar admits
+/// neither.
+pub fn check_opencv_calibration_grammar(text: &str, file: &Path) -> Result<(), ConfigError> {
+    let err = |line: usize, message: String| ConfigError::Parse {
+        file: file.to_path_buf(),
+        message: format!(
+            "line {line}: {message} (brule reads OpenCV calibration files of the form `key: value` and `key: !!opencv-matrix` with rows, cols, dt and data)"
+        ),
+    };
+    let is_key = |k: &str| {
+        let mut c = k.chars();
+        c.next()
+            .is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+            && c.all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+    };
+    let scalar_ok = |v: &str| -> bool {
+        let v = v.trim();
+        if v.is_empty() {
+            return false;
+        }
+        if let Some(inner) = v.strip_prefix('"') {
+            return inner.strip_suffix('"').is_some_and(|i| !i.contains('"'));
+        }
+        if let Some(inner) = v.strip_prefix('\'') {
+            return inner.strip_suffix('\'').is_some_and(|i| !i.contains('\''));
+        }
+        !v.starts_with([
+            '[', ']', '{', '}', '&', '*', '!', '|', '>', '%', '@', '`', '-', '?', ',',
+        ]) || v.parse::<f64>().is_ok()
+    };
+    let scalar_ok =
+        |v: &str| scalar_ok(v) && !v.contains(": ") && !v.contains(['{', '}', '[', ']']);
+    // Inside `[ ... ]`: comma-separated scalars (empty items allowed only at a line end).
+    let list_items_ok = |items: &str| {
+        items.split(',').enumerate().all(|(i, item)| {
+            let t = item.trim();
+            (t.is_empty() && (i > 0 || items.trim().is_empty())) || scalar_ok(t)
+        })
+    };
+    #[derive(PartialEq)]
+    enum State {
+        Top,
+        Matrix,
+        List { then_matrix: bool },
+    }
+    let mut state = State::Top;
+    let mut seen_key = false;
+    let mut seen_doc_start = false;
+    for (i, raw_line) in text.lines().enumerate() {
+        let lineno = i + 1;
+        let line = raw_line.strip_suffix('\r').unwrap_or(raw_line);
+        if let Some(c) = line.chars().find(|c| c.is_control() && *c != '\t') {
+            return Err(err(lineno, format!("control character U+{:04X}", c as u32)));
+        }
+        // Drop a comment (a `#` at the start or after whitespace, outside quotes).
+        let mut quote = None;
+        let mut prev = ' ';
+        let mut cut = line.len();
+        for (at, c) in line.char_indices() {
+            match quote {
+                Some(q) if c == q => quote = None,
+                Some(_) => {}
+                None if c == '"' || c == '\'' => quote = Some(c),
+                None if c == '#' && (prev == ' ' || prev == '\t') => {
+                    cut = at;
+                    break;
+                }
+                None => {}
+            }
+            prev = c;
+        }
+        let content = line[..cut].trim_end();
+        if content.trim().is_empty() {
+            continue;
+        }
+        if let State::List { then_matrix } = state {
+            let (items, closed) = match content.split_once(']') {
+                Some((items, rest)) if rest.trim().is_empty() => (items, true),
+                Some(_) => return Err(err(lineno, "text after `]`".into())),
+                None => (content, false),
+            };
+            if !list_items_ok(items) {
+                return Err(err(lineno, "a list may hold only numbers or words".into()));
+            }
+            if closed {
+                state = if then_matrix {
+                    State::Matrix
+                } else {
+                    State::Top
+                };
+            }
+            continue;
+        }
+        if i == 0 && (content == "%YAML:1.0" || content == "%YAML 1.0") {
+            continue;
+        }
+        if content == "---" {
+            if seen_key || seen_doc_start {
+                return Err(err(lineno, "a second document (`---`)".into()));
+            }
+            seen_doc_start = true;
+            continue;
+        }
+        let indented = content.starts_with([' ', '\t']);
+        let Some((key, value)) = content.trim_start().split_once(':') else {
+            return Err(err(
+                lineno,
+                format!("expected `key: value`, found `{}`", content.trim()),
+            ));
+        };
+        let (key, value) = (key.trim_end(), value.trim());
+        if !is_key(key) {
+            return Err(err(lineno, format!("`{key}` is not a plain key")));
+        }
+        seen_key = true;
+        if indented {
+            if state != State::Matrix {
+                return Err(err(
+                    lineno,
+                    "an indented key outside an `!!opencv-matrix`".into(),
+                ));
+            }
+            match key {
+                "rows" | "cols" => match value.parse::<u32>() {
+                    Ok(n) if n <= MAX_OPENCV_MATRIX_SIDE => {}
+                    _ => {
+                        return Err(err(
+                            lineno,
+                            format!(
+                                "`{key}` must be an integer in 0..={MAX_OPENCV_MATRIX_SIDE}, got `{value}`"
+                            ),
+                        ));
+                    }
+                },
+                "dt" => {
+                    if !(1..=4).contains(&value.len())
+                        || !value.chars().all(|c| c.is_ascii_alphanumeric())
+                    {
+                        return Err(err(
+                            lineno,
+                            format!("`dt` must be a type letter, got `{value}`"),
+                        ));
+                    }
+                }
+                "data" => {
+                    let Some(rest) = value.strip_prefix('[') else {
+                        return Err(err(lineno, "`data` must be a list `[ ... ]`".into()));
+                    };
+                    match rest.split_once(']') {
+                        Some((items, tail)) if tail.trim().is_empty() => {
+                            if !list_items_ok(items) {
+                                return Err(err(lineno, "`data` may hold only numbers".into()));
+                            }
+                        }
+                        Some(_) => return Err(err(lineno, "text after `]`".into())),
+                        None => {
+                            if !list_items_ok(rest) {
+                                return Err(err(lineno, "`data` may hold only numbers".into()));
+                            }
+                            state = State::List { then_matrix: true };
+                        }
+                    }
+                }
+                other => {
+                    return Err(err(lineno, format!("unknown matrix field `{other}`")));
+                }
+            }
+            continue;
+        }
+        state = State::Top;
+        if value == "!!opencv-matrix" {
+            state = State::Matrix;
+        } else if let Some(rest) = value.strip_prefix('[') {
+            match rest.split_once(']') {
+                Some((items, tail)) if tail.trim().is_empty() => {
+                    if !list_items_ok(items) {
+                        return Err(err(
+                            lineno,
+                            format!("`{key}` may hold only numbers or words"),
+                        ));
+                    }
+                }
+                Some(_) => return Err(err(lineno, "text after `]`".into())),
+                None => {
+                    if !list_items_ok(rest) {
+                        return Err(err(
+                            lineno,
+                            format!("`{key}` may hold only numbers or words"),
+                        ));
+                    }
+                    state = State::List { then_matrix: false };
+                }
+            }
+        } else if !scalar_ok(value) {
+            return Err(err(
+                lineno,
+                format!("the value of `{key}` must be a number, a word or a quoted string"),
+            ));
+        }
+    }
+    if matches!(state, State::List { .. }) {
+        return Err(ConfigError::Parse {
+            file: file.to_path_buf(),
+            message: "a list `[` is not closed by `]`".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Loads a camera calibration (ROS or OpenCV YAML, detected from the content). Files over
 /// [`MAX_CALIBRATION_FILE_BYTES`] are refused.
 pub fn load_calibration(path: &Path) -> Result<CameraModel, ConfigError> {
@@ -507,7 +726,7 @@ pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> 
 }
 
 /// Parses an OpenCV FileStorage YAML calibration from text: the structure is checked in Rust
-/// first ([`check_opencv_yaml_structure`]), then OpenCV reads the same bytes from memory as
+/// first ([`check_opencv_yaml_structure`], [`check_opencv_calibration_grammar`]), then OpenCV reads the same bytes from memory as
 /// YAML (never as XML or JSON, whatever the content). `path` names the file in errors.
 ///
 /// `distortion_model` may be omitted only where the coefficient count says which model it is:
@@ -516,6 +735,7 @@ pub fn load_opencv_calibration(path: &Path) -> Result<CameraModel, ConfigError> 
 /// lens: that is an error naming `distortion_model`.
 pub fn parse_opencv_calibration(text: &str, path: &Path) -> Result<CameraModel, ConfigError> {
     check_opencv_yaml_structure(text, path)?;
+    check_opencv_calibration_grammar(text, path)?;
     let fs = FileStorage::new(
         text,
         FileStorage_READ | FileStorage_MEMORY | FileStorage_FORMAT_YAML,
@@ -933,6 +1153,36 @@ distortion_coefficients: !!opencv-matrix
         check_opencv_yaml_structure(&quoted, Path::new("q.yaml")).unwrap();
         let shipped = std::fs::read_to_string(calib_dir().join("opencv-640x480.yaml")).unwrap();
         check_opencv_yaml_structure(&shipped, Path::new("s.yaml")).unwrap();
+    }
+
+    /// Fuzzing found (libopencv 4.6): these files make OpenCV's YAML parser loop forever.
+    #[test]
+    fn files_that_hang_opencvs_parser_are_refused_before_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let hang = "%YAML:1.0\n L:1.0\n- ,\n- \n  05,\n";
+        let p = write(dir.path(), "hang.yaml", hang);
+        let e = load_calibration(&p).unwrap_err().to_string();
+        assert!(e.contains("hang.yaml") && e.contains("line 2"), "{e}");
+        for bad in [
+            "%YAML:1.0\n---\na: 1\n---\nb: 2\n",
+            "%YAML:1.0\na:\n  b: 1\n",
+            "%YAML:1.0\na: [ [1], 2 ]\n",
+            "%YAML:1.0\nm: !!opencv-matrix\n   rows: 100000\n   cols: 100000\n   dt: d\n   data: [ 1 ]\n",
+            "%YAML:1.0\na: 1\x0b\n",
+            "%YAML:1.0\nm: !!opencv-matrix\n   rows: 1\n   cols: 2\n   dt: d\n   data: [ 1,\n",
+        ] {
+            let p = write(dir.path(), "bad.yaml", bad);
+            let e = load_calibration(&p).unwrap_err().to_string();
+            assert!(
+                e.contains("bad.yaml") && e.contains("line") || e.contains("not closed"),
+                "{bad:?}: {e}"
+            );
+        }
+        // What OpenCV writes passes: a data list wrapped over lines, quoted strings, comments.
+        let wrapped = "%YAML:1.0\n---\ncalibration_time: \"Tue 1 Dec\"\nimage_width: 640\nimage_height: 480\nflags: 0\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 5.25e+02, 0., 3.195e+02, 0., 5.25e+02, 2.395e+02, 0., 0.,\n       1. ]\ndistortion_coefficients: !!opencv-matrix # k1 k2 p1 p2 k3\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ -0.12, 0.05, 5.0e-04, -3.0e-04, 0. ]\navg_reprojection_error: 2.1e-01\n";
+        let p = write(dir.path(), "wrapped.yaml", wrapped);
+        let m = load_calibration(&p).unwrap();
+        assert_eq!((m.fx, m.width), (525.0, 640));
     }
 
     #[test]
