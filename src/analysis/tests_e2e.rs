@@ -213,8 +213,11 @@ fn an_unfinished_log_is_analysed_and_marked_in_the_json_and_summary() {
     let bytes = std::fs::read(&path).unwrap();
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 9 / 10]).unwrap();
-    let analysis =
-        super::pipeline::analyze_logs(&[cut.clone()], &AnalysisOptions::default(), false);
+    let analysis = super::pipeline::analyze_logs(
+        std::slice::from_ref(&cut),
+        &AnalysisOptions::default(),
+        false,
+    );
     assert!(analysis.failures.is_empty(), "{:?}", analysis.failures);
     let run = &analysis.runs[0];
     assert!(run.truncated.is_some());
