@@ -345,5 +345,12 @@ mod tests {
         assert_eq!(x1, x2);
         let mut fresh = EdgeCache::new();
         assert_eq!(fresh.get(&m, &lms, 0, 1, &b, &t, &all), x1);
+        // Not vacuous: simulated from the two poses themselves, the transforms differ in
+        // their last bits, so a cache keeping the first pose it saw would depend on order.
+        let present: Vec<usize> = vec![0, 1];
+        assert_ne!(
+            simulate_edge(&m, &lms, &present, &a, &t).transform,
+            simulate_edge(&m, &lms, &present, &b, &t).transform
+        );
     }
 }

@@ -52,10 +52,24 @@ fn results(dir: &Path) -> Vec<Row> {
     rows
 }
 
-/// Rows without the wall time (which differs between runs).
+/// Rows without the wall time (which differs between runs), NaN made comparable.
 fn timeless(mut rows: Vec<Row>) -> Vec<Row> {
+    let unnan = |v: &mut f64| {
+        if v.is_nan() {
+            *v = f64::MAX;
+        }
+    };
     for r in &mut rows {
         r.plan_time_s = 0.0;
+        for v in [
+            &mut r.expected_size,
+            &mut r.expected_size_se,
+            &mut r.exact_size,
+            &mut r.planner_size,
+            &mut r.regret,
+        ] {
+            unnan(v);
+        }
     }
     rows
 }
@@ -242,4 +256,94 @@ fn a_timeout_too_large_for_a_duration_means_no_limit() {
             .iter()
             .all(|r| r.status == "ok" && !r.timed_out)
     );
+}
+
+#[test]
+fn merge_of_an_incomplete_run_fails_naming_the_missing_units() {
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    let config = tiny_config(3);
+    let sharded = tmp.path().join("sharded");
+    // Shards 0 and 1 of 3: shard 2's units are missing (an array too small for N).
+    for i in 0..2 {
+        let shard = Shard::parse(&format!("{i}/3")).unwrap();
+        run::run(&envs, &sharded, config.clone(), shard, &run::no_progress).unwrap();
+    }
+    let err = merge::merge(std::slice::from_ref(&sharded), &tmp.path().join("m")).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, run::RunError::Incomplete { .. }), "{text}");
+    // Units are (environment, trial) in manifest order: shard 2 of 3 has unit 2 (00-mutex
+    // trial 2) and unit 5 (01-independent trial 2).
+    let per_unit = config.planners.len();
+    assert!(
+        text.contains(&format!("{} of {} rows", 4 * per_unit, 6 * per_unit)),
+        "{text}"
+    );
+    assert!(text.contains("00-mutex trial 2 optimistic 1"), "{text}");
+    assert!(!tmp.path().join("m/results.csv").exists());
+    // The last shard completes it.
+    run::run(
+        &envs,
+        &sharded,
+        config,
+        Shard::parse("2/3").unwrap(),
+        &run::no_progress,
+    )
+    .unwrap();
+    merge::merge(&[sharded], &tmp.path().join("m")).unwrap();
+}
+
+#[test]
+fn tasks_starting_together_never_see_a_partial_run_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    for round in 0..20 {
+        let dir = tmp.path().join(format!("r{round}"));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = tiny_config(1);
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (0..6)
+                .map(|_| s.spawn(|| run::check_or_write_config(&dir, &config)))
+                .collect();
+            for h in handles {
+                h.join().unwrap().unwrap();
+            }
+        });
+        let text = std::fs::read_to_string(dir.join(run::RUN_CONFIG_FILE)).unwrap();
+        let back: RunConfig = serde_json::from_str(&text).unwrap();
+        assert_eq!(back, config);
+        // no temporary files left behind
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
+    }
+}
+
+#[test]
+fn resumed_evaluations_equal_uninterrupted_ones_value_for_value() {
+    // Resume from every cut point of a run: each resumed file equals the uninterrupted one in
+    // every column but the wall time (a plan's evaluation does not depend on which plans the
+    // per-trial evaluator saw before).
+    let tmp = tempfile::tempdir().unwrap();
+    let envs = tiny_envs(tmp.path());
+    let config = tiny_config(2);
+    let whole = tmp.path().join("whole");
+    run::run(&envs, &whole, config.clone(), Shard::ALL, &run::no_progress).unwrap();
+    let reference = timeless(run::read_rows(&whole.join("results.csv"), false).unwrap());
+    let text = std::fs::read_to_string(whole.join("results.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    for cut in [2, 4, 7, 9] {
+        let out = tmp.path().join(format!("cut{cut}"));
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::copy(
+            whole.join(run::RUN_CONFIG_FILE),
+            out.join(run::RUN_CONFIG_FILE),
+        )
+        .unwrap();
+        let kept: String = lines[..cut].iter().map(|l| format!("{l}\n")).collect();
+        std::fs::write(out.join("results.csv"), kept).unwrap();
+        run::run(&envs, &out, config.clone(), Shard::ALL, &run::no_progress).unwrap();
+        let mut got = timeless(run::read_rows(&out.join("results.csv"), false).unwrap());
+        let mut want = reference.clone();
+        got.sort_by_key(Row::key);
+        want.sort_by_key(Row::key);
+        assert_eq!(got, want, "resumed after {} rows", cut - 1);
+    }
 }

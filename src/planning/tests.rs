@@ -268,6 +268,30 @@ fn expected_size_brute_force(p: &PlanProblem<'_>, nodes: &[PlanNode]) -> f64 {
     total
 }
 
+/// Variance over the configurations of the rollout size (around `mean`), by enumeration.
+fn size_variance_brute_force(p: &PlanProblem<'_>, nodes: &[PlanNode], mean: f64) -> f64 {
+    let members: Vec<usize> = p.lepd.members().iter().collect();
+    let mut ev = PlanEvaluator::new(p).unwrap();
+    let mut total = 0.0;
+    for bits in 0..1u64 << members.len() {
+        let present: LandmarkSet = members
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| bits >> j & 1 == 1)
+            .map(|(_, &l)| l)
+            .collect();
+        let prob = p
+            .lepd
+            .log_prob(&Assignment::full(p.lepd.members(), &present))
+            .exp();
+        if prob > 0.0 {
+            let d = ev.size(nodes, &present).unwrap() - mean;
+            total += prob * d * d;
+        }
+    }
+    total
+}
+
 fn mutex(members: &[usize]) -> Arc<dyn Lepd> {
     Arc::new(Mutex::new(members.iter().copied().collect()).unwrap())
 }
@@ -753,7 +777,11 @@ fn unbiased_evaluation_equals_brute_force_exactly_and_monte_carlo_within_its_err
         if (chosen.final_size - truth).abs() > 1e-9 {
             biased += 1;
         }
-        // Monte Carlo (exact enumeration disallowed): within 4.5 standard errors.
+        // Monte Carlo (exact enumeration disallowed): within 4.5 true standard errors (from
+        // the enumerated variance: the sample's own standard error misses rare heavy
+        // configurations, e.g. p = 1e-5 with size 0.8 in trial 4, which is why exact
+        // enumeration is preferred when affordable).
+        let true_se = (size_variance_brute_force(&p, &chosen.nodes, truth) / 4000.0).sqrt();
         let mc = evaluate_plan_unbiased(
             &p,
             &chosen.nodes,
@@ -765,9 +793,9 @@ fn unbiased_evaluation_equals_brute_force_exactly_and_monte_carlo_within_its_err
         )
         .unwrap();
         assert_eq!(mc.method, EvaluationMethod::MonteCarlo);
-        if mc.standard_error > 0.0 {
+        if true_se > 0.0 {
             assert!(
-                (mc.expected_size - truth).abs() < 4.5 * mc.standard_error,
+                (mc.expected_size - truth).abs() < 4.5 * true_se,
                 "trial {trial}: MC {} +- {} vs {truth}",
                 mc.expected_size,
                 mc.standard_error
