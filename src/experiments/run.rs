@@ -312,7 +312,7 @@ fn nan() -> f64 {
 }
 
 /// At most this many presence patterns are enumerated for a row's `exact_size`.
-pub const EXACT_PATTERN_LIMIT: usize = 4096;
+pub const EXACT_PATTERN_LIMIT: usize = 256;
 
 /// FNV-1a, 64 bit: a stable fingerprint (not for security).
 fn fnv1a(bytes: &[u8], mut h: u64) -> u64 {
@@ -599,10 +599,14 @@ pub fn run_trial(
                 }
                 let nf = n.max(1) as f64;
                 let (mean_size, mean_se) = planning::mean_and_standard_error(&sizes);
-                let exact =
-                    planning::exact_expected_size(&problem, &plan.nodes, EXACT_PATTERN_LIMIT)
-                        .ok()
-                        .flatten();
+                let exact = planning::exact_expected_size(
+                    &problem,
+                    &mut evaluator,
+                    &plan.nodes,
+                    EXACT_PATTERN_LIMIT,
+                )
+                .ok()
+                .flatten();
                 let mut r = row(
                     spec,
                     failed.unwrap_or_else(|| "ok".to_string()),

@@ -92,13 +92,14 @@ fn members_near_plan(problem: &PlanProblem<'_>, nodes: &[PlanNode]) -> LandmarkS
 
 /// The exact expected size of the plan `nodes` if the members near it have at most
 /// `max_patterns` presence patterns (`None` otherwise): every pattern's rollout weighted by
-/// its exact marginal probability.
+/// its exact marginal probability. `evaluator` must be one of `problem` (its edge cache is
+/// reused; cached transforms do not depend on evaluation order, so neither does the result).
 pub fn exact_expected_size(
     problem: &PlanProblem<'_>,
+    evaluator: &mut PlanEvaluator<'_, '_>,
     nodes: &[PlanNode],
     max_patterns: usize,
 ) -> Result<Option<PlanEvaluation>, PlanningError> {
-    let mut evaluator = PlanEvaluator::new(problem)?;
     let near = members_near_plan(problem, nodes);
     let m = near.len();
     let patterns = u32::try_from(m)
@@ -135,10 +136,12 @@ pub fn evaluate_plan_unbiased(
     nodes: &[PlanNode],
     options: &EvaluationOptions,
 ) -> Result<PlanEvaluation, PlanningError> {
-    if let Some(exact) = exact_expected_size(problem, nodes, options.max_exact_patterns)? {
+    let mut evaluator = PlanEvaluator::new(problem)?;
+    if let Some(exact) =
+        exact_expected_size(problem, &mut evaluator, nodes, options.max_exact_patterns)?
+    {
         return Ok(exact);
     }
-    let mut evaluator = PlanEvaluator::new(problem)?;
     let n = options.monte_carlo_samples.max(2);
     let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
     let mut sizes = Vec::with_capacity(n);
