@@ -19,6 +19,7 @@ pub mod estimation;
 pub mod execution;
 pub mod experiments;
 pub mod geometry;
+pub mod hil;
 pub mod lepd;
 pub mod map;
 pub mod msgs;

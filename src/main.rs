@@ -24,6 +24,8 @@ enum Command {
     Run(brule::cli::run::Args),
     /// The paper's real-world trial on the simulated robot: run each planner several times, then analyse.
     Trial(brule::cli::trial::Args),
+    /// The simulated robot of a launch config as a ROS 2 node (hardware-in-the-loop).
+    Simulate(brule::cli::simulate::Args),
     /// Analyse run logs: offline re-estimate, cross-track error, goal error, plots.
     Analyze(brule::cli::analyze::Args),
     /// The paper's simulation experiments: generate, run, merge, report.
@@ -44,6 +46,7 @@ fn main() -> std::process::ExitCode {
         Command::Detect(a) => brule::cli::detect::run(a),
         Command::Run(a) => brule::cli::run::run(a),
         Command::Trial(a) => brule::cli::trial::run(a),
+        Command::Simulate(a) => brule::cli::simulate::run(a),
         Command::Analyze(a) => brule::cli::analyze::run(a),
         Command::Experiment(c) => brule::cli::experiment::run(c),
         Command::Log(c) => brule::cli::log::run(c),

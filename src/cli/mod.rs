@@ -7,6 +7,7 @@ pub mod experiment;
 pub mod log;
 pub mod plan;
 pub mod run;
+pub mod simulate;
 pub mod trial;
 
 /// Logs to stderr through `tracing`; `RUST_LOG` overrides the default level (info, with the

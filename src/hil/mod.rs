@@ -1,0 +1,546 @@
+//! Hardware-in-the-loop: the simulated robot of a launch config as its own ROS 2 node
+//! (`brule simulate`), so that the real binary (`brule run` with `robot.kind: ros`, on the
+//! robot's computer or next to it) is driven by synthetic sensors over DDS.
+//!
+//! In: a launch config with a `sim:` section (world, presence, physics, noise, faults), a
+//! `ros:` section (topics, frames, domain, interfaces) and per camera a calibration and an
+//! `image_topic`; `cmd_vel` from the robot (`Twist` or `TwistStamped`, as `ros.cmd_vel_kind`
+//! says). Out: per camera `sensor_msgs/Image` (mono8, rendered through the rig by the tag
+//! renderer) and `sensor_msgs/CameraInfo` (the calibration's intrinsics), `nav_msgs/Odometry`
+//! (the simulation's drifting odometry, `ros.odom_frame -> ros.base_frame`) and the true pose
+//! as `geometry_msgs/PoseStamped` on [`GROUND_TRUTH_TOPIC`] (frame `ros.map_frame`, for the
+//! analysis only). Time is the wall clock: stamps are UNIX time, the physics is paced to it.
+//!
+//! The simulation itself is [`crate::sensors::sim::SimRobot`], unchanged: this module only
+//! turns its sources into publishers and `cmd_vel` into its base's commands. A command acts
+//! after the actuation lag, clamped to the launch's `execution.limits` (speed and
+//! acceleration, as the robot's own driver would), and expires after
+//! `execution.command_timeout_s` like every command of the stack: a silent robot side stops
+//! the simulated base.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use nalgebra::Point2;
+use tokio::sync::{mpsc, watch};
+
+use crate::config::ConfigError;
+use crate::execution::VelocityLimits;
+use crate::geometry::{heading, pose};
+use crate::map::Map;
+use crate::msgs::RosMessage;
+use crate::msgs::convert::{odometry_from_sample, pose_from_pose2};
+use crate::msgs::geometry_msgs::{PoseStamped, Twist, TwistStamped};
+use crate::msgs::nav_msgs::Odometry as OdometryMsg;
+use crate::msgs::sensor_msgs::{CameraInfo, Image};
+use crate::msgs::std_msgs::Header;
+use crate::perception::camera::CameraModel;
+use crate::ros::outputs::publisher_qos;
+use crate::ros::robot::subscription_qos;
+use crate::ros::{CmdVelKind, RosConfig, RosNode, SensorReliability};
+use crate::runtime::config::{MAX_TAG_INCIDENCE_RAD, sibling_camera_info_topic};
+use crate::runtime::{Launch, RunOptions, detectors, ros_run};
+use crate::sensors::sim::{SimCameraSpec, SimParts, SimRobot, Truth, ViewCone};
+use crate::sensors::{Camera, Clock, CommandSink, Frame, Odometry, VelocityCommand, WallClock};
+use crate::types::Stamp;
+
+/// The topic of the simulator's true pose (`geometry_msgs/PoseStamped`, map frame): the
+/// run log's name for it, so a robot-side log and the simulator agree.
+pub const GROUND_TRUTH_TOPIC: &str = crate::runlog::topics::GROUND_TRUTH;
+
+/// Longest actuation lag accepted, s: beyond it no controller of the stack stays stable.
+pub const MAX_ACTUATION_LAG_S: f64 = 2.0;
+
+/// Why the simulator cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum HilError {
+    /// The launch config (or a file it names) is wrong for a simulator.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Building the simulated world or the ROS 2 node failed.
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// Settings of `brule simulate` that are not in the launch config.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimulateOptions {
+    /// Seed of the noise and of a sampled presence (default: the config's `run.seed`).
+    pub seed: Option<u64>,
+    /// Delay between a command's arrival and its effect on the base, s (0 ..= 2).
+    pub actuation_lag_s: f64,
+}
+
+/// What the simulator did, when it stops.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimulateSummary {
+    /// The simulation's final true state (pose, distance, frames, odometry counts).
+    pub truth: Truth,
+    /// The goal of the launch (map frame, m), for the true goal error.
+    pub goal: Point2<f64>,
+    /// Velocity commands received on `cmd_vel`.
+    pub commands_received: u64,
+    /// Messages that could not be published (each also logged).
+    pub publish_errors: u64,
+    /// Present tag ids of the simulated world.
+    pub present_ids: Vec<u32>,
+}
+
+impl SimulateSummary {
+    /// Distance of the true final position from the goal, m.
+    pub fn true_goal_error_m(&self) -> f64 {
+        (Point2::from(self.truth.world_from_robot.translation.vector) - self.goal).norm()
+    }
+}
+
+impl std::fmt::Display for SimulateSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = &self.truth.world_from_robot;
+        write!(
+            f,
+            "simulate: true pose x {:.3} m, y {:.3} m, heading {:.3} rad (map); \
+             true goal error {:.3} m; driven {:.2} m in {:.1} s; frames published {:?}, \
+             dropped {:?}; odometry {}; commands received {}; publish errors {}",
+            p.translation.vector.x,
+            p.translation.vector.y,
+            heading(p),
+            self.true_goal_error_m(),
+            self.truth.distance_m,
+            self.truth.motion_time_s,
+            self.truth.frames_published,
+            self.truth.frames_dropped_at_source,
+            self.truth.odometry_published,
+            self.commands_received,
+            self.publish_errors,
+        )
+    }
+}
+
+/// The `sensor_msgs/CameraInfo` of a calibration: intrinsics, distortion, identity
+/// rectification, the projection of the unrectified camera.
+pub fn camera_info_from_model(model: &CameraModel, stamp: Stamp, frame_id: &str) -> CameraInfo {
+    CameraInfo {
+        header: Header::new(stamp, frame_id),
+        width: model.width,
+        height: model.height,
+        distortion_model: model.distortion.model_name().into(),
+        d: model.distortion.coefficients(),
+        k: [
+            model.fx, model.skew, model.cx, 0.0, model.fy, model.cy, 0.0, 0.0, 1.0,
+        ],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [
+            model.fx, model.skew, model.cx, 0.0, 0.0, model.fy, model.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
+        ..CameraInfo::default()
+    }
+}
+
+/// A mono8 frame as `sensor_msgs/Image` in `frame_id`.
+pub fn image_from_frame(frame: &Frame, frame_id: &str) -> Image {
+    Image {
+        header: Header::new(frame.stamp(), frame_id),
+        height: frame.height(),
+        width: frame.width(),
+        encoding: "mono8".into(),
+        is_bigendian: 0,
+        step: frame.stride(),
+        data: frame.data().to_vec(),
+    }
+}
+
+/// The (image, camera info) topics of every camera, as the robot side resolves them.
+fn camera_topics(launch: &Launch) -> Result<Vec<(String, String)>, ConfigError> {
+    launch
+        .config
+        .cameras
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let image = c.image_topic.clone().ok_or_else(|| {
+                ConfigError::invalid(
+                    &launch.file,
+                    format!("cameras[{i}].image_topic"),
+                    "the simulator publishes every camera: each needs an image topic",
+                )
+            })?;
+            let info = c
+                .camera_info_topic
+                .clone()
+                .unwrap_or_else(|| sibling_camera_info_topic(&image));
+            Ok((image, info))
+        })
+        .collect()
+}
+
+/// A command as the simulated base executes it: the request clamped to the limits, from the
+/// previous executed command (zero once that expired) over the time since it.
+struct Actuator {
+    limits: VelocityLimits,
+    command_timeout_s: f64,
+    previous: Option<VelocityCommand>,
+}
+
+impl Actuator {
+    fn command(&mut self, requested: (f64, f64), now: Stamp) -> VelocityCommand {
+        let (prev, dt) = match self.previous {
+            Some(p) if !p.is_expired(now) => (
+                (p.linear_mps, p.angular_radps),
+                now.seconds_since(p.stamp).max(0.0),
+            ),
+            // From rest: the acceleration limit over one command period.
+            _ => ((0.0, 0.0), self.command_timeout_s),
+        };
+        let (v, w) = self.limits.apply(requested, prev, dt);
+        let cmd = VelocityCommand {
+            stamp: now,
+            expires_at: now.plus_secs(self.command_timeout_s),
+            linear_mps: v,
+            angular_radps: w,
+        };
+        self.previous = Some(cmd);
+        cmd
+    }
+}
+
+/// Runs the simulated robot of `launch` as a ROS 2 node until `cancel` turns true or the
+/// simulation's `max_duration_s` passes. Must be called inside a multi-threaded tokio
+/// runtime.
+pub async fn simulate(
+    launch: Launch,
+    options: SimulateOptions,
+    cancel: watch::Receiver<bool>,
+) -> Result<SimulateSummary, HilError> {
+    if !(0.0..=MAX_ACTUATION_LAG_S).contains(&options.actuation_lag_s) {
+        return Err(HilError::Setup(format!(
+            "--actuation-lag-s {} is outside 0..={MAX_ACTUATION_LAG_S} s",
+            options.actuation_lag_s
+        )));
+    }
+    let launch = launch.with_overrides(&RunOptions {
+        seed: options.seed,
+        realtime: Some(true),
+        ..RunOptions::default()
+    })?;
+    let c = &launch.config;
+    let sim = c.sim.clone().ok_or_else(|| {
+        ConfigError::invalid(
+            &launch.file,
+            "sim",
+            "the simulator needs a `sim:` section (world and physics)",
+        )
+    })?;
+    let ros: RosConfig = c.ros.clone().ok_or_else(|| {
+        ConfigError::invalid(
+            &launch.file,
+            "ros",
+            "the simulator needs a `ros:` section (topics and frames)",
+        )
+    })?;
+    if c.detection.kind != crate::runtime::config::DetectorKind::Apriltag {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "detection.kind",
+            "the simulator publishes rendered images: it needs `apriltag` (family, tag size, \
+             calibrations)",
+        )
+        .into());
+    }
+    let topics = camera_topics(&launch)?;
+    let models = ros_run::camera_models(&launch)?;
+    let map = Map::load(&c.map)?;
+    let present = crate::runtime::presence(&launch, &map, None).map_err(|e| match e {
+        crate::runtime::RuntimeError::Config(e) => HilError::Config(e),
+        other => HilError::Setup(other.to_string()),
+    })?;
+    let start = crate::runtime::start_pose(&launch, &map)?;
+    let goal = crate::runtime::goal_point(&launch, &map)?;
+    let world = crate::runtime::build_world(&launch, &map, &|id| present.contains(&id));
+    let specs: Vec<SimCameraSpec> = c
+        .cameras
+        .iter()
+        .map(|cam| SimCameraSpec {
+            name: cam.name.clone(),
+            rate_hz: cam.rate_hz,
+            cone: ViewCone {
+                robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
+                half_fov_rad: 0.5 * cam.hfov_rad,
+                max_range_m: c.detection.max_range_m,
+                max_incidence_rad: MAX_TAG_INCIDENCE_RAD,
+            },
+        })
+        .collect();
+    let (renderer, _detectors) = detectors::sim_perception(&launch, &world)?;
+    let SimParts {
+        robot,
+        cameras,
+        odometry,
+        base,
+        truth,
+        clock,
+        ..
+    } = SimRobot::build(
+        sim.physics.clone(),
+        world,
+        specs,
+        renderer,
+        start,
+        WallClock.now(),
+        c.run.seed,
+    );
+
+    let mut node = RosNode::new(&ros).map_err(|e| HilError::Setup(format!("ROS 2: {e}")))?;
+    let setup = |e: crate::ros::RosError| HilError::Setup(format!("ROS 2: {e}"));
+    let sensor_qos = publisher_qos(ros.sensor_queue_depth.max(1));
+    let publish_errors = Arc::new(AtomicU64::new(0));
+    let mut tasks = Vec::new();
+    for ((cam, (image_topic, info_topic)), model) in cameras.into_iter().zip(topics).zip(models) {
+        let Some((_, model)) = model else {
+            return Err(ConfigError::invalid(
+                &launch.file,
+                format!("cameras[{}].calibration", cam.index()),
+                "the simulator needs a calibration for every camera",
+            )
+            .into());
+        };
+        let image_pub = node
+            .publisher::<Image>(&image_topic, Image::type_name(), &sensor_qos)
+            .map_err(setup)?;
+        let info_pub = node
+            .publisher::<CameraInfo>(&info_topic, CameraInfo::type_name(), &sensor_qos)
+            .map_err(setup)?;
+        let frame_id = format!("{}_optical", cam.name());
+        let errors = publish_errors.clone();
+        let mut cam = cam;
+        tasks.push(tokio::spawn(async move {
+            // Each frame is published with its camera info (same stamp), info first, so
+            // the robot side has the intrinsics when the image arrives.
+            while let Ok(Some(frame)) = cam.next_frame().await {
+                let info = camera_info_from_model(&model, frame.stamp(), &frame_id);
+                let img = image_from_frame(&frame, &frame_id);
+                for r in [
+                    info_pub.publish(info).map_err(|e| e.to_string()),
+                    image_pub.publish(img).map_err(|e| e.to_string()),
+                ] {
+                    if let Err(e) = r {
+                        count_error(&errors, &image_topic, &e);
+                    }
+                }
+            }
+        }));
+    }
+    let odom_pub = node
+        .publisher::<OdometryMsg>(&ros.odom_topic, OdometryMsg::type_name(), &sensor_qos)
+        .map_err(setup)?;
+    let truth_pub = node
+        .publisher::<PoseStamped>(
+            GROUND_TRUTH_TOPIC,
+            PoseStamped::type_name(),
+            &publisher_qos(10),
+        )
+        .map_err(setup)?;
+    {
+        let mut odometry = odometry;
+        let truth = truth.clone();
+        let errors = publish_errors.clone();
+        let (odom_frame, base_frame) = (ros.odom_frame.clone(), ros.base_frame.clone());
+        let (odom_topic, map_frame) = (ros.odom_topic.clone(), ros.map_frame.clone());
+        tasks.push(tokio::spawn(async move {
+            while let Ok(Some(r)) = odometry.next_reading().await {
+                let (v, w) = r
+                    .twist
+                    .map_or((0.0, 0.0), |t| (t.linear_mps, t.angular_radps));
+                let mut msg = odometry_from_sample(&r.sample, &r.covariance_body, v, w);
+                msg.header.frame_id = odom_frame.clone();
+                msg.child_frame_id = base_frame.clone();
+                if let Err(e) = odom_pub.publish(msg) {
+                    count_error(&errors, &odom_topic, &e.to_string());
+                }
+                // The true pose at the same instant (the truth is updated after each step,
+                // before the next step's odometry is published).
+                let t = truth.get();
+                let gt = PoseStamped {
+                    header: Header::new(r.sample.stamp, map_frame.as_str()),
+                    pose: pose_from_pose2(&t.world_from_robot),
+                };
+                if let Err(e) = truth_pub.publish(gt) {
+                    count_error(&errors, GROUND_TRUTH_TOPIC, &e.to_string());
+                }
+            }
+        }));
+    }
+
+    // cmd_vel: received, delayed by the lag (in arrival order), clamped, applied.
+    let commands_received = Arc::new(AtomicU64::new(0));
+    let cmd_qos = subscription_qos(SensorReliability::Reliable, 10);
+    let (lag_tx, mut lag_rx) = mpsc::unbounded_channel::<(tokio::time::Instant, (f64, f64))>();
+    let lag = Duration::from_secs_f64(options.actuation_lag_s);
+    let received = commands_received.clone();
+    let receive = match ros.cmd_vel_kind {
+        CmdVelKind::Twist => {
+            let sub = node
+                .subscription::<Twist>(&ros.cmd_vel_topic, Twist::type_name(), &cmd_qos)
+                .map_err(setup)?;
+            tokio::spawn(async move {
+                while let Ok((t, _)) = sub.async_take().await {
+                    received.fetch_add(1, Ordering::Relaxed);
+                    let due = tokio::time::Instant::now() + lag;
+                    if lag_tx.send((due, (t.linear.x, t.angular.z))).is_err() {
+                        break;
+                    }
+                }
+            })
+        }
+        CmdVelKind::TwistStamped => {
+            let sub = node
+                .subscription::<TwistStamped>(
+                    &ros.cmd_vel_topic,
+                    TwistStamped::type_name(),
+                    &cmd_qos,
+                )
+                .map_err(setup)?;
+            tokio::spawn(async move {
+                while let Ok((t, _)) = sub.async_take().await {
+                    received.fetch_add(1, Ordering::Relaxed);
+                    let due = tokio::time::Instant::now() + lag;
+                    let s = (t.twist.linear.x, t.twist.angular.z);
+                    if lag_tx.send((due, s)).is_err() {
+                        break;
+                    }
+                }
+            })
+        }
+    };
+    let apply = {
+        let mut base = base.clone();
+        let clock = clock.clone();
+        let mut actuator = Actuator {
+            limits: c.execution.limits,
+            command_timeout_s: c.execution.command_timeout_s,
+            previous: None,
+        };
+        tokio::spawn(async move {
+            while let Some((due, requested)) = lag_rx.recv().await {
+                tokio::time::sleep_until(due).await;
+                let cmd = actuator.command(requested, clock.now());
+                // The simulated base's sink cannot fail.
+                let _ = base.send_velocity(&cmd);
+            }
+        })
+    };
+    tracing::info!(
+        "{}: simulated robot on ROS 2 domain {}, odometry {}, {} camera(s), commands on {} \
+         ({:?}), true pose on {GROUND_TRUTH_TOPIC}; present tags {:?}",
+        c.name,
+        node.domain_id(),
+        ros.odom_topic,
+        tasks.len() - 1,
+        ros.cmd_vel_topic,
+        ros.cmd_vel_kind,
+        present
+    );
+
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let forward = tokio::spawn(async move {
+        let mut cancel = cancel;
+        while !*cancel.borrow() {
+            if cancel.changed().await.is_err() {
+                return;
+            }
+        }
+        let _ = stop_tx.send(true);
+    });
+    let final_truth = robot.run(true, stop_rx).await;
+    forward.abort();
+    receive.abort();
+    apply.abort();
+    for t in tasks {
+        // The sources close when the simulation ends; the publishers finish their last message.
+        let _ = t.await;
+    }
+    drop(node);
+    Ok(SimulateSummary {
+        truth: final_truth,
+        goal,
+        commands_received: commands_received.load(Ordering::Relaxed),
+        publish_errors: publish_errors.load(Ordering::Relaxed),
+        present_ids: present,
+    })
+}
+
+/// Counts a publishing error and logs the first one of each kind and then every power of two.
+fn count_error(errors: &AtomicU64, topic: &str, message: &str) {
+    let n = errors.fetch_add(1, Ordering::Relaxed) + 1;
+    if n.is_power_of_two() {
+        tracing::warn!("simulate: cannot publish on {topic} ({n} errors so far): {message}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::perception::camera::Distortion;
+
+    fn model() -> CameraModel {
+        CameraModel::new(
+            "c",
+            64,
+            48,
+            50.0,
+            51.0,
+            32.0,
+            24.0,
+            Distortion::PlumbBob([0.1, -0.01, 0.0, 0.0, 0.0]),
+        )
+        .unwrap()
+    }
+
+    /// The camera info we publish is what the robot side checks against its calibration.
+    #[test]
+    fn camera_info_carries_the_calibration_and_passes_the_robot_side_check() {
+        let m = model();
+        let info = camera_info_from_model(&m, Stamp::from_secs_f64(1.0), "c_optical");
+        assert_eq!((info.width, info.height), (64, 48));
+        assert_eq!(info.k[0], 50.0);
+        assert_eq!(info.k[4], 51.0);
+        assert_eq!(info.distortion_model, "plumb_bob");
+        assert_eq!(info.d.len(), 5);
+        crate::ros::image::check_camera_info(&info).unwrap();
+        let frame = Frame::mono8(Stamp::default(), 0, 64, 48, 64, vec![7; 64 * 48]).unwrap();
+        assert_eq!(ros_run::calibration_mismatch(&m, &frame, Some(&info)), None);
+        let img = image_from_frame(&frame, "c_optical");
+        crate::ros::image::check_size_matches(&img, &info).unwrap();
+        let back = crate::ros::image::frame_from_image(&img, 0, 1 << 20).unwrap();
+        assert_eq!(back.data(), frame.data());
+    }
+
+    #[test]
+    fn commands_are_clamped_to_the_limits_and_expire() {
+        let mut a = Actuator {
+            limits: VelocityLimits::default(),
+            command_timeout_s: 0.5,
+            previous: None,
+        };
+        let t0 = Stamp::from_secs_f64(10.0);
+        // From rest: at most 0.5 m/s^2 x 0.5 s.
+        let c = a.command((3.0, 0.0), t0);
+        assert!((c.linear_mps - 0.25).abs() < 1e-12, "{c:?}");
+        assert!(c.is_expired(t0.plus_secs(0.51)));
+        // 0.1 s later: 0.05 m/s more.
+        let c = a.command((3.0, 0.0), t0.plus_secs(0.1));
+        assert!((c.linear_mps - 0.30).abs() < 1e-9, "{c:?}");
+        // Eventually the speed limit binds, never reverse, NaN stops.
+        let mut t = t0.plus_secs(0.1);
+        for _ in 0..100 {
+            t = t.plus_secs(0.1);
+            a.command((3.0, -9.0), t);
+        }
+        let c = a.command((3.0, -9.0), t.plus_secs(0.1));
+        assert_eq!((c.linear_mps, c.angular_radps), (0.5, -1.0));
+        let c = a.command((-1.0, 0.0), t.plus_secs(10.0));
+        assert_eq!(c.linear_mps, 0.0);
+        let c = a.command((f64::NAN, 0.0), t.plus_secs(10.1));
+        assert_eq!((c.linear_mps, c.angular_radps), (0.0, 0.0));
+    }
+}
