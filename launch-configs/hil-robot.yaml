@@ -32,15 +32,15 @@ robot:
 #   image_topic: sensor_msgs/Image (required for ros robots); camera_info_topic:
 #   sensor_msgs/CameraInfo (default: `camera_info` next to the image topic).
 cameras:
-  - {name: frontleft, calibration: ../calib/spot-rig.yaml, rate_hz: 4, mount: {x_m: 0.42, y_m: 0.04, yaw_rad: -0.45}, hfov_rad: 1.9,
+  - {name: frontleft, calibration: ../calib/spot-rig.yaml, rate_hz: 2, mount: {x_m: 0.42, y_m: 0.04, yaw_rad: -0.45}, hfov_rad: 1.9,
      image_topic: /spot/camera/frontleft/image, camera_info_topic: /spot/camera/frontleft/camera_info}
-  - {name: frontright, calibration: ../calib/spot-rig.yaml, rate_hz: 4, mount: {x_m: 0.42, y_m: -0.04, yaw_rad: 0.45}, hfov_rad: 1.9,
+  - {name: frontright, calibration: ../calib/spot-rig.yaml, rate_hz: 2, mount: {x_m: 0.42, y_m: -0.04, yaw_rad: 0.45}, hfov_rad: 1.9,
      image_topic: /spot/camera/frontright/image, camera_info_topic: /spot/camera/frontright/camera_info}
-  - {name: left, calibration: ../calib/spot-rig.yaml, rate_hz: 4, mount: {x_m: -0.12, y_m: 0.11, yaw_rad: 1.5708}, hfov_rad: 1.9,
+  - {name: left, calibration: ../calib/spot-rig.yaml, rate_hz: 2, mount: {x_m: -0.12, y_m: 0.11, yaw_rad: 1.5708}, hfov_rad: 1.9,
      image_topic: /spot/camera/left/image, camera_info_topic: /spot/camera/left/camera_info}
-  - {name: right, calibration: ../calib/spot-rig.yaml, rate_hz: 4, mount: {x_m: -0.12, y_m: -0.11, yaw_rad: -1.5708}, hfov_rad: 1.9,
+  - {name: right, calibration: ../calib/spot-rig.yaml, rate_hz: 2, mount: {x_m: -0.12, y_m: -0.11, yaw_rad: -1.5708}, hfov_rad: 1.9,
      image_topic: /spot/camera/right/image, camera_info_topic: /spot/camera/right/camera_info}
-  - {name: back, calibration: ../calib/spot-rig.yaml, rate_hz: 4, mount: {x_m: -0.42, y_m: 0.0, yaw_rad: 3.1416}, hfov_rad: 1.9,
+  - {name: back, calibration: ../calib/spot-rig.yaml, rate_hz: 2, mount: {x_m: -0.42, y_m: 0.0, yaw_rad: 3.1416}, hfov_rad: 1.9,
      image_topic: /spot/camera/back/image, camera_info_topic: /spot/camera/back/camera_info}
 
 detection:
