@@ -40,6 +40,12 @@ fn main() {
         println!("cargo:rustc-link-lib=apriltag-utils");
     }
 
+    // libapriltag 3.4 made matd_t's flexible array `double data[]` a pointer `double *data`.
+    println!("cargo:rustc-check-cfg=cfg(apriltag_matd_data_ptr)");
+    if matd_data_is_pointer(&lib) {
+        println!("cargo:rustc-cfg=apriltag_matd_data_ptr");
+    }
+
     let mut builder = bindgen::Builder::default()
         .header(HEADER)
         .allowlist_function(
@@ -100,4 +106,27 @@ fn has_apriltag_utils(lib: &pkg_config::Library) -> bool {
         })
     };
     has("apriltag-utils") || !has("apriltag")
+}
+
+/// Whether the installed `apriltag/common/matd.h` declares `double *data;` (3.4 and newer)
+/// rather than the flexible array `double data[];` (3.3). Looked for in pkg-config's include
+/// paths, the target's multiarch include directory and /usr/include.
+fn matd_data_is_pointer(lib: &pkg_config::Library) -> bool {
+    let arch = env::var("CARGO_CFG_TARGET_ARCH").unwrap_or_default();
+    let mut dirs: Vec<PathBuf> = lib.include_paths.clone();
+    dirs.push(PathBuf::from(format!("/usr/include/{arch}-linux-gnu")));
+    dirs.push(PathBuf::from("/usr/include"));
+    for d in dirs {
+        for rel in ["apriltag/common/matd.h", "common/matd.h"] {
+            let path = d.join(rel);
+            if let Ok(text) = std::fs::read_to_string(&path) {
+                println!("cargo:rerun-if-changed={}", path.display());
+                return text
+                    .lines()
+                    .map(str::trim)
+                    .any(|l| l.starts_with("double *data;"));
+            }
+        }
+    }
+    false
 }

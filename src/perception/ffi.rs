@@ -182,7 +182,10 @@ pub fn library_tag_image(kind: FamilyKind, id: u32) -> Result<Option<Vec<u8>>, F
     if id as usize >= ncodes {
         return Ok(None);
     }
-    let idx = i32::try_from(id).map_err(|_| FfiError::Malformed { what: "tag id" })?;
+    // `int idx` in libapriltag 3.3, `uint32_t idx` from 3.4: the parameter's type decides.
+    let idx = id
+        .try_into()
+        .map_err(|_| FfiError::Malformed { what: "tag id" })?;
     // SAFETY: `fam` is a live family and `idx` is in [0, ncodes) (checked above), the
     // function's only precondition (it asserts on it). It returns NULL or a new image we own.
     let im = unsafe { sys::apriltag_to_image(fam.ptr.as_ptr(), idx) };
@@ -366,7 +369,13 @@ impl RawDetector {
                     let mut homography = [0.0; 9];
                     match NonNull::new(d.H) {
                         Some(hm) if hm.as_ref().nrows == 3 && hm.as_ref().ncols == 3 => {
-                            let data = std::slice::from_raw_parts(hm.as_ref().data.as_ptr(), 9);
+                            // `double data[]` in libapriltag 3.3, `double *data` from 3.4
+                            // (build.rs sets the cfg from the installed matd.h).
+                            #[cfg(not(apriltag_matd_data_ptr))]
+                            let ptr = hm.as_ref().data.as_ptr();
+                            #[cfg(apriltag_matd_data_ptr)]
+                            let ptr = hm.as_ref().data.cast_const();
+                            let data = std::slice::from_raw_parts(ptr, 9);
                             homography.copy_from_slice(data);
                         }
                         _ => {
