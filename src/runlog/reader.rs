@@ -567,7 +567,9 @@ fn nan_to_none(x: f64) -> Option<f64> {
 /// Reads a run log written by [`super::RunLog`]: the metadata and every message of our topics,
 /// up to the last complete chunk. A foreign MCAP (no `brule_run` metadata) is an error.
 pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
-    let path = path.as_ref();
+    // A rosbag2 bag directory (or the `run.mcap` spelling of one) names its MCAP file.
+    let file = super::bag::resolve_log_file(path.as_ref());
+    let path = file.as_path();
     let buf = std::fs::read(path).map_err(|source| RunLogError::Io {
         path: path.to_path_buf(),
         what: "cannot read run log",

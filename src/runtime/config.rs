@@ -228,6 +228,9 @@ impl Default for DetectionSection {
     }
 }
 
+/// Largest `detection.decode_table_budget_mb`: 64 GB, more memory than the robot's computer has.
+pub const MAX_DECODE_TABLE_BUDGET_MB: usize = 64_000;
+
 /// The `estimation:` section (what the runtime needs; the EKF's own noise settings follow the
 /// estimation module's defaults).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -638,6 +641,18 @@ impl DetectionSection {
             },
             other => other,
         })?;
+        check_range(
+            file,
+            "detection.min_decision_margin",
+            self.min_decision_margin,
+            0.0..=255.0,
+        )?;
+        check_count(
+            file,
+            "detection.decode_table_budget_mb",
+            usize::try_from(self.decode_table_budget_mb).unwrap_or(usize::MAX),
+            1..=MAX_DECODE_TABLE_BUDGET_MB,
+        )?;
         if self.kind == DetectorKind::Oracle && robot != RobotKind::Sim {
             return Err(ConfigError::invalid(
                 file,
