@@ -1,4 +1,4 @@
-//! EKF-SLAM step times at 10, 40 and 100 landmarks (issue 4's benchmark).
+//! EKF-SLAM step times at 10, 40 and 100 landmarks.
 //!
 //! Run: `cargo bench --bench ekf`. Prints one table: the time of one range/bearing update
 //! (Joseph form, sparse H) and of one odometry prediction, median of 7 batches, and the ratio

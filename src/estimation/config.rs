@@ -28,7 +28,7 @@ pub enum UnmappedLandmarks {
 
 /// The EKF-SLAM noise model and update rules.
 ///
-/// Process noise (reference section 1): for an increment `T = old_from_new` with arc length
+/// Process noise (docs/REFERENCE.md, "Models"): for an increment `T = old_from_new` with arc length
 /// `s` (metres) over `dt` seconds, `Q = diag(a^2 s + p^2 dt, c^2 s + p^2 dt, h^2 s + hs^2 dt)`
 /// in the new body frame, and each landmark gets `b^2 dt` per axis.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -103,7 +103,7 @@ impl Default for EkfConfig {
 pub const CHI2_2DOF_0999: f64 = 13.815_510_557_964_274;
 
 impl EkfConfig {
-    /// The values of the authors' Spot experiments (reference section 10): 40 landmarks,
+    /// The values of the authors' Spot experiments (docs/REFERENCE.md, "Robot side"): 40 landmarks,
     /// along/cross-track 0.02, time position 1e-4, heading 1e-4 per sqrt(m) and 1e-5 per
     /// sqrt(s), landmark 1e-3, range 0.1 m, bearing 0.02 rad, map load 10 m / 0.4 rad.
     pub fn spot() -> Self {

@@ -111,7 +111,7 @@ pub struct StateSnapshot {
 }
 
 /// The diagonal process noise of one odometry increment, in the new body frame
-/// (reference section 1): `diag(a^2 s + p^2 dt, c^2 s + p^2 dt, h^2 s + hs^2 dt)`.
+/// (docs/REFERENCE.md, "Models"): `diag(a^2 s + p^2 dt, c^2 s + p^2 dt, h^2 s + hs^2 dt)`.
 pub fn process_noise(config: &EkfConfig, old_from_new: &Pose2, dt_s: f64) -> Matrix3<f64> {
     let s = arclength(old_from_new);
     let sq = |x: f64| x * x;

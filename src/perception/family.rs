@@ -81,7 +81,7 @@ impl FamilyKind {
     /// `capacity = ncodes * (1 + n + n(n-1) + n(n-1)(n-2))` (terms up to h), `nentries =
     /// 3 * capacity`, each a 16-byte `struct quick_decode_entry` (u64 code, u16 id, two u8,
     /// padded), all written at init. So tagStandard52h13 at 2 takes 6.3 GB and tag36h11 at 3
-    /// takes 1.24 GB (the figures measured in issue 12).
+    /// takes 1.24 GB (peak resident memory measured with Debian's libapriltag 3.3).
     pub fn decode_table_bytes(self, max_hamming: u32) -> Option<u64> {
         if max_hamming > 3 {
             return None;
@@ -242,7 +242,7 @@ mod tests {
 
     #[test]
     fn decode_table_estimate_matches_the_measured_allocations() {
-        // Measured in issue 12 (peak RSS of a detector): 6.2 GB and 1.3 GB.
+        // Measured with Debian's libapriltag 3.3 (peak RSS of a detector): 6.2 GB and 1.3 GB.
         let big = FamilyKind::TagStandard52h13.decode_table_bytes(2).unwrap();
         assert_eq!(big, 48714 * (1 + 52 + 52 * 51) * 3 * 16);
         assert!((6.0e9..6.5e9).contains(&(big as f64)), "{big}");

@@ -15,9 +15,10 @@
 //! `PoseWithCovariance` in its header frame, so the estimate's covariance is rotated into the
 //! map frame (`C_map = J C_body J^T`, `J = diag(R(yaw), 1)`).
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use nalgebra::Matrix3;
+use parking_lot::Mutex;
 use ros2_client::Publisher;
 use ros2_client::ros2::QosProfile;
 use tokio::sync::watch;
@@ -111,8 +112,8 @@ impl CmdOut {
         }
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, u64> {
-        self.latest.lock().unwrap_or_else(|p| p.into_inner())
+    fn lock(&self) -> parking_lot::MutexGuard<'_, u64> {
+        self.latest.lock()
     }
 }
 

@@ -51,7 +51,7 @@ pub struct OdometryNoise {
 
 impl Default for OdometryNoise {
     fn default() -> Self {
-        // Spot's estimator values (reference section 10), a little heading noise per second.
+        // Spot's estimator values (docs/REFERENCE.md, "Robot side"), a little heading noise per second.
         Self {
             along_track_noise_m_per_sqrt_m: 0.02,
             cross_track_noise_m_per_sqrt_m: 0.02,
