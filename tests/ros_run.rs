@@ -471,10 +471,12 @@ fn check_ros_log(log: &FsPath, summary: &RunSummary) {
         meta.log_time > 1_600_000_000_000_000_000,
         "wall-clock stamp"
     );
+    // The pipeline's commands, its stop when it ends, and the stop `run_ros` sends once more
+    // after the pipeline (so a base that missed the first one still stops).
     assert_eq!(
         data.commands.len() as u64,
-        summary.counts.commands_sent + 1,
-        "every command and the final stop"
+        summary.counts.commands_sent + 2,
+        "every command, the pipeline's stop and the final stop"
     );
     let last = data.commands.last().expect("commands");
     assert_eq!((last.linear_mps, last.angular_radps), (0.0, 0.0));
