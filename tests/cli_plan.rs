@@ -1,5 +1,9 @@
 //! `brule plan` end to end, through the built binary.
 
+// Test harness: a failed unwrap/expect here is a failed test, not a panic on input
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::Path;
 use std::process::Command;
 

@@ -1,5 +1,9 @@
 //! `brule experiment run` killed halfway and resumed, through the built binary.
 
+// Test harness: a failed unwrap/expect here is a failed test, not a panic on input
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -8,6 +8,10 @@
 //! participant there). Run them for real with
 //! `unshare -n bash -c 'ip link set lo up; cargo test --test ros_loopback'` (as `.ci/test` does).
 
+// Test harness: a failed unwrap/expect here is a failed test, not a panic on input
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 

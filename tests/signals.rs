@@ -2,6 +2,10 @@
 //! SIGHUP: each must command the robot to stop, close its log (readable by the run-log
 //! reader, ending with a zero command) and exit with 128 + the signal number.
 
+// Test harness: a failed unwrap/expect here is a failed test, not a panic on input
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

@@ -389,7 +389,8 @@ pub fn analyze_run(
         .ok_or_else(|| missing(data, "the plan has no nodes"))?;
     let plan_length_m: f64 = plan_xy.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let sample_count = plan_length_m / options.spacing_m + plan_xy.len() as f64;
-    if !(sample_count <= MAX_NOMINAL_SAMPLES as f64) {
+    // NaN (a NaN plan length) fails this comparison too.
+    if sample_count.is_nan() || sample_count > MAX_NOMINAL_SAMPLES as f64 {
         return Err(missing(
             data,
             format!(

@@ -251,8 +251,8 @@ impl CameraModel {
         for i in 1..=MONOTONIC_SAMPLES {
             let r = up_to * i as f64 / MONOTONIC_SAMPLES as f64;
             let f = self.radial_profile(r);
-            // `!(f > prev)` also catches NaN.
-            if !(f > prev) {
+            // A NaN profile counts as a fold too.
+            if f.is_nan() || f <= prev {
                 return Some(up_to * (i - 1) as f64 / MONOTONIC_SAMPLES as f64);
             }
             prev = f;
