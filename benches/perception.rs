@@ -12,6 +12,10 @@
 //! Environment: `BRULE_BENCH_FRAMES` (default 60) frames per measurement. Images are written
 //! to `target/perception-bench/` so `brule detect` and `apriltag` can be run on them by hand.
 
+// Benchmark harness: a failed unwrap/expect aborts the measurement, it is not library code
+// handling input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;

@@ -14,6 +14,10 @@
 //! for instruction counts: `valgrind --tool=callgrind <bench binary> --only "BRULE K=1000"
 //! --pairs 1 --no-edge`.
 
+// Benchmark harness: a failed unwrap/expect aborts the measurement, it is not library code
+// handling input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;

@@ -4,6 +4,10 @@
 //!
 //! Run: `cargo bench --bench stats_box`
 
+// Benchmark harness: a failed unwrap/expect aborts the measurement, it is not library code
+// handling input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;

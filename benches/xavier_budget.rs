@@ -16,6 +16,10 @@
 //! Without arguments (`cargo bench --bench xavier_budget`) it runs every stage a few times
 //! and prints wall times per call.
 
+// Benchmark harness: a failed unwrap/expect aborts the measurement, it is not library code
+// handling input.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
