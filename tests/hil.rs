@@ -14,6 +14,10 @@
 //! Outside a private network namespace the test prints why and returns. Run it for real with
 //! `unshare -n bash -c 'ip link set lo up; cargo test --test hil'` (as `.ci/test` does).
 
+// Test harness: a failed unwrap/expect here is a failed test, not a panic on input
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::io::Read as _;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
