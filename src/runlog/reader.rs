@@ -106,15 +106,20 @@ pub struct RawLog {
 /// Scans `path` and returns every message up to the last complete chunk. Errors only when the
 /// file cannot be read, is empty, is not MCAP, or is cut before anything could be recovered.
 pub fn read_raw(path: impl AsRef<Path>) -> Result<RawLog, RunLogError> {
-    // A rosbag2 bag directory (or the `run.mcap` spelling of one) names its MCAP file.
-    let file = super::bag::resolve_log_file(path.as_ref());
-    let path = file.as_path();
-    let buf = std::fs::read(path).map_err(|source| RunLogError::Io {
-        path: path.to_path_buf(),
+    let (file, buf) = read_log_file(path.as_ref())?;
+    parse_raw(&buf, &file)
+}
+
+/// The bytes of the MCAP file that `path` names: the file itself, or the MCAP file of a
+/// rosbag2 bag directory (also when given as the `run.mcap` spelling of one).
+fn read_log_file(path: &Path) -> Result<(std::path::PathBuf, Vec<u8>), RunLogError> {
+    let file = super::bag::resolve_log_file(path);
+    let buf = std::fs::read(&file).map_err(|source| RunLogError::Io {
+        path: file.clone(),
         what: "cannot read run log",
         source,
     })?;
-    parse_raw(&buf, path)
+    Ok((file, buf))
 }
 
 /// [`read_raw`] on bytes already in memory; `path` only names the file in errors.
@@ -567,15 +572,8 @@ fn nan_to_none(x: f64) -> Option<f64> {
 /// Reads a run log written by [`super::RunLog`]: the metadata and every message of our topics,
 /// up to the last complete chunk. A foreign MCAP (no `brule_run` metadata) is an error.
 pub fn read_run_log(path: impl AsRef<Path>) -> Result<RunLogData, RunLogError> {
-    // A rosbag2 bag directory (or the `run.mcap` spelling of one) names its MCAP file.
-    let file = super::bag::resolve_log_file(path.as_ref());
-    let path = file.as_path();
-    let buf = std::fs::read(path).map_err(|source| RunLogError::Io {
-        path: path.to_path_buf(),
-        what: "cannot read run log",
-        source,
-    })?;
-    parse_run_log(&buf, path)
+    let (file, buf) = read_log_file(path.as_ref())?;
+    parse_run_log(&buf, &file)
 }
 
 /// [`read_run_log`] on bytes already in memory; `path` only names the file in errors.
