@@ -6,11 +6,13 @@
 //! In: result rows (a merged `results.csv`). Out: `regret.svg`, `time.svg`,
 //! `regret-<family>.svg`, `time-<family>.svg` and `report.md` in a directory. Boxes span
 //! p25..p75 with the median as a line; whiskers reach p5 and p95; the diamond is the mean.
-//! Hand-written SVG (no fonts needed; the viewer draws the text), deterministic.
+//! Drawn with plotters' SVG backend like the analysis figures; deterministic.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
 
 use super::run::{Row, RunError};
 
@@ -159,10 +161,28 @@ fn group(rows: &[Row], family: Option<&str>, m: Measure) -> Groups {
     g
 }
 
-/// A box plot as SVG text.
+/// Width and height of a box plot, pixels.
+const BOX_PLOT_PX: (u32, u32) = (760, 420);
+
+/// A box plot as SVG text, drawn with plotters (text in the embedded DejaVu Sans registered
+/// by [`crate::analysis::plots::register_font`]). A drawing failure (none is expected for an
+/// in-memory SVG) is logged and leaves the figure incomplete rather than failing the report.
 pub fn box_plot(title: &str, rows: &[Row], family: Option<&str>, m: Measure) -> String {
-    let groups = group(rows, family, m);
-    let stats: BTreeMap<(usize, usize), BoxStats> = groups
+    crate::analysis::plots::register_font();
+    let mut out = String::new();
+    {
+        let root = SVGBackend::with_string(&mut out, BOX_PLOT_PX).into_drawing_area();
+        if let Err(e) = draw_box_plot(&root, title, rows, family, m) {
+            tracing::error!("box plot {title:?}: {e}");
+        }
+    }
+    out
+}
+
+/// Box statistics of the rows of `family` per (size, series index); planning times that are
+/// not positive are dropped (log axis).
+fn box_stats(rows: &[Row], family: Option<&str>, m: Measure) -> BTreeMap<(usize, usize), BoxStats> {
+    group(rows, family, m)
         .iter()
         .filter_map(|(k, v)| {
             let v: Vec<f64> = match m {
@@ -171,13 +191,34 @@ pub fn box_plot(title: &str, rows: &[Row], family: Option<&str>, m: Measure) -> 
             };
             BoxStats::of(&v).map(|s| (*k, s))
         })
-        .collect();
+        .collect()
+}
+
+/// `#rrggbb` as a plotters colour (the series table holds literals, so a bad one is black).
+fn rgb(hex: &str) -> RGBColor {
+    let c = |i: usize| {
+        hex.get(i..i + 2)
+            .and_then(|h| u8::from_str_radix(h, 16).ok())
+            .unwrap_or(0)
+    };
+    RGBColor(c(1), c(3), c(5))
+}
+
+fn draw_box_plot<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    rows: &[Row],
+    family: Option<&str>,
+    m: Measure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let stats = box_stats(rows, family, m);
     let sizes: Vec<usize> = {
         let mut s: Vec<usize> = stats.keys().map(|k| k.0).collect();
         s.dedup();
         s
     };
     let log = m == Measure::PlanTime;
+    // Values are drawn in axis units: log10 of seconds for time, regret as is.
     let tf = |v: f64| if log { v.max(1e-9).log10() } else { v };
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for s in stats.values() {
@@ -197,137 +238,113 @@ pub fn box_plot(title: &str, rows: &[Row], family: Option<&str>, m: Measure) -> 
     }
     let pad = if log { 0.0 } else { 0.05 * (hi - lo) };
     let (lo, hi) = (lo - pad, hi + pad);
-    let (w, h) = (760.0, 420.0);
-    let (left, right, top, bottom) = (90.0, 20.0, 40.0, 70.0);
-    let pw = w - left - right;
-    let ph = h - top - bottom;
-    let y = |v: f64| top + ph * (1.0 - (tf(v) - lo) / (hi - lo));
-    let yt = |t: f64| top + ph * (1.0 - (t - lo) / (hi - lo));
-    let slot = pw / sizes.len().max(1) as f64;
-    let bw = slot / (SERIES.len() as f64 + 1.0);
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
-        xml_escape(title)
-    );
-    // Axes and y ticks.
-    let _ = writeln!(
-        s,
-        r#"<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#
-    );
-    let ticks: Vec<f64> = if log {
-        (lo.round() as i64..=hi.round() as i64)
-            .map(|e| e as f64)
-            .collect()
-    } else {
-        (0..=5).map(|i| lo + (hi - lo) * i as f64 / 5.0).collect()
-    };
-    for t in ticks {
-        let ty = yt(t);
-        let label = if log {
-            format!("1e{}", t as i64)
-        } else {
-            format!("{t:.3e}")
-        };
-        let _ = writeln!(
-            s,
-            r##"<line x1="{left}" y1="{ty:.1}" x2="{:.1}" y2="{ty:.1}" stroke="#dddddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{label}</text>"##,
-            left + pw,
-            left - 6.0,
-            ty + 4.0
-        );
-    }
+    let slots = sizes.len().max(1);
     let ylabel = match m {
         Measure::Regret => "regret (plan mass - privileged mass)",
         Measure::PlanTime => "planning time (s, log scale)",
     };
-    let _ = writeln!(
-        s,
-        r#"<text x="16" y="{:.1}" transform="rotate(-90 16 {:.1})" text-anchor="middle">{ylabel}</text>"#,
-        top + ph / 2.0,
-        top + ph / 2.0
-    );
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..slots as f64, lo..hi)?;
+    let size_label = |x: &f64| {
+        // Slot i spans [i, i + 1); its label sits at the centre.
+        let i = (x - 0.5).round();
+        if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 {
+            sizes
+                .get(i as usize)
+                .map(|s| s.to_string())
+                .unwrap_or_default()
+        } else {
+            String::new()
+        }
+    };
+    let y_label = |t: &f64| {
+        if log {
+            format!("1e{}", t.round() as i64)
+        } else {
+            format!("{t:.3e}")
+        }
+    };
+    let y_ticks = if log {
+        (hi - lo).round() as usize + 1
+    } else {
+        6
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(2 * slots + 1)
+        .x_label_formatter(&size_label)
+        .y_labels(y_ticks)
+        .y_label_formatter(&y_label)
+        .x_desc("planner size (BRULE components K, BRULE-E samples N)")
+        .y_desc(ylabel)
+        .draw()?;
     if !log && lo < 0.0 && hi > 0.0 {
-        let _ = writeln!(
-            s,
-            r##"<line x1="{left}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#888888" stroke-dasharray="4 3"/>"##,
-            yt(0.0),
-            left + pw,
-            yt(0.0)
-        );
+        chart.draw_series(DashedLineSeries::new(
+            [(0.0, 0.0), (slots as f64, 0.0)],
+            4,
+            3,
+            RGBColor(0x88, 0x88, 0x88).stroke_width(1),
+        ))?;
     }
-    for (xi, size) in sizes.iter().enumerate() {
-        let x0 = left + slot * xi as f64;
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{size}</text>"#,
-            x0 + slot / 2.0,
-            top + ph + 18.0
-        );
-        for (si, (_, _, colour)) in SERIES.iter().enumerate() {
+    let bw = 1.0 / (SERIES.len() as f64 + 1.0);
+    let half = bw * 0.4;
+    for (si, (_, label, hex)) in SERIES.iter().enumerate() {
+        let c = rgb(hex);
+        let mut boxes = Vec::new();
+        let mut lines = Vec::new();
+        let mut means = Vec::new();
+        for (xi, size) in sizes.iter().enumerate() {
             let Some(b) = stats.get(&(*size, si)) else {
                 continue;
             };
-            let cx = x0 + bw * (si as f64 + 1.0);
-            let half = bw * 0.4;
-            let _ = writeln!(
-                s,
-                r#"<line x1="{cx:.1}" y1="{:.1}" x2="{cx:.1}" y2="{:.1}" stroke="{colour}"/>"#,
-                y(b.p5),
-                y(b.p95)
-            );
-            let _ = writeln!(
-                s,
-                r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{colour}" fill-opacity="0.35" stroke="{colour}"><title>n={} p25={:.3e} p50={:.3e} p75={:.3e}</title></rect>"#,
-                cx - half,
-                y(b.p75),
-                2.0 * half,
-                (y(b.p25) - y(b.p75)).max(0.5),
-                b.n,
-                b.p25,
-                b.p50,
-                b.p75
-            );
-            let _ = writeln!(
-                s,
-                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-width="2"/>"#,
-                cx - half,
-                y(b.p50),
-                cx + half,
-                y(b.p50)
-            );
-            let my = y(b.mean);
-            let _ = writeln!(
-                s,
-                r#"<path d="M {cx:.1} {:.1} l 4 4 l -4 4 l -4 -4 z" fill="{colour}"/>"#,
-                my - 4.0
-            );
+            let cx = xi as f64 + bw * (si as f64 + 1.0);
+            boxes.push(Rectangle::new(
+                [(cx - half, tf(b.p25)), (cx + half, tf(b.p75))],
+                c.mix(0.35).filled(),
+            ));
+            boxes.push(Rectangle::new(
+                [(cx - half, tf(b.p25)), (cx + half, tf(b.p75))],
+                c.stroke_width(1),
+            ));
+            // Whiskers p5..p25 and p75..p95, the median bold.
+            lines.push(PathElement::new(
+                vec![(cx, tf(b.p5)), (cx, tf(b.p25))],
+                c.stroke_width(1),
+            ));
+            lines.push(PathElement::new(
+                vec![(cx, tf(b.p75)), (cx, tf(b.p95))],
+                c.stroke_width(1),
+            ));
+            lines.push(PathElement::new(
+                vec![(cx - half, tf(b.p50)), (cx + half, tf(b.p50))],
+                c.stroke_width(3),
+            ));
+            means.push((cx, tf(b.mean)));
         }
+        chart
+            .draw_series(boxes)?
+            .label(*label)
+            .legend(move |(x, y)| {
+                Rectangle::new([(x, y - 6), (x + 12, y + 6)], c.mix(0.6).filled())
+            });
+        chart.draw_series(lines)?;
+        chart.draw_series(means.into_iter().map(|p| {
+            EmptyElement::at(p) + Polygon::new(vec![(0, -4), (4, 0), (0, 4), (-4, 0)], c.filled())
+        }))?;
     }
-    let _ = writeln!(
-        s,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">planner size (BRULE components K, BRULE-E samples N)</text>"#,
-        left + pw / 2.0,
-        top + ph + 38.0
-    );
-    for (si, (_, label, colour)) in SERIES.iter().enumerate() {
-        let lx = left + 10.0 + 170.0 * si as f64;
-        let ly = h - 14.0;
-        let _ = writeln!(
-            s,
-            r#"<rect x="{lx:.1}" y="{:.1}" width="12" height="12" fill="{colour}" fill-opacity="0.6"/><text x="{:.1}" y="{ly:.1}">{label}</text>"#,
-            ly - 10.0,
-            lx + 16.0
-        );
-    }
-    let _ = writeln!(s, "</svg>");
-    s
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()
 }
 
 /// The Markdown table: per family (and all), planner and size.
@@ -517,6 +534,119 @@ mod tests {
         let b = BoxStats::of(&[4.0, f64::NAN, 2.0, 6.0]).unwrap();
         assert_eq!((b.n, b.p50, b.mean), (3, 4.0, 4.0));
         assert!((b.stderr - (4.0f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
+
+    fn row(family: &str, planner: &str, size: usize, regret: f64, plan_time_s: f64) -> Row {
+        Row {
+            env: "e".into(),
+            family: family.into(),
+            trial: 0,
+            planner: planner.into(),
+            size,
+            status: "ok".into(),
+            timed_out: false,
+            plan_time_s,
+            expected_size: 0.5,
+            expected_size_se: 0.01,
+            exact_size: 0.49,
+            planner_size: 0.4,
+            regret,
+            eval_samples: 1,
+            plan: "S G".into(),
+            start_x_m: 0.0,
+            start_y_m: 0.0,
+            goal_x_m: 1.0,
+            goal_y_m: 1.0,
+        }
+    }
+
+    /// The value of attribute `name` in one SVG tag's text.
+    fn attr(tag: &str, name: &str) -> Option<f64> {
+        let key = format!(" {name}=\"");
+        let rest = &tag[tag.find(&key)? + key.len()..];
+        rest[..rest.find('"')?].parse().ok()
+    }
+
+    #[test]
+    fn box_plot_draws_one_box_per_planner_and_size_with_the_median_inside() {
+        // brule at sizes 1 and 2, optimistic at size 1; regrets 0..-4 so quartiles are known.
+        let mut rows = Vec::new();
+        for (planner, size, offset) in [
+            ("brule", 1, 0.0),
+            ("brule", 2, -1.0),
+            ("optimistic", 1, -2.0),
+        ] {
+            for k in 0..5 {
+                rows.push(row(
+                    "f",
+                    planner,
+                    size,
+                    offset - k as f64,
+                    0.01 * (k + 1) as f64,
+                ));
+            }
+        }
+        // Not drawn: another family, a failed row, an unknown planner.
+        rows.push(row("g", "brule_e", 1, 0.0, 0.1));
+        let mut failed = row("f", "brule_e", 1, 0.0, 0.1);
+        failed.status = "error".into();
+        rows.push(failed);
+        rows.push(row("f", "mystery", 1, 0.0, 0.1));
+        let svg = box_plot("Regret & <f>", &rows, Some("f"), Measure::Regret);
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{svg}"
+        );
+        assert_eq!(svg.matches("<svg").count(), 1);
+        assert!(
+            svg.contains("Regret &amp; &lt;f&gt;"),
+            "title escaped: {svg}"
+        );
+        assert!(!svg.contains("<f>"));
+        assert!(svg.contains("regret (plan mass - privileged mass)"));
+        assert!(svg.contains("planner size (BRULE components K, BRULE-E samples N)"));
+        for legend in ["BRULE", "BRULE-E", "Optimistic BRM"] {
+            assert!(svg.contains(&format!(">\n{legend}\n</text>")), "{legend}");
+        }
+        // Filled boxes: one per (planner, size) with data, in the planner's colour.
+        let boxes: Vec<&str> = svg
+            .lines()
+            .filter(|l| l.starts_with("<rect") && l.contains(r#"opacity="0.35""#))
+            .collect();
+        assert_eq!(boxes.len(), 3, "{svg}");
+        assert_eq!(boxes.iter().filter(|b| b.contains("#1F77B4")).count(), 2);
+        assert_eq!(boxes.iter().filter(|b| b.contains("#2CA02C")).count(), 1);
+        // Medians: a bold line per box, inside its box vertically.
+        let medians: Vec<&str> = svg
+            .lines()
+            .filter(|l| l.starts_with("<polyline") && l.contains(r#"stroke-width="3""#))
+            .collect();
+        assert_eq!(medians.len(), 3);
+        let median_y = |m: &str| -> f64 {
+            let pts = m.split("points=\"").nth(1).unwrap();
+            pts.split(',')
+                .nth(1)
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap()
+        };
+        for (b, m) in boxes.iter().zip(&medians) {
+            let (top, h) = (attr(b, "y").unwrap(), attr(b, "height").unwrap());
+            let y = median_y(m);
+            // Quartiles -1 and -3 around median -2 (offset 0): the median is mid-box.
+            assert!(y > top && y < top + h, "{b} {m}");
+        }
+        // brule at size 1 has quartiles (-3, -1); at size 2 one lower: its box sits lower.
+        assert!(attr(boxes[1], "y").unwrap() > attr(boxes[0], "y").unwrap());
+        let time = box_plot("t", &rows, None, Measure::PlanTime);
+        assert!(time.contains("planning time (s, log scale)"));
+        assert!(
+            time.contains(">\n1e-2\n</text>") && time.contains(">\n1e-1\n</text>"),
+            "{time}"
+        );
     }
 
     #[test]
