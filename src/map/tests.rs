@@ -322,6 +322,11 @@ fn every_shipped_map_loads_and_round_trips() {
         assert_eq!(back.spec(), m.spec(), "{}", path.display());
         let svg = svg::render(&m, &svg::Overlay::default());
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        let squares = svg
+            .lines()
+            .filter(|l| l.starts_with("<rect ") && l.contains(r#"width="8""#))
+            .count();
+        assert_eq!(squares, m.landmarks().len(), "{}", path.display());
         count += 1;
     }
     assert!(count >= 4, "expected the shipped maps in {}", dir.display());
@@ -446,35 +451,103 @@ fn svg_draws_every_landmark_node_edge_and_the_path_in_the_right_place() {
         sensor_range_m: Some(3.0),
     };
     let text = svg::render(&m, &overlay);
-    assert_eq!(text.matches("<title>tag ").count(), 2);
-    assert_eq!(text.matches("<line ").count(), 2);
-    assert_eq!(text.matches(r##"fill="#777777""##).count(), 3);
-    assert_eq!(text.matches("stroke-dasharray").count(), 2);
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    let tags = |name: &str| -> Vec<&str> {
+        text.lines()
+            .filter(|l| l.starts_with(&format!("<{name} ")))
+            .collect()
+    };
+    let num = |tag: &str, attr: &str| -> f64 {
+        let key = format!(" {attr}=\"");
+        let rest = &tag[tag.find(&key).unwrap() + key.len()..];
+        rest[..rest.find('"').unwrap()].parse().unwrap()
+    };
+    // Pixel frame, from the map alone: everything drawn spans x -> [0, 6], y -> [-4, 4]; padded
+    // by the 3 m sensor range that is 12 m across 800 px, so 200/3 px per metre, with a 40 px
+    // margin and the top edge at y = 7 m.
+    let scale = 800.0 / 12.0;
+    let px = |x: f64, y: f64| (40.0 + (x + 3.0) * scale, 40.0 + (7.0 - y) * scale);
+    // One 8 px square per landmark, in the mutex group's colour, centred on its position.
+    let marks: Vec<&str> = tags("rect")
+        .into_iter()
+        .filter(|r| r.contains(r#"width="8""#))
+        .collect();
+    assert_eq!(marks.len(), 2, "{text}");
+    for (mark, (x, y)) in marks.iter().zip([(3.0, 4.0), (3.0, -4.0)]) {
+        assert!(mark.contains(r##"fill="#D62728""##), "{mark}");
+        let (ex, ey) = px(x, y);
+        assert!((num(mark, "x") + 4.0 - ex).abs() <= 1.0, "{mark} vs {ex}");
+        assert!((num(mark, "y") + 4.0 - ey).abs() <= 1.0, "{mark} vs {ey}");
+    }
+    // Two roadmap edges, three nodes, a sensor-range circle of 3 m (200 px) per landmark.
+    assert_eq!(
+        tags("polyline")
+            .iter()
+            .filter(|l| l.contains(r##"stroke="#BBBBBB""##))
+            .count(),
+        2
+    );
+    let circles = tags("circle");
+    assert_eq!(
+        circles
+            .iter()
+            .filter(|c| c.contains(r##"fill="#777777""##))
+            .count(),
+        3
+    );
+    let ranges: Vec<&&str> = circles
+        .iter()
+        .filter(|c| c.contains(r#"fill="none""#))
+        .collect();
+    assert_eq!(ranges.len(), 2);
+    assert!(ranges.iter().all(|c| (num(c, "r") - 200.0).abs() <= 1.0));
+    // Start (green) and goal (red) markers where the scenario puts them.
+    for (colour, (x, y)) in [("#00A000", (0.0, 0.0)), ("#E00000", (6.0, 0.0))] {
+        let c = circles
+            .iter()
+            .find(|c| c.contains(&format!(r#"fill="{colour}""#)))
+            .expect("start/goal drawn");
+        let (ex, ey) = px(x, y);
+        assert!((num(c, "cx") - ex).abs() <= 1.0 && (num(c, "cy") - ey).abs() <= 1.0);
+    }
+    // Title escaped by the backend, labels and legend present.
     assert!(text.contains("a &lt;title&gt; &amp; more"));
-    // Both landmarks in the mutex group's colour, and the legend names the group.
-    assert_eq!(text.matches(r##"fill="#d62728"><title>"##).count(), 2);
-    assert!(text.contains("group 0: mutex (2 landmarks)"));
-    // Geometry: the start (0, 0) and goal (6, 0) sit on one pixel row, the goal to the right;
-    // landmark (3, 4) is above (smaller SVG y than) node 0 at (3, 3).
-    let poly = text
-        .lines()
-        .find(|l| l.starts_with("<polyline"))
+    assert!(!text.contains("<title>"));
+    assert!(text.contains("group 0: mutex (2 landmarks), exactly one present"));
+    assert!(text.contains("always present"));
+    for label in ["start", "goal", "0", "1", "2"] {
+        assert!(text.contains(&format!(">\n{label}\n</text>")), "{label}");
+    }
+    // The path: one polyline through the four points, at their pixel positions.
+    let poly = tags("polyline")
+        .into_iter()
+        .find(|l| l.contains(r##"stroke="#0050FF""##))
         .expect("path drawn");
     let pts: Vec<(f64, f64)> = poly
-        .split('"')
+        .split("points=\"")
         .nth(1)
         .unwrap()
-        .split(' ')
+        .split('"')
+        .next()
+        .unwrap()
+        .split_whitespace()
         .map(|p| {
             let (x, y) = p.split_once(',').unwrap();
             (x.parse().unwrap(), y.parse().unwrap())
         })
         .collect();
     assert_eq!(pts.len(), 4);
+    for (got, want) in pts.iter().zip(&overlay.path) {
+        let (ex, ey) = px(want.x, want.y);
+        assert!(
+            (got.0 - ex).abs() <= 1.0 && (got.1 - ey).abs() <= 1.0,
+            "{got:?} vs {want}"
+        );
+    }
     assert_eq!(pts[0].1, pts[3].1);
     assert!(pts[3].0 > pts[0].0);
     // Equal scale on both axes: (0,0)->(3,3) spans as many pixels across as down.
-    assert!(((pts[1].0 - pts[0].0) - (pts[0].1 - pts[1].1)).abs() < 0.02);
+    assert!(((pts[1].0 - pts[0].0) - (pts[0].1 - pts[1].1)).abs() <= 1.0);
     assert!(pts[1].1 < pts[2].1);
 }
 
