@@ -245,7 +245,7 @@ fn draw_box_plot<DB: DrawingBackend>(
     };
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(root)
-        .caption(title, ("sans-serif", 16))
+        .caption(title, ("sans-serif", 19))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(80)

@@ -131,7 +131,7 @@ fn draw<DB: DrawingBackend>(
     root.draw(&Text::new(
         overlay.title.as_str(),
         (MARGIN_PX, 12),
-        ("sans-serif", 16).into_font().color(&BLACK),
+        ("sans-serif", 20).into_font().color(&BLACK),
     ))?;
     // World frame x right, y up: the y range maps bottom-up onto the pixel rows.
     let world = root
@@ -146,8 +146,8 @@ fn draw<DB: DrawingBackend>(
             ),
         ));
     let at = |p: &Point2<f64>| (p.x, p.y);
-    let small = ("sans-serif", 10).into_font();
-    let label = ("sans-serif", 12).into_font();
+    let small = ("sans-serif", 12).into_font();
+    let label = ("sans-serif", 15).into_font();
     // Sensor range circles (under everything else).
     if let Some(r) = overlay.sensor_range_m.filter(|r| r.is_finite() && *r > 0.0) {
         let r_px = (r * layout.scale).round().clamp(1.0, 1e6) as i32;
