@@ -115,6 +115,11 @@ fn start_goal_and_svg_options_work() {
     assert!(text.contains("covariance"), "{text}");
     let picture = std::fs::read_to_string(&svg).unwrap();
     assert!(picture.starts_with("<svg") && picture.contains("<polyline"));
+    // The plan path itself (roadmap edges are polylines too): drawn in the path colour.
+    assert!(
+        picture.to_lowercase().contains("stroke=\"#0050ff\""),
+        "no plan path in the picture"
+    );
     // The plan starts and ends where the options say, not at the map's scenario points.
     let v = plan_json(&[
         "--map",
