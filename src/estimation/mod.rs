@@ -17,12 +17,15 @@
 //! - [`seam`]: [`StateEstimator`], the trait the runtime drives, implemented by [`Estimator`]
 //!   (EKF-SLAM) and [`dead_reckoning`]'s [`DeadReckoning`] (no map).
 //! - [`smoother`]: [`smooth_rts`] over steps the estimator recorded.
+//! - [`presence`]: [`PresenceTracker`], whether each mapped tag is there, from detections and
+//!   frames that should have seen it (for replanning on observed presence).
 //! - [`config`]: [`EkfConfig`], [`EstimatorConfig`] (reference simulation defaults, Spot preset).
 
 pub mod config;
 pub mod dead_reckoning;
 pub mod ekf;
 pub mod estimator;
+pub mod presence;
 pub mod reorder;
 pub mod seam;
 pub mod smoother;
@@ -38,6 +41,7 @@ pub use ekf::{
     process_noise,
 };
 pub use estimator::{Estimate, Estimator, EstimatorError, Event, ObservationEvent, Outcome};
+pub use presence::{Declaration, PresenceParams, PresenceTag, PresenceTracker};
 pub use reorder::ReorderBuffer;
 pub use seam::StateEstimator;
 pub use smoother::{SmoothError, SmoothingNode, smooth_rts};

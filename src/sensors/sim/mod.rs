@@ -39,7 +39,7 @@ use crate::types::{OdometrySample, RangeBearing, Stamp};
 pub use faults::FaultSpec;
 pub use kinematics::{ActuationNoise, OdometryIntegrator, OdometryNoise};
 pub use sources::{BaseState, HeldQueue, SimBase, SimCamera, SimOdometry};
-pub use world::{SimTag, SimWorld, ViewCone, default_facing};
+pub use world::{SimTag, SimWorld, TagView, ViewCone, default_facing};
 
 /// Noise of the oracle detector (geometric detections without images).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

@@ -57,6 +57,53 @@ pub struct ViewCone {
     pub max_incidence_rad: f64,
 }
 
+/// Where a tag is as one camera sees it (see [`ViewCone::view_of`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TagView {
+    /// Distance from the camera to the tag centre, metres.
+    pub range_m: f64,
+    /// Bearing of the tag from the optical axis (camera frame, left positive), radians.
+    pub bearing_rad: f64,
+    /// Angle between the tag's face normal and the direction from the tag to the camera,
+    /// radians (0: seen head on).
+    pub incidence_rad: f64,
+}
+
+impl ViewCone {
+    /// The tag at `position` (world frame, m) facing `facing_rad` as this camera sees it from
+    /// a robot at `world_from_robot`; `None` when it is behind the camera or at its centre.
+    /// The one geometry both the simulated cameras and the presence inference's prediction
+    /// of "should have been seen" use.
+    pub fn view_of(
+        &self,
+        world_from_robot: &Pose2,
+        position: &Point2<f64>,
+        facing_rad: f64,
+    ) -> Option<TagView> {
+        let world_from_camera = world_from_robot * self.robot_from_camera;
+        let in_cam = world_from_camera.inverse_transform_point(position);
+        let range_m = in_cam.coords.norm();
+        if range_m < 1e-6 || in_cam.x <= 0.0 {
+            return None;
+        }
+        let cam = Point2::from(world_from_camera.translation.vector);
+        let to_cam = cam - position;
+        Some(TagView {
+            range_m,
+            bearing_rad: in_cam.y.atan2(in_cam.x),
+            incidence_rad: wrap_angle(to_cam.y.atan2(to_cam.x) - facing_rad),
+        })
+    }
+
+    /// Whether a tag seen as `view` is within range, field of view and incidence (the camera
+    /// must be in front of the tag's face).
+    pub fn sees(&self, view: &TagView) -> bool {
+        view.range_m <= self.max_range_m
+            && view.bearing_rad.abs() <= self.half_fov_rad
+            && view.incidence_rad.abs() <= self.max_incidence_rad
+    }
+}
+
 impl SimWorld {
     /// The true range and bearing (body frame) of every present tag visible in `cone` from
     /// `world_from_robot`, noise-free, with `covariance` attached. Ordered by tag.
@@ -68,24 +115,12 @@ impl SimWorld {
         stamp: crate::types::Stamp,
         covariance: nalgebra::Matrix2<f64>,
     ) -> Vec<RangeBearing> {
-        let world_from_camera = world_from_robot * cone.robot_from_camera;
-        let cam = Point2::from(world_from_camera.translation.vector);
         self.tags
             .iter()
             .filter(|t| t.present)
             .filter_map(|t| {
-                let in_cam = world_from_camera.inverse_transform_point(&t.position);
-                let dist = in_cam.coords.norm();
-                if dist > cone.max_range_m || dist < 1e-6 || in_cam.x <= 0.0 {
-                    return None;
-                }
-                if in_cam.y.atan2(in_cam.x).abs() > cone.half_fov_rad {
-                    return None;
-                }
-                // The camera must be in front of the tag's face.
-                let to_cam = cam - t.position;
-                let incidence = wrap_angle(to_cam.y.atan2(to_cam.x) - t.facing_rad);
-                if incidence.abs() > cone.max_incidence_rad {
+                let view = cone.view_of(world_from_robot, &t.position, t.facing_rad)?;
+                if !cone.sees(&view) {
                     return None;
                 }
                 let in_robot = world_from_robot.inverse_transform_point(&t.position);
