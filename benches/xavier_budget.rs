@@ -155,7 +155,7 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
         // A fresh PlanFn per call, as each run makes one (no state carried between calls).
         let mut plan =
             runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
-        nodes = plan(black_box(&est))
+        nodes = plan(black_box(&runtime::PlanRequest::from_estimate(est.clone())))
             .unwrap_or_else(|e| panic!("{e}"))
             .node_ids
             .len();
@@ -166,7 +166,7 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
 fn run_tick(launch: &Launch, map: &Map, n: usize) {
     let mut plan =
         runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
-    let report = plan(&estimate(launch, map)).unwrap_or_else(|e| panic!("{e}"));
+    let report = plan(&runtime::PlanRequest::from_estimate(estimate(launch, map))).unwrap_or_else(|e| panic!("{e}"));
     let points = report
         .map_from_waypoints
         .iter()

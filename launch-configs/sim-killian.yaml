@@ -76,9 +76,30 @@ planner:
   timeout_s: null
   # Goal in the map frame, {x_m, y_m}. Default (null): the map's scenario goal.
   goal: null
-  # Replan during the run when a mutex/latent landmark's presence is observed (beyond the
-  # paper). Default false.
+  # Replan during the run when a landmark's presence is declared from what the cameras see
+  # (beyond the paper): the LEPD is conditioned on every declaration and the planner plans
+  # again from the current estimate; the robot switches to the new plan (no stop when its
+  # first leg agrees, else it turns at once). How presence is inferred: `presence:` below.
+  # Default false (plan once, as the paper).
   replan_on_observation: false
+
+# Presence inference, used when planner.replan_on_observation is true. Per tag of an LEPD
+# group, a log-odds from detections (+ln(p_d/p_fa) each) and from frames in which the tag was
+# predicted in a camera's view and range from the current estimate, with a 2-sigma margin, and
+# not detected (+ln((1-p_d)/(1-p_fa)) each), added to the LEPD's prior given the declarations
+# so far. Past a threshold the tag is declared present or absent, for good. Masked tags
+# (estimation.masked_ids) are never declared present.
+presence:
+  # Probability that a present tag in view is detected in one frame, in (0, 0.999999].
+  # Default 0.9 (below 1: one missed frame is not proof of absence).
+  detection_probability: 0.9
+  # Probability that an absent tag is reported in one frame, in (0, detection_probability).
+  # Default 0.01.
+  false_positive_rate: 0.01
+  # Declare present at a posterior of at least this, in [0.5, 0.999999]. Default 0.99.
+  declare_present_at: 0.99
+  # Declare absent at a posterior of at most this, in [0.000001, 0.5]. Default 0.01.
+  declare_absent_at: 0.01
 
 estimation:
   # Tag ids whose detections the estimator ignores (the reference's ignore list: landmarks

@@ -214,3 +214,103 @@ fn simulator_and_robot_processes_reach_the_goal_over_dds() {
     // The robot's run log was written (a rosbag2 directory next to `--log`).
     assert!(robot_out.contains("run log:"), "{robot_out}");
 }
+
+/// Replanning over ROS 2 (issue 13): a small two-route map (maps/two-routes.yaml, scaled
+/// down) with mutex tags 301 (north) and 302 (south); the simulator has only 302 on the wall.
+/// The leg from node 1 to node 2 looks straight at 301's face, so the one forward camera
+/// should see it on every frame there.
+/// The robot knows nothing of presence: it infers from its detector's output on the rendered
+/// frames alone that 301 is absent, replans with the conditioned LEPD and turns to the south
+/// route, reaching the goal.
+const REPLAN_MAP: &str = r#"
+name: hil-two-routes
+description: "north and south routes, mutex tags 301/302"
+landmarks:
+  - {id: 301, x_m: 2.9, y_m: 2.0}
+  - {id: 302, x_m: 2.9, y_m: -2.05}
+roadmap:
+  nodes:
+    - {x_m: 0.5, y_m: 0.0}
+    - {x_m: 1.5, y_m: 1.0}
+    - {x_m: 2.5, y_m: 1.6}
+    - {x_m: 3.5, y_m: 1.0}
+    - {x_m: 1.5, y_m: -1.05}
+    - {x_m: 2.5, y_m: -1.65}
+    - {x_m: 3.5, y_m: -1.05}
+    - {x_m: 4.5, y_m: 0.0}
+  edges: [[0, 1], [1, 2], [2, 3], [3, 7], [0, 4], [4, 5], [5, 6], [6, 7], [1, 4]]
+lepd:
+  groups:
+    - {kind: mutex, members: [301, 302]}
+scenario:
+  start: {x_m: 0.0, y_m: 0.0}
+  start_heading_rad: 0.0
+  goal: {x_m: 5.0, y_m: 0.0}
+  max_sensor_range_m: 2.5
+  connection_radius_m: 0.8
+"#;
+
+#[test]
+fn over_dds_the_robot_finds_the_north_tag_absent_and_replans_south() {
+    if !brule::ros::peers::in_private_netns(
+        "over_dds_the_robot_finds_the_north_tag_absent_and_replans_south",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let domain = (DOMAIN + 2).to_string();
+    let sim = SIM
+        .replace("DOMAIN", &domain)
+        .replace("{kind: all_present}", "{kind: given, present_ids: [302]}");
+    let robot = format!(
+        "{}planner: {{replan_on_observation: true}}\n",
+        ROBOT.replace("DOMAIN", &domain)
+    );
+    for (name, text) in [
+        ("map.yaml", REPLAN_MAP.to_string()),
+        ("cam.yaml", CALIBRATION.to_string()),
+        ("sim.yaml", format!("{sim}{SHARED}")),
+        ("robot.yaml", format!("{robot}{SHARED}")),
+    ] {
+        std::fs::write(d.join(name), text).expect("write test file");
+    }
+    let deadline = Instant::now() + OVERALL_LIMIT;
+    let mut sim = spawn(
+        &["simulate", "sim.yaml", "--actuation-lag-s", "0.05"],
+        d,
+        "sim",
+    );
+    let mut robot = spawn(&["run", "robot.yaml", "--log", "run.mcap"], d, "robot");
+    let (robot_ok, robot_out) = wait(&mut robot, deadline, "robot", d);
+    println!("robot:\n{robot_out}");
+    let pid = sim.0.id().to_string();
+    let killed = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    let (sim_ok, sim_out) = wait(&mut sim, deadline, "sim", d);
+    println!("simulator:\n{sim_out}");
+    let robot_err = std::fs::read_to_string(d.join("robot.stderr")).unwrap_or_default();
+    assert!(
+        robot_ok && robot_out.contains("result: goal reached"),
+        "robot:\n{robot_out}\n{robot_err}"
+    );
+    assert!(sim_ok, "simulator failed:\n{sim_out}");
+    // The first plan took the north route (node 2); 301 was declared absent from frames alone
+    // and the robot turned to the south route (node 5), which it then followed.
+    assert!(robot_out.contains("plan: [8, 0, 1, 2, 3, 7, 9]"), "{robot_out}");
+    assert!(robot_out.contains("tag 301 declared absent"), "{robot_out}");
+    assert!(robot_out.contains("adopted"), "{robot_out}");
+    assert!(robot_out.contains("presence: 1 declared"), "{robot_out}");
+    let reached = robot_out
+        .lines()
+        .find(|l| l.starts_with("plan: "))
+        .and_then(|l| l.split("reached: ").nth(1))
+        .unwrap_or_default()
+        .to_string();
+    assert!(reached.contains('5') && !reached.contains('2'), "reached {reached}");
+    let true_err = number_after(&sim_out, "true goal error");
+    assert!(true_err < 0.4, "true goal error {true_err} m\n{sim_out}");
+}

@@ -145,6 +145,25 @@ impl Executor {
         }
     }
 
+    /// Follows `path` from now on (a replan; node 0 is the current position and is not driven
+    /// to). `continues` says that its first leg goes to the node being driven to already: the
+    /// follower keeps its phase and the velocity limits their last command, so the robot does
+    /// not stop. Otherwise the follower starts by turning toward the new path's first node,
+    /// at once. The goal, progress and watchdog checks carry on.
+    pub fn replace_path(&mut self, path: FollowPath, continues: bool) {
+        self.target = if path.len() > 1 { 1 } else { 0 };
+        self.path = path;
+        self.s_progress = 0.0;
+        if !continues {
+            self.phase = Phase::Turning;
+        }
+        if let ExecState::Following { .. } = self.state {
+            self.state = ExecState::Following {
+                target: self.target,
+            };
+        }
+    }
+
     /// The current state.
     pub fn state(&self) -> ExecState {
         self.state
@@ -438,6 +457,48 @@ mod tests {
                 .any(|e| matches!(e, ExecEvent::Watchdog(WatchdogEvent::Cleared { .. })))
         );
         assert!(!tick.command.is_zero());
+    }
+
+    /// A replan whose first leg goes to the node being driven to keeps the robot driving;
+    /// one that goes elsewhere turns it in place toward the new node at once.
+    #[test]
+    fn a_replaced_path_continues_without_a_stop_or_turns_at_once() {
+        let params = ExecutorParams::default();
+        let dt = 1.0 / params.control_rate_hz;
+        let run = |continues: bool, new_node: Point2<f64>| {
+            let mut ex = Executor::new(params, path());
+            let mut x = pose(0.0, 0.0, 0.0);
+            let mut t = Stamp::default();
+            let step = |ex: &mut Executor, x: &mut Pose2, t: &mut Stamp| {
+                let c = ex.tick(*t, Some(x), &stamps(*t), false).command;
+                *x *= exp(&Vector3::new(c.linear_mps * dt, 0.0, c.angular_radps * dt));
+                *t = t.plus_secs(dt);
+                c
+            };
+            // Drive half way to node 0 at (3, 0).
+            while position(&x).x < 1.5 {
+                step(&mut ex, &mut x, &mut t);
+            }
+            let before = step(&mut ex, &mut x, &mut t);
+            assert!(before.linear_mps > 0.2, "{before:?}");
+            let here = position(&x);
+            let replaced = FollowPath::new(
+                vec![16, 9, 17],
+                vec![here, new_node, Point2::new(3.0, -3.0)],
+            )
+            .unwrap();
+            ex.replace_path(replaced, continues);
+            assert_eq!(ex.target(), 1);
+            let after = step(&mut ex, &mut x, &mut t);
+            (before, after)
+        };
+        // Same next node: no stop, no slow-down beyond the limits.
+        let (before, after) = run(true, Point2::new(3.0, 0.0));
+        assert!(after.linear_mps >= before.linear_mps - 1e-9, "{after:?}");
+        // A node behind: linear speed falls (turn in place), the yaw rate grows toward it.
+        let (before, after) = run(false, Point2::new(0.0, 0.0));
+        assert!(after.linear_mps < before.linear_mps, "{after:?}");
+        assert!(after.angular_radps.abs() > before.angular_radps.abs(), "{after:?}");
     }
 
     #[test]

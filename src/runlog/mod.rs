@@ -87,6 +87,11 @@ pub mod topics {
     pub const GROUND_TRUTH: &str = "/brule/ground_truth";
     /// `std_msgs/msg/String`: the [`super::RunMetadata`] as JSON, once at the start.
     pub const RUN_METADATA: &str = "/brule/run_metadata";
+    /// `std_msgs/msg/String`: each presence declaration in words (replanning on observed
+    /// presence), stamped when it was made.
+    pub const PRESENCE: &str = "/brule/presence";
+    /// `std_msgs/msg/String`: each replan in words (asked, made or failed, switched to).
+    pub const REPLAN: &str = "/brule/replan";
 
     /// `sensor_msgs/msg/Image` topic of camera `index` (mono8), logged only when enabled.
     pub fn image(index: usize) -> String {

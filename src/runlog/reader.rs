@@ -811,6 +811,8 @@ pub fn topic_types() -> Vec<(&'static str, &'static str)> {
         (topics::LANDMARKS, LandmarkArray::type_name()),
         (topics::GROUND_TRUTH, PoseStamped::type_name()),
         (topics::RUN_METADATA, StringMsg::type_name()),
+        (topics::PRESENCE, StringMsg::type_name()),
+        (topics::REPLAN, StringMsg::type_name()),
     ]
 }
 

@@ -13,6 +13,7 @@ use crate::config::{
     ANGLE_RANGE_RAD, COORDINATE_RANGE_M, ConfigError, DURATION_RANGE_S, NOISE_RANGE, RATE_RANGE_HZ,
     check_count, check_range, check_range_above, load_yaml,
 };
+use crate::estimation::PresenceParams;
 use crate::execution::ExecutorParams;
 use crate::perception::FamilyKind;
 use crate::ros::RosCameraTopics;
@@ -74,8 +75,10 @@ pub struct PlannerSection {
     pub timeout_s: Option<f64>,
     /// Goal, map frame (null: the map's scenario goal).
     pub goal: Option<PoseSpec>,
-    /// Replan during the run when a landmark's presence is observed (a step beyond the paper).
-    /// Not built yet: `true` is refused at load rather than silently ignored.
+    /// Replan during the run when a landmark's presence is declared from what the cameras
+    /// see (a step beyond the paper; the `presence:` section says how it is inferred): the
+    /// LEPD is conditioned on every declaration and BRULE plans again from the current
+    /// estimate. Off (default): the first plan is followed to the end, as in the paper.
     pub replan_on_observation: bool,
 }
 
@@ -352,6 +355,9 @@ pub struct LaunchConfig {
     /// Planning.
     #[serde(default)]
     pub planner: PlannerSection,
+    /// Presence inference (used when `planner.replan_on_observation` is true).
+    #[serde(default)]
+    pub presence: PresenceParams,
     /// Estimation.
     #[serde(default)]
     pub estimation: EstimationSection,
@@ -422,6 +428,7 @@ impl Launch {
         }
         config.detection.validate(file, config.robot.kind)?;
         config.planner.validate(file)?;
+        validate_presence(&config.presence, file)?;
         config.estimation.validate(file)?;
         config.execution.validate(file, "execution")?;
         match (config.robot.kind, &config.sim) {
@@ -666,7 +673,7 @@ impl DetectionSection {
 
 impl PlannerSection {
     /// Components in `1..=`[`MAX_PLANNER_COMPONENTS`], a timeout of at most a day, a goal in
-    /// range, no replanning.
+    /// range.
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         check_count(
             file,
@@ -676,13 +683,6 @@ impl PlannerSection {
         )?;
         if let Some(t) = self.timeout_s {
             check_range_above(file, "planner.timeout_s", t, DURATION_RANGE_S)?;
-        }
-        if self.replan_on_observation {
-            return Err(ConfigError::invalid(
-                file,
-                "planner.replan_on_observation",
-                "replanning during a run is not built in this version; set it to false",
-            ));
         }
         if let Some(g) = &self.goal {
             g.validate(file, "planner.goal")?;
@@ -695,6 +695,50 @@ impl PlannerSection {
         self.timeout_s
             .and_then(|t| std::time::Duration::try_from_secs_f64(t).ok())
     }
+}
+
+/// The `presence:` section: a detection probability in (0, 0.999999] (below 1, so that one
+/// missed frame is not proof of absence), a false-positive rate in (0, detection_probability),
+/// thresholds `declare_present_at` in [0.5, 0.999999] and `declare_absent_at` in
+/// [0.000001, 0.5].
+fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError> {
+    const NEAR_ONE: f64 = 0.999_999;
+    check_range_above(
+        file,
+        "presence.detection_probability",
+        p.detection_probability,
+        0.0..=NEAR_ONE,
+    )?;
+    check_range_above(
+        file,
+        "presence.false_positive_rate",
+        p.false_positive_rate,
+        0.0..=NEAR_ONE,
+    )?;
+    if p.false_positive_rate >= p.detection_probability {
+        return Err(ConfigError::invalid(
+            file,
+            "presence.false_positive_rate",
+            format!(
+                "must be below presence.detection_probability ({}): otherwise a detection is \
+                 no evidence of presence",
+                p.detection_probability
+            ),
+        ));
+    }
+    check_range(
+        file,
+        "presence.declare_present_at",
+        p.declare_present_at,
+        0.5..=NEAR_ONE,
+    )?;
+    check_range(
+        file,
+        "presence.declare_absent_at",
+        p.declare_absent_at,
+        (1.0 - NEAR_ONE)..=0.5,
+    )?;
+    Ok(())
 }
 
 impl EstimationSection {
@@ -1057,6 +1101,21 @@ mod tests {
     }
 
     #[test]
+    fn replanning_on_observed_presence_loads_with_its_presence_model() {
+        let text = killian_text().replace(
+            "  replan_on_observation: false\n",
+            "  replan_on_observation: true\n",
+        );
+        let l = load_text("replan.yaml", &text).unwrap_or_else(|e| panic!("{e}"));
+        assert!(l.config.planner.replan_on_observation);
+        assert_eq!(l.config.presence, PresenceParams::default());
+        // Without a `presence:` section the defaults hold.
+        let text = std::fs::read_to_string(dir().join("sim-grid.yaml")).unwrap();
+        let l = load_text("grid.yaml", &text).unwrap();
+        assert_eq!(l.config.presence, PresenceParams::default());
+    }
+
+    #[test]
     fn an_endless_config_file_is_refused() {
         let e = Launch::load(Path::new("/dev/zero"))
             .unwrap_err()
@@ -1270,9 +1329,24 @@ mod tests {
                 "planner.goal.heading_rad",
             ),
             (
-                "  replan_on_observation: false\n",
-                "  replan_on_observation: true\n",
-                "planner.replan_on_observation",
+                "  false_positive_rate: 0.01\n",
+                "  false_positive_rate: 0.95\n",
+                "presence.false_positive_rate",
+            ),
+            (
+                "  declare_present_at: 0.99\n",
+                "  declare_present_at: 1.0\n",
+                "presence.declare_present_at",
+            ),
+            (
+                "  declare_absent_at: 0.01\n",
+                "  declare_absent_at: 0.0\n",
+                "presence.declare_absent_at",
+            ),
+            (
+                "  detection_probability: 0.9\n",
+                "  detection_probability: 1.0\n",
+                "presence.detection_probability",
             ),
             (
                 "  gate_chi2_2dof: 13.82\n",

@@ -19,9 +19,10 @@ use crate::execution::ExecState;
 use crate::execution::watchdog::Staleness;
 use crate::geometry::Pose2;
 use crate::map::{GroupKind, Map};
+use crate::msgs::std_msgs::StringMsg;
 use crate::runlog::{
     ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunLogOptions, RunMetadata,
-    WatchdogRecord,
+    WatchdogRecord, topics,
 };
 use crate::runtime::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::sim::TruthHandle;
@@ -234,6 +235,18 @@ fn state_name(s: ExecState) -> (&'static str, Option<usize>) {
 
 impl RunObserver for LogObserver {
     fn on_event(&mut self, e: &RunEvent) {
+        let text_topic = match e.kind {
+            RunEventKind::Presence => Some(topics::PRESENCE),
+            RunEventKind::Replan => Some(topics::REPLAN),
+            _ => None,
+        };
+        if let Some(topic) = text_topic {
+            let msg = StringMsg {
+                data: e.message.clone(),
+            };
+            self.log.with(|l, _| l.write(topic, e.stamp, &msg));
+            return;
+        }
         let source_kind = match e.kind {
             RunEventKind::WatchdogTripped => Some(("watchdog", "stale")),
             RunEventKind::WatchdogCleared => Some(("watchdog", "resumed")),

@@ -31,12 +31,13 @@ use crate::sensors::{Camera, Clock, EstimateReport, Frame, NoTelemetry, PlanRepo
 use crate::types::{RangeBearing, Stamp};
 
 pub use crate::estimation::{DeadReckoning, EstimatorCounts, StateEstimator};
+use crate::estimation::{PresenceTag, PresenceTracker};
 pub use config::{Launch, LaunchConfig, PlannerKind, RobotKind};
 pub use observer::{NoObserver, PrintObserver, RunEvent, RunEventKind, RunObserver};
 pub use ros_run::{RosRun, run_ros};
 pub use stages::{
     DetectError, DetectorCounts, FrameDetector, PipelineCounts, PipelineOutcome, PipelineParams,
-    PlanError, PlanFn, RobotIo, run_pipeline,
+    PlanError, PlanFn, PlanRequest, RobotIo, run_pipeline,
 };
 
 /// Wall time the planner may take beyond `planner.timeout_s` before the run fails, s.
@@ -122,6 +123,10 @@ pub struct RunSummary {
     pub failure: Option<String>,
     /// The plan (roadmap node ids; start and goal are `n` and `n + 1`, as in the reference).
     pub plan_nodes: Vec<usize>,
+    /// Whether the run replanned on observed presence (`planner.replan_on_observation`).
+    pub replanning: bool,
+    /// The node ids of every replan switched to, in order (start `n` is where it was made).
+    pub replan_nodes: Vec<Vec<usize>>,
     /// Plan nodes reached in order.
     pub nodes_reached: Vec<usize>,
     /// Goal position, map frame.
@@ -184,6 +189,18 @@ impl std::fmt::Display for RunSummary {
             x.map(|v| format!("{v:.3} m"))
                 .unwrap_or_else(|| "n/a".into())
         };
+        if self.replanning {
+            writeln!(
+                f,
+                "presence: {} declared; replans: {} asked, {} failed or over budget, {} \
+                 switched to {:?}",
+                c.presence_declarations,
+                c.replans_requested,
+                c.replans_failed,
+                c.replans_adopted,
+                self.replan_nodes
+            )?;
+        }
         writeln!(
             f,
             "final error to goal: estimated {}, true {}",
@@ -347,6 +364,52 @@ pub fn build_world(launch: &Launch, map: &Map, present: &dyn Fn(u32) -> bool) ->
     }
 }
 
+/// Each camera's view (index = camera id): its planar mount, half its `hfov_rad`, the
+/// detection range and [`config::MAX_TAG_INCIDENCE_RAD`]. What the simulated cameras see by,
+/// and what presence inference predicts visibility with.
+pub fn camera_cones(launch: &Launch) -> Vec<ViewCone> {
+    let c = &launch.config;
+    c.cameras
+        .iter()
+        .map(|cam| ViewCone {
+            robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
+            half_fov_rad: 0.5 * cam.hfov_rad,
+            max_range_m: c.detection.max_range_m,
+            max_incidence_rad: config::MAX_TAG_INCIDENCE_RAD,
+        })
+        .collect()
+}
+
+/// The presence tracker of a launch that replans on observed presence (`None` otherwise):
+/// the map's LEPD members at their mapped positions, each facing as in the simulated world
+/// (`sim.tag_facings`, else toward its nearest roadmap node), seen through
+/// [`camera_cones`], with the estimator's masked tags and the `presence:` section's model.
+pub fn presence_tracker(launch: &Launch, map: &Map) -> Option<PresenceTracker> {
+    let c = &launch.config;
+    if !c.planner.replan_on_observation {
+        return None;
+    }
+    let world = build_world(launch, map, &|_| true);
+    let tags: Vec<PresenceTag> = world
+        .tags
+        .iter()
+        .enumerate()
+        .map(|(index, t)| PresenceTag {
+            id: t.id,
+            index,
+            position: t.position,
+            facing_rad: t.facing_rad,
+        })
+        .collect();
+    Some(PresenceTracker::new(
+        c.presence,
+        &tags,
+        map.lepd(),
+        camera_cones(launch),
+        &c.estimation.masked_ids,
+    ))
+}
+
 /// The start covariance of the launch (body frame).
 pub fn start_covariance(launch: &Launch) -> Matrix3<f64> {
     let r = &launch.config.robot;
@@ -423,17 +486,14 @@ pub async fn run_sim(
     let cams: Vec<SimCameraSpec> = c
         .cameras
         .iter()
-        .map(|cam| SimCameraSpec {
+        .zip(camera_cones(&launch))
+        .map(|(cam, cone)| SimCameraSpec {
             name: cam.name.clone(),
             rate_hz: cam.rate_hz,
-            cone: ViewCone {
-                robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
-                half_fov_rad: 0.5 * cam.hfov_rad,
-                max_range_m: c.detection.max_range_m,
-                max_incidence_rad: config::MAX_TAG_INCIDENCE_RAD,
-            },
+            cone,
         })
         .collect();
+    let presence_tracker = presence_tracker(&launch, &map);
     let (renderer, sim_detectors) = detectors::sim_perception(&launch, &world)?;
     let (seed, realtime) = (c.run.seed, c.run.realtime);
     let SimParts {
@@ -496,6 +556,7 @@ pub async fn run_sim(
         io,
         detectors,
         estimator,
+        presence_tracker,
         plan,
         params,
         run_cancel_rx,
@@ -560,6 +621,8 @@ fn summarise(
             .as_ref()
             .map(|p| p.node_ids.clone())
             .unwrap_or_default(),
+        replanning: launch.config.planner.replan_on_observation,
+        replan_nodes: o.replans.iter().map(|p| p.node_ids.clone()).collect(),
         nodes_reached: o.nodes_reached,
         goal,
         final_error_estimated_m: est_err,
@@ -672,10 +735,16 @@ pub fn draw_presence(map: &Map, rng: &mut dyn rand::Rng) -> (Vec<u32>, Vec<u32>)
 }
 
 /// The planner of a launch as a [`PlanFn`]: `crate::planning::plan` on the map, from the
-/// first estimate (its pose and covariance are the start belief) to the goal, with
+/// request's estimate (its pose and covariance are the start belief) to the goal, with
 /// `planner.max_components` as BRULE's K or BRULE-E's N. The sensor range is the map's
 /// scenario's, else `detection.max_range_m`. Plan node ids follow the reference: roadmap
 /// nodes `0..n`, start `n`, goal `n + 1`.
+///
+/// A replan (a request with presence declarations) plans on the request's conditioned LEPD.
+/// Its start, the robot's current position, joins the roadmap like the map's start (every
+/// node strictly closer than the connection radius); when the robot is between nodes farther
+/// apart than that, the radius is widened for this plan just enough to reach the nearest node
+/// (the goal's connections are then those of the widened radius too).
 pub fn planner_fn(
     launch: &Launch,
     map: &Map,
@@ -688,10 +757,27 @@ pub fn planner_fn(
     let kind = planner.config(Some(p.max_components), p.seed);
     let range = launch.config.detection.max_range_m;
     Ok(Box::new(
-        move |est: &EstimateReport| -> Result<PlanReport, PlanError> {
-            let problem = PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
-                .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
-                .with_timeout(p.timeout());
+        move |request: &PlanRequest| -> Result<PlanReport, PlanError> {
+            let est = &request.estimate;
+            let mut problem =
+                PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
+                    .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
+                    .with_timeout(p.timeout());
+            if request.is_replan() {
+                if let Some(lepd) = &request.lepd {
+                    problem.lepd = Arc::clone(lepd);
+                }
+                let here = Point2::from(est.map_from_robot.translation.vector);
+                let nearest = map
+                    .roadmap()
+                    .nodes()
+                    .iter()
+                    .map(|n| (n - here).norm())
+                    .fold(f64::INFINITY, f64::min);
+                if nearest.is_finite() && nearest >= problem.connection_radius_m {
+                    problem.connection_radius_m = nearest * (1.0 + 1e-9) + 1e-9;
+                }
+            }
             let plan = crate::planning::plan(&problem, &kind)?;
             let n = map.roadmap().len();
             let node_ids = plan

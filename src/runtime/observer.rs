@@ -44,6 +44,10 @@ pub enum RunEventKind {
     Started,
     /// Plan made (or planning failed).
     Plan,
+    /// A tag's presence declared (presence inference, with replanning on).
+    Presence,
+    /// A replan made after a declaration (or failed: the current plan stays), or adopted.
+    Replan,
     /// A plan node reached.
     NodeReached,
     /// The watchdog held the robot.

@@ -503,10 +503,13 @@ pub async fn run_ros(
     let wall = std::time::Instant::now();
     let observer = SharedObserver(Arc::new(Mutex::new(observer)));
     let mut final_observer = observer.clone();
+    // Presence is unknown to a ROS run: inferred from the detections alone.
+    let presence = super::presence_tracker(&launch, &map);
     let outcome = run_pipeline(
         io,
         detectors,
         estimator,
+        presence,
         plan,
         params,
         cancel,

@@ -7,12 +7,20 @@
 //! and feeds them sorted by (stamp, source: odometry first, then cameras by index), so a
 //! seeded run gives the same estimates whatever the machine's load or tokio's task order.
 //! Under wall time each input is fed as it arrives.
+//!
+//! With a [`PresenceTracker`] (replanning on observed presence), every frame's detections and
+//! the estimate after them also go to the tracker; each declaration it makes is an event and a
+//! record, and the declarations so far are published on a `watch` for the execution stage
+//! (before the frame's hold is dropped, so a simulated tick sees them at the same instant).
+
+use std::sync::Arc;
 
 use tokio::sync::{mpsc, watch};
 
 use super::context::{Held, StageContext};
 use super::recorder::Record;
-use crate::estimation::{EstimatorCounts, RejectReason, StateEstimator};
+use crate::estimation::{Declaration, EstimatorCounts, PresenceTracker, RejectReason, StateEstimator};
+use crate::lepd::Lepd;
 use crate::runtime::RunEventKind;
 use crate::sensors::{EstimateReport, OdometryReading};
 use crate::types::{RangeBearing, Stamp};
@@ -44,11 +52,22 @@ impl EstimationInput {
     }
 }
 
+/// What presence inference has declared so far (the execution stage asks for a replan when
+/// `declarations` grows).
+#[derive(Clone, Debug)]
+pub struct PresenceFacts {
+    /// Every declaration, in order.
+    pub declarations: Vec<Declaration>,
+    /// The map's LEPD conditioned on all of them.
+    pub lepd: Arc<dyn Lepd>,
+}
+
 /// The estimation stage.
 pub struct Estimation {
     estimator: Box<dyn StateEstimator>,
     /// Odometry refusals in a row (the first of a burst becomes an event; all are counted).
     rejected_burst: u64,
+    presence: Option<(PresenceTracker, watch::Sender<Option<PresenceFacts>>)>,
 }
 
 impl Estimation {
@@ -57,7 +76,18 @@ impl Estimation {
         Self {
             estimator,
             rejected_burst: 0,
+            presence: None,
         }
+    }
+
+    /// Also infers presence with `tracker`, publishing its declarations on `facts`.
+    pub fn with_presence(
+        mut self,
+        tracker: PresenceTracker,
+        facts: watch::Sender<Option<PresenceFacts>>,
+    ) -> Self {
+        self.presence = Some((tracker, facts));
+        self
     }
 
     /// Runs until every input stage is gone; returns the estimator's counts.
@@ -110,6 +140,7 @@ impl Estimation {
         output: &watch::Sender<Option<EstimateReport>>,
         ctx: &StageContext,
     ) {
+        let mut frame = None;
         match input {
             EstimationInput::Odometry(reading) => {
                 let result = self.estimator.push_odometry(&reading);
@@ -140,6 +171,10 @@ impl Estimation {
                 stamp,
                 observations,
             } => {
+                if self.presence.is_some() {
+                    let ids: Vec<u32> = observations.iter().map(|o| o.tag_id).collect();
+                    frame = Some((camera, ids));
+                }
                 let reports = self.estimator.push_detections(camera, stamp, observations);
                 if !reports.is_empty() {
                     ctx.publish(|t| t.publish_detections(&reports));
@@ -158,6 +193,27 @@ impl Estimation {
                 ctx.publish(|t| t.publish_estimate(&e));
                 ctx.record(Record::Estimate(e.clone()));
                 output.send_replace(Some(e));
+            }
+        }
+        if let (Some((camera, ids)), Some((tracker, facts))) = (frame, self.presence.as_mut())
+            && let Some(e) = output.borrow().clone()
+        {
+            let declared =
+                tracker.observe_frame(camera, &ids, &e.map_from_robot, &e.covariance_body);
+            if !declared.is_empty() {
+                for d in &declared {
+                    ctx.event(
+                        ctx.now(),
+                        RunEventKind::Presence,
+                        format!("presence: {d}"),
+                        Some(e.clone()),
+                        Vec::new(),
+                    );
+                }
+                facts.send_replace(Some(PresenceFacts {
+                    declarations: tracker.declarations().to_vec(),
+                    lepd: Arc::clone(tracker.lepd()),
+                }));
             }
         }
     }

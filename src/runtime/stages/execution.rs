@@ -6,12 +6,21 @@
 //!
 //! Nothing here waits on data: every tick reads the latest estimate and input stamps, and the
 //! watchdog decides what a missing or late input means.
+//!
+//! Replanning (`planner.replan_on_observation`): while following, a tick that finds more
+//! presence declarations than the last request knew sends a new request (the current estimate,
+//! the declarations, the conditioned LEPD), one at a time, and goes on following the current
+//! plan. When the planning stage publishes the outcome, the next tick switches to the new plan
+//! ([`Executor::replace_path`]): without a stop when its first leg goes to the node the robot
+//! is driving to, otherwise turning toward it at once; a route equal to the rest of the current
+//! one changes nothing, and a failed replan leaves the current plan in force.
 
 use nalgebra::Point2;
 use tokio::sync::{mpsc, watch};
 
 use super::context::{Held, StageContext};
-use super::planning::PlanUpdate;
+use super::estimation::PresenceFacts;
+use super::planning::{PlanRequest, PlanUpdate};
 use super::recorder::Record;
 use crate::execution::{
     AbortReason, ExecEvent, ExecState, Executor, ExecutorParams, FollowPath, Watchdog,
@@ -41,6 +50,8 @@ pub struct ExecutionInputs {
     pub plans: watch::Receiver<Option<PlanUpdate>>,
     /// The operator's stop: true cancels the run.
     pub cancel: watch::Receiver<bool>,
+    /// Presence declarations (always `None` without replanning).
+    pub presence: watch::Receiver<Option<PresenceFacts>>,
 }
 
 /// How execution ended.
@@ -48,8 +59,14 @@ pub struct ExecutionInputs {
 pub struct ExecutionReport {
     /// Final executor state (`Aborted` if it never started).
     pub state: ExecState,
-    /// The plan followed, if one was made.
+    /// The first plan followed, if one was made.
     pub plan: Option<PlanReport>,
+    /// The plans switched to after it (replans that changed the route), in order.
+    pub replans: Vec<PlanReport>,
+    /// Replans asked for (one per request after a presence declaration).
+    pub replans_requested: u64,
+    /// Replans that came back without a plan (failed or over budget).
+    pub replans_failed: u64,
     /// Plan nodes reached, in order.
     pub nodes_reached: Vec<usize>,
     /// Why it failed, if it did.
@@ -64,6 +81,17 @@ pub struct ExecutionReport {
     pub watchdog_trips: u64,
     /// Commands the sink refused.
     pub sink_errors: u64,
+}
+
+/// The execution stage's side of replanning.
+#[derive(Default)]
+struct Replanning {
+    /// Plan requests sent (the first plan's included): the k-th is answered by sequence k.
+    sent: u64,
+    /// The sequence of the replan being made, if one is.
+    in_flight: Option<u64>,
+    /// Declarations the last request knew of.
+    declared: usize,
 }
 
 enum Phase {
@@ -103,17 +131,22 @@ impl Execution {
     pub async fn run(
         mut self,
         inputs: ExecutionInputs,
-        plan_requests: mpsc::Sender<Held<EstimateReport>>,
+        plan_requests: mpsc::Sender<Held<PlanRequest>>,
         ctx: StageContext,
     ) -> ExecutionReport {
         let ExecutionInputs {
             estimates,
             plans,
             mut cancel,
+            presence,
         } = inputs;
+        let mut replanning = Replanning::default();
         let mut report = ExecutionReport {
             state: ExecState::Aborted,
             plan: None,
+            replans: Vec::new(),
+            replans_requested: 0,
+            replans_failed: 0,
             nodes_reached: Vec::new(),
             failure: None,
             ended: self.started,
@@ -152,11 +185,12 @@ impl Execution {
                     if faults.is_empty()
                         && let Some(e) = estimate
                     {
-                        let request = Held::new(e, &**ctx.clock());
+                        let request = Held::new(PlanRequest::from_estimate(e), &**ctx.clock());
                         if plan_requests.send(request).await.is_err() {
                             report.failure = Some("the planning stage is gone".into());
                             break;
                         }
+                        replanning.sent = 1;
                         phase = Phase::Planning { requested_at: now };
                         continue;
                     }
@@ -217,6 +251,19 @@ impl Execution {
                 last_progress,
             } = &mut phase
             {
+                replan_tick(
+                    now,
+                    executor,
+                    &mut replanning,
+                    ReplanInputs {
+                        plans: &plans,
+                        presence: &presence,
+                        estimates: &estimates,
+                        requests: &plan_requests,
+                    },
+                    &mut report,
+                    &ctx,
+                );
                 let done = self.follow(
                     now,
                     cancelled,
@@ -328,6 +375,131 @@ impl Execution {
             }
         }
         ctx.record(Record::Command(*command, state));
+    }
+}
+
+/// What [`replan_tick`] reads.
+struct ReplanInputs<'a> {
+    plans: &'a watch::Receiver<Option<PlanUpdate>>,
+    presence: &'a watch::Receiver<Option<PresenceFacts>>,
+    estimates: &'a watch::Receiver<Option<EstimateReport>>,
+    requests: &'a mpsc::Sender<Held<PlanRequest>>,
+}
+
+/// The replanning part of one control period (see the module doc): adopts a replan that has
+/// come out, then asks for one if presence was declared since the last request.
+fn replan_tick(
+    now: Stamp,
+    executor: &mut Executor,
+    r: &mut Replanning,
+    inputs: ReplanInputs<'_>,
+    report: &mut ExecutionReport,
+    ctx: &StageContext,
+) {
+    if let Some(seq) = r.in_flight {
+        let update = inputs.plans.borrow().clone();
+        if let Some(update) = update.filter(|u| u.sequence >= seq) {
+            r.in_flight = None;
+            // A failure was told by the planning stage; the current plan stays.
+            match update.result {
+                Ok(plan) => adopt(now, executor, plan, seq, report, ctx),
+                Err(_) => report.replans_failed += 1,
+            }
+        }
+    }
+    if r.in_flight.is_some() || !matches!(executor.state(), ExecState::Following { .. }) {
+        return;
+    }
+    let facts = inputs.presence.borrow().clone();
+    let Some(facts) = facts.filter(|f| f.declarations.len() > r.declared) else {
+        return;
+    };
+    let Some(estimate) = inputs.estimates.borrow().clone() else {
+        return;
+    };
+    let declared = facts.declarations.len();
+    let request = PlanRequest {
+        estimate,
+        presence: facts.declarations,
+        lepd: Some(facts.lepd),
+    };
+    // The planning stage has taken every earlier request (one at a time), so there is room;
+    // if not, the next tick tries again.
+    if inputs
+        .requests
+        .try_send(Held::new(request, &**ctx.clock()))
+        .is_ok()
+    {
+        r.sent += 1;
+        r.in_flight = Some(r.sent);
+        r.declared = declared;
+        report.replans_requested += 1;
+    }
+}
+
+/// Switches `executor` to the replan `plan` (sequence `seq`), unless it is the rest of the
+/// current route.
+fn adopt(
+    now: Stamp,
+    executor: &mut Executor,
+    plan: PlanReport,
+    seq: u64,
+    report: &mut ExecutionReport,
+    ctx: &StageContext,
+) {
+    let current = executor.path().node_ids();
+    let rest = current.get(executor.target()..).unwrap_or(&[]);
+    let new_rest = plan.node_ids.get(1..).unwrap_or(&[]);
+    if rest == new_rest {
+        ctx.event(
+            now,
+            RunEventKind::Replan,
+            format!(
+                "replan {}: the same route on, nothing changes",
+                seq.saturating_sub(1)
+            ),
+            None,
+            Vec::new(),
+        );
+        return;
+    }
+    let points: Vec<Point2<f64>> = plan
+        .map_from_waypoints
+        .iter()
+        .map(|w| Point2::from(w.translation.vector))
+        .collect();
+    match FollowPath::new(plan.node_ids.clone(), points) {
+        Err(e) => ctx.event(
+            now,
+            RunEventKind::Replan,
+            format!(
+                "replan {} not followed: {e}; following the current plan",
+                seq.saturating_sub(1)
+            ),
+            None,
+            Vec::new(),
+        ),
+        Ok(path) => {
+            let continues = rest.first().is_some() && rest.first() == new_rest.first();
+            let how = match (continues, new_rest.first()) {
+                (true, Some(n)) => format!("continues toward node {n} without a stop"),
+                (false, Some(n)) => format!("turns toward node {n}"),
+                _ => "stops".to_string(),
+            };
+            ctx.event(
+                now,
+                RunEventKind::Replan,
+                format!(
+                    "replan {} adopted: nodes {:?}; the robot {how}",
+                    seq.saturating_sub(1),
+                    plan.node_ids
+                ),
+                None,
+                Vec::new(),
+            );
+            executor.replace_path(path, continues);
+            report.replans.push(plan);
+        }
     }
 }
 

@@ -39,13 +39,13 @@ use tokio::sync::{mpsc, watch};
 pub use camera_intake::{CameraIntake, CameraIntakeReport};
 pub use context::{Held, StageContext};
 pub use detection::{DetectError, Detection, DetectionStageReport, DetectorCounts, FrameDetector};
-pub use estimation::{Estimation, EstimationInput};
+pub use estimation::{Estimation, EstimationInput, PresenceFacts};
 pub use execution::{Execution, ExecutionInputs, ExecutionReport, pose_text};
 pub use odometry_intake::{OdometryIntake, OdometryIntakeReport};
-pub use planning::{PlanError, PlanFn, PlanUpdate, Planning, PlanningReport};
+pub use planning::{PlanError, PlanFn, PlanRequest, PlanUpdate, Planning, PlanningReport};
 pub use recorder::{RECORD_QUEUE_DEPTH, Record, Recorder, RecorderReport};
 
-use crate::estimation::{EstimatorCounts, StateEstimator};
+use crate::estimation::{EstimatorCounts, PresenceTracker, StateEstimator};
 use crate::execution::{ExecState, ExecutorParams};
 use crate::runtime::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::{
@@ -109,6 +109,14 @@ pub struct PipelineCounts {
     pub telemetry_errors: u64,
     /// Records dropped because the recorder's queue was full (missing from the run log).
     pub records_dropped: u64,
+    /// Presence declarations (replanning on observed presence).
+    pub presence_declarations: u64,
+    /// Replans asked for after a declaration.
+    pub replans_requested: u64,
+    /// Of those, replans that failed or ran over budget (the current plan stayed).
+    pub replans_failed: u64,
+    /// Replans that changed the route and were switched to.
+    pub replans_adopted: u64,
 }
 
 /// The robot's sources and sinks.
@@ -130,8 +138,10 @@ pub struct RobotIo {
 pub struct PipelineOutcome {
     /// Final executor state (`Aborted` if it never started).
     pub state: ExecState,
-    /// The plan, if one was made.
+    /// The first plan, if one was made.
     pub plan: Option<PlanReport>,
+    /// The replans switched to, in order.
+    pub replans: Vec<PlanReport>,
     /// Every event.
     pub events: Vec<RunEvent>,
     /// Pipeline counters.
@@ -152,11 +162,14 @@ pub struct PipelineOutcome {
 
 /// Runs the pipeline until the execution stage reaches a terminal state (goal, abort,
 /// cancel). `cancel` is the e-stop: true stops the robot and ends the run. The observer gets
-/// every record through the recorder stage, and is dropped once the run has ended.
+/// every record through the recorder stage, and is dropped once the run has ended. With a
+/// `presence` tracker the run replans on observed presence (`planner.replan_on_observation`).
+#[allow(clippy::too_many_arguments)]
 pub async fn run_pipeline(
     io: RobotIo,
     detectors: Vec<Box<dyn FrameDetector>>,
     mut estimator: Box<dyn StateEstimator>,
+    presence: Option<PresenceTracker>,
     plan: PlanFn,
     params: PipelineParams,
     cancel: watch::Receiver<bool>,
@@ -212,8 +225,12 @@ pub async fn run_pipeline(
     }
     drop(est_tx);
     let (estimate_tx, estimate_rx) = watch::channel(None);
-    let estimation_task =
-        tokio::spawn(Estimation::new(estimator).run(est_rx, estimate_tx, ctx.clone()));
+    let (facts_tx, facts_rx) = watch::channel(None);
+    let mut estimation = Estimation::new(estimator);
+    if let Some(tracker) = presence {
+        estimation = estimation.with_presence(tracker, facts_tx);
+    }
+    let estimation_task = tokio::spawn(estimation.run(est_rx, estimate_tx, ctx.clone()));
     let (request_tx, request_rx) = mpsc::channel(1);
     let (plan_tx, plan_rx) = watch::channel(None);
     let budget = params
@@ -236,6 +253,7 @@ pub async fn run_pipeline(
             estimates: estimate_rx.clone(),
             plans: plan_rx,
             cancel,
+            presence: facts_rx.clone(),
         },
         request_tx,
         ctx.clone(),
@@ -288,6 +306,13 @@ pub async fn run_pipeline(
     {
         tracing::error!("planning stage: {e}");
     }
+    counts.replans_requested = execution.replans_requested;
+    counts.replans_failed = execution.replans_failed;
+    counts.replans_adopted = execution.replans.len() as u64;
+    counts.presence_declarations = facts_rx
+        .borrow()
+        .as_ref()
+        .map_or(0, |f| f.declarations.len() as u64);
     drop(ctx);
     if let Err(e) = recorder.await {
         tracing::error!("recorder stage: {e}");
@@ -298,6 +323,7 @@ pub async fn run_pipeline(
     PipelineOutcome {
         state: execution.state,
         plan: execution.plan,
+        replans: execution.replans,
         events: view.events(),
         counts,
         estimator_counts,

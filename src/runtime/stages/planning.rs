@@ -5,15 +5,21 @@
 //! The request carries a clock hold that is kept until the outcome is published: a simulated
 //! robot does not move on while the planner thinks, so a seeded run does not depend on how
 //! fast the machine plans. On a real robot the executor keeps commanding zero velocity while
-//! it waits. Each outcome carries a sequence number, so a later replanning feature can publish
-//! a new plan on the same channel (the execution stage follows the first plan only, today).
+//! it waits for the first plan. Each outcome carries a sequence number (the request's, counted
+//! from 1): with `planner.replan_on_observation` the execution stage asks again whenever a
+//! tag's presence is declared ([`PlanRequest::presence`]), keeps following the current plan
+//! while the new one is made (a simulated clock is held as for the first), and switches to it
+//! when it is published; a failed replan leaves the current plan in force.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
 
 use super::context::{Held, StageContext};
 use super::recorder::Record;
+use crate::estimation::Declaration;
+use crate::lepd::{Lepd, LepdError};
 use crate::planning::PlanningError;
 use crate::runtime::RunEventKind;
 use crate::sensors::{EstimateReport, PlanReport};
@@ -44,10 +50,40 @@ pub enum PlanError {
     /// An earlier request left the planner behind (over budget or panicked).
     #[error("the planner is unavailable after an earlier failure")]
     Unavailable,
+    /// The map's LEPD cannot be conditioned on the declared presence.
+    #[error("the declared presence is impossible under the map's LEPD: {0}")]
+    Presence(#[from] LepdError),
 }
 
-/// Makes a plan from an estimate (its pose and covariance are the start belief).
-pub type PlanFn = Box<dyn FnMut(&EstimateReport) -> Result<PlanReport, PlanError> + Send>;
+/// What a plan is asked for: the start belief and what is known of the landmarks' presence.
+#[derive(Clone, Debug)]
+pub struct PlanRequest {
+    /// The estimate to start from (its pose and covariance are the start belief).
+    pub estimate: EstimateReport,
+    /// Every presence declared so far, in order (empty for the first plan).
+    pub presence: Vec<Declaration>,
+    /// The map's LEPD conditioned on `presence` (`None`: the map's own LEPD).
+    pub lepd: Option<Arc<dyn Lepd>>,
+}
+
+impl PlanRequest {
+    /// A request from `estimate` knowing nothing of presence beyond the map's LEPD.
+    pub fn from_estimate(estimate: EstimateReport) -> Self {
+        Self {
+            estimate,
+            presence: Vec::new(),
+            lepd: None,
+        }
+    }
+
+    /// True for a request made after a presence declaration (a replan).
+    pub fn is_replan(&self) -> bool {
+        !self.presence.is_empty()
+    }
+}
+
+/// Makes a plan for a request (see [`PlanRequest`]).
+pub type PlanFn = Box<dyn FnMut(&PlanRequest) -> Result<PlanReport, PlanError> + Send>;
 
 /// One published planning outcome.
 #[derive(Clone, Debug)]
@@ -73,6 +109,10 @@ pub struct PlanningReport {
     pub plans: u64,
     /// Requests that ended without a plan.
     pub failures: u64,
+    /// Of `requests`, those made after a presence declaration (replans).
+    pub replan_requests: u64,
+    /// Of `failures`, replans.
+    pub replan_failures: u64,
 }
 
 impl Planning {
@@ -85,7 +125,7 @@ impl Planning {
     /// Runs until the execution stage drops its request sender.
     pub async fn run(
         self,
-        mut requests: mpsc::Receiver<Held<EstimateReport>>,
+        mut requests: mpsc::Receiver<Held<PlanRequest>>,
         output: watch::Sender<Option<PlanUpdate>>,
         ctx: StageContext,
     ) -> PlanningReport {
@@ -94,12 +134,19 @@ impl Planning {
         // one that panicked (later requests then fail with `Unavailable`).
         let mut planner = Some(planner);
         let mut report = PlanningReport::default();
-        while let Some(Held { value: start, hold }) = requests.recv().await {
+        while let Some(Held {
+            value: request,
+            hold,
+        }) = requests.recv().await
+        {
             report.requests += 1;
+            let replan = request.is_replan();
+            report.replan_requests += u64::from(replan);
+            let start = request.estimate.clone();
             let result = match planner.take() {
                 None => Err(PlanError::Unavailable),
                 Some(mut p) => {
-                    let from = start.clone();
+                    let from = request.clone();
                     let job = tokio::task::spawn_blocking(move || {
                         let r = p(&from);
                         (p, r)
@@ -121,13 +168,33 @@ impl Planning {
                 }
             };
             let now = ctx.now();
+            let (kind, what) = if replan {
+                let last = request.presence.last().map(|d| {
+                    format!(
+                        "tag {} {}",
+                        d.tag_id,
+                        if d.present { "present" } else { "absent" }
+                    )
+                });
+                (
+                    RunEventKind::Replan,
+                    format!(
+                        "replan {} ({} declared, last {})",
+                        report.replan_requests,
+                        request.presence.len(),
+                        last.unwrap_or_default()
+                    ),
+                )
+            } else {
+                (RunEventKind::Plan, "plan".to_string())
+            };
             match &result {
                 Ok(p) => {
                     report.plans += 1;
                     ctx.event(
                         now,
-                        RunEventKind::Plan,
-                        format!("plan: nodes {:?}", p.node_ids),
+                        kind,
+                        format!("{what}: nodes {:?}", p.node_ids),
                         Some(start),
                         Vec::new(),
                     );
@@ -136,10 +203,16 @@ impl Planning {
                 }
                 Err(e) => {
                     report.failures += 1;
+                    report.replan_failures += u64::from(replan);
+                    let message = if replan {
+                        format!("{what}: planning failed: {e}; following the current plan")
+                    } else {
+                        format!("planning failed: {e}")
+                    };
                     ctx.event(
                         now,
-                        RunEventKind::Plan,
-                        format!("planning failed: {e}"),
+                        kind,
+                        message,
                         Some(start),
                         Vec::new(),
                     );
