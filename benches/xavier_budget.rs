@@ -166,7 +166,8 @@ fn run_plan(launch: &Launch, map: &Map, n: usize) -> usize {
 fn run_tick(launch: &Launch, map: &Map, n: usize) {
     let mut plan =
         runtime::planner_fn(launch, map, PlannerKind::Brule).unwrap_or_else(|e| panic!("{e}"));
-    let report = plan(&runtime::PlanRequest::from_estimate(estimate(launch, map))).unwrap_or_else(|e| panic!("{e}"));
+    let report = plan(&runtime::PlanRequest::from_estimate(estimate(launch, map)))
+        .unwrap_or_else(|e| panic!("{e}"));
     let points = report
         .map_from_waypoints
         .iter()

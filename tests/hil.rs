@@ -300,7 +300,10 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans_south() {
     assert!(sim_ok, "simulator failed:\n{sim_out}");
     // The first plan took the north route (node 2); 301 was declared absent from frames alone
     // and the robot turned to the south route (node 5), which it then followed.
-    assert!(robot_out.contains("plan: [8, 0, 1, 2, 3, 7, 9]"), "{robot_out}");
+    assert!(
+        robot_out.contains("plan: [8, 0, 1, 2, 3, 7, 9]"),
+        "{robot_out}"
+    );
     assert!(robot_out.contains("tag 301 declared absent"), "{robot_out}");
     assert!(robot_out.contains("adopted"), "{robot_out}");
     assert!(robot_out.contains("presence: 1 declared"), "{robot_out}");
@@ -310,7 +313,10 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans_south() {
         .and_then(|l| l.split("reached: ").nth(1))
         .unwrap_or_default()
         .to_string();
-    assert!(reached.contains('5') && !reached.contains('2'), "reached {reached}");
+    assert!(
+        reached.contains('5') && !reached.contains('2'),
+        "reached {reached}"
+    );
     let true_err = number_after(&sim_out, "true goal error");
     assert!(true_err < 0.4, "true goal error {true_err} m\n{sim_out}");
 }

@@ -58,7 +58,9 @@ fn finding_the_north_tag_absent_the_robot_replans_to_the_south_route() {
     assert!(!on.plan_nodes.contains(&SOUTH), "{:?}", on.plan_nodes);
     let presence = messages(&on, RunEventKind::Presence);
     assert!(
-        presence.iter().any(|m| m.contains("tag 301 declared absent")),
+        presence
+            .iter()
+            .any(|m| m.contains("tag 301 declared absent")),
         "{presence:?}"
     );
     assert!(
@@ -67,7 +69,9 @@ fn finding_the_north_tag_absent_the_robot_replans_to_the_south_route() {
     );
     let replans = messages(&on, RunEventKind::Replan);
     assert!(
-        replans.iter().any(|m| m.contains("adopted") && m.contains("turns toward")),
+        replans
+            .iter()
+            .any(|m| m.contains("adopted") && m.contains("turns toward")),
         "{replans:?}"
     );
     assert_eq!(on.counts.presence_declarations, 1);
@@ -84,8 +88,16 @@ fn finding_the_north_tag_absent_the_robot_replans_to_the_south_route() {
     println!("{off}");
     assert!(off.reached, "{off}");
     assert_eq!(off.plan_nodes, on.plan_nodes, "the same first plan");
-    assert!(off.nodes_reached.contains(&NORTH), "{:?}", off.nodes_reached);
-    assert!(!off.nodes_reached.contains(&SOUTH), "{:?}", off.nodes_reached);
+    assert!(
+        off.nodes_reached.contains(&NORTH),
+        "{:?}",
+        off.nodes_reached
+    );
+    assert!(
+        !off.nodes_reached.contains(&SOUTH),
+        "{:?}",
+        off.nodes_reached
+    );
     assert!(messages(&off, RunEventKind::Presence).is_empty());
     assert!(messages(&off, RunEventKind::Replan).is_empty());
     assert_eq!(off.counts.replans_requested, 0);

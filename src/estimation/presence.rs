@@ -263,8 +263,7 @@ impl PresenceTracker {
         let (fixed_m, fixed_rad) = VIEW_MARGIN_FIXED;
         let angular = sigma_xy / view.range_m.max(1e-6);
         view.range_m.max(body_range_m) + k * sigma_xy + fixed_m <= cone.max_range_m
-            && view.bearing_rad.abs() + k * (sigma_theta + angular) + fixed_rad
-                <= cone.half_fov_rad
+            && view.bearing_rad.abs() + k * (sigma_theta + angular) + fixed_rad <= cone.half_fov_rad
             && view.incidence_rad.abs() + k * angular + fixed_rad <= cone.max_incidence_rad
     }
 
@@ -298,7 +297,9 @@ impl PresenceTracker {
                 && Self::surely_seen(
                     &cone,
                     &view,
-                    (t.tag.position - map_from_robot.translation.vector).coords.norm(),
+                    (t.tag.position - map_from_robot.translation.vector)
+                        .coords
+                        .norm(),
                     sigma_xy,
                     sigma_theta,
                 )
@@ -439,7 +440,10 @@ mod tests {
         let decl = t.observe_frame(0, &[], &x, &small_cov());
         assert_eq!(decl.len(), 1);
         let d = &decl[0];
-        assert_eq!((d.tag_id, d.present, d.detections, d.misses), (10, false, 1, 4));
+        assert_eq!(
+            (d.tag_id, d.present, d.detections, d.misses),
+            (10, false, 1, 4)
+        );
         let odds = r.powi(4) * 90.0;
         assert!((d.posterior - odds / (1.0 + odds)).abs() < 1e-12);
         assert!(d.posterior <= 0.01);
@@ -548,7 +552,11 @@ mod tests {
                 if let Some(d) = t.observe_frame(0, seen, &x, &small_cov()).pop() {
                     declared += 1;
                     wrong += usize::from(d.present != present);
-                    posterior_error_sum += if d.present { 1.0 - d.posterior } else { d.posterior };
+                    posterior_error_sum += if d.present {
+                        1.0 - d.posterior
+                    } else {
+                        d.posterior
+                    };
                     break;
                 }
             }

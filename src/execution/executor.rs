@@ -498,7 +498,10 @@ mod tests {
         // A node behind: linear speed falls (turn in place), the yaw rate grows toward it.
         let (before, after) = run(false, Point2::new(0.0, 0.0));
         assert!(after.linear_mps < before.linear_mps, "{after:?}");
-        assert!(after.angular_radps.abs() > before.angular_radps.abs(), "{after:?}");
+        assert!(
+            after.angular_radps.abs() > before.angular_radps.abs(),
+            "{after:?}"
+        );
     }
 
     #[test]

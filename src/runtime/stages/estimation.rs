@@ -19,7 +19,9 @@ use tokio::sync::{mpsc, watch};
 
 use super::context::{Held, StageContext};
 use super::recorder::Record;
-use crate::estimation::{Declaration, EstimatorCounts, PresenceTracker, RejectReason, StateEstimator};
+use crate::estimation::{
+    Declaration, EstimatorCounts, PresenceTracker, RejectReason, StateEstimator,
+};
 use crate::lepd::Lepd;
 use crate::runtime::RunEventKind;
 use crate::sensors::{EstimateReport, OdometryReading};

@@ -209,13 +209,7 @@ impl Planning {
                     } else {
                         format!("planning failed: {e}")
                     };
-                    ctx.event(
-                        now,
-                        kind,
-                        message,
-                        Some(start),
-                        Vec::new(),
-                    );
+                    ctx.event(now, kind, message, Some(start), Vec::new());
                 }
             }
             // Published before the hold goes: a simulated clock moves on only once the
