@@ -480,7 +480,7 @@ fn adopt(
             Vec::new(),
         ),
         Ok(path) => {
-            let continues = rest.first().is_some() && rest.first() == new_rest.first();
+            let continues = !rest.is_empty() && rest.first() == new_rest.first();
             let how = match (continues, new_rest.first()) {
                 (true, Some(n)) => format!("continues toward node {n} without a stop"),
                 (false, Some(n)) => format!("turns toward node {n}"),
