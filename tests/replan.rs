@@ -124,3 +124,61 @@ fn a_seeded_replanning_run_repeats_bit_for_bit() {
     };
     assert_eq!(stamps(&a), stamps(&b));
 }
+
+/// A replan that fails leaves the current plan in force: the run says so, counts it, and the
+/// robot drives the north route to the goal as if it had not replanned.
+#[test]
+fn a_failed_replan_keeps_the_current_plan() {
+    use brule::map::Map;
+    use brule::runtime::{
+        NoObserver, PlanError, SimRun, estimator_setup, planner_fn, run_sim, start_pose,
+    };
+    let launch = launch(true);
+    let map = Map::load(&launch.config.map).unwrap();
+    let mut plan = planner_fn(&launch, &map, launch.config.planner.kind).unwrap();
+    let start = start_pose(&launch, &map).unwrap();
+    let config = estimator_setup::estimator_config(&launch);
+    let prior = estimator_setup::prior_map(&launch, &map, start);
+    let estimator = Box::new(estimator_setup::build_estimator(&launch, config, &prior).unwrap());
+    let run = SimRun {
+        present: vec![300, 302, 303],
+        plan: Box::new(move |r| {
+            if r.is_replan() {
+                Err(PlanError::Unavailable)
+            } else {
+                plan(r)
+            }
+        }),
+        estimator,
+        options: RunOptions {
+            realtime: Some(false),
+            seed: Some(1),
+            ..Default::default()
+        },
+        observer: Box::new(NoObserver),
+        launch,
+        map,
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_tx, cancel) = watch::channel(false);
+    let s = rt.block_on(run_sim(run, cancel)).unwrap();
+    assert!(s.reached, "{s}");
+    assert_eq!(s.counts.presence_declarations, 1);
+    assert_eq!(
+        (s.counts.replans_requested, s.counts.replans_failed),
+        (1, 1)
+    );
+    assert_eq!(s.counts.replans_adopted, 0);
+    let replans = messages(&s, RunEventKind::Replan);
+    assert!(
+        replans
+            .iter()
+            .any(|m| m.contains("planning failed") && m.contains("following the current plan")),
+        "{replans:?}"
+    );
+    assert!(s.nodes_reached.contains(&NORTH) && !s.nodes_reached.contains(&SOUTH));
+}
