@@ -153,6 +153,8 @@ pub fn iterative_ekf_edge(
             return;
         }
         let n = visible.len();
+        // The planner's noise model: R divided by the detection probability.
+        let (var_r, var_b) = models.effective_measurement_variances();
         let mut h = DMatrix::<f64>::zeros(2 * n, 3);
         let mut r = DMatrix::<f64>::zeros(2 * n, 2 * n);
         for (k, p) in visible.iter().enumerate() {
@@ -161,8 +163,8 @@ pub fn iterative_ekf_edge(
                 h[(2 * k, j)] = hr[j];
                 h[(2 * k + 1, j)] = hb[j];
             }
-            r[(2 * k, 2 * k)] = models.range_noise_std_m.powi(2);
-            r[(2 * k + 1, 2 * k + 1)] = models.bearing_noise_std_rad.powi(2);
+            r[(2 * k, 2 * k)] = var_r;
+            r[(2 * k + 1, 2 * k + 1)] = var_b;
         }
         let c = DMatrix::from_iterator(3, 3, cov.iter().copied());
         let r_mat = r.clone();
@@ -309,6 +311,76 @@ mod tests {
             let err = (fast - cov).amax() / cov.amax();
             prop_assert!(err < 1e-8, "relative error {err}: {fast} vs {cov}");
         }
+
+        /// A detection probability p < 1 (expected information) is, on every edge, the
+        /// iterative EKF whose measurement noise standard deviations are divided by sqrt(p)
+        /// with p = 1; and lowering p never shrinks the end covariance (Loewner order).
+        #[test]
+        fn detection_probability_is_the_iterative_ekf_with_the_noise_divided_by_it(
+            (start, target, lms, present) in arb_case(),
+            p in 0.02..1.0f64,
+            q in 0.02..1.0f64,
+        ) {
+            let base = PlanningModels::default();
+            let with_p = PlanningModels { detection_probability: p, ..base.clone() };
+            let scaled = PlanningModels {
+                range_noise_std_m: base.range_noise_std_m / p.sqrt(),
+                bearing_noise_std_rad: base.bearing_noise_std_rad / p.sqrt(),
+                ..base.clone()
+            };
+            let near = landmarks_near_segment(&lms, &crate::geometry::position(&start), &target,
+                base.max_sensor_range_m);
+            let present: Vec<usize> = near.into_iter().filter(|&i| present[i]).collect();
+            let cov0 = base.initial_covariance();
+            let fast = simulate_edge(&with_p, &lms, &present, &start, &target).transform.apply(&cov0);
+            let (_, truth) = iterative_ekf_edge(&scaled, &lms, &present, &start, &target, &cov0);
+            let err = (fast - truth).amax() / truth.amax();
+            prop_assert!(err < 1e-8, "relative error {err}: {fast} vs {truth}");
+            // The EKF's own noise model follows p as well.
+            let (_, ekf_p) = iterative_ekf_edge(&with_p, &lms, &present, &start, &target, &cov0);
+            prop_assert!((ekf_p - truth).amax() / truth.amax() < 1e-8);
+            // Lower p, larger covariance: the difference is positive semidefinite.
+            let (lo, hi) = (p.min(q), p.max(q));
+            let cov_of = |p: f64| {
+                let m = PlanningModels { detection_probability: p, ..base.clone() };
+                simulate_edge(&m, &lms, &present, &start, &target).transform.apply(&cov0)
+            };
+            let (c_lo, c_hi) = (cov_of(lo), cov_of(hi));
+            let min_eig = (c_lo - c_hi).symmetric_eigenvalues().min();
+            prop_assert!(min_eig >= -1e-9 * c_hi.amax(), "p {lo} vs {hi}: eigenvalue {min_eig}");
+        }
+    }
+
+    #[test]
+    fn detection_probability_one_is_the_paper_model_bit_for_bit() {
+        // The default (p = 1) information is exactly sum H^T R^-1 H with 1/sigma^2 weights.
+        let m = PlanningModels::default();
+        assert_eq!(m.detection_probability, 1.0);
+        let lms = [
+            Point2::new(1.0, 1.0),
+            Point2::new(2.0, -1.5),
+            Point2::new(-3.0, 0.2),
+        ];
+        let x = pose(0.3, -0.2, 0.4);
+        let (wr, wb) = (
+            1.0 / m.range_noise_std_m.powi(2),
+            1.0 / m.bearing_noise_std_rad.powi(2),
+        );
+        let mut expect = Matrix3::zeros();
+        for l in &lms {
+            let p = m.visible_in_robot(&x, l).unwrap();
+            let (hr, hb) = PlanningModels::measurement_rows(&p);
+            expect += hr * hr.transpose() * wr + hb * hb.transpose() * wb;
+        }
+        assert_eq!(m.measurement_information(&x, &lms, &[0, 1, 2]), expect);
+        // and p < 1 scales it
+        let half = PlanningModels {
+            detection_probability: 0.5,
+            ..m.clone()
+        };
+        let scaled = half.measurement_information(&x, &lms, &[0, 1, 2]);
+        assert!((scaled - expect * 0.5).amax() < 1e-12 * expect.amax());
+        assert_ne!(scaled, expect);
     }
 
     #[test]

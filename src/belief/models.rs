@@ -80,6 +80,12 @@ pub struct PlanningModels {
     pub bearing_noise_std_rad: f64,
     /// Landmarks farther than this from the mean pose are not seen, m (inclusive).
     pub max_sensor_range_m: f64,
+    /// Probability that a present, visible landmark is detected in one step, in (0, 1] (the
+    /// paper assumes 1). Below 1 the planner uses the expected information: each landmark's
+    /// information `H^T R^-1 H` is scaled by this probability, i.e. its measurement noise
+    /// covariance is divided by it (docs/REFERENCE.md, Extensions beyond the paper). 1 leaves every result
+    /// unchanged bit for bit.
+    pub detection_probability: f64,
     /// Duration of one simulated step (turning or driving), s.
     pub step_dt_s: f64,
     /// Longest straight step, m (the reference drives 2 m/s for 0.5 s).
@@ -109,6 +115,7 @@ impl Default for PlanningModels {
             range_noise_std_m: 0.1,
             bearing_noise_std_rad: 0.01,
             max_sensor_range_m: 5.0,
+            detection_probability: 1.0,
             step_dt_s: 0.5,
             max_step_m: 1.0,
             max_turn_step_rad: 1.0,
@@ -167,6 +174,13 @@ impl PlanningModels {
         check("range_noise_std_m", self.range_noise_std_m, true)?;
         check("bearing_noise_std_rad", self.bearing_noise_std_rad, true)?;
         check("max_sensor_range_m", self.max_sensor_range_m, true)?;
+        let p = self.detection_probability;
+        if !(p > 0.0 && p <= 1.0) {
+            return Err(ModelError {
+                field: "detection_probability".into(),
+                message: format!("must be in (0, 1], got {p}"),
+            });
+        }
         check("step_dt_s", self.step_dt_s, true)?;
         check("max_step_m", self.max_step_m, true)?;
         check("max_turn_step_rad", self.max_turn_step_rad, true)?;
@@ -265,17 +279,32 @@ impl PlanningModels {
         )
     }
 
-    /// The measurement information `M = sum_l H_l^T R^-1 H_l` (3x3, robot body frame) at the
-    /// mean pose, over the landmarks `present` (indices into `landmarks_in_world`) that are
-    /// visible from it. Unknown indices are ignored. Zero when none is visible.
+    /// The measurement noise variances (range m^2, bearing rad^2) the planner assumes for one
+    /// landmark: the sensor's, divided by [`detection_probability`](Self::detection_probability)
+    /// (the expected-information model; unchanged at 1).
+    pub fn effective_measurement_variances(&self) -> (f64, f64) {
+        let p = self.detection_probability;
+        (
+            self.range_noise_std_m.powi(2) / p,
+            self.bearing_noise_std_rad.powi(2) / p,
+        )
+    }
+
+    /// The measurement information `M = sum_l p H_l^T R^-1 H_l` (3x3, robot body frame) at
+    /// the mean pose, over the landmarks `present` (indices into `landmarks_in_world`) that
+    /// are visible from it, with `p` the [`detection_probability`](Self::detection_probability)
+    /// (the expected information of a landmark detected with probability `p`). Unknown
+    /// indices are ignored. Zero when none is visible.
     pub fn measurement_information(
         &self,
         world_from_robot: &Pose2,
         landmarks_in_world: &[Point2<f64>],
         present: &[LandmarkIndex],
     ) -> Matrix3<f64> {
-        let wr = 1.0 / self.range_noise_std_m.powi(2);
-        let wb = 1.0 / self.bearing_noise_std_rad.powi(2);
+        // p / sigma^2 is bit for bit 1 / sigma^2 when p = 1.
+        let p = self.detection_probability;
+        let wr = p / self.range_noise_std_m.powi(2);
+        let wb = p / self.bearing_noise_std_rad.powi(2);
         let mut m = Matrix3::zeros();
         for l in present.iter().filter_map(|&i| landmarks_in_world.get(i)) {
             if let Some(p) = self.visible_in_robot(world_from_robot, l) {
@@ -316,6 +345,21 @@ mod tests {
             m.validate().unwrap_err().field,
             "heading_noise_rad_per_sqrt_m"
         );
+        for p in [0.0, -0.5, 1.0 + 1e-12, f64::NAN, f64::INFINITY] {
+            let m = PlanningModels {
+                detection_probability: p,
+                ..Default::default()
+            };
+            assert_eq!(m.validate().unwrap_err().field, "detection_probability");
+        }
+        for p in [1e-9, 0.5, 1.0] {
+            PlanningModels {
+                detection_probability: p,
+                ..Default::default()
+            }
+            .validate()
+            .unwrap();
+        }
         let m = PlanningModels {
             camera_fields_of_view: Some(vec![FieldOfView {
                 mount_yaw_rad: 0.0,

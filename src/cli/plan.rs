@@ -43,6 +43,11 @@ pub struct Args {
     /// Start/goal connection radius, metres (default: the map's scenario, else 20 m).
     #[arg(long, allow_negative_numbers = true)]
     pub connection_radius_m: Option<f64>,
+    /// Probability in (0, 1] that the planner's sensor model detects a present landmark in
+    /// view in one step (default 1, as in the paper; below 1: expected information, the
+    /// noise covariance divided by it).
+    #[arg(long, allow_negative_numbers = true)]
+    pub detection_probability: Option<f64>,
     /// Seed of the planner's random generator (BRULE with a bound, BRULE-E).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -292,6 +297,11 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             crate::config::distance_arg(flag, v).map_err(anyhow::Error::msg)?;
         }
     }
+    if let Some(p) = args.detection_probability
+        && !(p > 0.0 && p <= 1.0)
+    {
+        anyhow::bail!("--detection-probability must be in (0, 1], got {p}");
+    }
     let problem = PlanProblem::on_map(
         &map,
         geometry::pose(start.x, start.y, heading),
@@ -300,6 +310,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     )
     .with_sensor_range_m(args.max_sensor_range_m)
     .with_connection_radius_m(args.connection_radius_m)
+    .with_detection_probability(args.detection_probability)
     .with_timeout(timeout);
     let size = args.size.map(|n| n as usize);
     let kind = args.planner.config(size, args.seed);

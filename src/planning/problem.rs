@@ -144,6 +144,16 @@ impl<'a> PlanProblem<'a> {
         self
     }
 
+    /// The probability that the planner's sensor model detects a present, visible landmark
+    /// in one step, in (0, 1], when given (default 1, as in the paper; see
+    /// [`PlanningModels::detection_probability`]). Checked when planning.
+    pub fn with_detection_probability(mut self, p: Option<f64>) -> Self {
+        if let Some(p) = p {
+            self.models.detection_probability = p;
+        }
+        self
+    }
+
     /// The wall-clock limit of the search (`None`: no limit).
     pub fn with_timeout(mut self, timeout: Option<Duration>) -> Self {
         self.timeout = timeout;

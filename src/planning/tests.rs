@@ -960,3 +960,55 @@ fn an_edge_longer_than_the_step_limit_is_an_error() {
         "{e}"
     );
 }
+
+/// The planner's detection probability (docs/REFERENCE.md, Extensions): p = 1 gives the
+/// default problem's plan bit for bit; on a fixed path, lowering p never lowers the size in any
+/// configuration (and does raise it where landmarks are seen); p outside (0, 1] is refused.
+#[test]
+fn a_lower_detection_probability_never_shrinks_a_fixed_paths_size() {
+    let sc = stress(independent(&[(0, 0.5), (1, 0.5)]));
+    let exact = PlannerConfig::Brule {
+        max_components: None,
+        seed: 0,
+    };
+    let reference = plan(&sc.problem(), &exact).unwrap();
+    let one = plan(&sc.problem().with_detection_probability(Some(1.0)), &exact).unwrap();
+    assert_eq!(one.nodes, reference.nodes);
+    assert_eq!(one.beliefs, reference.beliefs);
+    assert_eq!(one.final_size.to_bits(), reference.final_size.to_bits());
+    let configs: Vec<LandmarkSet> = (0..4u32)
+        .map(|m| (0..2).filter(|&i| m >> i & 1 == 1).collect())
+        .collect();
+    let sizes = |p: f64| -> Vec<f64> {
+        let prob = sc.problem().with_detection_probability(Some(p));
+        let mut ev = PlanEvaluator::new(&prob).unwrap();
+        configs
+            .iter()
+            .map(|c| ev.size(&reference.nodes, c).unwrap())
+            .collect()
+    };
+    let mut previous = sizes(1.0);
+    for p in [0.9, 0.5, 0.1, 0.01] {
+        let now = sizes(p);
+        for (c, (a, b)) in configs.iter().zip(previous.iter().zip(&now)) {
+            assert!(b >= a, "p = {p}, present {c:?}: {b} < {a}");
+        }
+        // both landmarks present: fewer expected detections, strictly larger size
+        assert!(
+            now[3] > previous[3],
+            "p = {p}: {} vs {}",
+            now[3],
+            previous[3]
+        );
+        // no landmark: nothing to detect, the same size
+        assert_eq!(now[0].to_bits(), previous[0].to_bits());
+        previous = now;
+    }
+    for bad in [0.0, -0.1, 1.5, f64::NAN] {
+        let e = plan(&sc.problem().with_detection_probability(Some(bad)), &exact).unwrap_err();
+        assert!(
+            e.to_string().contains("models.detection_probability"),
+            "{bad}: {e}"
+        );
+    }
+}

@@ -72,6 +72,10 @@ pub struct PlannerSection {
     pub seed: u64,
     /// Give up planning after this long, s (null: no limit).
     pub timeout_s: Option<f64>,
+    /// Probability, in (0, 1], that the planner's sensor model detects a present landmark in
+    /// view in one step (1, the default, is the paper's model; below 1 the planner uses the
+    /// expected information, docs/REFERENCE.md, Extensions beyond the paper).
+    pub detection_probability: f64,
     /// Goal, map frame (null: the map's scenario goal).
     pub goal: Option<PoseSpec>,
     /// Replan during the run when a landmark's presence is observed (a step beyond the paper).
@@ -86,6 +90,7 @@ impl Default for PlannerSection {
             max_components: 128,
             seed: 0,
             timeout_s: None,
+            detection_probability: 1.0,
             goal: None,
             replan_on_observation: false,
         }
@@ -677,6 +682,12 @@ impl PlannerSection {
         if let Some(t) = self.timeout_s {
             check_range_above(file, "planner.timeout_s", t, DURATION_RANGE_S)?;
         }
+        check_range_above(
+            file,
+            "planner.detection_probability",
+            self.detection_probability,
+            0.0..=1.0,
+        )?;
         if self.replan_on_observation {
             return Err(ConfigError::invalid(
                 file,
@@ -1223,6 +1234,16 @@ mod tests {
     fn other_bad_values_are_named() {
         let cases = [
             ("map: ../maps/killian.yaml", "map: ../maps/nope.yaml", "map"),
+            (
+                "  max_components: 128\n",
+                "  max_components: 128\n  detection_probability: 0\n",
+                "planner.detection_probability",
+            ),
+            (
+                "  max_components: 128\n",
+                "  max_components: 128\n  detection_probability: 1.01\n",
+                "planner.detection_probability",
+            ),
             (
                 "rate_hz: 4, mount: {x_m: 0.40, y_m: 0.05",
                 "rate_hz: -4, mount: {x_m: 0.40, y_m: 0.05",

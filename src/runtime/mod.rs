@@ -691,6 +691,7 @@ pub fn planner_fn(
         move |est: &EstimateReport| -> Result<PlanReport, PlanError> {
             let problem = PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
                 .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
+                .with_detection_probability(Some(p.detection_probability))
                 .with_timeout(p.timeout());
             let plan = crate::planning::plan(&problem, &kind)?;
             let n = map.roadmap().len();
