@@ -69,6 +69,52 @@ pub struct MetricError {
 /// Relative margin of [`UncertaintyMetric::mixture_size_below`]'s pruning.
 const PRUNE_MARGIN: f64 = 1e-9;
 
+/// The running lower bound of a mixture's size under the box metric (see
+/// [`UncertaintyMetric::lower_bound`]); inactive (never prunes) for other metrics and an
+/// infinite bound.
+#[derive(Clone, Debug)]
+pub struct SizeLowerBound {
+    /// The box half-widths when active.
+    half_widths: Option<[f64; 3]>,
+    /// Sizes above this are certainly not below the bound.
+    prune_at: f64,
+    /// Sum of weight x lower bound over the components added so far, in order.
+    sum: f64,
+    /// Each added component's lower bound.
+    lbs: Vec<f64>,
+}
+
+impl SizeLowerBound {
+    /// Adds the next component (weight `w`, covariance `c`); true when the size is already
+    /// certainly not below the bound. The partial sums only grow, so stopping at the first
+    /// true decides exactly as summing every component first would.
+    pub fn add(&mut self, w: f64, c: &Matrix3<f64>) -> bool {
+        let Some(h) = self.half_widths else {
+            return false;
+        };
+        // max over the axes of erfc(h / sqrt(2 v)) = erfc of the smallest argument (erfc is
+        // decreasing): one erfc per component instead of three.
+        let arg = (0..3)
+            .map(|i| {
+                let v = c[(i, i)];
+                if v > 0.0 {
+                    h[i] / (2.0 * v).sqrt()
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(f64::INFINITY, f64::min);
+        let lb = if arg < f64::INFINITY {
+            libm::erfc(arg).min(1.0)
+        } else {
+            0.0
+        };
+        self.sum += w * lb;
+        self.lbs.push(lb);
+        self.sum > self.prune_at
+    }
+}
+
 fn det2(c: &Matrix3<f64>) -> f64 {
     c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)]
 }
@@ -154,53 +200,67 @@ impl UncertaintyMetric {
         components: &[(f64, &Matrix3<f64>)],
         bound: f64,
     ) -> Option<f64> {
-        let Self::ProbMassInBox {
-            along_track_half_width_m,
-            cross_track_half_width_m,
-            heading_half_width_rad,
-        } = self
+        let mut lower = self.lower_bound(bound, components.len());
+        for &(w, c) in components {
+            if lower.add(w, c) {
+                return None;
+            }
+        }
+        self.finish_size_below(components, bound, lower)
+    }
+
+    /// The running lower bound of [`mixture_size_below`](Self::mixture_size_below), for
+    /// callers that produce the components one at a time and can stop as soon as
+    /// [`SizeLowerBound::add`] says the size is not below `bound` (BRULE then skips the
+    /// remaining children's covariances). Add every component in order, then call
+    /// [`finish_size_below`](Self::finish_size_below): the same answer, bit for bit.
+    pub fn lower_bound(&self, bound: f64, capacity: usize) -> SizeLowerBound {
+        let half_widths = match self {
+            Self::ProbMassInBox {
+                along_track_half_width_m,
+                cross_track_half_width_m,
+                heading_half_width_rad,
+            } if bound.is_finite() => Some([
+                *along_track_half_width_m,
+                *cross_track_half_width_m,
+                *heading_half_width_rad,
+            ]),
+            _ => None,
+        };
+        SizeLowerBound {
+            half_widths,
+            prune_at: bound + bound.abs() * PRUNE_MARGIN,
+            sum: 0.0,
+            lbs: Vec::with_capacity(if half_widths.is_some() { capacity } else { 0 }),
+        }
+    }
+
+    /// The exact phase of [`mixture_size_below`](Self::mixture_size_below) after every
+    /// component went through `lower` (none of them made it prune).
+    pub fn finish_size_below(
+        &self,
+        components: &[(f64, &Matrix3<f64>)],
+        bound: f64,
+        lower: SizeLowerBound,
+    ) -> Option<f64> {
+        let SizeLowerBound {
+            half_widths: Some(_),
+            prune_at,
+            sum: lb_sum,
+            lbs,
+        } = lower
         else {
             let s = self.mixture_size(components.iter().copied());
             return (s < bound).then_some(s);
         };
-        let h = [
-            *along_track_half_width_m,
-            *cross_track_half_width_m,
-            *heading_half_width_rad,
-        ];
-        if !bound.is_finite() {
-            let s = self.mixture_size(components.iter().copied());
-            return (s < bound).then_some(s);
-        }
-        let prune_at = bound + bound.abs() * PRUNE_MARGIN;
-        let mut lb_sum = 0.0;
-        let mut lbs = Vec::with_capacity(components.len());
-        for &(w, c) in components {
-            // max over the axes of erfc(h / sqrt(2 v)) = erfc of the smallest argument (erfc
-            // is decreasing): one erfc per component instead of three.
-            let arg = (0..3)
-                .map(|i| {
-                    let v = c[(i, i)];
-                    if v > 0.0 {
-                        h[i] / (2.0 * v).sqrt()
-                    } else {
-                        f64::INFINITY
-                    }
-                })
-                .fold(f64::INFINITY, f64::min);
-            let lb = if arg < f64::INFINITY {
-                libm::erfc(arg).min(1.0)
-            } else {
-                0.0
-            };
-            lb_sum += w * lb;
-            lbs.push(lb);
-        }
-        if lb_sum > prune_at {
+        if lb_sum > prune_at || lbs.len() != components.len() {
             return None;
         }
+        // Heaviest first (ties by index: the order only decides how soon a pruned mixture
+        // stops, never the size, which is summed in component order below).
         let mut order: Vec<usize> = (0..components.len()).collect();
-        order.sort_by(|&a, &b| components[b].0.total_cmp(&components[a].0));
+        order
+            .sort_unstable_by(|&a, &b| components[b].0.total_cmp(&components[a].0).then(a.cmp(&b)));
         let mut sizes = vec![0.0; components.len()];
         let mut exact = 0.0;
         let mut rest = lb_sum;

@@ -36,7 +36,8 @@ use crate::stats::sample_without_replacement;
 /// Beyond this many enumerated children (summed over parents) a bounded split switches to
 /// systematic resampling, as the reference does (its threshold: K * 2^k >= 1e5).
 pub const MAX_ENUMERATED_CANDIDATES: usize = 100_000;
-/// Distinct present sets memoised per split before falling back to the provider.
+/// Distinct present sets memoised per split before falling back to the provider (whose
+/// lookup hashes the set).
 const LOCAL_MEMO: usize = 32;
 /// An unbounded (exact) split refuses to create more children than this.
 pub const MAX_EXACT_COMPONENTS: usize = 1 << 22;
@@ -127,6 +128,59 @@ fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
     max + values.map(|v| (v - max).exp()).sum::<f64>().ln()
 }
 
+/// (decided-present, undecided) masks of `assignment` over `near` (bit i = `near[i]`; at most
+/// 64 entries).
+fn near_masks(assignment: &Assignment, near: &[LandmarkIndex]) -> (u64, u64) {
+    let (mut present, mut undecided) = (0u64, 0u64);
+    for (i, &l) in near.iter().enumerate() {
+        match assignment.get(l) {
+            Some(true) => present |= 1 << i,
+            Some(false) => {}
+            None => undecided |= 1 << i,
+        }
+    }
+    (present, undecided)
+}
+
+/// Bit j of `bits` moved to the position of the j-th set bit of `mask` (a software `pdep`):
+/// a child's extension bits over its parent's undecided near members, as a near mask.
+fn deposit(bits: u64, mask: u64) -> u64 {
+    let (mut out, mut rest, mut j) = (0u64, mask, 0);
+    while rest != 0 {
+        let low = rest & rest.wrapping_neg();
+        if bits >> j & 1 == 1 {
+            out |= low;
+        }
+        rest &= rest - 1;
+        j += 1;
+    }
+    out
+}
+
+/// Whether near member `near[i]` is present in `child` of parent `p` (the slow path of
+/// [`MixtureBelief::child_covariances`], for edges with more than 64 near members).
+fn child_has_present(
+    child: &Child,
+    p: &Component,
+    undecided_buf: &[LandmarkIndex],
+    near: &[LandmarkIndex],
+    i: usize,
+) -> bool {
+    let Some(&l) = near.get(i) else { return false };
+    match &child.extension {
+        Extension::Assigned(a) => a.get(l) == Some(true),
+        Extension::Bits { bits, span: (s, u) } => match p.assignment.get(l) {
+            Some(v) => v,
+            None => undecided_buf
+                .get(*s..*s + *u)
+                .unwrap_or(&[])
+                .iter()
+                .position(|&x| x == l)
+                .is_some_and(|j| bits >> j & 1 == 1),
+        },
+    }
+}
+
 impl MixtureBelief {
     /// The start belief: one component (nothing decided, probability 1).
     pub fn new(world_from_robot: Pose2, cov_in_robot: Matrix3<f64>) -> Self {
@@ -193,7 +247,9 @@ impl MixtureBelief {
         transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
     ) -> Result<Self, MixtureError> {
         let (children, undecided) = self.select_children(lepd, edge, max_components, rng)?;
-        let (mean, covs) = self.child_covariances(edge, &children, &undecided, transform);
+        let (mean, covs) = self
+            .child_covariances(edge, &children, &undecided, transform, &mut |_, _| false)
+            .unwrap_or((self.world_from_robot, Vec::new())); // never: `stop` never stops
         let log_mass_tracked = log_sum_exp(children.iter().map(|c| c.log_prob));
         Ok(self.assemble(children, &undecided, mean, covs, log_mass_tracked))
     }
@@ -214,14 +270,23 @@ impl MixtureBelief {
         transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
     ) -> Result<Option<(Self, f64)>, MixtureError> {
         let (children, undecided) = self.select_children(lepd, edge, max_components, rng)?;
-        let (mean, covs) = self.child_covariances(edge, &children, &undecided, transform);
         let log_mass_tracked = log_sum_exp(children.iter().map(|c| c.log_prob));
-        let comps: Vec<(f64, &Matrix3<f64>)> = children
+        let weights: Vec<f64> = children
             .iter()
             .map(|c| (c.log_prob - log_mass_tracked).exp())
-            .zip(covs.iter())
             .collect();
-        let Some(size) = metric.mixture_size_below(&comps, bound) else {
+        // The size's lower bound accumulates as the covariances are computed, so a dominated
+        // successor (most of them) stops before the rest of its children are transformed.
+        let mut lower = metric.lower_bound(bound, children.len());
+        let Some((mean, covs)) =
+            self.child_covariances(edge, &children, &undecided, transform, &mut |i, cov| {
+                lower.add(weights.get(i).copied().unwrap_or(0.0), cov)
+            })
+        else {
+            return Ok(None);
+        };
+        let comps: Vec<(f64, &Matrix3<f64>)> = weights.iter().copied().zip(covs.iter()).collect();
+        let Some(size) = metric.finish_size_below(&comps, bound, lower) else {
             return Ok(None);
         };
         drop(comps);
@@ -274,7 +339,7 @@ impl MixtureBelief {
                 })
                 .collect(),
             _ => {
-                let cands = self.enumerate(lepd, &undecided_buf, &spans);
+                let cands = self.enumerate(lepd, &undecided_buf, &spans, total);
                 let picked: Vec<usize> = match max_components {
                     Some(k) if cands.len() > k => {
                         let lw: Vec<f64> = cands.iter().map(|c| c.log_prob).collect();
@@ -308,64 +373,129 @@ impl MixtureBelief {
     }
 
     /// The end mean and each child's covariance (children order).
+    ///
+    /// Siblings share few distinct present sets, so the transforms are memoised here by a
+    /// bitmask over `edge.near_members` (bit i = `near_members[i]` present) before the
+    /// (hashing) provider is asked; the present set itself is only built on a miss. Equal
+    /// masks are equal sets, so every child gets the transform the provider gives its set.
+    ///
+    /// `stop(i, cov)` sees each child's covariance as soon as it is computed; when it returns
+    /// true the remaining children are skipped and the answer is `None` (the caller has
+    /// proved the child belief useless; nothing else depends on the skipped work, since the
+    /// provider's transforms are a function of their key).
     fn child_covariances(
         &self,
         edge: EdgeLandmarks<'_>,
         children: &[Child],
         undecided_buf: &[LandmarkIndex],
         transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
-    ) -> (Pose2, Vec<Matrix3<f64>>) {
+        stop: &mut dyn FnMut(usize, &Matrix3<f64>) -> bool,
+    ) -> Option<(Pose2, Vec<Matrix3<f64>>)> {
+        let near = edge.near_members;
         let mut mean = self.world_from_robot;
         let mut covs = Vec::with_capacity(children.len());
         let mut present = LandmarkSet::new();
-        let mut local: Vec<(LandmarkSet, EdgeSimulation)> = Vec::new();
+        if near.len() > 64 {
+            // More near members than mask bits (never on the paper's maps): no local memo.
+            for child in children {
+                let Some(p) = self.components.get(child.parent) else {
+                    let cov = Matrix3::from_element(f64::NAN);
+                    if stop(covs.len(), &cov) {
+                        return None;
+                    }
+                    covs.push(cov);
+                    continue;
+                };
+                present.clone_from(edge.near_always_present);
+                for (i, &l) in near.iter().enumerate() {
+                    if child_has_present(child, p, undecided_buf, near, i) {
+                        present.insert(l);
+                    }
+                }
+                let sim = transform(&present);
+                mean = sim.end_world_from_robot;
+                let cov = sim.transform.apply(&p.cov_in_robot);
+                if stop(covs.len(), &cov) {
+                    return None;
+                }
+                covs.push(cov);
+            }
+            return Some((mean, covs));
+        }
+        // Per parent (computed on first use): the mask of its decided-present near members
+        // and the mask of its undecided ones (where a child's extension bits go, in order).
+        let mut parent_masks: Vec<Option<(u64, u64)>> = vec![None; self.components.len()];
+        let mut local: Vec<(u64, EdgeSimulation)> = Vec::new();
         for child in children {
             let Some(p) = self.components.get(child.parent) else {
                 // never: children only name existing parents (keeps covs aligned)
-                covs.push(Matrix3::from_element(f64::NAN));
+                let cov = Matrix3::from_element(f64::NAN);
+                if stop(covs.len(), &cov) {
+                    return None;
+                }
+                covs.push(cov);
                 continue;
             };
-            present.clone_from(edge.near_always_present);
-            match &child.extension {
-                Extension::Assigned(a) => {
-                    for &l in edge.near_members {
-                        if a.get(l) == Some(true) {
-                            present.insert(l);
+            let mask = match &child.extension {
+                Extension::Assigned(a) => near
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &l)| a.get(l) == Some(true))
+                    .fold(0u64, |m, (i, _)| m | 1 << i),
+                Extension::Bits { bits, .. } => {
+                    let slot = parent_masks.get_mut(child.parent);
+                    let (present_mask, undecided_mask) = match slot {
+                        Some(Some(m)) => *m,
+                        Some(slot) => {
+                            let m = near_masks(&p.assignment, near);
+                            *slot = Some(m);
+                            m
                         }
-                    }
-                }
-                Extension::Bits { bits, span: (s, u) } => {
-                    // Present near members: decided present in the parent, or undecided there
-                    // with their bit set (the same set as the merged assignment's).
-                    for &l in edge.near_members {
-                        if p.assignment.get(l) == Some(true) {
-                            present.insert(l);
-                        }
-                    }
-                    let undecided = undecided_buf.get(*s..*s + *u).unwrap_or(&[]);
-                    for (j, &l) in undecided.iter().enumerate() {
-                        if bits >> j & 1 == 1 {
-                            present.insert(l);
-                        }
-                    }
-                }
-            }
-            // Siblings share few distinct present sets: memoise them locally before asking
-            // the (hashing) provider.
-            let sim = match local.iter().find(|(k, _)| *k == present) {
-                Some((_, sim)) => *sim,
-                None => {
-                    let sim = transform(&present);
-                    if local.len() < LOCAL_MEMO {
-                        local.push((present.clone(), sim));
-                    }
-                    sim
+                        None => near_masks(&p.assignment, near),
+                    };
+                    present_mask | deposit(*bits, undecided_mask)
                 }
             };
+            let mut fresh = None;
+            let at = match local.iter().position(|(m, _)| *m == mask) {
+                Some(at) => Some(at),
+                None => {
+                    present.clone_from(edge.near_always_present);
+                    for (i, &l) in near.iter().enumerate() {
+                        if mask >> i & 1 == 1 {
+                            present.insert(l);
+                        }
+                    }
+                    let sim = transform(&present);
+                    if local.len() < LOCAL_MEMO {
+                        local.push((mask, sim));
+                        Some(local.len() - 1)
+                    } else {
+                        fresh = Some(sim);
+                        None
+                    }
+                }
+            };
+            let Some(sim) = at
+                .and_then(|i| local.get(i).map(|(_, s)| s))
+                .or(fresh.as_ref())
+            else {
+                // never: one of the two is set
+                let cov = Matrix3::from_element(f64::NAN);
+                if stop(covs.len(), &cov) {
+                    return None;
+                }
+                covs.push(cov);
+                continue;
+            };
             mean = sim.end_world_from_robot;
-            covs.push(sim.transform.apply(&p.cov_in_robot));
+            let cov = sim.transform.apply(&p.cov_in_robot);
+            if stop(covs.len(), &cov) {
+                return None;
+            }
+            covs.push(cov);
         }
-        (mean, covs)
+        Some((mean, covs))
     }
 
     /// The child belief from the selected children, their covariances (same order) and the
@@ -411,13 +541,17 @@ impl MixtureBelief {
         }
     }
 
+    /// Every child with a positive probability, parent by parent; `total` (the number of
+    /// children before dropping zeros, already bounded by the caller) sizes the buffer.
     fn enumerate(
         &self,
         lepd: &dyn Lepd,
         undecided_buf: &[LandmarkIndex],
         spans: &[(usize, usize)],
+        total: usize,
     ) -> Vec<Candidate> {
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(total);
+        let mut scratch = Assignment::new();
         for (pi, (c, &(s, u))) in self.components.iter().zip(spans).enumerate() {
             if u == 0 {
                 out.push(Candidate {
@@ -429,7 +563,7 @@ impl MixtureBelief {
                 continue;
             }
             let und = undecided_buf.get(s..s + u).unwrap_or(&[]);
-            let mut scratch = c.assignment.clone();
+            scratch.clone_from(&c.assignment);
             for bits in 0..(1u64 << u) {
                 for (j, &l) in und.iter().enumerate() {
                     scratch.set(l, bits >> j & 1 == 1);
@@ -498,5 +632,38 @@ impl MixtureBelief {
             }
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn deposit_moves_the_jth_bit_to_the_jth_set_position_of_the_mask() {
+        assert_eq!(deposit(0b101, 0b1011_0000), 0b1001_0000);
+        assert_eq!(deposit(0, u64::MAX), 0);
+        assert_eq!(deposit(u64::MAX, 0b1010), 0b1010);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..1000 {
+            let (bits, mask) = (rng.random::<u64>(), rng.random::<u64>());
+            let positions: Vec<u32> = (0..64).filter(|&p| mask >> p & 1 == 1).collect();
+            let naive = positions
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| bits >> j & 1 == 1)
+                .fold(0u64, |m, (_, &p)| m | 1 << p);
+            assert_eq!(deposit(bits, mask), naive);
+        }
+    }
+
+    #[test]
+    fn near_masks_split_decided_present_and_undecided() {
+        let mut a = Assignment::new();
+        a.set(4, true);
+        a.set(9, false);
+        a.set(100, true); // not near
+        assert_eq!(near_masks(&a, &[2, 4, 9, 11]), (0b0010, 0b1001));
     }
 }

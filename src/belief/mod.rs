@@ -14,7 +14,7 @@ pub mod scattering;
 pub use edge::{
     EdgeCache, EdgeSimulation, iterative_ekf_edge, landmarks_near_segment, simulate_edge,
 };
-pub use metric::{MetricError, UncertaintyMetric};
+pub use metric::{MetricError, SizeLowerBound, UncertaintyMetric};
 pub use mixture::{Component, EdgeLandmarks, MixtureBelief, MixtureError};
 pub use models::{FieldOfView, ModelError, PlanningModels};
 pub use scattering::Scattering;

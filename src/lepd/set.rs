@@ -6,9 +6,23 @@ use super::LandmarkIndex;
 ///
 /// Equality and hashing ignore trailing zero words, so sets built in different orders compare
 /// equal and can key hash maps.
-#[derive(Clone, Default, Debug)]
+#[derive(Default, Debug)]
 pub struct LandmarkSet {
     words: Vec<u64>,
+}
+
+// By hand for `clone_from`, which reuses the allocation (BRULE's inner loops rebuild scratch
+// sets and assignments per mixture component; the derived `clone_from` allocates every time).
+impl Clone for LandmarkSet {
+    fn clone(&self) -> Self {
+        Self {
+            words: self.words.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.words.clone_from(&source.words);
+    }
 }
 
 impl LandmarkSet {
@@ -70,17 +84,7 @@ impl LandmarkSet {
 
     /// Elements in increasing order.
     pub fn iter(&self) -> impl Iterator<Item = LandmarkIndex> + '_ {
-        self.words.iter().enumerate().flat_map(|(wi, &w)| {
-            let mut bits = w;
-            std::iter::from_fn(move || {
-                if bits == 0 {
-                    return None;
-                }
-                let b = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                Some(wi * 64 + b)
-            })
-        })
+        SetBits::new(self.words.len(), move |wi| self.word(wi))
     }
 
     /// Set union.
@@ -139,11 +143,8 @@ impl LandmarkSet {
         &'a self,
         other: &'a Self,
     ) -> impl Iterator<Item = LandmarkIndex> + 'a {
-        self.words
-            .iter()
-            .zip(&other.words)
-            .enumerate()
-            .flat_map(|(wi, (&a, &b))| bits_of(wi, a & b))
+        let n = self.words.len().min(other.words.len());
+        SetBits::new(n, move |wi| self.word(wi) & other.word(wi))
     }
 
     /// The largest element, if any.
@@ -164,17 +165,42 @@ impl LandmarkSet {
     }
 }
 
-/// The indices of the set bits of word `wi`.
-fn bits_of(wi: usize, word: u64) -> impl Iterator<Item = LandmarkIndex> {
-    let mut bits = word;
-    std::iter::from_fn(move || {
-        if bits == 0 {
-            return None;
+/// The indices of the set bits of `word(0), word(1), ..., word(len - 1)` (word `wi` holds
+/// indices `64 wi .. 64 wi + 63`), increasing. A plain loop rather than `flat_map`, which the
+/// LEPDs' inner loops (one call per BRULE mixture child) pay for.
+struct SetBits<F> {
+    word: F,
+    len: usize,
+    next_word: usize,
+    bits: u64,
+}
+
+impl<F: FnMut(usize) -> u64> SetBits<F> {
+    fn new(len: usize, word: F) -> Self {
+        Self {
+            word,
+            len,
+            next_word: 0,
+            bits: 0,
         }
-        let b = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        Some(wi * 64 + b)
-    })
+    }
+}
+
+impl<F: FnMut(usize) -> u64> Iterator for SetBits<F> {
+    type Item = LandmarkIndex;
+
+    fn next(&mut self) -> Option<LandmarkIndex> {
+        while self.bits == 0 {
+            if self.next_word >= self.len {
+                return None;
+            }
+            self.bits = (self.word)(self.next_word);
+            self.next_word += 1;
+        }
+        let b = self.bits.trailing_zeros() as usize;
+        self.bits &= self.bits - 1;
+        Some((self.next_word - 1) * 64 + b)
+    }
 }
 
 impl PartialEq for LandmarkSet {
@@ -209,10 +235,25 @@ impl FromIterator<LandmarkIndex> for LandmarkSet {
 /// `present ⊆ decided` lists those that are present. Undecided landmarks are unknown.
 ///
 /// This is the key of one BRULE mixture component (a "consistent set" of configurations).
-#[derive(Clone, Default, Debug, PartialEq, Eq, Hash)]
+#[derive(Default, Debug, PartialEq, Eq, Hash)]
 pub struct Assignment {
     decided: LandmarkSet,
     present: LandmarkSet,
+}
+
+// By hand for an allocation-free `clone_from` (see `LandmarkSet`).
+impl Clone for Assignment {
+    fn clone(&self) -> Self {
+        Self {
+            decided: self.decided.clone(),
+            present: self.present.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.decided.clone_from(&source.decided);
+        self.present.clone_from(&source.present);
+    }
 }
 
 impl Assignment {
@@ -292,12 +333,10 @@ impl Assignment {
         &'a self,
         members: &'a LandmarkSet,
     ) -> impl Iterator<Item = LandmarkIndex> + 'a {
-        self.decided
-            .words
-            .iter()
-            .zip(&members.words)
-            .enumerate()
-            .flat_map(|(wi, (&d, &m))| bits_of(wi, d & m & !self.present.word(wi)))
+        let n = self.decided.words.len().min(members.words.len());
+        SetBits::new(n, move |wi| {
+            self.decided.word(wi) & members.word(wi) & !self.present.word(wi)
+        })
     }
 
     /// Number of decided landmarks.

@@ -42,23 +42,33 @@ pub fn sample_without_replacement(log_weights: &[f64], k: usize, rng: &mut dyn R
         .filter(|w| w.is_finite())
         .fold(f64::NEG_INFINITY, f64::max);
     // Key = (tier, value): +inf weights form the top tier; within a tier, larger value wins.
-    let mut keyed: Vec<(bool, f64, usize)> = log_weights
-        .iter()
-        .enumerate()
-        .filter(|(_, w)| !w.is_nan() && **w != f64::NEG_INFINITY)
-        .map(|(i, &w)| {
-            // u uniform on the open interval (0, 1); -ln(-ln u) is a standard Gumbel variate.
-            let u = ((rng.next_u64() >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
-            let gumbel = -(-u.ln()).ln();
-            if w == f64::INFINITY {
-                (true, gumbel, i)
-            } else {
-                (false, (w - max) + gumbel, i)
-            }
-        })
-        .collect();
+    // The value is kept as the integer that `f64::total_cmp` compares (its bits with the
+    // magnitude flipped for negatives), so each comparison is one integer compare with the
+    // same outcome as `total_cmp` on the float: the sorts below do exactly what they would
+    // do on the floats, ties included.
+    let total_order = |x: f64| {
+        let bits = x.to_bits() as i64;
+        bits ^ (((bits >> 63) as u64) >> 1) as i64
+    };
+    let mut keyed: Vec<(bool, i64, usize)> = Vec::with_capacity(candidates);
+    keyed.extend(
+        log_weights
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| !w.is_nan() && **w != f64::NEG_INFINITY)
+            .map(|(i, &w)| {
+                // u uniform on the open interval (0, 1); -ln(-ln u) is a standard Gumbel variate.
+                let u = ((rng.next_u64() >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
+                let gumbel = -(-u.ln()).ln();
+                if w == f64::INFINITY {
+                    (true, total_order(gumbel), i)
+                } else {
+                    (false, total_order((w - max) + gumbel), i)
+                }
+            }),
+    );
     let by_key_desc =
-        |a: &(bool, f64, usize), b: &(bool, f64, usize)| b.0.cmp(&a.0).then(b.1.total_cmp(&a.1));
+        |a: &(bool, i64, usize), b: &(bool, i64, usize)| b.0.cmp(&a.0).then(b.1.cmp(&a.1));
     keyed.select_nth_unstable_by(k - 1, by_key_desc);
     keyed.truncate(k);
     keyed.sort_unstable_by(by_key_desc);
