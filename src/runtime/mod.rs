@@ -762,6 +762,7 @@ pub fn planner_fn(
             let mut problem =
                 PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
                     .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
+                    .with_detection_probability(Some(p.detection_probability))
                     .with_timeout(p.timeout());
             if request.is_replan() {
                 if let Some(lepd) = &request.lepd {
