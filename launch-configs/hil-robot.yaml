@@ -6,6 +6,7 @@
 #
 #   brule simulate launch-configs/hil-sim.yaml &      # the simulated robot (another terminal or machine)
 #   brule run launch-configs/hil-robot.yaml [--log run.mcap]
+#   brule trial launch-configs/hil-sim.yaml --hil launch-configs/hil-robot.yaml   # a whole trial
 #
 # Two machines: set the same ROS_DOMAIN_ID on both and add each machine's LAN address to its
 # config's ros.networks (the default 127.0.0.1 keeps everything on this machine).
@@ -121,6 +122,7 @@ ros:
   plan_topic: /brule/plan           # nav_msgs/Path, transient-local (default /brule/plan)
   detections_topic: /brule/tag_detections  # brule_msgs/TagDetection (default /brule/tag_detections)
   diagnostics_topic: /diagnostics   # diagnostic_msgs/DiagnosticArray (default /diagnostics)
+  ground_truth_topic: /brule/ground_truth  # the simulator's true pose, into the run log (default null: none)
   publish_tf: true                  # publish TF map -> odom (only one node may; default true)
   tf_topic: /tf                     # tf2_msgs/TFMessage (default /tf)
   max_image_bytes: 1048576          # larger images are refused and counted: 640x480 mono8 is 307200 B (default 8 MiB)

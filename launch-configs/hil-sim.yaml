@@ -4,14 +4,16 @@
 # spot_ros2 driver: it publishes what hil-robot.yaml (and spot-xavier.yaml) subscribe to and
 # obeys the cmd_vel they publish.
 #
-#   brule simulate launch-configs/hil-sim.yaml [--seed N] [--actuation-lag-s 0.05]
+#   brule simulate launch-configs/hil-sim.yaml [--seed N] [--actuation-lag-s S]
 #   brule run launch-configs/hil-robot.yaml            # the robot side (another terminal or machine)
+#   brule trial launch-configs/hil-sim.yaml --hil launch-configs/hil-robot.yaml   # a whole trial
 #
 # Out: per camera sensor_msgs/Image (mono8) on image_topic and sensor_msgs/CameraInfo on
 # camera_info_topic (default: `camera_info` next to the image topic), nav_msgs/Odometry on
 # ros.odom_topic (ros.odom_frame -> ros.base_frame), the true pose as geometry_msgs/PoseStamped
 # on /brule/ground_truth (ros.map_frame; for the analysis only). In: ros.cmd_vel_topic
-# (ros.cmd_vel_kind: twist | twist_stamped), acting after --actuation-lag-s, clamped to
+# (ros.cmd_vel_kind: twist | twist_stamped), acting after sim.physics.actuation_lag_s
+# (--actuation-lag-s overrides it), clamped to
 # execution.limits (the simulated base's own limits) and expiring after
 # execution.command_timeout_s (a silent robot side stops the base). Wall-clock time.
 # Stops on Ctrl-C, SIGTERM or sim.physics.max_duration_s and prints the true final pose and
@@ -69,6 +71,7 @@ sim:
       heading_noise_rad_per_sqrt_s: 0.001
     faults: []
     max_duration_s: 3600            # the simulator stops after this long, s
+    actuation_lag_s: 0.05           # a cmd_vel acts this long after it arrives, s (0 to 2; default 0)
 
 ros:
   domain_id: null                   # DDS domain; null = ROS_DOMAIN_ID, else 0

@@ -222,6 +222,9 @@ sim:
     faults: []
     # Stop the simulation after this much simulated time, s. Default 600.
     max_duration_s: 600
+    # Actuation lag: a velocity command acts this long after its stamp (for as long as it
+    # would have), s, 0 to 2. `brule simulate --actuation-lag-s` overrides it. Default 0.
+    actuation_lag_s: 0
 
 run:
   # Pace to the wall clock (--realtime overrides; ROS robots are always real time).

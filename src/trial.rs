@@ -18,6 +18,11 @@
 //! LEPD, one per run. The plan is made per run from the same start belief and the planner's
 //! fixed seed, so each planner follows the same plan in every run, as in the paper; the noise
 //! seed is `seed + run index`, the same for every planner (paired runs).
+//!
+//! Hardware-in-the-loop ([`TrialSpec::hil`], `brule trial --hil ROBOT_CONFIG`): the same runs,
+//! but each through two processes over DDS ([`crate::hil::trial`]): a `brule simulate` child
+//! on the trial's config and `brule run`'s code on the robot-side config, logged and analysed
+//! the same way. Only inside a private network namespace; real time, so not bit for bit.
 
 use std::path::{Path, PathBuf};
 
@@ -25,6 +30,7 @@ use tokio::sync::watch;
 
 use crate::analysis::AnalysisOptions;
 use crate::analysis::pipeline::{Analysis, AnalysisProgress, analyze_logs};
+use crate::hil::trial::{HilRun, HilRunError, HilSides, check_sides_match, domain_of_run, run_hil};
 use crate::map::{GroupKind, Map};
 use crate::runtime::{Launch, PlannerKind, RunOptions, RunSummary, RuntimeError, run_launch};
 
@@ -71,6 +77,9 @@ pub struct TrialSpec {
     /// estimator keeps its configured model: a robot whose odometry is worse than its
     /// estimator believes. 1 = the launch as written.
     pub odometry_drift_scale: f64,
+    /// Hardware-in-the-loop: run each run through a `brule simulate` process (on the trial's
+    /// launch) and this robot side over DDS instead of in one process. `None` = in process.
+    pub hil: Option<HilSides>,
 }
 
 /// How far a trial has got, reported to the caller's callback (the CLI draws a progress bar
@@ -126,6 +135,9 @@ pub enum TrialError {
     /// Asked for nothing, or for something this launch cannot do.
     #[error("{0}")]
     Invalid(String),
+    /// A hardware-in-the-loop run could not be made.
+    #[error(transparent)]
+    Hil(#[from] HilRunError),
 }
 
 /// One executed run.
@@ -248,6 +260,14 @@ pub async fn run_trial(
         source,
     })?;
     let all_ids: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
+    let hil_dir = spec.out.join("hil");
+    if let Some(sides) = &spec.hil {
+        check_hil(launch, sides)?;
+        std::fs::create_dir_all(&hil_dir).map_err(|source| TrialError::Io {
+            path: hil_dir.clone(),
+            source,
+        })?;
+    }
     let total = spec.planners.len() * spec.runs;
     let mut done = 0;
     let mut runs = Vec::new();
@@ -273,16 +293,34 @@ pub async fn run_trial(
                 AbsenceMode::IgnoreList => (all_ids.clone(), configuration.absent_ids.clone()),
                 AbsenceMode::Physical => (configuration.present_ids.clone(), Vec::new()),
             };
-            let options = RunOptions {
-                planner: Some(planner),
-                seed: Some(spec.seed + index as u64),
-                log: Some(log.clone()),
-                realtime: Some(false),
-                present_ids: Some(present_ids),
-                masked_ids: Some(masked_ids),
-                run_id: Some(run_id),
+            let summary = match &spec.hil {
+                Some(sides) => {
+                    let run = HilRun {
+                        sim: launch,
+                        run_id: &run_id,
+                        planner,
+                        seed: spec.seed + index as u64,
+                        present_ids,
+                        masked_ids,
+                        log: log.clone(),
+                        work_dir: &hil_dir,
+                        domain_id: domain_of_run(done),
+                    };
+                    run_hil(sides, &run, cancel.clone()).await?
+                }
+                None => {
+                    let options = RunOptions {
+                        planner: Some(planner),
+                        seed: Some(spec.seed + index as u64),
+                        log: Some(log.clone()),
+                        realtime: Some(false),
+                        present_ids: Some(present_ids),
+                        masked_ids: Some(masked_ids),
+                        run_id: Some(run_id),
+                    };
+                    run_launch(launch.clone(), options, cancel.clone(), false).await?
+                }
             };
-            let summary = run_launch(launch.clone(), options, cancel.clone(), false).await?;
             done += 1;
             progress(TrialProgress::RunFinished {
                 reached: summary.reached,
@@ -313,8 +351,13 @@ pub async fn run_trial(
             AbsenceMode::Physical => "physical",
         };
         format!(
-            "absence: {mode}, odometry drift x{}",
-            spec.odometry_drift_scale
+            "absence: {mode}, odometry drift x{}{}",
+            spec.odometry_drift_scale,
+            if spec.hil.is_some() {
+                ", hardware in the loop"
+            } else {
+                ""
+            }
         )
     });
     let analysis = analyze_logs(&paths, &analysis_spec, &mut |p| {
@@ -326,6 +369,24 @@ pub async fn run_trial(
         }
     });
     Ok(TrialOutcome { runs, analysis })
+}
+
+/// Whether a HIL trial may run here with these two sides: in a private network namespace (so
+/// no DDS traffic leaves the machine), a ROS robot side, matching topics.
+fn check_hil(sim: &Launch, sides: &HilSides) -> Result<(), TrialError> {
+    crate::ros::netns::check_private_loopback_netns().map_err(|why| {
+        TrialError::Invalid(format!(
+            "--hil runs DDS only inside a private network namespace, and this is not one: {why}"
+        ))
+    })?;
+    if sides.robot.config.robot.kind != crate::runtime::config::RobotKind::Ros {
+        return Err(TrialError::Invalid(format!(
+            "{}: the robot side of --hil needs `robot.kind: ros`",
+            sides.robot.file.display()
+        )));
+    }
+    check_sides_match(sim, &sides.robot)?;
+    Ok(())
 }
 
 /// Writes the analysis under `out/analysis`; returns that directory.
@@ -390,6 +451,10 @@ mod tests {
         Launch::load(&path).unwrap()
     }
 
+    fn killian_map_path() -> PathBuf {
+        killian_launch().config.map
+    }
+
     fn trial(absence: AbsenceMode, out: &Path) -> TrialOutcome {
         let spec = TrialSpec {
             planners: vec![PlannerKind::Brule, PlannerKind::BruleE],
@@ -399,6 +464,7 @@ mod tests {
             out: out.to_path_buf(),
             analysis: AnalysisOptions::default(),
             odometry_drift_scale: 1.0,
+            hil: None,
         };
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
@@ -470,6 +536,29 @@ mod tests {
         }
         let dir_out = write_analysis(&out, dir.path()).unwrap();
         assert!(dir_out.join("summary.md").exists());
+        // The topics the README documents beyond the analysis's own, in a simulated log.
+        let raw = crate::runlog::read_raw(&out.runs[0].log).unwrap();
+        let count = |t: &str| raw.messages.iter().filter(|m| m.topic == t).count();
+        let secs = out.runs[0].summary.run_time_s;
+        use crate::runlog::topics;
+        assert!(
+            count(topics::DIAGNOSTICS) as f64 >= secs - 1.0,
+            "{} /diagnostics in {secs} s",
+            count(topics::DIAGNOSTICS)
+        );
+        assert!(count(topics::LANDMARKS) as f64 >= secs - 1.0);
+        assert_eq!(count(topics::MAP_LANDMARKS), 1);
+        assert!(count(topics::WATCHDOG) >= 1, "armed at the start");
+        let last = raw
+            .messages
+            .iter()
+            .rev()
+            .find(|m| m.topic == topics::LANDMARKS)
+            .unwrap();
+        let l: crate::msgs::brule_msgs::LandmarkArray =
+            crate::msgs::decode_cdr(&last.data).unwrap();
+        let map = Map::load(&killian_map_path()).unwrap();
+        assert_eq!(l.tag_ids.len(), map.landmarks().len(), "every mapped tag");
     }
 
     #[test]

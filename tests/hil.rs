@@ -214,3 +214,202 @@ fn simulator_and_robot_processes_reach_the_goal_over_dds() {
     // The robot's run log was written (a rosbag2 directory next to `--log`).
     assert!(robot_out.contains("run log:"), "{robot_out}");
 }
+
+/// Runs `brule` with `args` in `dir` to the end (bounded by [`OVERALL_LIMIT`]); its status,
+/// stdout and stderr.
+fn brule(args: &[&str], dir: &Path, name: &str) -> (bool, String, String) {
+    let mut p = spawn(args, dir, name);
+    let (ok, out) = wait(&mut p, Instant::now() + OVERALL_LIMIT, name, dir);
+    let err = std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default();
+    (ok, out, err)
+}
+
+/// The rows of a CSV file as (header, rows of cells).
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text
+        .lines()
+        .map(|l| l.split(',').map(str::to_string).collect::<Vec<_>>());
+    let header = lines.next().expect("a header");
+    (header, lines.collect())
+}
+
+/// Every topic the README documents for a run log is there with sensible content: odometry,
+/// TF, estimate, plan (both), commands, detections, executor, watchdog (armed at the start),
+/// `/diagnostics` (the three statuses, counts that moved), the landmark estimates and the
+/// mapped landmarks (the map's three tags), the true pose, the metadata.
+fn check_documented_topics(log: &Path) {
+    use brule::msgs::brule_msgs::{LandmarkArray, WatchdogEvent};
+    use brule::msgs::decode_cdr;
+    use brule::msgs::diagnostic_msgs::DiagnosticArray;
+    let raw = brule::runlog::read_raw(log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
+    let on = |topic: &str| -> Vec<&brule::runlog::LoggedMessage> {
+        raw.messages.iter().filter(|m| m.topic == topic).collect()
+    };
+    for topic in [
+        "/odom",
+        "/tf",
+        "/estimate",
+        "/plan",
+        "/brule/plan",
+        "/cmd_vel",
+        "/brule/detections",
+        "/brule/executor",
+        "/brule/ground_truth",
+        "/brule/run_metadata",
+    ] {
+        assert!(!on(topic).is_empty(), "{}: no {topic}", log.display());
+    }
+    let armed: Vec<WatchdogEvent> = on("/brule/watchdog")
+        .iter()
+        .map(|m| decode_cdr(&m.data).unwrap())
+        .collect();
+    assert!(
+        armed.iter().any(|w| w.kind == "armed"),
+        "{}: {armed:?}",
+        log.display()
+    );
+    let diags: Vec<DiagnosticArray> = on("/diagnostics")
+        .iter()
+        .map(|m| decode_cdr(&m.data).unwrap())
+        .collect();
+    assert!(
+        diags.len() >= 2,
+        "{}: {} /diagnostics",
+        log.display(),
+        diags.len()
+    );
+    let last = diags.last().unwrap();
+    let names: Vec<&str> = last.status.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(
+        names,
+        ["brule/watchdog", "brule/estimator", "brule/detector"]
+    );
+    let value = |status: usize, key: &str| -> u64 {
+        last.status[status]
+            .values
+            .iter()
+            .find(|v| v.key == key)
+            .and_then(|v| v.value.parse().ok())
+            .unwrap_or_else(|| panic!("no {key} in {:?}", last.status[status]))
+    };
+    assert!(value(1, "odometry_received") > 10 && value(1, "estimates") > 10);
+    assert!(value(2, "detections") >= 1);
+    let mapped: Vec<LandmarkArray> = on("/brule/map_landmarks")
+        .iter()
+        .map(|m| decode_cdr(&m.data).unwrap())
+        .collect();
+    assert_eq!(mapped.len(), 1, "{}", log.display());
+    assert_eq!(mapped[0].tag_ids, vec![1, 2, 3]);
+    assert_eq!(mapped[0].x_m, vec![0.5, 1.0, 2.3]);
+    let estimated: Vec<LandmarkArray> = on("/brule/landmarks")
+        .iter()
+        .map(|m| decode_cdr(&m.data).unwrap())
+        .collect();
+    let l = estimated
+        .last()
+        .unwrap_or_else(|| panic!("{}: no landmarks", log.display()));
+    assert_eq!(l.header.frame_id, "map");
+    let i = l
+        .tag_ids
+        .iter()
+        .position(|&t| t == 3)
+        .expect("tag 3 estimated");
+    assert!(
+        (l.x_m[i] - 2.3).abs() < 0.3 && l.y_m[i].abs() < 0.3,
+        "tag 3 at ({}, {})",
+        l.x_m[i],
+        l.y_m[i]
+    );
+    assert!(l.covariance[3 * i] > 0.0, "a positive variance");
+}
+
+/// `brule trial --hil` on the two-process pair: two runs, each a `brule simulate` process and
+/// the robot stack over DDS, logged and analysed as the in-process trial of the same config:
+/// runs.csv has the in-process trial's columns and a true goal error per run (the truth came
+/// from the simulator through DDS into the robot's log). The logs of both trials carry every
+/// topic the README documents. Measured on the shared 2-core machine: see the README.
+#[test]
+fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
+    if !brule::ros::peers::in_private_netns(
+        "hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error",
+    ) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let domain = (DOMAIN + 1).to_string();
+    for (name, text) in [
+        ("map.yaml", MAP.to_string()),
+        ("cam.yaml", CALIBRATION.to_string()),
+        (
+            "sim.yaml",
+            format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
+        ),
+        (
+            "robot.yaml",
+            format!("{}{SHARED}", ROBOT.replace("DOMAIN", &domain)),
+        ),
+    ] {
+        std::fs::write(d.join(name), text).expect("write test file");
+    }
+    let started = Instant::now();
+    let (ok, out, err) = brule(
+        &[
+            "trial",
+            "sim.yaml",
+            "--planners",
+            "brule",
+            "--runs",
+            "1",
+            "--out",
+            "inproc",
+            "--quiet",
+        ],
+        d,
+        "inproc",
+    );
+    assert!(ok, "in-process trial:\n{out}\n{err}");
+    let (ok, out, err) = brule(
+        &[
+            "trial",
+            "sim.yaml",
+            "--hil",
+            "robot.yaml",
+            "--planners",
+            "brule",
+            "--runs",
+            "2",
+            "--out",
+            "hil",
+            "--quiet",
+        ],
+        d,
+        "hil",
+    );
+    println!(
+        "HIL trial ({:.1} s for both trials):\n{out}",
+        started.elapsed().as_secs_f64()
+    );
+    assert!(ok, "HIL trial:\n{out}\n{err}");
+    let (inproc_header, _) = read_csv(&d.join("inproc/analysis/runs.csv"));
+    let (header, rows) = read_csv(&d.join("hil/analysis/runs.csv"));
+    assert_eq!(header, inproc_header, "the same columns");
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    let col = |name: &str| header.iter().position(|h| h == name).expect(name);
+    for row in &rows {
+        let true_err: f64 = row[col("goal_error_true_m")]
+            .parse()
+            .unwrap_or_else(|_| panic!("no true goal error in {row:?}"));
+        assert!(true_err < 0.3, "true goal error {true_err} m");
+        assert_eq!(row[col("final_state")], "succeeded", "{row:?}");
+    }
+    for f in ["analysis.json", "summary.md", "planners.csv"] {
+        assert!(d.join("hil/analysis").join(f).is_file(), "{f}");
+    }
+    // The simulator's per-run config is kept, to repeat a run by hand.
+    assert!(d.join("hil/hil/brule-draw0-r0-sim.yaml").is_file());
+    // The documented topics, in a simulated run's log and in a ROS (HIL) run's log.
+    check_documented_topics(&d.join("inproc/logs/brule-draw0-r0"));
+    check_documented_topics(&d.join("hil/logs/brule-draw1-r1"));
+}

@@ -1,8 +1,10 @@
-//! `brule simulate CONFIG [--seed N] [--actuation-lag-s S]`: the simulated robot of a launch
-//! config as a ROS 2 node, for hardware-in-the-loop runs of `brule run` (see
-//! [`crate::hil`] and the README's "Hardware-in-the-loop"). Runs on the wall clock until
-//! Ctrl-C, SIGTERM or the config's `sim.physics.max_duration_s`; then prints the true final
-//! pose and the true goal error.
+//! `brule simulate CONFIG [--seed N] [--actuation-lag-s S] [--stop-on-stdin-eof]`: the
+//! simulated robot of a launch config as a ROS 2 node, for hardware-in-the-loop runs of
+//! `brule run` (see [`crate::hil`] and the README's "Hardware-in-the-loop"). Runs on the wall
+//! clock until Ctrl-C, SIGTERM, the end of its standard input (with `--stop-on-stdin-eof`:
+//! how `brule trial --hil` stops it, and why a simulator never outlives its trial) or the
+//! config's `sim.physics.max_duration_s`; then prints the true final pose and the true goal
+//! error.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -17,9 +19,13 @@ pub struct Args {
     /// Seed of the simulation noise and presence draw (default: the config's run.seed).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Delay between a cmd_vel's arrival and its effect on the simulated base, s (0..=2).
-    #[arg(long, default_value_t = 0.05)]
-    pub actuation_lag_s: f64,
+    /// Delay between a cmd_vel's arrival and its effect on the simulated base, s (0..=2;
+    /// default: the config's sim.physics.actuation_lag_s).
+    #[arg(long)]
+    pub actuation_lag_s: Option<f64>,
+    /// Also stop when standard input closes (the parent process is done or gone).
+    #[arg(long)]
+    pub stop_on_stdin_eof: bool,
 }
 
 /// Runs `brule simulate`.
@@ -32,8 +38,17 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
+    let stop_on_eof = args.stop_on_stdin_eof;
     let summary = rt.block_on(async move {
         let (cancel_tx, cancel_rx) = tokio::sync::watch::channel(false);
+        if stop_on_eof {
+            let tx = cancel_tx.clone();
+            // A plain thread: reading stdin blocks, and nothing else reads it.
+            std::thread::spawn(move || {
+                let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
+                let _ = tx.send(true);
+            });
+        }
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
         tokio::spawn(async move {
             tokio::select! {

@@ -5,6 +5,11 @@
 //! if a run did not reach its goal or a log could not be analysed (everything else is still
 //! written). Ctrl-C, SIGTERM and SIGHUP stop the running robot, close its log and end the
 //! trial with exit status 128 + the signal's number, as `brule run` does.
+//!
+//! `--hil ROBOT_CONFIG`: each run through two processes over DDS (see [`crate::hil::trial`]).
+//! DDS then runs only in a private network namespace: when this process is not in one, it
+//! re-executes itself under `unshare --net` (as root, or with `--map-root-user` where user
+//! namespaces are allowed) with `lo` up, and refuses with the reason when neither works.
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -13,6 +18,7 @@ use crate::analysis::report::markdown;
 use crate::runtime::{Launch, PlannerKind};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::hil::trial::HilSides;
 use crate::trial::{AbsenceMode, TrialProgress, TrialSpec, run_trial, write_analysis};
 
 /// Arguments of `brule trial`.
@@ -56,11 +62,94 @@ pub struct Args {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Hardware in the loop: the robot-side launch config (`robot.kind: ros`, e.g.
+    /// launch-configs/hil-robot.yaml); each run is then a `brule simulate` process on CONFIG
+    /// and this robot stack over DDS, in a private network namespace (real time).
+    #[arg(long, value_name = "ROBOT_CONFIG")]
+    pub hil: Option<PathBuf>,
+}
+
+/// Set in the environment of the re-executed trial, so that a namespace that still is not
+/// private is refused instead of re-entered.
+const HIL_NETNS_ENV: &str = "BRULE_HIL_NETNS";
+
+/// `unshare` argument sets tried in order to make a private network namespace: as root, then
+/// as an unprivileged user through a user namespace.
+const UNSHARE_WAYS: [&[&str]; 2] = [&["--net"], &["--user", "--map-root-user", "--net"]];
+
+/// The shell run inside the new namespace: `lo` up (with multicast, so DDS discovery is
+/// quick), then the trial itself.
+const IN_NETNS: &str =
+    "ip link set lo up && (ip link set lo multicast on || true) && exec \"$0\" \"$@\"";
+
+/// Makes sure a `--hil` trial runs in a private network namespace: `Ok(())` if this process
+/// is in one; otherwise re-executes it in a new one (does not return on success) or says why
+/// it cannot.
+fn enter_private_netns() -> anyhow::Result<()> {
+    let Err(why) = crate::ros::netns::check_private_loopback_netns() else {
+        return Ok(());
+    };
+    if std::env::var_os(HIL_NETNS_ENV).is_some() {
+        anyhow::bail!(
+            "--hil: the network namespace made for the trial is not private ({why}); \
+             nothing was run"
+        );
+    }
+    let exe = std::env::current_exe()?;
+    let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
+    let mut tried = Vec::new();
+    for way in UNSHARE_WAYS {
+        // A probe first: a failed exec would leave nothing to report the error with.
+        let probe = std::process::Command::new("unshare")
+            .args(way)
+            .args(["sh", "-c", "ip link set lo up"])
+            .stdout(std::process::Stdio::null())
+            .output();
+        match probe {
+            Ok(o) if o.status.success() => {
+                use std::os::unix::process::CommandExt as _;
+                let e = std::process::Command::new("unshare")
+                    .args(way)
+                    .args(["sh", "-c", IN_NETNS])
+                    .arg(&exe)
+                    .args(&args)
+                    .env(HIL_NETNS_ENV, "1")
+                    .exec();
+                anyhow::bail!(
+                    "--hil: cannot re-run the trial under `unshare {}`: {e}",
+                    way.join(" ")
+                );
+            }
+            Ok(o) => tried.push(format!(
+                "`unshare {}`: {}",
+                way.join(" "),
+                String::from_utf8_lossy(&o.stderr).trim()
+            )),
+            Err(e) => tried.push(format!("`unshare {}`: {e}", way.join(" "))),
+        }
+    }
+    anyhow::bail!(
+        "--hil keeps DDS inside a private network namespace so that no traffic leaves this \
+         machine, and could not create one ({}). Run it as root, or inside one: \
+         unshare -n sh -c 'ip link set lo up && brule trial ... --hil ...'",
+        tried.join("; ")
+    )
 }
 
 /// Runs `brule trial`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let launch = Launch::load(&args.config)?;
+    let hil = match &args.hil {
+        Some(robot) => {
+            let robot = Launch::load(robot)?;
+            enter_private_netns()?;
+            Some(HilSides {
+                robot,
+                exe: std::env::current_exe()?,
+            })
+        }
+        None => None,
+    };
     for sub in ["logs", "analysis"] {
         let dir = args.out.join(sub);
         let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
@@ -83,6 +172,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             ..AnalysisOptions::default()
         },
         odometry_drift_scale: args.odometry_drift_scale,
+        hil,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

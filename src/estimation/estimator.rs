@@ -530,6 +530,11 @@ impl Estimator {
         self.ekf.landmark(tag_id)
     }
 
+    /// Every landmark's estimate, in state order.
+    pub fn landmarks(&self) -> Vec<LandmarkEstimate> {
+        self.ekf.landmarks()
+    }
+
     /// The robot position mean in the map frame (convenience).
     pub fn position_m(&self) -> Vector2<f64> {
         self.ekf.map_from_robot().translation.vector

@@ -11,6 +11,7 @@
 
 use nalgebra::Matrix3;
 
+use super::LandmarkEstimate;
 use super::estimator::Estimator;
 use super::validate::{EstimatorCounts, RejectReason};
 use crate::sensors::{DetectionReport, EstimateReport, OdometryReading};
@@ -41,6 +42,11 @@ pub trait StateEstimator: Send {
     fn set_masked(&mut self, ids: &[u32]);
     /// Counts so far.
     fn counts(&self) -> EstimatorCounts;
+    /// The landmark estimates (map frame), for the run log; none for an estimator without
+    /// landmarks in its state.
+    fn landmarks(&self) -> Vec<LandmarkEstimate> {
+        Vec::new()
+    }
 }
 
 impl StateEstimator for Estimator {
@@ -97,6 +103,10 @@ impl StateEstimator for Estimator {
 
     fn counts(&self) -> EstimatorCounts {
         Estimator::counts(self).clone()
+    }
+
+    fn landmarks(&self) -> Vec<LandmarkEstimate> {
+        Estimator::landmarks(self)
     }
 }
 

@@ -12,18 +12,20 @@
 //! analysis only). Time is the wall clock: stamps are UNIX time, the physics is paced to it.
 //!
 //! The simulation itself is [`crate::sensors::sim::SimRobot`], unchanged: this module only
-//! turns its sources into publishers and `cmd_vel` into its base's commands. A command acts
-//! after the actuation lag, clamped to the launch's `execution.limits` (speed and
-//! acceleration, as the robot's own driver would), and expires after
-//! `execution.command_timeout_s` like every command of the stack: a silent robot side stops
-//! the simulated base.
+//! turns its sources into publishers and `cmd_vel` into its base's commands. A command is
+//! clamped on arrival to the launch's `execution.limits` (speed and acceleration, as the
+//! robot's own driver would), acts after the actuation lag (`sim.physics.actuation_lag_s`, or
+//! [`SimulateOptions::actuation_lag_s`]; the simulated base delays it, as in `brule run`'s
+//! in-process simulation) and expires after `execution.command_timeout_s` like every command
+//! of the stack: a silent robot side stops the simulated base.
+
+pub mod trial;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::Duration;
 
 use nalgebra::Point2;
-use tokio::sync::{mpsc, watch};
+use tokio::sync::watch;
 
 use crate::config::ConfigError;
 use crate::execution::VelocityLimits;
@@ -38,9 +40,9 @@ use crate::msgs::std_msgs::Header;
 use crate::perception::camera::CameraModel;
 use crate::ros::outputs::publisher_qos;
 use crate::ros::robot::subscription_qos;
-use crate::ros::{CmdVelKind, RosConfig, RosNode, SensorReliability};
+use crate::ros::{CmdVelKind, RosConfig, RosError, RosNode, SensorReliability};
 use crate::runtime::config::{MAX_TAG_INCIDENCE_RAD, sibling_camera_info_topic};
-use crate::runtime::{Launch, RunOptions, detectors, ros_run};
+use crate::runtime::{Launch, RunOptions, RuntimeError, detectors, ros_run};
 use crate::sensors::sim::{SimCameraSpec, SimParts, SimRobot, Truth, ViewCone};
 use crate::sensors::{Camera, Clock, CommandSink, Frame, Odometry, VelocityCommand, WallClock};
 use crate::types::Stamp;
@@ -49,8 +51,7 @@ use crate::types::Stamp;
 /// run log's name for it, so a robot-side log and the simulator agree.
 pub const GROUND_TRUTH_TOPIC: &str = crate::runlog::topics::GROUND_TRUTH;
 
-/// Longest actuation lag accepted, s: beyond it no controller of the stack stays stable.
-pub const MAX_ACTUATION_LAG_S: f64 = 2.0;
+pub use crate::sensors::sim::MAX_ACTUATION_LAG_S;
 
 /// Why the simulator cannot start.
 #[derive(Debug, thiserror::Error)]
@@ -58,9 +59,28 @@ pub enum HilError {
     /// The launch config (or a file it names) is wrong for a simulator.
     #[error(transparent)]
     Config(#[from] ConfigError),
-    /// Building the simulated world or the ROS 2 node failed.
-    #[error("{0}")]
-    Setup(String),
+    /// `--actuation-lag-s` outside 0 ..= [`MAX_ACTUATION_LAG_S`].
+    #[error("--actuation-lag-s {value} is outside 0..={MAX_ACTUATION_LAG_S} s")]
+    ActuationLag {
+        /// The value given, s.
+        value: f64,
+    },
+    /// The simulated world could not be built from the launch and its map (presence, start,
+    /// goal, renderer).
+    #[error(transparent)]
+    World(Box<RuntimeError>),
+    /// The ROS 2 node, or one of its publishers or subscriptions, could not be created.
+    #[error("ROS 2: {0}")]
+    Ros(#[from] RosError),
+}
+
+impl From<RuntimeError> for HilError {
+    fn from(e: RuntimeError) -> Self {
+        match e {
+            RuntimeError::Config(e) => HilError::Config(e),
+            other => HilError::World(Box::new(other)),
+        }
+    }
 }
 
 /// Settings of `brule simulate` that are not in the launch config.
@@ -68,8 +88,9 @@ pub enum HilError {
 pub struct SimulateOptions {
     /// Seed of the noise and of a sampled presence (default: the config's `run.seed`).
     pub seed: Option<u64>,
-    /// Delay between a command's arrival and its effect on the base, s (0 ..= 2).
-    pub actuation_lag_s: f64,
+    /// Delay between a command's arrival and its effect on the base, s (0 ..= 2); overrides
+    /// the config's `sim.physics.actuation_lag_s` (default: the config's).
+    pub actuation_lag_s: Option<f64>,
 }
 
 /// What the simulator did, when it stops.
@@ -212,11 +233,10 @@ pub async fn simulate(
     options: SimulateOptions,
     cancel: watch::Receiver<bool>,
 ) -> Result<SimulateSummary, HilError> {
-    if !(0.0..=MAX_ACTUATION_LAG_S).contains(&options.actuation_lag_s) {
-        return Err(HilError::Setup(format!(
-            "--actuation-lag-s {} is outside 0..={MAX_ACTUATION_LAG_S} s",
-            options.actuation_lag_s
-        )));
+    if let Some(value) = options.actuation_lag_s
+        && !(0.0..=MAX_ACTUATION_LAG_S).contains(&value)
+    {
+        return Err(HilError::ActuationLag { value });
     }
     let launch = launch.with_overrides(&RunOptions {
         seed: options.seed,
@@ -224,7 +244,7 @@ pub async fn simulate(
         ..RunOptions::default()
     })?;
     let c = &launch.config;
-    let sim = c.sim.clone().ok_or_else(|| {
+    let mut sim = c.sim.clone().ok_or_else(|| {
         ConfigError::invalid(
             &launch.file,
             "sim",
@@ -250,10 +270,11 @@ pub async fn simulate(
     let topics = camera_topics(&launch)?;
     let models = ros_run::camera_models(&launch)?;
     let map = Map::load(&c.map)?;
-    let present = crate::runtime::presence(&launch, &map, None).map_err(|e| match e {
-        crate::runtime::RuntimeError::Config(e) => HilError::Config(e),
-        other => HilError::Setup(other.to_string()),
-    })?;
+    if let Some(lag) = options.actuation_lag_s {
+        sim.physics.actuation_lag_s = lag;
+    }
+    let actuation_lag_s = sim.physics.actuation_lag_s;
+    let present = crate::runtime::presence(&launch, &map, None)?;
     let start = crate::runtime::start_pose(&launch, &map)?;
     let goal = crate::runtime::goal_point(&launch, &map)?;
     let world = crate::runtime::build_world(&launch, &map, &|id| present.contains(&id));
@@ -290,8 +311,7 @@ pub async fn simulate(
         c.run.seed,
     );
 
-    let mut node = RosNode::new(&ros).map_err(|e| HilError::Setup(format!("ROS 2: {e}")))?;
-    let setup = |e: crate::ros::RosError| HilError::Setup(format!("ROS 2: {e}"));
+    let mut node = RosNode::new(&ros)?;
     let sensor_qos = publisher_qos(ros.sensor_queue_depth.max(1));
     let publish_errors = Arc::new(AtomicU64::new(0));
     let mut tasks = Vec::new();
@@ -304,12 +324,9 @@ pub async fn simulate(
             )
             .into());
         };
-        let image_pub = node
-            .publisher::<Image>(&image_topic, Image::type_name(), &sensor_qos)
-            .map_err(setup)?;
-        let info_pub = node
-            .publisher::<CameraInfo>(&info_topic, CameraInfo::type_name(), &sensor_qos)
-            .map_err(setup)?;
+        let image_pub = node.publisher::<Image>(&image_topic, Image::type_name(), &sensor_qos)?;
+        let info_pub =
+            node.publisher::<CameraInfo>(&info_topic, CameraInfo::type_name(), &sensor_qos)?;
         let frame_id = format!("{}_optical", cam.name());
         let errors = publish_errors.clone();
         let mut cam = cam;
@@ -330,16 +347,13 @@ pub async fn simulate(
             }
         }));
     }
-    let odom_pub = node
-        .publisher::<OdometryMsg>(&ros.odom_topic, OdometryMsg::type_name(), &sensor_qos)
-        .map_err(setup)?;
-    let truth_pub = node
-        .publisher::<PoseStamped>(
-            GROUND_TRUTH_TOPIC,
-            PoseStamped::type_name(),
-            &publisher_qos(10),
-        )
-        .map_err(setup)?;
+    let odom_pub =
+        node.publisher::<OdometryMsg>(&ros.odom_topic, OdometryMsg::type_name(), &sensor_qos)?;
+    let truth_pub = node.publisher::<PoseStamped>(
+        GROUND_TRUTH_TOPIC,
+        PoseStamped::type_name(),
+        &publisher_qos(10),
+    )?;
     {
         let mut odometry = odometry;
         let truth = truth.clone();
@@ -371,67 +385,53 @@ pub async fn simulate(
         }));
     }
 
-    // cmd_vel: received, delayed by the lag (in arrival order), clamped, applied.
+    // cmd_vel: received, clamped and handed to the simulated base at once; the base delays
+    // each command by the actuation lag (simulated time, which here is the wall clock).
     let commands_received = Arc::new(AtomicU64::new(0));
     let cmd_qos = subscription_qos(SensorReliability::Reliable, 10);
-    let (lag_tx, mut lag_rx) = mpsc::unbounded_channel::<(tokio::time::Instant, (f64, f64))>();
-    let lag = Duration::from_secs_f64(options.actuation_lag_s);
-    let received = commands_received.clone();
+    let actuator = Arc::new(parking_lot::Mutex::new(Actuator {
+        limits: c.execution.limits,
+        command_timeout_s: c.execution.command_timeout_s,
+        previous: None,
+    }));
+    let apply = {
+        let base = base.clone();
+        let clock = clock.clone();
+        let received = commands_received.clone();
+        move |requested: (f64, f64)| {
+            received.fetch_add(1, Ordering::Relaxed);
+            let cmd = actuator.lock().command(requested, clock.now());
+            // The simulated base's sink cannot fail.
+            let _ = base.clone().send_velocity(&cmd);
+        }
+    };
     let receive = match ros.cmd_vel_kind {
         CmdVelKind::Twist => {
-            let sub = node
-                .subscription::<Twist>(&ros.cmd_vel_topic, Twist::type_name(), &cmd_qos)
-                .map_err(setup)?;
+            let sub =
+                node.subscription::<Twist>(&ros.cmd_vel_topic, Twist::type_name(), &cmd_qos)?;
             tokio::spawn(async move {
                 while let Ok((t, _)) = sub.async_take().await {
-                    received.fetch_add(1, Ordering::Relaxed);
-                    let due = tokio::time::Instant::now() + lag;
-                    if lag_tx.send((due, (t.linear.x, t.angular.z))).is_err() {
-                        break;
-                    }
+                    apply((t.linear.x, t.angular.z));
                 }
             })
         }
         CmdVelKind::TwistStamped => {
-            let sub = node
-                .subscription::<TwistStamped>(
-                    &ros.cmd_vel_topic,
-                    TwistStamped::type_name(),
-                    &cmd_qos,
-                )
-                .map_err(setup)?;
+            let sub = node.subscription::<TwistStamped>(
+                &ros.cmd_vel_topic,
+                TwistStamped::type_name(),
+                &cmd_qos,
+            )?;
             tokio::spawn(async move {
                 while let Ok((t, _)) = sub.async_take().await {
-                    received.fetch_add(1, Ordering::Relaxed);
-                    let due = tokio::time::Instant::now() + lag;
-                    let s = (t.twist.linear.x, t.twist.angular.z);
-                    if lag_tx.send((due, s)).is_err() {
-                        break;
-                    }
+                    apply((t.twist.linear.x, t.twist.angular.z));
                 }
             })
         }
     };
-    let apply = {
-        let mut base = base.clone();
-        let clock = clock.clone();
-        let mut actuator = Actuator {
-            limits: c.execution.limits,
-            command_timeout_s: c.execution.command_timeout_s,
-            previous: None,
-        };
-        tokio::spawn(async move {
-            while let Some((due, requested)) = lag_rx.recv().await {
-                tokio::time::sleep_until(due).await;
-                let cmd = actuator.command(requested, clock.now());
-                // The simulated base's sink cannot fail.
-                let _ = base.send_velocity(&cmd);
-            }
-        })
-    };
     tracing::info!(
         "{}: simulated robot on ROS 2 domain {}, odometry {}, {} camera(s), commands on {} \
-         ({:?}), true pose on {GROUND_TRUTH_TOPIC}; present tags {:?}",
+         ({:?}, actuation lag {actuation_lag_s} s), true pose on {GROUND_TRUTH_TOPIC}; present \
+         tags {:?}",
         c.name,
         node.domain_id(),
         ros.odom_topic,
@@ -454,7 +454,6 @@ pub async fn simulate(
     let final_truth = robot.run(true, stop_rx).await;
     forward.abort();
     receive.abort();
-    apply.abort();
     for t in tasks {
         // The sources close when the simulation ends; the publishers finish their last message.
         let _ = t.await;

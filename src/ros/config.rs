@@ -210,6 +210,12 @@ pub struct RosConfig {
     /// `diagnostic_msgs/DiagnosticArray` output.
     #[serde(default = "default_diagnostics_topic")]
     pub diagnostics_topic: String,
+    /// A simulator's true pose (`geometry_msgs/PoseStamped`, map frame; `brule simulate`
+    /// publishes it on `/brule/ground_truth`): when set, `brule run` subscribes and writes it
+    /// into the run log, so the analysis reports the true goal error of a hardware-in-the-loop
+    /// run. Nothing in the stack reads it. Default: none (a real robot has no truth).
+    #[serde(default)]
+    pub ground_truth_topic: Option<String>,
     /// Publish the `map -> odom` transform on `tf_topic` (REP-105: only one node may).
     #[serde(default = "default_true")]
     pub publish_tf: bool,
@@ -269,6 +275,7 @@ impl Default for RosConfig {
             plan_topic: default_plan_topic(),
             detections_topic: default_detections_topic(),
             diagnostics_topic: default_diagnostics_topic(),
+            ground_truth_topic: None,
             publish_tf: true,
             publish_odom_tf: false,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
@@ -441,6 +448,9 @@ impl RosConfig {
         ];
         for (k, t) in topics {
             check_ros_name(file, &key(k), t, false)?;
+        }
+        if let Some(t) = &self.ground_truth_topic {
+            check_ros_name(file, &key("ground_truth_topic"), t, false)?;
         }
         for (i, c) in self.cameras.iter().enumerate() {
             check_ros_name(

@@ -16,7 +16,7 @@ use super::outputs::{
 use crate::msgs::RosMessage;
 use crate::msgs::brule_msgs::TagDetection;
 use crate::msgs::diagnostic_msgs::DiagnosticArray;
-use crate::msgs::geometry_msgs::{PoseWithCovarianceStamped, Twist, TwistStamped};
+use crate::msgs::geometry_msgs::{PoseStamped, PoseWithCovarianceStamped, Twist, TwistStamped};
 use crate::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
 use crate::msgs::sensor_msgs::{CameraInfo, Image};
 use crate::msgs::tf2_msgs::TfMessage;
@@ -35,6 +35,27 @@ pub struct RosRobot {
     pub telemetry: RosTelemetry,
     /// The DDS domain the node joined.
     pub domain_id: u16,
+    /// A simulator's true pose (`ground_truth_topic`, when configured), for the run log only.
+    pub ground_truth: Option<GroundTruth>,
+}
+
+/// The subscription to a simulator's true pose (hardware-in-the-loop runs). Holds the node.
+pub struct GroundTruth {
+    subscription: ros2_client::Subscription<PoseStamped>,
+    _node: Arc<RosNode>,
+}
+
+impl GroundTruth {
+    /// The next true pose (stamp, `map_from_robot` flattened onto the ground plane); `None`
+    /// once the subscription fails. A message whose pose is not finite is skipped.
+    pub async fn next(&self) -> Option<(crate::types::Stamp, crate::geometry::Pose2)> {
+        loop {
+            let (msg, _) = self.subscription.async_take().await.ok()?;
+            if let Ok(p) = crate::msgs::convert::pose2_from_pose(&msg.pose) {
+                return Some((msg.header.stamp.into(), p));
+            }
+        }
+    }
 }
 
 /// QoS of our subscriptions: the configured reliability, volatile, keep-last `depth`.
@@ -117,8 +138,20 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
     } else {
         None
     };
+    let truth_sub = match &config.ground_truth_topic {
+        Some(t) => Some(node.subscription::<PoseStamped>(
+            t,
+            PoseStamped::type_name(),
+            &subscription_qos(SensorReliability::BestEffort, 10),
+        )?),
+        None => None,
+    };
     let domain_id = node.domain_id();
     let node = Arc::new(node);
+    let ground_truth = truth_sub.map(|subscription| GroundTruth {
+        subscription,
+        _node: node.clone(),
+    });
     let odometry = RosOdometry::new(
         &config.odom_topic,
         odom_sub,
@@ -149,5 +182,6 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
         commands,
         telemetry,
         domain_id,
+        ground_truth,
     })
 }

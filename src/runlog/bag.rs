@@ -116,7 +116,9 @@ impl OfferedQos {
 /// `ros::outputs`), transient-local for the one-message topics.
 pub fn offered_qos(topic: &str) -> OfferedQos {
     match topic {
-        topics::PLAN_PATH | topics::PLAN_INFO | topics::RUN_METADATA => OfferedQos::latched(),
+        topics::PLAN_PATH | topics::PLAN_INFO | topics::RUN_METADATA | topics::MAP_LANDMARKS => {
+            OfferedQos::latched()
+        }
         topics::TF => OfferedQos::reliable(100),
         topics::DETECTIONS => OfferedQos::reliable(50),
         _ => OfferedQos::reliable(10),

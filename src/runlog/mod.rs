@@ -30,6 +30,7 @@
 //! Topics and types are listed in [`topics`].
 
 pub mod bag;
+pub mod diagnostics;
 mod reader;
 mod recover;
 mod writer;
@@ -79,10 +80,15 @@ pub mod topics {
     pub const EXECUTOR: &str = "/brule/executor";
     /// `brule_msgs/msg/WatchdogEvent`.
     pub const WATCHDOG: &str = "/brule/watchdog";
-    /// `diagnostic_msgs/msg/DiagnosticArray`.
+    /// `diagnostic_msgs/msg/DiagnosticArray`: once a second, the watchdog's state, the
+    /// estimator's counts and the detector's (see [`super::diagnostics`]).
     pub const DIAGNOSTICS: &str = "/diagnostics";
-    /// `brule_msgs/msg/LandmarkArray`: the online landmark estimates.
+    /// `brule_msgs/msg/LandmarkArray`: the online landmark estimates (map frame, marginal
+    /// covariances), about once a second.
     pub const LANDMARKS: &str = "/brule/landmarks";
+    /// `brule_msgs/msg/LandmarkArray`: the map's landmarks as mapped (map frame, covariance
+    /// 0: the positions as given), once, with the run metadata (transient-local).
+    pub const MAP_LANDMARKS: &str = "/brule/map_landmarks";
     /// `geometry_msgs/msg/PoseStamped`: the simulator's true robot pose, map frame (sim only).
     pub const GROUND_TRUTH: &str = "/brule/ground_truth";
     /// `std_msgs/msg/String`: the [`super::RunMetadata`] as JSON, once at the start.

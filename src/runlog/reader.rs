@@ -809,6 +809,7 @@ pub fn topic_types() -> Vec<(&'static str, &'static str)> {
         (topics::WATCHDOG, WatchdogEvent::type_name()),
         (topics::DIAGNOSTICS, DiagnosticArray::type_name()),
         (topics::LANDMARKS, LandmarkArray::type_name()),
+        (topics::MAP_LANDMARKS, LandmarkArray::type_name()),
         (topics::GROUND_TRUTH, PoseStamped::type_name()),
         (topics::RUN_METADATA, StringMsg::type_name()),
     ]

@@ -60,9 +60,16 @@ fn plan(ms: i64) -> PlanReport {
 }
 
 fn write_bag(given: &Path) -> LogSummary {
+    let mut meta = RunMetadata::new("bag-run", "brule");
+    meta.landmarks = vec![crate::runlog::LandmarkInfo {
+        tag_id: 7,
+        x_m: 1.0,
+        y_m: 2.0,
+        present: true,
+    }];
     let mut log = RunLog::create_with(
         given,
-        &RunMetadata::new("bag-run", "brule"),
+        &meta,
         RunLogOptions {
             rosbag2: true,
             ..RunLogOptions::default()
@@ -138,7 +145,12 @@ fn metadata_yaml_lists_every_channel_with_the_same_qos_string() {
         assert_eq!(tm.serialization_format, "cdr");
         assert_eq!(Some(&t.message_count), summary.per_topic.get(&tm.name));
     }
-    for one_shot in [topics::PLAN_INFO, topics::PLAN_PATH, topics::RUN_METADATA] {
+    for one_shot in [
+        topics::PLAN_INFO,
+        topics::PLAN_PATH,
+        topics::RUN_METADATA,
+        topics::MAP_LANDMARKS,
+    ] {
         assert_eq!(offered_qos(one_shot), OfferedQos::latched());
         assert!(channels[one_shot].1.contains("durability: 1"), "{one_shot}");
     }

@@ -140,6 +140,9 @@ pub struct RunLog {
     /// The run metadata JSON, written on [`topics::RUN_METADATA`] with the first message's
     /// stamp (a wall-clock run starts decades after time 0).
     pending_metadata: Option<String>,
+    /// The map's landmarks ([`topics::MAP_LANDMARKS`]), written right after the metadata
+    /// (none when the metadata lists no landmark).
+    pending_map_landmarks: Option<LandmarkArray>,
     bag_dir: Option<PathBuf>,
     last_flush: Instant,
 }
@@ -225,6 +228,7 @@ impl RunLog {
             messages: 0,
             span_ns: None,
             pending_metadata: None,
+            pending_map_landmarks: None,
             bag_dir,
             last_flush: Instant::now(),
         };
@@ -264,6 +268,14 @@ impl RunLog {
             })
             .map_err(|e| self.write_err(e))?;
         self.pending_metadata = Some(json);
+        let l = &metadata.landmarks;
+        self.pending_map_landmarks = (!l.is_empty()).then(|| LandmarkArray {
+            header: Header::new(Stamp::default(), "map"),
+            tag_ids: l.iter().map(|l| l.tag_id).collect(),
+            x_m: l.iter().map(|l| l.x_m).collect(),
+            y_m: l.iter().map(|l| l.y_m).collect(),
+            covariance: vec![0.0; 3 * l.len()],
+        });
         self.flush()
     }
 
@@ -301,12 +313,23 @@ impl RunLog {
         stamp: Stamp,
         msg: &T,
     ) -> Result<(), RunLogError> {
-        if stamp.nanos >= 0
-            && let Some(json) = self.pending_metadata.take()
-        {
-            self.write_message(topics::RUN_METADATA, stamp, &StringMsg { data: json })?;
+        if stamp.nanos >= 0 {
+            self.write_pending(stamp)?;
         }
         self.write_message(topic, stamp, msg)
+    }
+
+    /// The one-message topics (metadata, the map's landmarks), stamped with the run's first
+    /// stamp.
+    fn write_pending(&mut self, stamp: Stamp) -> Result<(), RunLogError> {
+        if let Some(json) = self.pending_metadata.take() {
+            self.write_message(topics::RUN_METADATA, stamp, &StringMsg { data: json })?;
+        }
+        if let Some(mut landmarks) = self.pending_map_landmarks.take() {
+            landmarks.header.stamp = stamp.into();
+            self.write_message(topics::MAP_LANDMARKS, stamp, &landmarks)?;
+        }
+        Ok(())
     }
 
     fn write_message<T: RosMessage>(
@@ -541,6 +564,11 @@ impl RunLog {
         self.write(topics::DIAGNOSTICS, first.stamp, &msg)
     }
 
+    /// A `/diagnostics` message (see [`super::diagnostics`]).
+    pub fn log_diagnostics(&mut self, d: &DiagnosticArray) -> Result<(), RunLogError> {
+        self.write(topics::DIAGNOSTICS, d.header.stamp.into(), d)
+    }
+
     /// The online landmark estimates (`/brule/landmarks`): (tag id, map position m,
     /// 2x2 covariance m^2).
     pub fn log_landmarks(
@@ -595,14 +623,8 @@ impl RunLog {
 
     /// Finishes the file (last chunk, indexes, summary, footer) and reports what was written.
     pub fn close(mut self) -> Result<LogSummary, RunLogError> {
-        if let Some(json) = self.pending_metadata.take() {
-            // Nothing else was written: the metadata has no run stamp to take.
-            self.write_message(
-                topics::RUN_METADATA,
-                Stamp::default(),
-                &StringMsg { data: json },
-            )?;
-        }
+        // Nothing else was written: the metadata has no run stamp to take.
+        self.write_pending(Stamp::default())?;
         self.writer.finish().map_err(|e| self.write_err(e))?;
         let path = self.path.clone();
         let messages = self.messages;

@@ -804,7 +804,8 @@ fn ros_camera_topics(
 }
 
 /// The simulation's physics, noise and faults. Rates at most 10 kHz and the run at most a
-/// day, so a simulation ends; fault times within the run's day; noise in [`NOISE_RANGE`].
+/// day, so a simulation ends; fault times within the run's day; noise in [`NOISE_RANGE`]; the
+/// actuation lag 0 to [`crate::sensors::sim::MAX_ACTUATION_LAG_S`].
 fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
     let k = |f: &str| format!("sim.physics.{f}");
     check_range_above(
@@ -824,6 +825,12 @@ fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), Conf
         &k("max_duration_s"),
         p.max_duration_s,
         DURATION_RANGE_S,
+    )?;
+    check_range(
+        file,
+        &k("actuation_lag_s"),
+        p.actuation_lag_s,
+        0.0..=crate::sensors::sim::MAX_ACTUATION_LAG_S,
     )?;
     let a = &p.actuation;
     let o = &p.odometry;

@@ -14,11 +14,12 @@ use std::sync::Arc;
 
 use parking_lot::Mutex;
 
-use crate::estimation::{EstimatorConfig, PriorMap};
+use crate::estimation::{EstimatorConfig, LandmarkEstimate, PriorMap};
 use crate::execution::ExecState;
 use crate::execution::watchdog::Staleness;
 use crate::geometry::Pose2;
 use crate::map::{GroupKind, Map};
+use crate::runlog::diagnostics::LogDiagnostics;
 use crate::runlog::{
     ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunLogOptions, RunMetadata,
     WatchdogRecord,
@@ -140,11 +141,12 @@ struct LogState {
     progress: Progress,
 }
 
-/// What the executor-state records need to remember between calls.
+/// What the executor-state records and `/diagnostics` need to remember between calls.
 #[derive(Default)]
 struct Progress {
     last_state: Option<ExecState>,
     plan_nodes: usize,
+    diagnostics: LogDiagnostics,
 }
 
 /// A run log shared by the pipeline's observer and the caller that closes it.
@@ -234,7 +236,20 @@ fn state_name(s: ExecState) -> (&'static str, Option<usize>) {
 
 impl RunObserver for LogObserver {
     fn on_event(&mut self, e: &RunEvent) {
+        match e.kind {
+            RunEventKind::WatchdogTripped => self.log.with(|_, p| {
+                p.diagnostics.watchdog(Some(&e.message));
+                Ok(())
+            }),
+            RunEventKind::WatchdogCleared => self.log.with(|_, p| {
+                p.diagnostics.watchdog(None);
+                Ok(())
+            }),
+            _ => {}
+        }
         let source_kind = match e.kind {
+            // The watchdog watches from the start: said once, so every log has the topic.
+            RunEventKind::Started => Some(("watchdog", "armed")),
             RunEventKind::WatchdogTripped => Some(("watchdog", "stale")),
             RunEventKind::WatchdogCleared => Some(("watchdog", "resumed")),
             RunEventKind::InputRejected => Some(("input", "invalid")),
@@ -258,16 +273,37 @@ impl RunObserver for LogObserver {
         };
         self.log.with(|l, _| l.log_event(&record));
     }
-    fn on_odometry(&mut self, r: &OdometryReading, _accepted: bool) {
-        self.log.with(|l, _| l.log_odometry(r));
+    fn on_odometry(&mut self, r: &OdometryReading, accepted: bool) {
+        self.log.with(|l, p| {
+            l.log_odometry(r)?;
+            p.diagnostics.odometry(accepted);
+            // Odometry is the steady stream: `/diagnostics` is paced by its stamps.
+            match p.diagnostics.due(r.sample.stamp) {
+                Some(d) => l.log_diagnostics(&d),
+                None => Ok(()),
+            }
+        });
     }
     fn on_detections(&mut self, d: &[DetectionReport]) {
         if !d.is_empty() {
-            self.log.with(|l, _| l.log_detections(d));
+            self.log.with(|l, p| {
+                p.diagnostics.detections(d);
+                l.log_detections(d)
+            });
         }
     }
     fn on_estimate(&mut self, e: &EstimateReport) {
-        self.log.with(|l, _| l.log_estimate(e));
+        self.log.with(|l, p| {
+            p.diagnostics.estimate();
+            l.log_estimate(e)
+        });
+    }
+    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
+        let rows: Vec<_> = landmarks
+            .iter()
+            .map(|l| (l.tag_id, l.position_m, l.covariance_m2))
+            .collect();
+        self.log.with(|l, _| l.log_landmarks(stamp, &rows));
     }
     fn on_plan(&mut self, p: &PlanReport) {
         self.log.with(|l, progress| {
@@ -351,5 +387,8 @@ impl RunObserver for TruthTap {
     }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
         self.inner.on_ground_truth(stamp, map_from_robot);
+    }
+    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
+        self.inner.on_landmarks(stamp, landmarks);
     }
 }

@@ -782,12 +782,14 @@ pub async fn run_launch(
                 estimator: &config,
                 prior: &prior,
             });
-            // A real robot's world: which tags exist is unknown, not "all absent".
-            let meta = if launch.config.robot.kind == RobotKind::Sim {
-                meta
-            } else {
-                meta.with_presence_unknown()
-            };
+            // A real robot's world: which tags exist is unknown, not "all absent", unless the
+            // caller says (a hardware-in-the-loop trial, which told its simulator).
+            let meta =
+                if launch.config.robot.kind == RobotKind::Sim || options.present_ids.is_some() {
+                    meta
+                } else {
+                    meta.with_presence_unknown()
+                };
             Some(
                 logging::SharedLog::create(path, &meta, launch.config.run.log_images).map_err(
                     |source| RuntimeError::RunLog {

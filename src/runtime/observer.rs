@@ -4,6 +4,7 @@
 //! Observers are called by the recorder stage (`stages/recorder.rs`), which takes records
 //! from a bounded channel: a slow observer delays nothing else and never the robot.
 
+use crate::estimation::LandmarkEstimate;
 use crate::execution::{ExecState, Fault};
 use crate::geometry::Pose2;
 use crate::sensors::{
@@ -30,6 +31,8 @@ pub trait RunObserver: Send {
     fn on_frame(&mut self, _frame: &Frame) {}
     /// The true robot pose, map frame (simulation only; see `logging::TruthTap`).
     fn on_ground_truth(&mut self, _stamp: Stamp, _map_from_robot: &Pose2) {}
+    /// The estimator's landmark estimates, map frame (about once a second).
+    fn on_landmarks(&mut self, _stamp: Stamp, _landmarks: &[LandmarkEstimate]) {}
 }
 
 /// An observer that records nothing.
@@ -132,5 +135,8 @@ impl RunObserver for PrintObserver {
     }
     fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
         self.inner.on_ground_truth(stamp, map_from_robot);
+    }
+    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
+        self.inner.on_landmarks(stamp, landmarks);
     }
 }

@@ -348,6 +348,9 @@ impl RunObserver for SharedObserver {
     fn on_ground_truth(&mut self, stamp: Stamp, p: &crate::geometry::Pose2) {
         self.lock().on_ground_truth(stamp, p);
     }
+    fn on_landmarks(&mut self, stamp: Stamp, l: &[crate::estimation::LandmarkEstimate]) {
+        self.lock().on_landmarks(stamp, l);
+    }
 }
 
 /// How long the node stays up after the final stop, so DDS can deliver it (and repair it
@@ -460,6 +463,7 @@ pub async fn run_ros(
         commands,
         telemetry,
         domain_id,
+        ground_truth,
     } = connect(ros, clock.clone()).map_err(|e| RuntimeError::Ros(e.to_string()))?;
     tracing::info!(
         "{}: ROS 2 robot on domain {domain_id}, odometry {}, {} camera(s), commands on {}",
@@ -503,6 +507,15 @@ pub async fn run_ros(
     let wall = std::time::Instant::now();
     let observer = SharedObserver(Arc::new(Mutex::new(observer)));
     let mut final_observer = observer.clone();
+    // A simulator's true pose (hardware-in-the-loop), straight into the run log.
+    let truth_task = ground_truth.map(|truth| {
+        let mut observer = observer.clone();
+        tokio::spawn(async move {
+            while let Some((stamp, pose)) = truth.next().await {
+                observer.on_ground_truth(stamp, &pose);
+            }
+        })
+    });
     let outcome = run_pipeline(
         io,
         detectors,
@@ -514,6 +527,9 @@ pub async fn run_ros(
     )
     .await;
     health_task.abort();
+    if let Some(t) = truth_task {
+        t.abort();
+    }
     // The pipeline stopped the robot; say it once more (and log it) and give DDS time to
     // deliver it before the node is dropped (a base that missed it would keep its last command).
     let now = clock.now();

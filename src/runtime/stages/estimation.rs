@@ -49,6 +49,8 @@ pub struct Estimation {
     estimator: Box<dyn StateEstimator>,
     /// Odometry refusals in a row (the first of a burst becomes an event; all are counted).
     rejected_burst: u64,
+    /// When the landmark estimates are next recorded.
+    landmarks: super::recorder::Periodic,
 }
 
 impl Estimation {
@@ -57,6 +59,7 @@ impl Estimation {
         Self {
             estimator,
             rejected_burst: 0,
+            landmarks: super::recorder::Periodic::new(super::recorder::LANDMARKS_PERIOD_S),
         }
     }
 
@@ -157,6 +160,9 @@ impl Estimation {
                 ctx.update_stamps(|s| s.estimate = Some(e.stamp));
                 ctx.publish(|t| t.publish_estimate(&e));
                 ctx.record(Record::Estimate(e.clone()));
+                if self.landmarks.due(e.stamp) {
+                    ctx.record(Record::Landmarks(e.stamp, self.estimator.landmarks()));
+                }
                 output.send_replace(Some(e));
             }
         }

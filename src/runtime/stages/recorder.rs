@@ -9,15 +9,48 @@
 use tokio::sync::mpsc;
 
 use super::context::Held;
+use crate::estimation::LandmarkEstimate;
 use crate::execution::ExecState;
 use crate::runtime::{RunEvent, RunObserver};
 use crate::sensors::{
     DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
 };
+use crate::types::Stamp;
 
 /// Records queued for the observer before new ones are dropped. A simulated instant makes a
 /// few dozen at most; a wall-clock run has seconds of slack at its rates.
 pub const RECORD_QUEUE_DEPTH: usize = 4096;
+
+/// Data time between two records of the landmark estimates, s: a map that changes slowly, at
+/// the 1 Hz a ROS user would visualise it, not at the estimate's 50 Hz.
+pub const LANDMARKS_PERIOD_S: f64 = 1.0;
+
+/// "Once per period" on data time: due at the first call, then whenever `period_s` has passed
+/// since the last time it was due (so a simulated run records at the same stamps everywhere).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Periodic {
+    period_s: f64,
+    next: Option<Stamp>,
+}
+
+impl Periodic {
+    /// Due every `period_s` seconds.
+    pub fn new(period_s: f64) -> Self {
+        Self {
+            period_s,
+            next: None,
+        }
+    }
+
+    /// Whether it is due at `now` (and if so, the next time is `now + period`).
+    pub fn due(&mut self, now: Stamp) -> bool {
+        if self.next.is_some_and(|t| now < t) {
+            return false;
+        }
+        self.next = Some(now.plus_secs(self.period_s));
+        true
+    }
+}
 
 /// One thing worth recording.
 #[derive(Debug)]
@@ -36,6 +69,8 @@ pub enum Record {
     Command(VelocityCommand, ExecState),
     /// A raw frame (only sent when the run log keeps images).
     Frame(Frame),
+    /// The estimator's landmark estimates (map frame) at a stamp.
+    Landmarks(Stamp, Vec<LandmarkEstimate>),
 }
 
 /// The recorder stage.
@@ -69,6 +104,7 @@ impl Recorder {
                 Record::Plan(p) => o.on_plan(p),
                 Record::Command(c, s) => o.on_command(c, *s),
                 Record::Frame(f) => o.on_frame(f),
+                Record::Landmarks(t, l) => o.on_landmarks(*t, l),
             }
             report.recorded += 1;
             drop(hold);

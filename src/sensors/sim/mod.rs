@@ -79,7 +79,14 @@ pub struct SimParams {
     pub faults: Vec<FaultSpec>,
     /// Stop the simulation after this much simulated time, s.
     pub max_duration_s: f64,
+    /// Delay between a velocity command's stamp and its effect on the base, s (0 to
+    /// [`MAX_ACTUATION_LAG_S`]; default 0: at once). `brule simulate --actuation-lag-s`
+    /// overrides it.
+    pub actuation_lag_s: f64,
 }
+
+/// Longest actuation lag accepted, s: beyond it no controller of the stack stays stable.
+pub const MAX_ACTUATION_LAG_S: f64 = 2.0;
 
 impl Default for SimParams {
     fn default() -> Self {
@@ -91,6 +98,7 @@ impl Default for SimParams {
             oracle: OracleNoise::default(),
             faults: Vec::new(),
             max_duration_s: 600.0,
+            actuation_lag_s: 0.0,
         }
     }
 }
@@ -261,7 +269,7 @@ impl SimRobot {
             cam_txs.push(tx);
             sources.push(SimCamera::new(i, c.name.clone(), rx));
         }
-        let base = SimBase::new();
+        let base = SimBase::with_lag(params.actuation_lag_s);
         let oracle = OracleStore::default();
         let truth = TruthHandle::default();
         truth.update(|t| {
