@@ -146,8 +146,9 @@ fn every_topic_round_trips_through_a_closed_log() {
     let frame = Frame::mono8(ms(14), 1, 8, 4, 8, (0..32).collect()).unwrap();
     assert!(log.log_image(&frame).unwrap());
     let summary = log.close().unwrap();
-    // As before, plus one `odom -> base_link` transform on /tf per odometry reading (200).
-    assert_eq!(summary.messages, 1 + 2 + 200 + 200 + 1 + 2 + 8);
+    // As before, plus one `odom -> base_link` transform on /tf per odometry reading (200)
+    // and the map's landmarks once, with the metadata.
+    assert_eq!(summary.messages, 1 + 1 + 2 + 200 + 200 + 1 + 2 + 8);
     assert!(summary.bytes > 0);
 
     let data = read_run_log(&path).unwrap();
@@ -198,6 +199,7 @@ fn every_topic_round_trips_through_a_closed_log() {
     assert_eq!(data.ground_truth.len(), 1);
     assert_eq!(data.other_topics.get("/camera1/image_raw"), Some(&1));
     assert_eq!(data.other_topics.get(topics::DIAGNOSTICS), Some(&1));
+    assert_eq!(data.other_topics.get(topics::MAP_LANDMARKS), Some(&1));
     assert!(data.invalid.is_empty());
 
     // The raw view carries the ROS type names.
@@ -224,7 +226,7 @@ fn images_are_not_logged_by_default() {
     let frame = Frame::mono8(ms(1), 0, 8, 4, 8, vec![0; 32]).unwrap();
     assert!(!log.log_image(&frame).unwrap());
     let s = log.close().unwrap();
-    assert_eq!(s.messages, 1, "only the metadata message");
+    assert_eq!(s.messages, 2, "only the metadata and the mapped landmarks");
 }
 
 #[test]
