@@ -391,7 +391,16 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
         "HIL trial ({:.1} s for both trials):\n{out}",
         started.elapsed().as_secs_f64()
     );
-    assert!(ok, "HIL trial:\n{out}\n{err}");
+    if !ok {
+        let sim_err: String = std::fs::read_dir(d.join("hil/hil"))
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.path().extension().is_some_and(|x| x == "stderr"))
+            .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+            .collect();
+        panic!("HIL trial:\n{out}\n{err}\nsimulators:\n{sim_err}");
+    }
     let (inproc_header, _) = read_csv(&d.join("inproc/analysis/runs.csv"));
     let (header, rows) = read_csv(&d.join("hil/analysis/runs.csv"));
     assert_eq!(header, inproc_header, "the same columns");

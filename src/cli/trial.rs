@@ -221,14 +221,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         let _ = writeln!(
             text,
             "{:<28} plan {:?}: {}{}",
-            s.log
-                .as_ref()
-                .map(|l| l
-                    .path
-                    .file_stem()
-                    .unwrap_or_default()
-                    .to_string_lossy()
-                    .into_owned())
+            // The log's name: its bag directory (the run id), not the MCAP file inside.
+            r.log
+                .file_stem()
+                .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| format!("{}-r{}", r.planner.name(), r.index)),
             s.plan_nodes,
             if s.reached {

@@ -177,8 +177,18 @@ pub fn check_sides_match(sim: &Launch, robot: &Launch) -> Result<(), HilRunError
     Ok(())
 }
 
+/// `p` as an absolute path (against the current directory), so a config written elsewhere
+/// still finds it.
+fn absolute(p: &Path) -> Result<PathBuf, HilRunError> {
+    std::path::absolute(p).map_err(|source| HilRunError::Io {
+        path: p.to_path_buf(),
+        source,
+    })
+}
+
 /// The simulator's launch config for one run: the run's seed and presence, DDS on 127.0.0.1
-/// in the run's domain. Paths are absolute (resolved at load), so the file works anywhere.
+/// in the run's domain. Its file paths (map, calibrations) are absolute, so the file works
+/// from any directory.
 pub fn simulator_config(run: &HilRun<'_>) -> Result<Launch, HilRunError> {
     let mut sim = run
         .sim
@@ -191,6 +201,12 @@ pub fn simulator_config(run: &HilRun<'_>) -> Result<Launch, HilRunError> {
         .map_err(RuntimeError::from)?;
     let c = &mut sim.config;
     c.run.log = None;
+    c.map = absolute(&c.map)?;
+    for cam in &mut c.cameras {
+        if let Some(cal) = &cam.calibration {
+            cam.calibration = Some(absolute(cal)?);
+        }
+    }
     let ros = c.ros.get_or_insert_with(Default::default);
     ros.domain_id = Some(run.domain_id);
     ros.networks = vec![Ipv4Addr::LOCALHOST];
