@@ -252,6 +252,9 @@ pub async fn run_trial(
         o.heading_noise_rad_per_sqrt_s *= k;
     }
     let launch = &launch;
+    if let Some(sides) = &spec.hil {
+        check_hil(launch, sides)?;
+    }
     let map = Map::load(&launch.config.map).map_err(RuntimeError::from)?;
     let configs = configurations(&map, spec.runs, spec.seed);
     let logs_dir = spec.out.join("logs");
@@ -261,8 +264,7 @@ pub async fn run_trial(
     })?;
     let all_ids: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
     let hil_dir = spec.out.join("hil");
-    if let Some(sides) = &spec.hil {
-        check_hil(launch, sides)?;
+    if spec.hil.is_some() {
         std::fs::create_dir_all(&hil_dir).map_err(|source| TrialError::Io {
             path: hil_dir.clone(),
             source,
@@ -559,6 +561,53 @@ mod tests {
             crate::msgs::decode_cdr(&last.data).unwrap();
         let map = Map::load(&killian_map_path()).unwrap();
         assert_eq!(l.tag_ids.len(), map.landmarks().len(), "every mapped tag");
+    }
+
+    /// Outside a private network namespace a HIL trial refuses before any DDS participant
+    /// exists, saying why. (Inside one, as in CI, it would run: tests/hil.rs does that.)
+    #[test]
+    fn a_hil_trial_outside_a_private_network_namespace_is_refused() {
+        if crate::ros::netns::check_private_loopback_netns().is_ok() {
+            return;
+        }
+        let shipped = |f: &str| {
+            Launch::load(
+                &Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("launch-configs")
+                    .join(f),
+            )
+            .unwrap()
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let spec = TrialSpec {
+            planners: vec![PlannerKind::Brule],
+            runs: 1,
+            seed: 0,
+            absence: AbsenceMode::IgnoreList,
+            out: dir.path().to_path_buf(),
+            analysis: AnalysisOptions::default(),
+            odometry_drift_scale: 1.0,
+            hil: Some(HilSides {
+                robot: shipped("hil-robot.yaml"),
+                exe: PathBuf::from("/nonexistent/brule"),
+            }),
+        };
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .unwrap();
+        let (_tx, rx) = watch::channel(false);
+        let e = rt
+            .block_on(run_trial(&shipped("hil-sim.yaml"), &spec, rx, &mut |_| {}))
+            .unwrap_err();
+        assert!(
+            matches!(&e, TrialError::Invalid(m) if m.contains("private network namespace")),
+            "{e}"
+        );
+        assert!(
+            std::fs::read_dir(dir.path()).unwrap().next().is_none(),
+            "nothing was started or written"
+        );
     }
 
     #[test]
