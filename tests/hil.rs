@@ -328,7 +328,8 @@ fn check_documented_topics(log: &Path) {
 /// the robot stack over DDS, logged and analysed as the in-process trial of the same config:
 /// runs.csv has the in-process trial's columns and a true goal error per run (the truth came
 /// from the simulator through DDS into the robot's log). The logs of both trials carry every
-/// topic the README documents. Measured on the shared 2-core machine: see the README.
+/// topic the README documents. Measured on the shared 2-core machine (other builds running,
+/// load average ~8): 10-12 s for both trials, 3.2 s of run per HIL run.
 #[test]
 fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
     if !brule::ros::peers::in_private_netns(
