@@ -70,6 +70,8 @@ pub struct Estimation {
     /// Odometry refusals in a row (the first of a burst becomes an event; all are counted).
     rejected_burst: u64,
     presence: Option<(PresenceTracker, watch::Sender<Option<PresenceFacts>>)>,
+    /// When the landmark estimates are next recorded.
+    landmarks: super::recorder::Periodic,
 }
 
 impl Estimation {
@@ -79,6 +81,7 @@ impl Estimation {
             estimator,
             rejected_burst: 0,
             presence: None,
+            landmarks: super::recorder::Periodic::new(super::recorder::LANDMARKS_PERIOD_S),
         }
     }
 
@@ -194,6 +197,9 @@ impl Estimation {
                 ctx.update_stamps(|s| s.estimate = Some(e.stamp));
                 ctx.publish(|t| t.publish_estimate(&e));
                 ctx.record(Record::Estimate(e.clone()));
+                if self.landmarks.due(e.stamp) {
+                    ctx.record(Record::Landmarks(e.stamp, self.estimator.landmarks()));
+                }
                 output.send_replace(Some(e));
             }
         }
