@@ -49,7 +49,8 @@ safe_rm() {
 
 # in_sid 'command line': runs it in the sid chroot with a clean environment (extra variables
 # in the SID_ENV array). in_sid_netns: the same inside a fresh network namespace with only `lo`
-# up, so that DDS discovery traffic cannot leave the machine.
+# up, so that DDS discovery traffic cannot leave the machine; `lo` gets the MULTICAST flag, as
+# in .ci/test (RustDDS announces itself by multicast; see src/ros/discovery.rs).
 SID_ENV=()
 sid_cmd() {
   SID_CMD=(chroot "$SID" /usr/bin/env -i HOME=/root TERM=dumb LANG=C.UTF-8
@@ -64,5 +65,5 @@ in_sid() {
 in_sid_netns() {
   mount_proc "$SID"
   sid_cmd "$1"
-  unshare -n bash -c 'ip link set lo up && exec "$@"' netns "${SID_CMD[@]}"
+  unshare -n bash -c 'ip link set lo up && ip link set lo multicast on && exec "$@"' netns "${SID_CMD[@]}"
 }
