@@ -390,7 +390,10 @@ mod tests {
         Launch::load(&path).unwrap()
     }
 
-    fn trial(absence: AbsenceMode, out: &Path) -> TrialOutcome {
+    /// The trial's outcome, and for each run the time it waited on timers (on tokio's paused
+    /// clock: "faster than real time" checked whatever the machine's speed; see
+    /// `paused_clock_runtime`).
+    fn trial(absence: AbsenceMode, out: &Path) -> (TrialOutcome, Vec<f64>) {
         let spec = TrialSpec {
             planners: vec![PlannerKind::Brule, PlannerKind::BruleE],
             runs: 2,
@@ -400,27 +403,29 @@ mod tests {
             analysis: AnalysisOptions::default(),
             odometry_drift_scale: 1.0,
         };
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .unwrap();
+        let rt = crate::sensors::clock::paused_clock_runtime();
         let (_tx, rx) = watch::channel(false);
         let mut finished = 0;
+        let mut started = None;
+        let mut timer_waits_s = Vec::new();
         let outcome = rt
             .block_on(run_trial(
                 &killian_launch(),
                 &spec,
                 rx,
-                &mut |p: TrialProgress<'_>| {
-                    if let TrialProgress::RunFinished { done, .. } = p {
+                &mut |p: TrialProgress<'_>| match p {
+                    TrialProgress::RunStarted { .. } => started = Some(tokio::time::Instant::now()),
+                    TrialProgress::RunFinished { done, .. } => {
                         finished = done;
+                        let t0 = started.take().expect("RunStarted before RunFinished");
+                        timer_waits_s.push(t0.elapsed().as_secs_f64());
                     }
+                    _ => {}
                 },
             ))
             .unwrap();
         assert_eq!(finished, 4, "the callback sees every run");
-        outcome
+        (outcome, timer_waits_s)
     }
 
     /// The whole trial, faster than real time: BRULE's plan passes both mutex landmarks (near
@@ -429,7 +434,7 @@ mod tests {
     #[test]
     fn a_trial_on_the_killian_replica_runs_logs_and_analyses_every_run() {
         let dir = tempfile::tempdir().unwrap();
-        let out = trial(AbsenceMode::IgnoreList, dir.path());
+        let (out, timer_waits_s) = trial(AbsenceMode::IgnoreList, dir.path());
         assert_eq!(out.runs.len(), 4);
         assert!(
             out.analysis.failures.is_empty(),
@@ -437,7 +442,8 @@ mod tests {
             out.analysis.failures
         );
         assert_eq!(out.analysis.runs.len(), 4);
-        for r in &out.runs {
+        assert_eq!(timer_waits_s.len(), out.runs.len());
+        for (r, timer_wait_s) in out.runs.iter().zip(&timer_waits_s) {
             assert!(
                 r.summary.reached,
                 "{}: {:?}",
@@ -446,8 +452,8 @@ mod tests {
             );
             assert!(r.log.exists());
             assert!(
-                r.summary.run_time_s > 5.0 * r.summary.wall_time_s,
-                "not faster than real time"
+                r.summary.run_time_s > 5.0 * timer_wait_s,
+                "not faster than real time: waited {timer_wait_s} s on timers"
             );
             assert_eq!(r.summary.masked_tags, r.configuration.absent_ids);
         }
@@ -475,7 +481,7 @@ mod tests {
     #[test]
     fn physical_absence_removes_the_tag_from_the_world() {
         let dir = tempfile::tempdir().unwrap();
-        let out = trial(AbsenceMode::Physical, dir.path());
+        let (out, _) = trial(AbsenceMode::Physical, dir.path());
         for (r, a) in out.runs.iter().zip(&out.analysis.runs) {
             assert!(r.summary.masked_tags.is_empty());
             assert_eq!(a.detections_masked, 0, "{}", a.run_id);

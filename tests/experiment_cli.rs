@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A manifest over copies of the shipped stress maps (fast to plan on).
 fn tiny_envs(dir: &Path) -> PathBuf {
@@ -74,12 +74,13 @@ fn a_killed_run_resumes_without_recomputing_finished_rows() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
+    // Killed once some rows are written (however long they take: qemu is 10-30x slower), or
+    // when it ended by itself (then the check below reports that it was not interrupted).
     loop {
         let n = std::fs::read_to_string(&results)
             .map(|t| complete_lines(&t).len())
             .unwrap_or(0);
-        if n > 10 || t0.elapsed() > Duration::from_secs(60) {
+        if n > 10 || child.try_wait().unwrap().is_some() {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));

@@ -26,7 +26,8 @@ use brule::ros::outputs::publisher_qos;
 use brule::ros::robot::subscription_qos;
 use brule::ros::{CmdVelKind, RosCameraTopics, RosConfig, RosNode, SensorReliability, connect};
 use brule::sensors::{
-    Camera, Clock, CommandSink, Odometry, PlanReport, Telemetry, VelocityCommand, WallClock,
+    Camera, Clock, CommandSink, Odometry, PlanReport, SimClock, Telemetry, VelocityCommand,
+    WallClock,
 };
 use brule::types::Stamp;
 use futures::StreamExt;
@@ -126,7 +127,12 @@ fn robot_node_consumes_odometry_and_images_and_publishes_twist_and_path() {
     rt.block_on(async {
         let domain = 211;
         let config = robot_config(domain);
-        let clock: Arc<dyn Clock> = Arc::new(WallClock);
+        // The sink's clock is simulated: the expiry stop is checked against the time the test
+        // sets, not against DDS latency on the wall clock (qemu is 10-30x slower).
+        let sim_clock = SimClock::new(Stamp {
+            nanos: 7_000_000_000,
+        });
+        let clock: Arc<dyn Clock> = Arc::new(sim_clock.clone());
         let mut robot = connect(&config, clock.clone()).expect("robot node");
         assert_eq!(robot.domain_id, domain);
 
@@ -243,15 +249,10 @@ fn robot_node_consumes_odometry_and_images_and_publishes_twist_and_path() {
             let twists = twist_sub.async_stream();
             futures::pin_mut!(twists);
             let sent_at = Instant::now();
-            // Publish until the subscriber has matched and received one (volatile QoS).
+            // Publish until the subscriber has matched and received one (volatile QoS). The
+            // simulated clock stands still meanwhile, so no command expires.
             let first = loop {
-                robot
-                    .commands
-                    .send_velocity(&VelocityCommand {
-                        expires_at: clock.now().plus_secs(0.3),
-                        ..cmd
-                    })
-                    .expect("send");
+                robot.commands.send_velocity(&cmd).expect("send");
                 match tokio::time::timeout(Duration::from_millis(200), twists.next()).await {
                     Ok(Some(Ok((t, _)))) => break t,
                     Ok(other) => panic!("twist stream: {other:?}"),
@@ -268,26 +269,32 @@ fn robot_node_consumes_odometry_and_images_and_publishes_twist_and_path() {
                 ),
                 (0.0, 0.0, 0.0, 0.0)
             );
-            let last_send = Instant::now();
-            let zero = loop {
+            eprintln!(
+                "first Twist after {:.0} ms",
+                sent_at.elapsed().as_secs_f64() * 1e3
+            );
+            // The expiry task waits for exactly the command's expiry on the clock...
+            while sim_clock.next_deadline().is_none() {
+                tokio::time::sleep(Duration::from_millis(5)).await;
+            }
+            assert_eq!(sim_clock.next_deadline(), Some(cmd.expires_at));
+            // ...and does not fire before it: 1 ns short of it, its sleep is still registered
+            // (a sleep that fires leaves the clock's list at once, in `set_time`).
+            sim_clock.set_time(Stamp {
+                nanos: cmd.expires_at.nanos - 1,
+            });
+            assert_eq!(sim_clock.next_deadline(), Some(cmd.expires_at));
+            // At the expiry, the zero command follows (after any duplicates of the command
+            // sent while matching), and the expiry task has nothing left to wait for.
+            sim_clock.set_time(cmd.expires_at);
+            loop {
                 match twists.next().await {
-                    Some(Ok((t, _))) if t.linear.x == 0.0 && t.angular.z == 0.0 => {
-                        break Instant::now();
-                    }
-                    Some(Ok(_)) => continue, // duplicates of the command sent while matching
+                    Some(Ok((t, _))) if t.linear.x == 0.0 && t.angular.z == 0.0 => break,
+                    Some(Ok((t, _))) => assert_eq!((t.linear.x, t.angular.z), (0.3, -0.2)),
                     other => panic!("twist stream: {other:?}"),
                 }
-            };
-            let after = zero.duration_since(last_send).as_secs_f64();
-            assert!(
-                (0.25..0.6).contains(&after),
-                "zero command {after:.3} s after the last command (expiry 0.3 s)"
-            );
-            eprintln!(
-                "first Twist after {:.0} ms; expiry stop after {:.0} ms",
-                last_send.duration_since(sent_at).as_secs_f64() * 1e3,
-                after * 1e3
-            );
+            }
+            assert_eq!(sim_clock.next_deadline(), None);
 
             robot.telemetry.publish_plan(&plan).expect("plan");
             let paths = path_sub.async_stream();

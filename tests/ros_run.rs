@@ -244,12 +244,23 @@ fn drive<F>(ros: &RosConfig, run: F) -> (RunSummary, Vec<Path>, Vec<DiagnosticAr
 where
     F: std::future::Future<Output = Result<RunSummary, RuntimeError>> + Send + 'static,
 {
+    drive_base(ros, Arc::default(), run)
+}
+
+/// [`drive`] with the simulated base given (a test can watch what it received meanwhile).
+fn drive_base<F>(
+    ros: &RosConfig,
+    base: Arc<Mutex<Base>>,
+    run: F,
+) -> (RunSummary, Vec<Path>, Vec<DiagnosticArray>, Base)
+where
+    F: std::future::Future<Output = Result<RunSummary, RuntimeError>> + Send + 'static,
+{
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
         .expect("tokio runtime");
-    let base: Arc<Mutex<Base>> = Arc::default();
     let (summary, paths, diags) = rt.block_on(async {
         let mut tester = RosNode::new(&RosConfig {
             node_name: "base_sim".into(),
@@ -291,7 +302,21 @@ where
             .await
             .expect("the run ends within 30 s")
             .unwrap_or_else(|e| panic!("{e}"));
-        // Let the final stop arrive before the base stops listening.
+        // Let the final stop arrive before the base stops listening: wait until the last
+        // command it took is a stop (bounded; if none comes, `check_run` says so), however
+        // slow DDS is here, then 300 ms more for anything sent after it.
+        let stopped = async {
+            while !base
+                .lock()
+                .expect("base")
+                .twists
+                .last()
+                .is_some_and(|t| (t.1, t.2) == (0.0, 0.0))
+            {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+        };
+        let _ = tokio::time::timeout(Duration::from_secs(30), stopped).await;
         tokio::time::sleep(Duration::from_millis(300)).await;
         let _ = done_tx.send(true);
         let _node = sim.await.expect("base task");
@@ -511,18 +536,28 @@ fn ctrl_c_stops_the_ros_robot_where_it_is() {
         launch,
         map,
     };
-    // The operator's Ctrl-C once the robot is walking (as `brule run` wires it).
+    // The operator's Ctrl-C once the robot is walking (as `brule run` wires it): once the base
+    // has received more than 5 moving commands, however long the start took (discovery and
+    // planning take seconds under qemu).
     let (cancel_tx, cancel_rx) = watch::channel(false);
+    let base: Arc<Mutex<Base>> = Arc::default();
+    let watched = base.clone();
     let run = async move {
         let stop = tokio::spawn(async move {
-            tokio::time::sleep(Duration::from_millis(1200)).await;
+            let moving = || {
+                let b = watched.lock().expect("base");
+                b.twists.iter().filter(|t| t.1 > 0.1).count()
+            };
+            while moving() <= 5 {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
             let _ = cancel_tx.send(true);
         });
         let r = run_ros(run, cancel_rx).await;
-        let _ = stop.await;
+        stop.abort();
         r
     };
-    let (summary, _, _, b) = drive(&ros, run);
+    let (summary, _, _, b) = drive_base(&ros, base, run);
     assert!(!summary.reached, "{summary}");
     assert_eq!(summary.failure.as_deref(), Some("cancelled"), "{summary}");
     let moving = b.twists.iter().filter(|t| t.1 > 0.1).count();

@@ -51,11 +51,20 @@ fn run_blocking(run: SimRun) -> RunSummary {
 
 #[test]
 fn fixed_brule_plan_is_followed_to_the_goal_faster_than_real_time() {
-    let s = run_blocking(sim_run(killian(), vec![], &BRULE_NODES));
-    println!("{s}");
+    let rt = crate::sensors::clock::paused_clock_runtime();
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let (s, timer_wait_s) = rt.block_on(async {
+        let t0 = tokio::time::Instant::now();
+        let s = run_sim(sim_run(killian(), vec![], &BRULE_NODES), cancel_rx).await;
+        (s.unwrap(), t0.elapsed().as_secs_f64())
+    });
+    println!("{s}; waited {timer_wait_s} s on timers");
     assert!(s.reached, "{s}");
     assert_eq!(s.nodes_reached, vec![0, 1, 6, 9, 14, 15, 17]);
-    assert!(s.run_time_s > 10.0 * s.wall_time_s, "{s}");
+    assert!(
+        s.run_time_s > 10.0 * timer_wait_s,
+        "waited {timer_wait_s} s on timers: {s}"
+    );
     assert_eq!(s.counts.watchdog_trips, 0, "{s}");
     // Dead reckoning with 2 cm/sqrt(m) odometry over ~35 m: the true error stays well under a metre.
     assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
@@ -220,20 +229,18 @@ fn cancel_stops_the_robot_and_ends_the_run() {
 fn brule_run_of_sim_killian_reaches_the_goal_passing_both_mutex_landmarks() {
     // What `brule run launch-configs/sim-killian.yaml --realtime false` does.
     let launch = killian();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
+    let rt = crate::sensors::clock::paused_clock_runtime();
     let (_cancel_tx, cancel_rx) = watch::channel(false);
     let options = RunOptions {
         realtime: Some(false),
         ..Default::default()
     };
-    let s = rt
-        .block_on(run_launch(launch, options, cancel_rx, false))
-        .unwrap();
-    println!("{s}");
+    let (s, timer_wait_s) = rt.block_on(async {
+        let t0 = tokio::time::Instant::now();
+        let s = run_launch(launch, options, cancel_rx, false).await.unwrap();
+        (s, t0.elapsed().as_secs_f64())
+    });
+    println!("{s}; waited {timer_wait_s} s on timers");
     assert!(s.reached, "{s}");
     assert!(
         s.plan_nodes.contains(&6) && s.plan_nodes.contains(&9),
@@ -241,8 +248,8 @@ fn brule_run_of_sim_killian_reaches_the_goal_passing_both_mutex_landmarks() {
     );
     assert_eq!(s.nodes_reached.last(), Some(&17));
     assert!(
-        s.run_time_s > 5.0 * s.wall_time_s,
-        "not faster than real time: {s}"
+        s.run_time_s > 5.0 * timer_wait_s,
+        "not faster than real time: waited {timer_wait_s} s on timers: {s}"
     );
     assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
 }

@@ -378,6 +378,22 @@ impl Ticker {
     }
 }
 
+/// Test support: a runtime on which "lock step does not pace to the wall clock" is checked the
+/// same on any machine, however slow (qemu emulates aarch64 10-30x slower than x86_64): tokio's
+/// clock is paused, so it moves only when every task waits on a timer (auto-advance, which tokio
+/// holds back while a `spawn_blocking` job runs: planning, detection). Its elapsed time over a
+/// run is the time the run spent waiting on timers: about the simulated duration when paced
+/// (`realtime`), none in lock step. A wall-clock ratio would measure the machine instead.
+#[cfg(test)]
+#[allow(clippy::expect_used)]
+pub(crate) fn paused_clock_runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(true)
+        .build()
+        .expect("tokio runtime")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
