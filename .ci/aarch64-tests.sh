@@ -8,6 +8,10 @@
 # binary to OUT_DIR and OUT_DIR/summary (`passed N`, `failed N`, `not-run N`, failed names).
 set -uo pipefail
 list=$1 skipfile=$2 out=$3
+# A test that cannot run here (no private network namespace, no Python peer) fails under CI
+# instead of printing SKIPPED and passing (brule::ros::peers::skip_test): a pass is a real one.
+# Those that cannot run under qemu are in SKIP_FILE, with the reason.
+export CI=true
 mkdir -p "$out"
 passed=0 failed=0 notrun=0
 : >"$out/failures"
@@ -49,6 +53,8 @@ while read -r src exe; do
     echo "$src: exit status $rc without a failed test (crash or timeout after ${secs} s); see $key.log" >>"$out/failures"
   fi
   grep '^test .* FAILED$' "$out/$key.log" | sed "s|^|$src: |" >>"$out/failures" || true
+  # Parts a test left out itself (it passed without them): listed with the tests not run.
+  grep '^SKIPPED' "$out/$key.log" | sed "s|^|$src: (inside a passing test) |" >>"$out/not-run" || true
   passed=$((passed + p)) failed=$((failed + f))
   echo "$src: $p passed, $f failed, ${secs} s" >&2
 done <"$list"
