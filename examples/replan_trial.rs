@@ -75,6 +75,7 @@ fn main() -> ExitCode {
             out: out.join(if replan { "replan" } else { "plan-once" }),
             analysis: AnalysisOptions::default(),
             odometry_drift_scale: drift,
+            hil: None,
         };
         let wall = std::time::Instant::now();
         let (_tx, cancel) = tokio::sync::watch::channel(false);
