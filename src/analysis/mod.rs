@@ -15,6 +15,7 @@
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
 pub mod crosstrack;
+pub mod followed;
 pub mod pipeline;
 pub mod plots;
 pub mod pose_error;
@@ -32,6 +33,7 @@ use crate::geometry::{Pose2, log};
 use crate::runlog::{RunLogData, RunLogError};
 use crate::types::Stamp;
 use crosstrack::{NominalSample, cross_track_errors, sample_path};
+use followed::{FollowedPlan, followed_path, followed_plans};
 use pose_error::{NeesSeries, PoseError, ape, nees_series, rpe};
 use stats::{ErrorStats, mean_std};
 
@@ -136,8 +138,19 @@ pub struct RunAnalysis {
     pub presence_known: bool,
     /// Roadmap node ids of the plan (the first plan of the log).
     pub plan_node_ids: Vec<usize>,
-    /// Plan node positions, map frame, metres.
+    /// Plan node positions, map frame, metres (the first plan of the log).
     pub plan_xy_m: Vec<[f64; 2]>,
+    /// How many plans the run followed: 1 + the replans the executor switched to.
+    #[serde(default = "one")]
+    pub plans_followed: usize,
+    /// Every plan the run followed, in order (the first is `plan_xy_m`).
+    #[serde(default)]
+    pub followed_plans: Vec<FollowedPlan>,
+    /// The nominal path cross-track is measured against, map frame, metres: the followed
+    /// path (each plan from where the robot took it up, see [`followed`]); the first plan's
+    /// nodes when the run did not replan.
+    #[serde(default)]
+    pub nominal_xy_m: Vec<[f64; 2]>,
     /// Arc length of each nominal sample, metres.
     pub sample_arc_length_m: Vec<f64>,
     /// Position of each nominal sample, metres.
@@ -207,6 +220,10 @@ pub struct RunAnalysis {
 
 fn presence_known_default() -> bool {
     true
+}
+
+fn one() -> usize {
+    1
 }
 
 impl RunAnalysis {
@@ -378,17 +395,24 @@ pub fn analyze_run(
         .plans
         .first()
         .ok_or_else(|| missing(data, "no plan in the log (topic /brule/plan)"))?;
-    let plan_xy: Vec<Point2<f64>> = plan
-        .report
-        .map_from_waypoints
-        .iter()
-        .map(|p| Point2::from(p.translation.vector))
-        .collect();
-    let goal = *plan_xy
+    let positions = |p: &crate::runlog::LoggedPlan| -> Vec<Point2<f64>> {
+        p.report
+            .map_from_waypoints
+            .iter()
+            .map(|w| Point2::from(w.translation.vector))
+            .collect()
+    };
+    let plan_xy = positions(plan);
+    let followed = followed_plans(data);
+    let followed_xy: Vec<Vec<Point2<f64>>> = followed.iter().map(|(_, p)| positions(p)).collect();
+    // The goal of the plan the run ended on (every plan has the run's goal as its last node).
+    let goal = *followed_xy
         .last()
+        .and_then(|p| p.last())
         .ok_or_else(|| missing(data, "the plan has no nodes"))?;
-    let plan_length_m: f64 = plan_xy.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
-    let sample_count = plan_length_m / options.spacing_m + plan_xy.len() as f64;
+    let nominal_xy = followed_path(&followed_xy);
+    let plan_length_m: f64 = nominal_xy.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let sample_count = plan_length_m / options.spacing_m + nominal_xy.len() as f64;
     // NaN (a NaN plan length) fails this comparison too.
     if sample_count.is_nan() || sample_count > MAX_NOMINAL_SAMPLES as f64 {
         return Err(missing(
@@ -399,7 +423,7 @@ pub fn analyze_run(
             ),
         ));
     }
-    let samples: Vec<NominalSample> = sample_path(&plan_xy, options.spacing_m);
+    let samples: Vec<NominalSample> = sample_path(&nominal_xy, options.spacing_m);
     let ref_xy: Vec<Point2<f64>> = reference.trajectory.iter().map(|p| p.position()).collect();
     let cross_track_m = cross_track_errors(&samples, &ref_xy)
         .ok_or_else(|| missing(data, "the reference trajectory is empty"))?;
@@ -465,6 +489,17 @@ pub fn analyze_run(
         presence_known: data.metadata.presence_known,
         plan_node_ids: plan.report.node_ids.clone(),
         plan_xy_m: plan_xy.iter().map(xy).collect(),
+        plans_followed: followed.len(),
+        followed_plans: followed
+            .iter()
+            .zip(&followed_xy)
+            .map(|((adopted, p), pts)| FollowedPlan {
+                node_ids: p.report.node_ids.clone(),
+                xy_m: pts.iter().map(xy).collect(),
+                adopted_s: adopted.seconds_since(start).max(0.0),
+            })
+            .collect(),
+        nominal_xy_m: nominal_xy.iter().map(xy).collect(),
         sample_arc_length_m: samples.iter().map(|s| s.arc_length_m).collect(),
         sample_xy_m: samples
             .iter()

@@ -1,7 +1,8 @@
 //! Plots of an analysis, each as SVG and PNG (plotters; text in the embedded DejaVu Sans so no
 //! system font is needed):
 //! - `trajectories.svg`: each run's reference trajectory over the map, coloured by planner,
-//!   the plans dashed, start (triangle) and goal (cross), landmarks marked present (filled) or
+//!   the first plan dashed and every plan a replanning run switched to after it in short
+//!   dashes, start (triangle) and goal (cross), landmarks marked present (filled) or
 //!   absent in some run (hollow, red), with a legend for each;
 //! - `cross_track.svg`: cross-track error against arc length, one panel per planner, every run
 //!   thin, the mean across runs bold and the mean +- 2 sigma band shaded;
@@ -147,6 +148,11 @@ fn landmark_style(l: &LandmarkInfo, runs: &[RunAnalysis]) -> (bool, bool) {
     (present_somewhere, absent_somewhere)
 }
 
+/// The node positions of the plans a run switched to after its first (none without replans).
+fn later_plans(r: &RunAnalysis) -> impl Iterator<Item = &[[f64; 2]]> {
+    r.followed_plans.iter().skip(1).map(|p| p.xy_m.as_slice())
+}
+
 /// Pixel size and axis bounds of the trajectory plot (equal scales, 1000 px on the long side).
 fn trajectories_size(runs: &[RunAnalysis], landmarks: &[LandmarkInfo]) -> ((u32, u32), Bounds) {
     let xs = runs
@@ -156,6 +162,7 @@ fn trajectories_size(runs: &[RunAnalysis], landmarks: &[LandmarkInfo]) -> ((u32,
                 .iter()
                 .map(|p| p.map_from_robot.translation.vector.x)
                 .chain(r.plan_xy_m.iter().map(|p| p[0]))
+                .chain(later_plans(r).flat_map(|p| p.iter().map(|q| q[0])))
         })
         .chain(landmarks.iter().map(|l| l.x_m));
     let ys = runs
@@ -165,6 +172,7 @@ fn trajectories_size(runs: &[RunAnalysis], landmarks: &[LandmarkInfo]) -> ((u32,
                 .iter()
                 .map(|p| p.map_from_robot.translation.vector.y)
                 .chain(r.plan_xy_m.iter().map(|p| p[1]))
+                .chain(later_plans(r).flat_map(|p| p.iter().map(|q| q[1])))
         })
         .chain(landmarks.iter().map(|l| l.y_m));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -215,6 +223,7 @@ where
         .map_err(|e| plot_err(path, e))?;
     let mut labelled: Vec<String> = Vec::new();
     let mut marks_labelled = false;
+    let mut replans_labelled = false;
     for r in runs {
         let c = color(planner_index(planners, &r.planner));
         let plan: Vec<(f64, f64)> = r.plan_xy_m.iter().map(|p| (p[0], p[1])).collect();
@@ -231,6 +240,23 @@ where
             plan_series.label("plan (dashed)").legend(|(x, y)| {
                 PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.6).stroke_width(1))
             });
+        }
+        for later in later_plans(r) {
+            let points: Vec<(f64, f64)> = later.iter().map(|p| (p[0], p[1])).collect();
+            let series = chart
+                .draw_series(DashedLineSeries::new(
+                    points,
+                    2,
+                    3,
+                    c.mix(0.9).stroke_width(2),
+                ))
+                .map_err(|e| plot_err(path, e))?;
+            if !replans_labelled {
+                replans_labelled = true;
+                series.label("replan followed (short dashes)").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 4, y)], BLACK.mix(0.9).stroke_width(2))
+                });
+            }
         }
         if let Some(st) = start {
             let s = chart

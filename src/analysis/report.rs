@@ -122,20 +122,21 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
     let _ = writeln!(s, "\n## Per run\n");
     let _ = writeln!(
         s,
-        "| run | planner | world | samples | cross-track mean (cm) | std | RMSE | max abs | p95 abs | goal error (cm) | true goal error (cm) | online goal error (cm) | time (s) | detections (masked / used offline) | NEES online vs ref | NEES online vs truth | final state |"
+        "| run | planner | world | plans followed | samples | cross-track mean (cm) | std | RMSE | max abs | p95 abs | goal error (cm) | true goal error (cm) | online goal error (cm) | time (s) | detections (masked / used offline) | NEES online vs ref | NEES online vs truth | final state |"
     );
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in runs {
         let c = &r.cross_track;
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} ({} / {}) | {} | {} | {}{} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.1} | {} ({} / {}) | {} | {} | {}{} |",
             r.run_id,
             r.planner,
             r.presence_label(),
+            r.plans_followed,
             c.n,
             cm(c.mean),
             cm(c.std),
@@ -427,6 +428,9 @@ struct RunJson<'a> {
     ignored_tag_ids: &'a [u32],
     plan_node_ids: &'a [usize],
     plan_xy_m: &'a [[f64; 2]],
+    plans_followed: usize,
+    followed_plans: &'a [super::FollowedPlan],
+    nominal_xy_m: &'a [[f64; 2]],
     reference: super::ReferenceKind,
     sample_arc_length_m: &'a [f64],
     sample_xy_m: &'a [[f64; 2]],
@@ -481,6 +485,9 @@ pub fn json(
                 ignored_tag_ids: &r.ignored_tag_ids,
                 plan_node_ids: &r.plan_node_ids,
                 plan_xy_m: &r.plan_xy_m,
+                plans_followed: r.plans_followed,
+                followed_plans: &r.followed_plans,
+                nominal_xy_m: &r.nominal_xy_m,
                 reference: r.reference,
                 sample_arc_length_m: &r.sample_arc_length_m,
                 sample_xy_m: &r.sample_xy_m,

@@ -66,6 +66,7 @@ fn synthetic(planner: &str, run: &str, offset_m: f64, short_m: f64) -> (RunLogDa
             planner: planner.into(),
             expected_uncertainty: f64::NAN,
         }],
+        replan_notes: Vec::new(),
         commands: Vec::new(),
         executor: Vec::new(),
         watchdog: Vec::new(),

@@ -537,6 +537,9 @@ pub struct RunLogData {
     pub estimates: Vec<EstimateReport>,
     /// Plans (one per planning call).
     pub plans: Vec<LoggedPlan>,
+    /// `/brule/replan` notes in log order, each with its log stamp (asked, made, failed,
+    /// adopted: the executor's switches are the `adopted` ones).
+    pub replan_notes: Vec<(Stamp, String)>,
     /// Velocity commands (`expires_at` is not logged: set to the stamp).
     pub commands: Vec<VelocityCommand>,
     /// Executor states.
@@ -610,6 +613,7 @@ pub fn parse_run_log(buf: &[u8], path: &Path) -> Result<RunLogData, RunLogError>
         detections: Vec::new(),
         estimates: Vec::new(),
         plans: Vec::new(),
+        replan_notes: Vec::new(),
         commands: Vec::new(),
         executor: Vec::new(),
         watchdog: Vec::new(),
@@ -744,6 +748,13 @@ pub fn parse_run_log(buf: &[u8], path: &Path) -> Result<RunLogData, RunLogError>
                 }
             }
             topics::RUN_METADATA => {}
+            topics::REPLAN => {
+                let msg: crate::msgs::std_msgs::StringMsg = decode(path, m)?;
+                let stamp = Stamp {
+                    nanos: i64::try_from(m.log_time).unwrap_or(i64::MAX),
+                };
+                data.replan_notes.push((stamp, msg.data));
+            }
             other => *data.other_topics.entry(other.to_string()).or_insert(0) += 1,
         }
     }
