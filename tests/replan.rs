@@ -182,3 +182,65 @@ fn a_failed_replan_keeps_the_current_plan() {
     );
     assert!(s.nodes_reached.contains(&NORTH) && !s.nodes_reached.contains(&SOUTH));
 }
+
+/// Post-run analysis of a run that switched routes measures cross-track against the path the
+/// robot was commanded to follow (the north route up to the switch, then the south route), not
+/// the first plan alone, and says how many plans the run followed.
+#[test]
+fn the_analysis_of_a_replanned_run_follows_every_plan() {
+    use brule::analysis::pipeline::analyze_logs;
+    use brule::analysis::reestimate::reestimate;
+    use brule::analysis::{AnalysisOptions, analyze_run};
+    use brule::runlog::read_run_log;
+
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("replan.mcap");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_tx, cancel) = watch::channel(false);
+    let options = RunOptions {
+        realtime: Some(false),
+        seed: Some(1),
+        log: Some(log.clone()),
+        ..Default::default()
+    };
+    let s = rt
+        .block_on(run_launch(launch(true), options, cancel, false))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(s.reached && s.counts.replans_adopted >= 1, "{s}");
+
+    let options = AnalysisOptions::default();
+    let analysis = analyze_logs(std::slice::from_ref(&log), &options, &mut |_| {});
+    assert!(analysis.failures.is_empty(), "{:?}", analysis.failures);
+    let new = &analysis.runs[0];
+    let want = 1 + s.counts.replans_adopted as usize;
+    assert_eq!(new.plans_followed, want);
+    assert_eq!(new.followed_plans.len(), want);
+    assert!(new.followed_plans[1].node_ids.contains(&SOUTH));
+    assert!(new.followed_plans[1].adopted_s > 0.0);
+
+    // Today's analysis of the same log, the first plan only (the switches left out).
+    let mut first_only = read_run_log(&log).unwrap();
+    assert!(!first_only.replan_notes.is_empty());
+    first_only.replan_notes.clear();
+    let reference = reestimate(&first_only, options.smooth).unwrap();
+    let old = analyze_run(&first_only, reference, &options).unwrap();
+    assert_eq!(old.plans_followed, 1);
+    println!(
+        "cross-track max abs / RMSE: first plan only {:.3} / {:.3} m, followed path {:.3} / {:.3} m",
+        old.cross_track.max_abs, old.cross_track.rmse, new.cross_track.max_abs, new.cross_track.rmse
+    );
+    assert!(old.cross_track.max_abs > 2.0, "{:?}", old.cross_track);
+    assert!(new.cross_track.max_abs < 1.0, "{:?}", new.cross_track);
+
+    let out = dir.path().join("analysis");
+    analysis.write(&out).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis.json")).unwrap()).unwrap();
+    assert_eq!(json["runs"][0]["plans_followed"], want);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("| plans followed |"), "{summary}");
+}
