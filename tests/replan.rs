@@ -231,7 +231,10 @@ fn the_analysis_of_a_replanned_run_follows_every_plan() {
     assert_eq!(old.plans_followed, 1);
     println!(
         "cross-track max abs / RMSE: first plan only {:.3} / {:.3} m, followed path {:.3} / {:.3} m",
-        old.cross_track.max_abs, old.cross_track.rmse, new.cross_track.max_abs, new.cross_track.rmse
+        old.cross_track.max_abs,
+        old.cross_track.rmse,
+        new.cross_track.max_abs,
+        new.cross_track.rmse
     );
     assert!(old.cross_track.max_abs > 2.0, "{:?}", old.cross_track);
     assert!(new.cross_track.max_abs < 1.0, "{:?}", new.cross_track);

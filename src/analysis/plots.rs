@@ -253,9 +253,11 @@ where
                 .map_err(|e| plot_err(path, e))?;
             if !replans_labelled {
                 replans_labelled = true;
-                series.label("replan followed (short dashes)").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 4, y)], BLACK.mix(0.9).stroke_width(2))
-                });
+                series
+                    .label("replan followed (short dashes)")
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 4, y)], BLACK.mix(0.9).stroke_width(2))
+                    });
             }
         }
         if let Some(st) = start {
