@@ -224,12 +224,7 @@ impl Execution {
                             break;
                         }
                     };
-                    let points: Vec<Point2<f64>> = plan
-                        .map_from_waypoints
-                        .iter()
-                        .map(|w| Point2::from(w.translation.vector))
-                        .collect();
-                    match FollowPath::new(plan.node_ids.clone(), points) {
+                    match path_of(&plan) {
                         Err(e) => {
                             report.failure = Some(e.to_string());
                             break;
@@ -463,12 +458,7 @@ fn adopt(
         );
         return;
     }
-    let points: Vec<Point2<f64>> = plan
-        .map_from_waypoints
-        .iter()
-        .map(|w| Point2::from(w.translation.vector))
-        .collect();
-    match FollowPath::new(plan.node_ids.clone(), points) {
+    match path_of(&plan) {
         Err(e) => ctx.event(
             now,
             RunEventKind::Replan,
@@ -497,6 +487,16 @@ fn adopt(
             report.replans.push(plan);
         }
     }
+}
+
+/// The path a plan tells the executor to follow: its waypoints' positions (map frame, m).
+fn path_of(plan: &PlanReport) -> Result<FollowPath, crate::execution::ExecutionError> {
+    let points: Vec<Point2<f64>> = plan
+        .map_from_waypoints
+        .iter()
+        .map(|w| Point2::from(w.translation.vector))
+        .collect();
+    FollowPath::new(plan.node_ids.clone(), points)
 }
 
 /// The `/brule/replan` note of a switch to a new plan, stamped at the control tick the executor
