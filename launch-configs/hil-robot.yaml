@@ -62,9 +62,11 @@ planner:
   goal: null                        # {x_m, y_m}; null = the map's scenario goal (default null)
   replan_on_observation: false      # replan when a presence is observed (default false)
 
+model:                              # the robot model of estimator and planner (sim-killian.yaml documents every key)
+  preset: simulated                 # the simulated robot of hil-sim.yaml (its sim.physics.odometry is this preset): matched
+
 estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
-  spot_noise: true                  # the Spot EKF noise preset, docs/REFERENCE.md "Robot side" (default false)
   gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
 execution:

@@ -41,9 +41,19 @@ planner:
   goal: null                        # {x_m, y_m}; null = map scenario goal
   replan_on_observation: false      # replan when a presence is observed (default false)
 
+model:                              # the robot model of estimator and planner (sim-killian.yaml documents every key)
+  preset: paper_simulation          # the paper's simulation models, with the world's drift below written out
+  odometry:                         # = the simulated world (no sim.physics.odometry: matched)
+    along_track_noise_m_per_sqrt_m: 0.05
+    cross_track_noise_m_per_sqrt_m: 0.001
+    position_noise_m_per_sqrt_s: 0.0
+    heading_noise_rad_per_sqrt_m: 0.001
+    heading_noise_rad_per_sqrt_s: 0.0001
+  range_bearing: {range_noise_std_m: 0.1, bearing_noise_std_rad: 0.01}   # paper: 0.1 m, 0.01 rad
+  landmark_noise_m_per_sqrt_s: 0.0  # the simulated tags do not move
+
 estimation:
   masked_ids: []                    # tag ids the estimator ignores (default [])
-  spot_noise: false                 # Spot EKF noise preset (default false = simulation values)
   gate_chi2_2dof: 13.82              # innovation gate, chi-square 2 dof (null = none, as the reference; default 13.82)
 
 execution:
@@ -95,12 +105,7 @@ sim:
     physics_rate_hz: 50             # Hz (default 100)
     odometry_rate_hz: 25            # Hz (default 50)
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    odometry:                       # the paper's simulation values (docs/REFERENCE.md, Models)
-      along_track_noise_m_per_sqrt_m: 0.05
-      cross_track_noise_m_per_sqrt_m: 0.001
-      heading_noise_rad_per_sqrt_m: 0.001
-      heading_noise_rad_per_sqrt_s: 0.0001
-    oracle: {range_noise_std_m: 0.1, bearing_noise_std_rad: 0.01}   # paper: 0.1 m, 0.01 rad
+    # odometry, oracle: left out = the model's (matched)
     faults: []                      # see sim-killian.yaml for the fault kinds (default [])
     max_duration_s: 1200            # s (default 600)
 

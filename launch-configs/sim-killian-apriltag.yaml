@@ -93,13 +93,13 @@ planner:
   # paper). Default false.
   replan_on_observation: false
 
+model:
+  preset: simulated                 # the simulated robot's noise, matched to the world (sim-killian.yaml documents every key)
+
 estimation:
   # Tag ids whose detections the estimator ignores (the reference's ignore list: landmarks
   # "absent" by fiat while physically there). Default [].
   masked_ids: []
-  # Use the Spot EKF noise preset (docs/REFERENCE.md, Robot side) instead of the simulation values.
-  # Default false.
-  spot_noise: true
   # Reject a detection whose innovation's squared Mahalanobis distance exceeds this (chi-square,
   # 2 dof). null = no gate, as the authors' estimator. Default 13.82 (the 0.999 quantile).
   gate_chi2_2dof: 13.82
@@ -217,15 +217,10 @@ sim:
     # Actuation noise: relative std of achieved speeds (default 0.05 each) and additive std
     # (m/s, rad/s; default 0.01 each), drawn every physics step.
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    # Odometry drift (docs/REFERENCE.md, Models): along/cross-track m/sqrt(m) (default 0.02
-    # each), heading rad/sqrt(m) (default 0.001) and rad/sqrt(s) (default 0.001).
-    odometry:
-      along_track_noise_m_per_sqrt_m: 0.02
-      cross_track_noise_m_per_sqrt_m: 0.02
-      heading_noise_rad_per_sqrt_m: 0.001
-      heading_noise_rad_per_sqrt_s: 0.001
-    # Oracle detector noise: range m (default 0.05), bearing rad (default 0.01).
-    oracle: {range_noise_std_m: 0.05, bearing_noise_std_rad: 0.01}
+    # Odometry drift and oracle noise of the world (sim.physics.odometry: the keys of
+    # model.odometry; sim.physics.oracle: {range_noise_std_m, bearing_noise_std_rad}): left
+    # out, they are the model's, so drift x1 is matched. Written, they are a deliberate
+    # mismatch, which the run summary names.
     # Injected faults, times in s of simulated motion after the start. Kinds:
     #   {kind: camera_blackout, camera: 0 (null = all), start_s, duration_s}
     #   {kind: odometry_freeze, start_s, duration_s}   (repeats the last reading)

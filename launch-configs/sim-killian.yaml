@@ -83,6 +83,41 @@ planner:
   # Default false (plan once, as the paper).
   replan_on_observation: false
 
+# The robot model: how the robot's odometry drifts and how noisy its range/bearing measurements
+# are, as the estimator (EKF-SLAM) and the planner (BRULE's transfer functions) both believe it.
+# One model for both, so the planner predicts the robot that drives. The simulated world
+# (sim.physics.odometry / sim.physics.oracle) is this model unless sim.physics says otherwise
+# (a deliberate mismatch, named in the run summary); `brule trial --odometry-drift-scale K`
+# scales only the world. Keys left out take the preset's value; the run summary prints the
+# model in force and which keys came from the preset.
+model:
+  # simulated (the built-in simulated robot's noise; the values below), spot_reference (the
+  # authors' Spot estimator, brule-reference.md section 10: heading noise 10-100x below the
+  # simulator's, so against it the filter is overconfident) or paper_simulation (the paper's
+  # simulation models). Default simulated.
+  preset: simulated
+  odometry:
+    # Process noise over an increment of arc length s (m) in dt (s), body frame at its end:
+    # diag(a^2 s + p^2 dt, c^2 s + p^2 dt, h^2 s + hs^2 dt).
+    # a: along-track, m/sqrt(m). c: cross-track, m/sqrt(m). p: position per time, m/sqrt(s).
+    along_track_noise_m_per_sqrt_m: 0.02
+    cross_track_noise_m_per_sqrt_m: 0.02
+    position_noise_m_per_sqrt_s: 0.0
+    # h: heading per distance, rad/sqrt(m). hs: heading per time, rad/sqrt(s).
+    heading_noise_rad_per_sqrt_m: 0.001
+    heading_noise_rad_per_sqrt_s: 0.001
+  range_bearing:
+    # Std of one detection's range from base_link, m, and bearing, rad (both > 0).
+    range_noise_std_m: 0.05
+    bearing_noise_std_rad: 0.01
+    # Detections closer than this are not used (poor linearisation), m.
+    min_range_m: 0.1
+  # Random walk of each mapped tag's position, m/sqrt(s) per axis (0: tags do not move).
+  landmark_noise_m_per_sqrt_s: 0.0
+  # Probability that a present tag in a camera's view and range is detected, in (0, 1]: the
+  # planner's expected information scales with it (1 = the paper's model).
+  detection_probability: 1.0
+
 # Presence inference, used when planner.replan_on_observation is true. Per tag of an LEPD
 # group, a log-odds from detections (+ln(p_d/p_fa) each) and from frames in which the tag was
 # predicted in a camera's view and range from the current estimate, with a 2-sigma margin, and
@@ -105,9 +140,6 @@ estimation:
   # Tag ids whose detections the estimator ignores (the reference's ignore list: landmarks
   # "absent" by fiat while physically there). Default [].
   masked_ids: []
-  # Use the Spot EKF noise preset (docs/REFERENCE.md, Robot side) instead of the simulation values.
-  # Default false.
-  spot_noise: true
   # Reject a detection whose innovation's squared Mahalanobis distance exceeds this (chi-square,
   # 2 dof). null = no gate, as the authors' estimator. Default 13.82 (the 0.999 quantile).
   gate_chi2_2dof: 13.82
@@ -225,15 +257,10 @@ sim:
     # Actuation noise: relative std of achieved speeds (default 0.05 each) and additive std
     # (m/s, rad/s; default 0.01 each), drawn every physics step.
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    # Odometry drift (docs/REFERENCE.md, Models): along/cross-track m/sqrt(m) (default 0.02
-    # each), heading rad/sqrt(m) (default 0.001) and rad/sqrt(s) (default 0.001).
-    odometry:
-      along_track_noise_m_per_sqrt_m: 0.02
-      cross_track_noise_m_per_sqrt_m: 0.02
-      heading_noise_rad_per_sqrt_m: 0.001
-      heading_noise_rad_per_sqrt_s: 0.001
-    # Oracle detector noise: range m (default 0.05), bearing rad (default 0.01).
-    oracle: {range_noise_std_m: 0.05, bearing_noise_std_rad: 0.01}
+    # Odometry drift and oracle noise of the world (sim.physics.odometry: the keys of
+    # model.odometry; sim.physics.oracle: {range_noise_std_m, bearing_noise_std_rad}): left
+    # out, they are the model's, so drift x1 is matched. Written, they are a deliberate
+    # mismatch, which the run summary names.
     # Injected faults, times in s of simulated motion after the start. Kinds:
     #   {kind: camera_blackout, camera: 0 (null = all), start_s, duration_s}
     #   {kind: odometry_freeze, start_s, duration_s}   (repeats the last reading)

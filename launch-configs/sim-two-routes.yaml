@@ -50,9 +50,11 @@ presence:
   declare_present_at: 0.99
   declare_absent_at: 0.01
 
+model:
+  preset: simulated                 # the simulated robot's noise, matched to the world (sim-killian.yaml documents every key)
+
 estimation:
   masked_ids: []
-  spot_noise: true
   gate_chi2_2dof: 13.82
 
 execution:
@@ -113,12 +115,7 @@ sim:
     physics_rate_hz: 100
     odometry_rate_hz: 50
     actuation: {linear_scale_std: 0.05, linear_std_mps: 0.01, angular_scale_std: 0.05, angular_std_radps: 0.01}
-    odometry:
-      along_track_noise_m_per_sqrt_m: 0.02
-      cross_track_noise_m_per_sqrt_m: 0.02
-      heading_noise_rad_per_sqrt_m: 0.001
-      heading_noise_rad_per_sqrt_s: 0.001
-    oracle: {range_noise_std_m: 0.05, bearing_noise_std_rad: 0.01}
+    # odometry, oracle: left out = the model's (matched; see sim-killian.yaml)
     faults: []
     max_duration_s: 600
 

@@ -22,6 +22,7 @@ pub mod geometry;
 pub mod hil;
 pub mod lepd;
 pub mod map;
+pub mod model;
 pub mod msgs;
 pub mod perception;
 pub mod planning;

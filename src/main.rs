@@ -28,6 +28,8 @@ enum Command {
     Simulate(brule::cli::simulate::Args),
     /// Analyse run logs: offline re-estimate, cross-track error, goal error, plots.
     Analyze(brule::cli::analyze::Args),
+    /// Fit the robot model's noise (odometry, range/bearing) to run logs by maximum likelihood.
+    Calibrate(brule::cli::calibrate::Args),
     /// The paper's simulation experiments: generate, run, merge, report.
     #[command(subcommand)]
     Experiment(brule::cli::experiment::Command),
@@ -48,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Trial(a) => brule::cli::trial::run(a),
         Command::Simulate(a) => brule::cli::simulate::run(a),
         Command::Analyze(a) => brule::cli::analyze::run(a),
+        Command::Calibrate(a) => brule::cli::calibrate::run(a),
         Command::Experiment(c) => brule::cli::experiment::run(c),
         Command::Log(c) => brule::cli::log::run(c),
     };

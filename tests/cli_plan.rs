@@ -166,3 +166,38 @@ fn bad_map_gives_an_error_naming_the_file_and_field() {
         "{err}"
     );
 }
+
+/// `brule plan --launch` plans for the launch's robot: its noise model reaches the planner, so a
+/// noisier heading in the config gives a larger final size (and the model is printed).
+#[test]
+fn plan_with_a_launch_uses_its_robot_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("launch-configs/sim-killian.yaml")).unwrap();
+    let text = text.replace("map: ../maps/killian.yaml", &format!("map: {}", map("killian.yaml")));
+    let write = |name: &str, text: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let matched = write("matched.yaml", &text);
+    let noisy = write(
+        "noisy.yaml",
+        &text.replace(
+            "    heading_noise_rad_per_sqrt_m: 0.001\n",
+            "    heading_noise_rad_per_sqrt_m: 0.01\n",
+        ),
+    );
+    let size = |launch: &str| {
+        let v = plan_json(&["--launch", launch, "--planner", "brm-optimistic"]);
+        v["final_size"].as_f64().expect("final_size")
+    };
+    let (a, b) = (size(&matched), size(&noisy));
+    assert!(b > a, "a noisier heading must not shrink the plan's size: {a} -> {b}");
+    let out = brule()
+        .args(["plan", "--launch", &matched, "--planner", "brm-optimistic"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("model (") && err.contains("preset simulated"), "{err}");
+}

@@ -14,6 +14,7 @@
 //! computes them, NEES over time with chi-square bounds), [`reestimate`] (the offline estimator
 //! run, optional RTS smoothing), [`report`], [`plots`].
 
+pub mod calibrate;
 pub mod crosstrack;
 pub mod followed;
 pub mod pipeline;
@@ -34,7 +35,7 @@ use crate::runlog::{RunLogData, RunLogError};
 use crate::types::Stamp;
 use crosstrack::{NominalSample, cross_track_errors, sample_path};
 use followed::{FollowedPlan, followed_path, followed_plans};
-use pose_error::{NeesSeries, PoseError, ape, nees_series, rpe};
+use pose_error::{NeesSeries, NisSeries, PoseError, ape, nees_series, nis_series, rpe};
 use stats::{ErrorStats, mean_std};
 
 /// Most nominal-path samples per run (`plan length / spacing_m`): 10^7 samples of 48 bytes are
@@ -173,6 +174,10 @@ pub struct RunAnalysis {
     pub goal_error_online_m: Option<f64>,
     /// |final true position - goal|, metres (simulation).
     pub goal_error_true_m: Option<f64>,
+    /// |final online estimate - true position at its stamp|, metres (simulation): the true
+    /// localisation error at the stop, which the goal tolerance does not hide.
+    #[serde(default)]
+    pub localisation_error_true_m: Option<f64>,
     /// The executor's goal tolerance from the logged launch config, metres.
     #[serde(default)]
     pub goal_tolerance_m: Option<f64>,
@@ -202,6 +207,14 @@ pub struct RunAnalysis {
     /// NEES over time of the online estimate against the truth, when logged.
     #[serde(default)]
     pub nees_series_vs_truth: Option<NeesSeries>,
+    /// NEES over time of the offline re-estimate (the reference) against the truth, when
+    /// logged: the offline filter must be consistent too.
+    #[serde(default)]
+    pub nees_series_reference_vs_truth: Option<NeesSeries>,
+    /// NIS of the re-estimate's range/bearing updates (needs no truth: the check a real robot
+    /// run gets).
+    #[serde(default)]
+    pub nis: NisSeries,
     /// Detections in the log, and how many the online estimator masked.
     pub detections: usize,
     /// Masked detections.
@@ -308,6 +321,9 @@ pub struct Reference {
     pub trajectory: Vec<TrajectoryPoint>,
     /// Detections the offline estimator used.
     pub detections_used: usize,
+    /// The normalised innovation squared of each of those updates (chi-square 2 dof when the
+    /// noise model fits), with the detection's stamp.
+    pub nis: Vec<(Stamp, f64)>,
 }
 
 fn missing(data: &RunLogData, what: impl Into<String>) -> AnalysisError {
@@ -514,6 +530,11 @@ pub fn analyze_run(
         goal_error_m,
         goal_error_online_m: online.last().map(|p| (p.position() - goal).norm()),
         goal_error_true_m: ground_truth.last().map(|p| (p.position() - goal).norm()),
+        localisation_error_true_m: online.last().and_then(|e| {
+            let t = at_stamp(&ground_truth, e.stamp)?;
+            (t.stamp.seconds_since(e.stamp).abs() <= ASSOCIATION_MAX_DT_S)
+                .then(|| (e.position() - t.position()).norm())
+        }),
         goal_tolerance_m: goal_tolerance_from_config(&data.metadata.config_yaml),
         duration_s: end.seconds_since(start).max(0.0),
         final_state: terminal.map(|s| s.state.clone()),
@@ -539,6 +560,10 @@ pub fn analyze_run(
         nees_series_vs_reference: nees_series(&online, &reference.trajectory, ASSOCIATION_MAX_DT_S),
         nees_series_vs_truth: (!ground_truth.is_empty())
             .then(|| nees_series(&online, &ground_truth, ASSOCIATION_MAX_DT_S)),
+        nees_series_reference_vs_truth: (!ground_truth.is_empty()).then(|| {
+            nees_series(&reference.trajectory, &ground_truth, ASSOCIATION_MAX_DT_S)
+        }),
+        nis: nis_series(&reference.nis),
         detections: data.detections.len(),
         detections_masked: data.detections.iter().filter(|d| d.masked).count(),
         detections_used_offline: reference.detections_used,

@@ -10,7 +10,9 @@
 //!   simulation, the true goal error (box = quartiles, whiskers = the extreme values within
 //!   1.5 IQR, every run a dot), with a line at the goal tolerance;
 //! - `nees.svg`: NEES of the online estimate over time (against the truth where logged, else
-//!   the re-estimate), log scale, with the chi-square(3) 95 % bounds.
+//!   the re-estimate), log scale, with the chi-square(3) 95 % bounds;
+//! - `nis.svg`: the windowed NIS of the range/bearing updates (the check without truth), with
+//!   the 95 % interval of a window's mean.
 //!
 //! Every title names the condition ([`condition_label`]: planners, absence mode, and what the
 //! caller adds, e.g. the trial's drift scale).
@@ -92,7 +94,7 @@ pub fn condition_label(runs: &[RunAnalysis], condition: Option<&str>) -> String 
     format!("planners {}; {rest}", planners.join(", "))
 }
 
-/// Writes the four plots; returns their paths. `condition` goes into every title.
+/// Writes the five plots; returns their paths. `condition` goes into every title.
 pub fn write_plots(
     out_dir: &Path,
     runs: &[RunAnalysis],
@@ -111,6 +113,7 @@ pub fn write_plots(
         let b = out_dir.join(format!("cross_track.{ext}"));
         let c = out_dir.join(format!("goal_error.{ext}"));
         let d = out_dir.join(format!("nees.{ext}"));
+        let e = out_dir.join(format!("nis.{ext}"));
         if ext == "svg" {
             let area = SVGBackend::new(&a, tsize).into_drawing_area();
             trajectories(&a, &area, bounds, runs, planners, landmarks, condition)?;
@@ -120,6 +123,8 @@ pub fn write_plots(
             goal_error(&c, &area, runs, planners, condition)?;
             let area = SVGBackend::new(&d, nsize).into_drawing_area();
             nees(&d, &area, runs, planners, condition)?;
+            let area = SVGBackend::new(&e, nsize).into_drawing_area();
+            nis(&e, &area, runs, planners, condition)?;
         } else {
             let area = BitMapBackend::new(&a, tsize).into_drawing_area();
             trajectories(&a, &area, bounds, runs, planners, landmarks, condition)?;
@@ -129,8 +134,10 @@ pub fn write_plots(
             goal_error(&c, &area, runs, planners, condition)?;
             let area = BitMapBackend::new(&d, nsize).into_drawing_area();
             nees(&d, &area, runs, planners, condition)?;
+            let area = BitMapBackend::new(&e, nsize).into_drawing_area();
+            nis(&e, &area, runs, planners, condition)?;
         }
-        out.extend([a, b, c, d]);
+        out.extend([a, b, c, d, e]);
     }
     Ok(out)
 }
@@ -606,16 +613,14 @@ fn nees<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-    let series: Vec<(&RunAnalysis, &super::pose_error::NeesSeries)> = runs
+    let series: Vec<(&str, Vec<(f64, f64)>)> = runs
         .iter()
         .map(|r| {
-            (
-                r,
-                r.nees_series_vs_truth
-                    .as_ref()
-                    .unwrap_or(&r.nees_series_vs_reference),
-            )
+            let s = r
+                .nees_series_vs_truth
+                .as_ref()
+                .unwrap_or(&r.nees_series_vs_reference);
+            (r.planner.as_str(), since_first(&s.stamp_s, &s.nees))
         })
         .collect();
     let against = if runs.iter().any(|r| r.nees_series_vs_truth.is_some()) {
@@ -623,72 +628,143 @@ where
     } else {
         "re-estimate"
     };
-    let (lower, upper) = super::pose_error::chi_square_bounds(3.0, 0.05).unwrap_or((0.216, 9.348));
-    let tmax = series
+    let bounds = super::pose_error::chi_square_bounds(3.0, 0.05).unwrap_or((0.216, 9.348));
+    let chart = SeriesChart {
+        title: format!("NEES of the online estimate vs {against} (3 dof), {condition}"),
+        y_desc: "NEES",
+        bounds,
+        bound_label: "chi-square(3)",
+    };
+    chart.draw(path, root, planners, &series)
+}
+
+/// The NIS of every run's range/bearing updates (the re-estimate's: the same filter on the same
+/// inputs), as the mean over a sliding window of
+/// [`DEFAULT_NIS_WINDOW`](crate::estimation::consistency::DEFAULT_NIS_WINDOW) updates (what the
+/// online check watches), with the 95 % interval of such a mean when the noise model fits.
+fn nis<DB: DrawingBackend>(
+    path: &Path,
+    root: &Area<'_, DB>,
+    runs: &[RunAnalysis],
+    planners: &[PlannerSummary],
+    condition: &str,
+) -> Result<(), AnalysisError>
+where
+    DB::ErrorType: 'static,
+{
+    use crate::estimation::consistency::{DEFAULT_NIS_WINDOW, mean_chi_square_interval};
+    let w = DEFAULT_NIS_WINDOW;
+    let series: Vec<(&str, Vec<(f64, f64)>)> = runs
         .iter()
-        .filter_map(|(_, s)| Some(s.stamp_s.last()? - s.stamp_s.first()?))
-        .fold(1.0f64, f64::max);
-    let vals = series
+        .map(|r| {
+            let v = &r.nis.nis;
+            let means: Vec<f64> = v.windows(w).map(|x| x.iter().sum::<f64>() / w as f64).collect();
+            let stamps: Vec<f64> = r.nis.stamp_s.iter().skip(w - 1).copied().collect();
+            (r.planner.as_str(), since_first(&stamps, &means))
+        })
+        .collect();
+    let chart = SeriesChart {
+        title: format!("NIS of the range/bearing updates, mean of {w} (2 dof), {condition}"),
+        y_desc: "windowed NIS",
+        bounds: mean_chi_square_interval(2.0, w, 0.05).unwrap_or((1.5, 2.6)),
+        bound_label: "mean of chi-square(2)",
+    };
+    chart.draw(path, root, planners, &series)
+}
+
+/// `(t - t0, v)` pairs from the first stamp on.
+fn since_first(stamps: &[f64], values: &[f64]) -> Vec<(f64, f64)> {
+    let t0 = stamps.first().copied().unwrap_or(0.0);
+    stamps
         .iter()
-        .flat_map(|(_, s)| s.nees.iter().copied())
-        .filter(|v| v.is_finite() && *v > 0.0);
-    let (vmin, vmax) = vals.fold((lower, upper), |(a, b), v| (a.min(v), b.max(v)));
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            format!("NEES of the online estimate vs {against} (3 dof), {condition}"),
-            ("sans-serif", 16),
-        )
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(0.0..tmax, ((vmin * 0.5).max(1e-6)..vmax * 2.0).log_scale())
-        .map_err(|e| plot_err(path, e))?;
-    chart
-        .configure_mesh()
-        .x_desc("time since the first estimate (s)")
-        .y_desc("NEES")
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    let mut labelled: Vec<String> = Vec::new();
-    for (r, s) in &series {
-        let Some(t0) = s.stamp_s.first().copied() else {
-            continue;
-        };
-        let c = color(planner_index(planners, &r.planner));
-        let line = chart
-            .draw_series(LineSeries::new(
-                s.stamp_s
-                    .iter()
-                    .zip(&s.nees)
-                    .filter(|(_, v)| **v > 0.0)
-                    .map(|(t, v)| (t - t0, *v)),
-                c.mix(0.7).stroke_width(1),
-            ))
+        .zip(values)
+        .map(|(t, v)| (t - t0, *v))
+        .collect()
+}
+
+/// A consistency statistic over time, one line per run coloured by planner, log scale, with
+/// the two-sided 95 % bounds a consistent filter stays within.
+struct SeriesChart {
+    title: String,
+    y_desc: &'static str,
+    bounds: (f64, f64),
+    bound_label: &'static str,
+}
+
+impl SeriesChart {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        path: &Path,
+        root: &Area<'_, DB>,
+        planners: &[PlannerSummary],
+        series: &[(&str, Vec<(f64, f64)>)],
+    ) -> Result<(), AnalysisError>
+    where
+        DB::ErrorType: 'static,
+    {
+        root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
+        let (lower, upper) = self.bounds;
+        let tmax = series
+            .iter()
+            .filter_map(|(_, s)| s.last().map(|p| p.0))
+            .fold(1.0f64, f64::max);
+        let (vmin, vmax) = series
+            .iter()
+            .flat_map(|(_, s)| s.iter().map(|p| p.1))
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .fold((lower, upper), |(a, b), v| (a.min(v), b.max(v)));
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..tmax, ((vmin * 0.5).max(1e-6)..vmax * 2.0).log_scale())
             .map_err(|e| plot_err(path, e))?;
-        if !labelled.contains(&r.planner) {
-            labelled.push(r.planner.clone());
-            line.label(r.planner.clone()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-            });
-        }
-    }
-    for (b, name) in [(lower, "2.5 %"), (upper, "97.5 %")] {
         chart
-            .draw_series(DashedLineSeries::new(
-                [(0.0, b), (tmax, b)],
-                8,
-                5,
-                BLACK.stroke_width(1),
-            ))
-            .map_err(|e| plot_err(path, e))?
-            .label(format!("chi-square(3) {name}: {b:.2}"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1)));
+            .configure_mesh()
+            .x_desc("time since the first value (s)")
+            .y_desc(self.y_desc)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        let mut labelled: Vec<&str> = Vec::new();
+        for (planner, s) in series {
+            if s.is_empty() {
+                continue;
+            }
+            let c = color(planner_index(planners, planner));
+            let line = chart
+                .draw_series(LineSeries::new(
+                    s.iter().filter(|p| p.1 > 0.0).copied(),
+                    c.mix(0.7).stroke_width(1),
+                ))
+                .map_err(|e| plot_err(path, e))?;
+            if !labelled.contains(planner) {
+                labelled.push(planner);
+                line.label(planner.to_string()).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+                });
+            }
+        }
+        for (b, name) in [(lower, "2.5 %"), (upper, "97.5 %")] {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, b), (tmax, b)],
+                    8,
+                    5,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(|e| plot_err(path, e))?
+                .label(format!("{} {name}: {b:.2}", self.bound_label))
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(1))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| plot_err(path, e))?;
+        root.present().map_err(|e| plot_err(path, e))
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| plot_err(path, e))?;
-    root.present().map_err(|e| plot_err(path, e))
 }

@@ -200,6 +200,69 @@ pub struct NeesSeries {
     pub upper: f64,
     /// Fraction of samples inside `[lower, upper]` (0.95 for a consistent estimator).
     pub fraction_inside: Option<f64>,
+    /// Least-squares slope of NEES over time, per minute (about 0 for a consistent
+    /// estimator; a filter growing overconfident climbs).
+    #[serde(default)]
+    pub slope_per_min: Option<f64>,
+}
+
+/// Least-squares slope of `y` over `x` (`None` with fewer than 2 distinct `x`).
+pub fn least_squares_slope(x: &[f64], y: &[f64]) -> Option<f64> {
+    let n = x.len().min(y.len());
+    if n < 2 {
+        return None;
+    }
+    let mx = x.iter().take(n).sum::<f64>() / n as f64;
+    let my = y.iter().take(n).sum::<f64>() / n as f64;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (a, b) in x.iter().zip(y).take(n) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx) * (a - mx);
+    }
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// NIS (normalised innovation squared, 2 dof) of a run's range/bearing updates against the
+/// chi-square(2) 95 % bounds of a single sample.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NisSeries {
+    /// Stamps of the updates, s.
+    pub stamp_s: Vec<f64>,
+    /// NIS of each update.
+    pub nis: Vec<f64>,
+    /// Mean NIS (2 for a model that fits).
+    pub mean: Option<f64>,
+    /// Lower 2.5 % quantile of chi-square(2).
+    pub lower: f64,
+    /// Upper 97.5 % quantile of chi-square(2).
+    pub upper: f64,
+    /// Fraction of updates inside `[lower, upper]` (0.95 when the model fits).
+    pub fraction_inside: Option<f64>,
+}
+
+/// The [`NisSeries`] of `(stamp, nis)` pairs.
+pub fn nis_series(values: &[(crate::types::Stamp, f64)]) -> NisSeries {
+    let (lower, upper) = chi_square_bounds(2.0, 0.05).unwrap_or((f64::NAN, f64::NAN));
+    let finite: Vec<(f64, f64)> = values
+        .iter()
+        .filter(|(_, v)| v.is_finite())
+        .map(|(t, v)| (t.as_secs_f64(), *v))
+        .collect();
+    let n = finite.len();
+    NisSeries {
+        stamp_s: finite.iter().map(|p| p.0).collect(),
+        nis: finite.iter().map(|p| p.1).collect(),
+        mean: (n > 0).then(|| finite.iter().map(|p| p.1).sum::<f64>() / n as f64),
+        lower,
+        upper,
+        fraction_inside: (n > 0).then(|| {
+            finite
+                .iter()
+                .filter(|p| (lower..=upper).contains(&p.1))
+                .count() as f64
+                / n as f64
+        }),
+    }
 }
 
 /// NEES of each estimate pose against the nearest `truth` pose within `max_dt_s`.
@@ -232,6 +295,8 @@ pub fn nees_series(
             .filter(|v| (lower..=upper).contains(*v))
             .count();
         out.fraction_inside = Some(inside as f64 / out.nees.len() as f64);
+        let minutes: Vec<f64> = out.stamp_s.iter().map(|t| t / 60.0).collect();
+        out.slope_per_min = least_squares_slope(&minutes, &out.nees);
     }
     out
 }

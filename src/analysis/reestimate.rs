@@ -80,16 +80,19 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
             });
         }
     };
-    let count_used = |events: &[Event]| {
-        events
-            .iter()
-            .filter(|e| {
-                matches!(
-                    e,
-                    Event::Observation(o) if matches!(o.outcome, Outcome::Used(_))
-                )
-            })
-            .count()
+    // Each update's NIS, with the detection's stamp: the consistency check that needs no
+    // truth (the same filter on the same inputs as online).
+    let mut nis: Vec<(Stamp, f64)> = Vec::new();
+    let mut count_used = |events: &[Event]| {
+        let before = nis.len();
+        nis.extend(events.iter().filter_map(|e| match e {
+            Event::Observation(o) => match &o.outcome {
+                Outcome::Used(info) => Some((o.observation.stamp, info.mahalanobis_sq)),
+                _ => None,
+            },
+            _ => None,
+        }));
+        nis.len() - before
     };
     for (i, (stamp, _, input)) in inputs.iter().enumerate() {
         match input {
@@ -124,6 +127,7 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
             kind: ReferenceKind::Reestimate,
             trajectory,
             detections_used: used,
+            nis,
         });
     }
     let nodes = est.recorded_steps();
@@ -142,5 +146,6 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
         kind: ReferenceKind::Smoothed,
         trajectory,
         detections_used: used,
+        nis,
     })
 }

@@ -161,8 +161,103 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
             },
         );
     }
+    consistency_table(&mut s, runs);
     pose_error_tables(&mut s, runs);
     s
+}
+
+/// "mean (x % in 95 % bounds, slope y/min)" of a NEES series.
+fn nees_series_cell(s: Option<&NeesSeries>) -> String {
+    let Some(s) = s.filter(|s| !s.nees.is_empty()) else {
+        return "-".into();
+    };
+    let mean = s.nees.iter().sum::<f64>() / s.nees.len() as f64;
+    format!(
+        "{mean:.2} ({:.0} %, slope {}/min)",
+        100.0 * s.fraction_inside.unwrap_or(f64::NAN),
+        s.slope_per_min
+            .map_or_else(|| "-".into(), |v| format!("{v:+.2}"))
+    )
+}
+
+/// Median of `v` (`None` when empty).
+fn median(v: &mut [f64]) -> Option<f64> {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => None,
+        _ if n % 2 == 1 => v.get(n / 2).copied(),
+        _ => Some((v[n / 2 - 1] + v[n / 2]) / 2.0),
+    }
+}
+
+/// Is the filter consistent? NEES (3 dof) of the online estimate and of the offline
+/// re-estimate against the truth, NIS (2 dof) of the updates (the check without truth), and
+/// the true localisation error at the stop; then the pooled figures a reader compares with 3,
+/// 95 % and 2.
+fn consistency_table(s: &mut String, runs: &[RunAnalysis]) {
+    let _ = writeln!(
+        s,
+        "\n## Filter consistency\n\nNEES: mean (share of samples inside the chi-square(3) 95 % \
+         bounds, least-squares slope per minute); 3, 95 % and 0 for a consistent filter. NIS: \
+         mean of the range/bearing updates (share inside the chi-square(2) 95 % bounds); 2 and \
+         95 % when the noise model fits.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| run | planner | NEES online vs truth | NEES re-estimate vs truth | NIS (updates) | true localisation error at stop (cm) |\n|---|---|---|---|---|---|"
+    );
+    let mut means = Vec::new();
+    let (mut inside, mut total) = (0.0, 0usize);
+    let mut max_slope: Option<f64> = None;
+    let (mut nis_sum, mut nis_n, mut nis_in) = (0.0, 0usize, 0.0);
+    for r in runs {
+        let online = r.nees_series_vs_truth.as_ref();
+        if let Some(o) = online.filter(|o| !o.nees.is_empty()) {
+            means.push(o.nees.iter().sum::<f64>() / o.nees.len() as f64);
+            inside += o.fraction_inside.unwrap_or(0.0) * o.nees.len() as f64;
+            total += o.nees.len();
+            if let Some(k) = o.slope_per_min {
+                max_slope = Some(max_slope.map_or(k, |m: f64| m.max(k)));
+            }
+        }
+        let n = r.nis.nis.len();
+        nis_sum += r.nis.nis.iter().sum::<f64>();
+        nis_n += n;
+        nis_in += r.nis.fraction_inside.unwrap_or(0.0) * n as f64;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.run_id,
+            r.planner,
+            nees_series_cell(online),
+            nees_series_cell(r.nees_series_reference_vs_truth.as_ref()),
+            match (r.nis.mean, r.nis.fraction_inside) {
+                (Some(m), Some(f)) => format!("{m:.2} ({:.0} %, {n} updates)", 100.0 * f),
+                _ => "-".into(),
+            },
+            opt_cm(r.localisation_error_true_m),
+        );
+    }
+    if let Some(m) = median(&mut means) {
+        let _ = writeln!(
+            s,
+            "\nPooled over {} runs: median of the per-run mean NEES (online vs truth) {m:.2}; \
+             {:.1} % of {total} samples inside the 95 % bounds; steepest NEES slope {}/min.",
+            means.len(),
+            100.0 * inside / total.max(1) as f64,
+            max_slope.map_or_else(|| "-".into(), |v| format!("{v:+.2}")),
+        );
+    }
+    if nis_n > 0 {
+        let _ = writeln!(
+            s,
+            "NIS pooled over {nis_n} updates: mean {:.2}, {:.1} % inside the chi-square(2) 95 % \
+             bounds.",
+            nis_sum / nis_n as f64,
+            100.0 * nis_in / nis_n as f64,
+        );
+    }
 }
 
 /// Mean NEES with the fraction of samples inside the chi-square(3) 95 % bounds.
@@ -451,6 +546,9 @@ struct RunJson<'a> {
     rpe_online_vs_truth: Option<&'a PoseError>,
     nees_series_vs_reference: &'a NeesSeries,
     nees_series_vs_truth: Option<&'a NeesSeries>,
+    nees_series_reference_vs_truth: Option<&'a NeesSeries>,
+    nis: &'a super::pose_error::NisSeries,
+    localisation_error_true_m: Option<f64>,
     truncated: &'a Option<String>,
     online: TrajectoryJson,
     reference_trajectory: TrajectoryJson,
@@ -508,6 +606,9 @@ pub fn json(
                 rpe_online_vs_truth: r.rpe_online_vs_truth.as_ref(),
                 nees_series_vs_reference: &r.nees_series_vs_reference,
                 nees_series_vs_truth: r.nees_series_vs_truth.as_ref(),
+                nees_series_reference_vs_truth: r.nees_series_reference_vs_truth.as_ref(),
+                nis: &r.nis,
+                localisation_error_true_m: r.localisation_error_true_m,
                 truncated: &r.truncated,
                 online: TrajectoryJson::of(&r.online),
                 reference_trajectory: TrajectoryJson::of(&r.reference_trajectory),

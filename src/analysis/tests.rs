@@ -80,6 +80,7 @@ fn synthetic(planner: &str, run: &str, offset_m: f64, short_m: f64) -> (RunLogDa
         kind: ReferenceKind::Reestimate,
         trajectory: points,
         detections_used: 0,
+        nis: Vec::new(),
     };
     (data, reference)
 }

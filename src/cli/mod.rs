@@ -2,6 +2,7 @@
 //! Each exposes `Args` (or `Command`) and `run(..) -> anyhow::Result<ExitCode>`.
 
 pub mod analyze;
+pub mod calibrate;
 pub mod detect;
 pub mod experiment;
 pub mod log;

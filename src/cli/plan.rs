@@ -17,9 +17,16 @@ use crate::planning::{
 /// Arguments of `brule plan`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The map file (see maps/mutex-stress.yaml for the format).
+    /// The map file (see maps/mutex-stress.yaml for the format). Default: the --launch
+    /// config's map.
+    #[arg(long, required_unless_present = "launch")]
+    pub map: Option<PathBuf>,
+    /// Plan for the robot of this launch config, as `brule run` does: its model (`model:`,
+    /// the estimator's noise), detection range, cameras' fields of view, start pose and
+    /// prior, goal and planner size. Without it: the paper's simulation models and the map's
+    /// scenario.
     #[arg(long)]
-    pub map: PathBuf,
+    pub launch: Option<PathBuf>,
     /// The planner.
     #[arg(long, value_enum, default_value_t = PlannerKind::Brule)]
     pub planner: PlannerKind,
@@ -269,18 +276,41 @@ pub fn format_text(r: &PlanReport) -> String {
 
 /// Runs `brule plan`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let map = Map::load(&args.map)?;
+    let launch = args
+        .launch
+        .as_deref()
+        .map(crate::runtime::Launch::load)
+        .transpose()?;
+    let map_path = match (&args.map, &launch) {
+        (Some(m), _) => m.clone(),
+        (None, Some(l)) => l.config.map.clone(),
+        (None, None) => anyhow::bail!("give --map MAP or --launch CONFIG"),
+    };
+    let map = Map::load(&map_path)?;
     let sc = map.scenario();
-    let file = args.map.display();
+    let file = map_path.display();
+    // A launch's robot: its start pose, goal and prior, as `brule run` plans them.
+    let (launch_start, launch_goal) = match &launch {
+        Some(l) => (
+            Some(crate::runtime::start_pose(l, &map)?),
+            Some(crate::runtime::goal_point(l, &map)?),
+        ),
+        None => (None, None),
+    };
     let start = args
         .start
+        .or(launch_start.map(|p| Point2::from(p.translation.vector)))
         .or(sc.start)
         .with_context(|| format!("no start: give --start X,Y or scenario.start in {file}"))?;
     let goal = args
         .goal
+        .or(launch_goal)
         .or(sc.goal)
         .with_context(|| format!("no goal: give --goal X,Y or scenario.goal in {file}"))?;
-    let heading = args.start_heading_rad.unwrap_or(sc.start_heading_rad);
+    let heading = args
+        .start_heading_rad
+        .or(launch_start.map(|p| p.rotation.angle()))
+        .unwrap_or(sc.start_heading_rad);
     if !heading.is_finite() {
         anyhow::bail!("--start-heading-rad must be finite, got {heading}");
     }
@@ -302,17 +332,35 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     {
         anyhow::bail!("--detection-probability must be in (0, 1], got {p}");
     }
-    let problem = PlanProblem::on_map(
+    let (models, start_cov) = match &launch {
+        Some(l) => {
+            let m = l.planning_models();
+            m.validate()
+                .map_err(|e| anyhow::anyhow!("{}: model: {e}", l.file.display()))?;
+            eprintln!("model ({}): {}", l.file.display(), l.robot_model());
+            (Some(m), crate::runtime::start_covariance(l))
+        }
+        None => (None, PlanningModels::default().initial_covariance()),
+    };
+    let mut problem = PlanProblem::on_map(
         &map,
         geometry::pose(start.x, start.y, heading),
-        PlanningModels::default().initial_covariance(),
+        start_cov,
         goal,
-    )
+    );
+    if let Some(m) = models {
+        problem = problem.with_models(m);
+    }
+    let problem = problem
     .with_sensor_range_m(args.max_sensor_range_m)
     .with_connection_radius_m(args.connection_radius_m)
     .with_detection_probability(args.detection_probability)
     .with_timeout(timeout);
-    let size = args.size.map(|n| n as usize);
+    // `brule run` plans with the launch's planner.max_components.
+    let size = args
+        .size
+        .map(|n| n as usize)
+        .or(launch.as_ref().map(|l| l.config.planner.max_components));
     let kind = args.planner.config(size, args.seed);
     let (name, size) = match args.planner {
         PlannerKind::Brule if size.is_none() => ("brule (exact)", None),

@@ -86,7 +86,9 @@ impl StateEstimator for DeadReckoning {
             })
             .collect()
     }
-    fn advance(&mut self, _now: Stamp) {}
+    fn advance(&mut self, _now: Stamp) -> Vec<f64> {
+        Vec::new()
+    }
     fn estimate(&self) -> Option<EstimateReport> {
         self.latest
             .map(|(stamp, pose, cov, map_from_odom)| EstimateReport {

@@ -19,9 +19,12 @@
 //! - [`smoother`]: [`smooth_rts`] over steps the estimator recorded.
 //! - [`presence`]: [`PresenceTracker`], whether each mapped tag is there, from detections and
 //!   frames that should have seen it (for replanning on observed presence).
+//! - [`consistency`]: [`NisMonitor`], whether the noise model fits the robot, from each
+//!   update's normalised innovation squared (no truth needed).
 //! - [`config`]: [`EkfConfig`], [`EstimatorConfig`] (reference simulation defaults, Spot preset).
 
 pub mod config;
+pub mod consistency;
 pub mod dead_reckoning;
 pub mod ekf;
 pub mod estimator;
@@ -35,6 +38,7 @@ pub mod validate;
 mod tests;
 
 pub use config::{EkfConfig, EstimatorConfig, UnmappedLandmarks};
+pub use consistency::{NisMonitor, NisStatus, NisVerdict};
 pub use dead_reckoning::DeadReckoning;
 pub use ekf::{
     EkfError, EkfSlam, LandmarkEstimate, PriorMap, StateSnapshot, UpdateInfo, measurement_model,

@@ -34,8 +34,10 @@ pub trait StateEstimator: Send {
         detections: Vec<RangeBearing>,
     ) -> Vec<DetectionReport>;
     /// Brings the estimate up to data time `now` (releases buffered detections whose time has
-    /// come).
-    fn advance(&mut self, now: Stamp);
+    /// come). Returns the normalised innovation squared (`nu^T S^-1 nu`, chi-square 2 dof for
+    /// a model that fits) of every range/bearing update it made, for the consistency monitor
+    /// ([`super::consistency::NisMonitor`]); none for an estimator without updates.
+    fn advance(&mut self, now: Stamp) -> Vec<f64>;
     /// The current estimate, once there is one.
     fn estimate(&self) -> Option<EstimateReport>;
     /// Sets the tag ids to ignore (the reference's ignore list).
@@ -80,10 +82,19 @@ impl StateEstimator for Estimator {
         reports
     }
 
-    fn advance(&mut self, now: Stamp) {
-        // Every event is already counted in `counts()`; the runtime logs the detections it
-        // pushed, so the events are not needed here.
-        let _ = Estimator::advance(self, now);
+    fn advance(&mut self, now: Stamp) -> Vec<f64> {
+        // Every event is already counted in `counts()` and the runtime logs the detections it
+        // pushed; what it still needs is each update's NIS.
+        Estimator::advance(self, now)
+            .into_iter()
+            .filter_map(|e| match e {
+                super::Event::Observation(super::ObservationEvent {
+                    outcome: super::Outcome::Used(info),
+                    ..
+                }) => Some(info.mahalanobis_sq),
+                _ => None,
+            })
+            .collect()
     }
 
     fn estimate(&self) -> Option<EstimateReport> {

@@ -128,6 +128,13 @@ impl<'a> PlanProblem<'a> {
         }
     }
 
+    /// The robot's motion and sensing models (a launch's, see
+    /// `runtime::Launch::planning_models`), replacing the defaults and the map's sensor range.
+    pub fn with_models(mut self, models: PlanningModels) -> Self {
+        self.models = models;
+        self
+    }
+
     /// The landmark detection range, m, when given (it overrides the map's scenario).
     pub fn with_sensor_range_m(mut self, range_m: Option<f64>) -> Self {
         if let Some(r) = range_m {

@@ -6,7 +6,8 @@
 //! - `brule/watchdog`: OK while the robot may move, ERROR while the watchdog holds it (the
 //!   message says why); values: `trips` so far.
 //! - `brule/estimator`: odometry readings received and refused, estimates; WARN once a
-//!   reading was refused.
+//!   reading was refused, or while the noise-model check says the model does not fit
+//!   (`noise_model`: the last verdict of `estimation::consistency`).
 //! - `brule/detector`: detections used and masked (ignored by the online estimator), per
 //!   camera, and the tags seen so far.
 //!
@@ -32,6 +33,7 @@ pub const DIAGNOSTICS_PERIOD_S: f64 = 1.0;
 pub struct LogDiagnostics {
     next_due: Option<Stamp>,
     held: Option<String>,
+    noise_model: Option<String>,
     trips: u64,
     odometry_received: u64,
     odometry_refused: u64,
@@ -75,6 +77,12 @@ impl LogDiagnostics {
         self.estimates += 1;
     }
 
+    /// The noise-model check's latest verdict (an event's words, see
+    /// [`crate::estimation::consistency`]).
+    pub fn noise_model(&mut self, verdict: &str) {
+        self.noise_model = Some(verdict.to_string());
+    }
+
     /// The watchdog held the robot (`Some(why)`) or let it go (`None`).
     pub fn watchdog(&mut self, held: Option<&str>) {
         if held.is_some() && self.held.is_none() {
@@ -108,8 +116,20 @@ impl LogDiagnostics {
             hardware_id: String::new(),
             values: vec![kv("trips", self.trips)],
         };
+        let misfit = self
+            .noise_model
+            .as_deref()
+            .is_some_and(|m| m.contains(crate::estimation::consistency::MISFIT_WORDS));
+        let mut values = vec![
+            kv("odometry_received", self.odometry_received),
+            kv("odometry_refused", self.odometry_refused),
+            kv("estimates", self.estimates),
+        ];
+        if let Some(m) = &self.noise_model {
+            values.push(kv("noise_model", m));
+        }
         let estimator = DiagnosticStatus {
-            level: if self.odometry_refused > 0 {
+            level: if self.odometry_refused > 0 || misfit {
                 DiagnosticStatus::WARN
             } else {
                 DiagnosticStatus::OK
@@ -120,11 +140,7 @@ impl LogDiagnostics {
                 self.odometry_received, self.odometry_refused, self.estimates
             ),
             hardware_id: String::new(),
-            values: vec![
-                kv("odometry_received", self.odometry_received),
-                kv("odometry_refused", self.odometry_refused),
-                kv("estimates", self.estimates),
-            ],
+            values,
         };
         let tags: Vec<String> = self.tags_seen.iter().map(u32::to_string).collect();
         let mut values = vec![

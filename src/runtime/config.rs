@@ -15,6 +15,7 @@ use crate::config::{
 };
 use crate::estimation::PresenceParams;
 use crate::execution::ExecutorParams;
+use crate::model::{ModelSection, ResolvedModel};
 use crate::perception::FamilyKind;
 use crate::ros::RosCameraTopics;
 use crate::ros::config::{RosConfig, check_ros_name};
@@ -73,10 +74,6 @@ pub struct PlannerSection {
     pub seed: u64,
     /// Give up planning after this long, s (null: no limit).
     pub timeout_s: Option<f64>,
-    /// Probability, in (0, 1], that the planner's sensor model detects a present landmark in
-    /// view in one step (1, the default, is the paper's model; below 1 the planner uses the
-    /// expected information, docs/REFERENCE.md, Extensions beyond the paper).
-    pub detection_probability: f64,
     /// Goal, map frame (null: the map's scenario goal).
     pub goal: Option<PoseSpec>,
     /// Replan during the run when a landmark's presence is declared from what the cameras
@@ -93,7 +90,6 @@ impl Default for PlannerSection {
             max_components: 128,
             seed: 0,
             timeout_s: None,
-            detection_probability: 1.0,
             goal: None,
             replan_on_observation: false,
         }
@@ -246,8 +242,10 @@ pub const MAX_DECODE_TABLE_BUDGET_MB: usize = 64_000;
 pub struct EstimationSection {
     /// Tag ids whose detections are ignored (the reference's ignore list: "absent" by fiat).
     pub masked_ids: Vec<u32>,
-    /// Use the Spot noise preset instead of the simulation defaults.
-    pub spot_noise: bool,
+    /// Removed: the noise model is the launch's `model:` section (`model.preset:
+    /// spot_reference` is the former `spot_noise: true`). Kept only to refuse it by name.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spot_noise: Option<bool>,
     /// Mahalanobis gate on each detection's innovation (chi-square, 2 dof); `None` disables
     /// it, as in the authors' estimator. Default: the 0.999 quantile, 13.82.
     pub gate_chi2_2dof: Option<f64>,
@@ -257,7 +255,7 @@ impl Default for EstimationSection {
     fn default() -> Self {
         Self {
             masked_ids: Vec::new(),
-            spot_noise: false,
+            spot_noise: None,
             gate_chi2_2dof: Some(crate::estimation::config::CHI2_2DOF_0999),
         }
     }
@@ -360,6 +358,10 @@ pub struct LaunchConfig {
     /// Planning.
     #[serde(default)]
     pub planner: PlannerSection,
+    /// The robot's motion and sensing as the estimator and the planner believe it (and, unless
+    /// `sim.physics` says otherwise, as the simulated world makes it).
+    #[serde(default)]
+    pub model: ModelSection,
     /// Presence inference (used when `planner.replan_on_observation` is true).
     #[serde(default)]
     pub presence: PresenceParams,
@@ -433,6 +435,8 @@ impl Launch {
         }
         config.detection.validate(file, config.robot.kind)?;
         config.planner.validate(file)?;
+        config.model = std::mem::take(&mut config.model).with_file(file, base)?;
+        config.model.validate(file)?;
         validate_presence(&config.presence, file)?;
         config.estimation.validate(file)?;
         config.execution.validate(file, "execution")?;
@@ -446,6 +450,12 @@ impl Launch {
             }
             (_, Some(s)) => s.validate(file, config.cameras.len())?,
             _ => {}
+        }
+        // The simulated world drifts as the model says unless `sim.physics` says otherwise.
+        let model = config.model.resolve().model;
+        if let Some(sim) = config.sim.as_mut() {
+            sim.physics.odometry.get_or_insert_with(|| model.sim_odometry());
+            sim.physics.oracle.get_or_insert_with(|| model.sim_oracle());
         }
         if config.robot.kind == RobotKind::Ros {
             let mut ros = config.ros.take().unwrap_or_default();
@@ -518,6 +528,74 @@ impl Launch {
             c.estimation.masked_ids = ids.clone();
         }
         Ok(self)
+    }
+
+    /// The robot model the estimator and the planner read (`model:`), with the keys it took
+    /// from its preset.
+    pub fn robot_model(&self) -> ResolvedModel {
+        self.config.model.resolve()
+    }
+
+    /// The planner's motion and sensing models for this robot: the launch's model, its
+    /// detection range (`detection.max_range_m`) and its cameras' fields of view
+    /// (`cameras[i].mount.yaw_rad`, `hfov_rad`, from `base_link`), over the planner's search
+    /// settings (`PlanningModels::default`'s step sizes).
+    pub fn planning_models(&self) -> crate::belief::PlanningModels {
+        let fields_of_view = self
+            .config
+            .cameras
+            .iter()
+            .map(|c| crate::belief::FieldOfView {
+                mount_yaw_rad: c.mount.yaw_rad,
+                half_fov_rad: (c.hfov_rad / 2.0).min(std::f64::consts::PI),
+            })
+            .collect();
+        self.robot_model().model.planning_models(
+            crate::belief::PlanningModels::default(),
+            self.config.detection.max_range_m,
+            Some(fields_of_view),
+        )
+    }
+
+    /// How the simulated world differs from the robot model, one phrase per difference
+    /// (empty: matched, or not simulated). A mismatch is an experiment and the run summary
+    /// says so.
+    pub fn sim_mismatch(&self) -> Vec<String> {
+        let Some(sim) = &self.config.sim else {
+            return Vec::new();
+        };
+        let model = self.robot_model().model;
+        let mut out = Vec::new();
+        let (truth, believed) = (sim.physics.odometry_noise(), model.sim_odometry());
+        if truth != believed {
+            out.push(format!(
+                "sim.physics.odometry differs from model.odometry (world: along {} cross {} \
+                 position {} heading {} + {}; model: along {} cross {} position {} heading {} \
+                 + {})",
+                truth.along_track_noise_m_per_sqrt_m,
+                truth.cross_track_noise_m_per_sqrt_m,
+                truth.position_noise_m_per_sqrt_s,
+                truth.heading_noise_rad_per_sqrt_m,
+                truth.heading_noise_rad_per_sqrt_s,
+                believed.along_track_noise_m_per_sqrt_m,
+                believed.cross_track_noise_m_per_sqrt_m,
+                believed.position_noise_m_per_sqrt_s,
+                believed.heading_noise_rad_per_sqrt_m,
+                believed.heading_noise_rad_per_sqrt_s,
+            ));
+        }
+        let (truth, believed) = (sim.physics.oracle_noise(), model.sim_oracle());
+        if self.config.detection.kind == DetectorKind::Oracle && truth != believed {
+            out.push(format!(
+                "sim.physics.oracle differs from model.range_bearing (world: range {} m bearing \
+                 {} rad; model: range {} m bearing {} rad)",
+                truth.range_noise_std_m,
+                truth.bearing_noise_std_rad,
+                believed.range_noise_std_m,
+                believed.bearing_noise_std_rad,
+            ));
+        }
+        out
     }
 }
 
@@ -689,12 +767,6 @@ impl PlannerSection {
         if let Some(t) = self.timeout_s {
             check_range_above(file, "planner.timeout_s", t, DURATION_RANGE_S)?;
         }
-        check_range_above(
-            file,
-            "planner.detection_probability",
-            self.detection_probability,
-            0.0..=1.0,
-        )?;
         if let Some(g) = &self.goal {
             g.validate(file, "planner.goal")?;
         }
@@ -755,6 +827,15 @@ fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError>
 impl EstimationSection {
     /// The gate, when set, is a chi-square value in (0, 1e6].
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        if self.spot_noise.is_some() {
+            return Err(ConfigError::invalid(
+                file,
+                "estimation.spot_noise",
+                "was removed: the estimator and the planner read one noise model, the `model:` \
+                 section (write `model: {preset: spot_reference}` for the former \
+                 `spot_noise: true`, or leave `model:` out for the simulated robot's noise)",
+            ));
+        }
         if let Some(g) = self.gate_chi2_2dof {
             check_range_above(file, "estimation.gate_chi2_2dof", g, 0.0..=1e6)?;
         }
@@ -888,7 +969,8 @@ fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), Conf
         0.0..=crate::sensors::sim::MAX_ACTUATION_LAG_S,
     )?;
     let a = &p.actuation;
-    let o = &p.odometry;
+    let o = &p.odometry_noise();
+    let oracle = p.oracle_noise();
     for (name, v) in [
         ("actuation.linear_scale_std", a.linear_scale_std),
         ("actuation.linear_std_mps", a.linear_std_mps),
@@ -910,19 +992,23 @@ fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), Conf
             "odometry.heading_noise_rad_per_sqrt_s",
             o.heading_noise_rad_per_sqrt_s,
         ),
+        (
+            "odometry.position_noise_m_per_sqrt_s",
+            o.position_noise_m_per_sqrt_s,
+        ),
     ] {
         check_range(file, &k(name), v, NOISE_RANGE)?;
     }
     check_range_above(
         file,
         &k("oracle.range_noise_std_m"),
-        p.oracle.range_noise_std_m,
+        oracle.range_noise_std_m,
         NOISE_RANGE,
     )?;
     check_range_above(
         file,
         &k("oracle.bearing_noise_std_rad"),
-        p.oracle.bearing_noise_std_rad,
+        oracle.bearing_noise_std_rad,
         NOISE_RANGE,
     )?;
     for (i, f) in p.faults.iter().enumerate() {
@@ -983,6 +1069,55 @@ mod tests {
 
     fn killian_text() -> String {
         std::fs::read_to_string(dir().join("sim-killian.yaml")).unwrap()
+    }
+
+    #[test]
+    fn the_estimator_the_planner_and_the_simulated_world_read_one_model() {
+        let base = load_text("k.yaml", &killian_text()).unwrap();
+        let noisier = load_text(
+            "k.yaml",
+            &killian_text().replace(
+                "    heading_noise_rad_per_sqrt_m: 0.001\n",
+                "    heading_noise_rad_per_sqrt_m: 0.004\n",
+            ),
+        )
+        .unwrap();
+        for l in [&base, &noisier] {
+            let m = l.robot_model().model;
+            let ekf = crate::runtime::estimator_setup::estimator_config(l).ekf;
+            let planning = l.planning_models();
+            let sim = l.config.sim.as_ref().unwrap().physics.odometry_noise();
+            assert_eq!(ekf.heading_noise_rad_per_sqrt_m, m.odometry.heading_noise_rad_per_sqrt_m);
+            assert_eq!(planning.heading_noise_rad_per_sqrt_m, m.odometry.heading_noise_rad_per_sqrt_m);
+            assert_eq!(sim, m.sim_odometry(), "the world defaults to the model");
+            assert_eq!(planning.max_sensor_range_m, l.config.detection.max_range_m);
+            assert_eq!(planning.camera_fields_of_view.as_ref().map(Vec::len), Some(5));
+            assert!(l.sim_mismatch().is_empty());
+        }
+        assert_eq!(noisier.robot_model().model.odometry.heading_noise_rad_per_sqrt_m, 0.004);
+        // The planner's edge covariance follows the config's noise value.
+        let map = crate::map::Map::load(&base.config.map).unwrap();
+        let landmarks = map.landmark_positions();
+        let start = crate::geometry::pose(0.0, 0.0, 0.0);
+        let target = nalgebra::Point2::new(10.0, 0.0);
+        let cov0 = nalgebra::Matrix3::from_diagonal_element(0.01);
+        let edge = |l: &Launch| {
+            crate::belief::iterative_ekf_edge(&l.planning_models(), &landmarks, &[], &start, &target, &cov0).1
+        };
+        let (a, b) = (edge(&base), edge(&noisier));
+        assert!(b[(2, 2)] > a[(2, 2)] * 1.5, "heading variance {} -> {}", a[(2, 2)], b[(2, 2)]);
+    }
+
+    #[test]
+    fn a_world_that_differs_from_the_model_is_named_a_mismatch() {
+        let text = killian_text().replace(
+            "    # mismatch, which the run summary names.\n",
+            "    # mismatch, which the run summary names.\n    odometry: {heading_noise_rad_per_sqrt_s: 0.01}\n",
+        );
+        let l = load_text("k.yaml", &text).unwrap();
+        let m = l.sim_mismatch();
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert!(m[0].contains("sim.physics.odometry"), "{m:?}");
     }
 
     #[test]
@@ -1301,14 +1436,29 @@ mod tests {
         let cases = [
             ("map: ../maps/killian.yaml", "map: ../maps/nope.yaml", "map"),
             (
-                "  max_components: 128\n",
-                "  max_components: 128\n  detection_probability: 0\n",
-                "planner.detection_probability",
+                "  detection_probability: 1.0\n",
+                "  detection_probability: 0\n",
+                "model.detection_probability",
             ),
             (
-                "  max_components: 128\n",
-                "  max_components: 128\n  detection_probability: 1.01\n",
-                "planner.detection_probability",
+                "  detection_probability: 1.0\n",
+                "  detection_probability: 1.01\n",
+                "model.detection_probability",
+            ),
+            (
+                "    heading_noise_rad_per_sqrt_s: 0.001\n",
+                "    heading_noise_rad_per_sqrt_s: -0.001\n",
+                "model.odometry.heading_noise_rad_per_sqrt_s",
+            ),
+            (
+                "    bearing_noise_std_rad: 0.01\n",
+                "    bearing_noise_std_rad: 0\n",
+                "model.range_bearing.bearing_noise_std_rad",
+            ),
+            (
+                "  masked_ids: []\n",
+                "  masked_ids: []\n  spot_noise: true\n",
+                "estimation.spot_noise",
             ),
             (
                 "rate_hz: 4, mount: {x_m: 0.40, y_m: 0.05",

@@ -282,12 +282,13 @@ fn a_short_apriltag_run_detects_the_start_tags_from_pixels_faster_than_real_time
         angular_scale_std: 0.0,
         angular_std_radps: 0.0,
     };
-    sim.physics.odometry = OdometryNoise {
+    sim.physics.odometry = Some(OdometryNoise {
         along_track_noise_m_per_sqrt_m: 0.0,
         cross_track_noise_m_per_sqrt_m: 0.0,
         heading_noise_rad_per_sqrt_m: 0.0,
         heading_noise_rad_per_sqrt_s: 0.0,
-    };
+        position_noise_m_per_sqrt_s: 0.0,
+    });
     sim.physics.odometry_rate_hz = sim.physics.physics_rate_hz;
     sim.physics.max_duration_s = 60.0;
     let map = Map::load(&launch.config.map).unwrap();

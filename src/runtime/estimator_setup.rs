@@ -11,25 +11,28 @@ use crate::config::ConfigError;
 use crate::estimation::{Estimator, EstimatorConfig, PriorMap};
 use crate::geometry::Pose2;
 use crate::map::Map;
+use crate::model::ModelPreset;
 use crate::runtime::{Launch, RuntimeError, start_covariance};
 
 /// Mapped landmark position std used when the map gives none, metres. The simulation maps are
 /// surveyed exactly; a millimetre keeps the landmark block positive definite.
 pub const DEFAULT_LANDMARK_STD_M: f64 = 1e-3;
 
-/// The estimator configuration of a launch: the Spot noise preset when
-/// `estimation.spot_noise`, else the simulation defaults, with one reorder lane per camera and
-/// the launch's innovation gate.
+/// The estimator configuration of a launch: the launch's robot model (`model:`) as the EKF's
+/// noise, over the update rules of the model's preset (the authors' Spot estimator for
+/// `spot_reference`, else the simulation's), with one reorder lane per camera and the launch's
+/// innovation gate.
 pub fn estimator_config(launch: &Launch) -> EstimatorConfig {
-    let base = if launch.config.estimation.spot_noise {
-        EstimatorConfig::spot()
-    } else {
-        EstimatorConfig::default()
+    let resolved = launch.robot_model();
+    let base = match resolved.preset {
+        ModelPreset::SpotReference => EstimatorConfig::spot(),
+        ModelPreset::Simulated | ModelPreset::PaperSimulation => EstimatorConfig::default(),
     };
     let mut config = EstimatorConfig {
         num_cameras: launch.config.cameras.len(),
         ..base
     };
+    config.ekf = resolved.model.ekf_config(config.ekf);
     config.ekf.gate_chi2_2dof = launch.config.estimation.gate_chi2_2dof;
     config
 }

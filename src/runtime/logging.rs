@@ -246,6 +246,10 @@ impl RunObserver for LogObserver {
                 p.diagnostics.watchdog(None);
                 Ok(())
             }),
+            RunEventKind::NoiseModel => self.log.with(|_, p| {
+                p.diagnostics.noise_model(&e.message);
+                Ok(())
+            }),
             _ => {}
         }
         let text_topic = match e.kind {

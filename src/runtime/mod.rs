@@ -135,6 +135,14 @@ pub struct RunSummary {
     pub final_error_estimated_m: Option<f64>,
     /// True distance to the goal at the end (simulation only), m.
     pub final_error_true_m: Option<f64>,
+    /// True localisation error at the end, |true - estimated position| in the map frame
+    /// (simulation only), m: how well the robot knows where it stopped, which the goal
+    /// tolerance does not hide.
+    pub final_localisation_error_m: Option<f64>,
+    /// The robot model the estimator and the planner used (one line, every value and unit).
+    pub model: String,
+    /// How the simulated world differed from that model (empty: matched).
+    pub model_mismatch: Vec<String>,
     /// Run time on the run clock, s.
     pub run_time_s: f64,
     /// Wall time, s.
@@ -143,6 +151,8 @@ pub struct RunSummary {
     pub counts: PipelineCounts,
     /// Estimator counters.
     pub estimator_counts: EstimatorCounts,
+    /// The noise-model check at the end (windowed NIS of the range/bearing updates).
+    pub consistency: Option<crate::estimation::NisStatus>,
     /// Every event.
     pub events: Vec<RunEvent>,
     /// The final estimate.
@@ -203,10 +213,26 @@ impl std::fmt::Display for RunSummary {
         }
         writeln!(
             f,
-            "final error to goal: estimated {}, true {}",
+            "final error to goal: estimated {}, true {}; true localisation error {}",
             fmt_err(self.final_error_estimated_m),
-            fmt_err(self.final_error_true_m)
+            fmt_err(self.final_error_true_m),
+            fmt_err(self.final_localisation_error_m)
         )?;
+        writeln!(f, "model: {}", self.model)?;
+        if let Some(c) = &self.consistency {
+            writeln!(f, "noise-model check: {c}")?;
+        }
+        if self.truth.is_some() {
+            if self.model_mismatch.is_empty() {
+                writeln!(f, "simulated world: matched to the model")?;
+            } else {
+                writeln!(
+                    f,
+                    "simulated world: MISMATCHED on purpose: {}",
+                    self.model_mismatch.join("; ")
+                )?;
+            }
+        }
         let speed = if self.wall_time_s > 0.0 {
             self.run_time_s / self.wall_time_s
         } else {
@@ -610,6 +636,12 @@ fn summarise(
         .final_estimate
         .as_ref()
         .map(|e| (Point2::from(e.map_from_robot.translation.vector) - goal).norm());
+    let localisation_err = match (&o.final_estimate, &truth) {
+        (Some(e), Some(t)) => {
+            Some((e.map_from_robot.translation.vector - t.world_from_robot.translation.vector).norm())
+        }
+        _ => None,
+    };
     RunSummary {
         name: launch.config.name.clone(),
         planner,
@@ -627,10 +659,14 @@ fn summarise(
         goal,
         final_error_estimated_m: est_err,
         final_error_true_m,
+        final_localisation_error_m: localisation_err,
+        model: launch.robot_model().to_string(),
+        model_mismatch: launch.sim_mismatch(),
         run_time_s: o.ended.seconds_since(o.started),
         wall_time_s,
         counts: o.counts,
         estimator_counts: o.estimator_counts,
+        consistency: o.consistency,
         events: o.events,
         final_estimate: o.final_estimate,
         truth,
@@ -755,14 +791,18 @@ pub fn planner_fn(
     let map = map.clone();
     let p = launch.config.planner.clone();
     let kind = planner.config(Some(p.max_components), p.seed);
-    let range = launch.config.detection.max_range_m;
+    // The robot's own model (the estimator's noise, its sensor range and cameras), not the
+    // map's or the paper's defaults: the planner predicts the robot that drives.
+    let models = launch.planning_models();
+    models
+        .validate()
+        .map_err(|e| ConfigError::invalid(&launch.file, "model", e.to_string()))?;
     Ok(Box::new(
         move |request: &PlanRequest| -> Result<PlanReport, PlanError> {
             let est = &request.estimate;
             let mut problem =
                 PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
-                    .with_sensor_range_m(map.scenario().max_sensor_range_m.or(Some(range)))
-                    .with_detection_probability(Some(p.detection_probability))
+                    .with_models(models.clone())
                     .with_timeout(p.timeout());
             if request.is_replan() {
                 if let Some(lepd) = &request.lepd {

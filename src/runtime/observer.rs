@@ -67,6 +67,9 @@ pub enum RunEventKind {
     Cancelled,
     /// A periodic progress line.
     Progress,
+    /// The estimator's noise-model check changed its verdict (the windowed NIS left or
+    /// re-entered its 95 % interval: the model stopped or started fitting the robot).
+    NoiseModel,
 }
 
 /// One line of the run's story.

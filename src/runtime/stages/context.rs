@@ -134,6 +134,11 @@ impl StageContext {
             RunEventKind::WatchdogTripped | RunEventKind::Aborted | RunEventKind::InputRejected => {
                 tracing::warn!("{message}")
             }
+            RunEventKind::NoiseModel
+                if message.contains(crate::estimation::consistency::MISFIT_WORDS) =>
+            {
+                tracing::warn!("{message}")
+            }
             _ => tracing::info!("{message}"),
         }
         let e = RunEvent {

@@ -8,6 +8,11 @@
 //! seeded run gives the same estimates whatever the machine's load or tokio's task order.
 //! Under wall time each input is fed as it arrives.
 //!
+//! Every range/bearing update's NIS goes to a [`NisMonitor`]: when its verdict changes (two
+//! windows in a row outside the 95 % interval of a model that fits, or back inside), a
+//! `NoiseModel` event says so (a warning: "the noise model does not fit this robot"), and a `estimator/consistency` health line goes out on the
+//! live `/diagnostics` at most once a second of run time. Its final state is in the summary.
+//!
 //! With a [`PresenceTracker`] (replanning on observed presence), every frame's detections and
 //! the estimate after them also go to the tracker; each declaration it makes is an event and a
 //! record, and the declarations so far are published on a `watch` for the execution stage
@@ -19,12 +24,14 @@ use tokio::sync::{mpsc, watch};
 
 use super::context::{Held, StageContext};
 use super::recorder::Record;
+use crate::estimation::consistency::DEFAULT_NIS_WINDOW;
 use crate::estimation::{
-    Declaration, EstimatorCounts, PresenceTracker, RejectReason, StateEstimator,
+    Declaration, EstimatorCounts, NisMonitor, NisStatus, NisVerdict, PresenceTracker,
+    RejectReason, StateEstimator,
 };
 use crate::lepd::Lepd;
 use crate::runtime::RunEventKind;
-use crate::sensors::{EstimateReport, OdometryReading};
+use crate::sensors::{EstimateReport, HealthLevel, HealthReport, OdometryReading};
 use crate::types::{RangeBearing, Stamp};
 
 /// An input of the estimator.
@@ -72,6 +79,19 @@ pub struct Estimation {
     presence: Option<(PresenceTracker, watch::Sender<Option<PresenceFacts>>)>,
     /// When the landmark estimates are next recorded.
     landmarks: super::recorder::Periodic,
+    /// Does the noise model fit? (windowed NIS)
+    nis: NisMonitor,
+    /// When the consistency health line is next published.
+    nis_health: super::recorder::Periodic,
+}
+
+/// What the estimation stage hands back at the end.
+#[derive(Clone, Debug, Default)]
+pub struct EstimationReport {
+    /// The estimator's counts.
+    pub counts: EstimatorCounts,
+    /// The noise-model check at the end (`None`: no update was made).
+    pub consistency: Option<NisStatus>,
 }
 
 impl Estimation {
@@ -82,6 +102,8 @@ impl Estimation {
             rejected_burst: 0,
             presence: None,
             landmarks: super::recorder::Periodic::new(super::recorder::LANDMARKS_PERIOD_S),
+            nis: NisMonitor::new(DEFAULT_NIS_WINDOW),
+            nis_health: super::recorder::Periodic::new(1.0),
         }
     }
 
@@ -95,13 +117,14 @@ impl Estimation {
         self
     }
 
-    /// Runs until every input stage is gone; returns the estimator's counts.
+    /// Runs until every input stage is gone; returns the estimator's counts and the
+    /// noise-model check.
     pub async fn run(
         mut self,
         mut input: mpsc::Receiver<Held<EstimationInput>>,
         output: watch::Sender<Option<EstimateReport>>,
         ctx: StageContext,
-    ) -> EstimatorCounts {
+    ) -> EstimationReport {
         let simulated = ctx.clock().is_simulated();
         let mut batch: Vec<Held<EstimationInput>> = Vec::new();
         loop {
@@ -136,7 +159,49 @@ impl Estimation {
                 drop(hold);
             }
         }
-        self.estimator.counts()
+        let status = self.nis.status();
+        EstimationReport {
+            counts: self.estimator.counts(),
+            consistency: (status.samples > 0).then_some(status),
+        }
+    }
+
+    /// Feeds the NIS of the updates just made to the monitor; reports a change of verdict as
+    /// an event and the status as live health (at most once a second of run time).
+    fn check_noise_model(&mut self, nis: Vec<f64>, ctx: &StageContext) {
+        if nis.is_empty() {
+            return;
+        }
+        let mut changed = false;
+        for v in nis {
+            changed |= self.nis.push(v);
+        }
+        let status = self.nis.status();
+        let now = ctx.now();
+        if changed {
+            ctx.event(
+                now,
+                RunEventKind::NoiseModel,
+                format!("estimator: {status}"),
+                None,
+                Vec::new(),
+            );
+        }
+        if self.nis_health.due(now) {
+            let level = match status.verdict {
+                NisVerdict::Consistent | NisVerdict::Unknown | NisVerdict::Suspect => {
+                    HealthLevel::Ok
+                }
+                NisVerdict::Overconfident | NisVerdict::Underconfident => HealthLevel::Warn,
+            };
+            let report = HealthReport {
+                stamp: now,
+                name: "estimator/consistency".into(),
+                level,
+                message: status.to_string(),
+            };
+            ctx.publish(|t| t.publish_health(&[report]));
+        }
     }
 
     fn feed(
@@ -187,7 +252,8 @@ impl Estimation {
                 }
             }
         }
-        self.estimator.advance(ctx.now());
+        let nis = self.estimator.advance(ctx.now());
+        self.check_noise_model(nis, ctx);
         if let Some(e) = self.estimator.estimate() {
             let newer = output
                 .borrow()

@@ -39,7 +39,7 @@ use tokio::sync::{mpsc, watch};
 pub use camera_intake::{CameraIntake, CameraIntakeReport};
 pub use context::{Held, StageContext};
 pub use detection::{DetectError, Detection, DetectionStageReport, DetectorCounts, FrameDetector};
-pub use estimation::{Estimation, EstimationInput, PresenceFacts};
+pub use estimation::{Estimation, EstimationInput, EstimationReport, PresenceFacts};
 pub use execution::{Execution, ExecutionInputs, ExecutionReport, pose_text};
 pub use odometry_intake::{OdometryIntake, OdometryIntakeReport};
 pub use planning::{PlanError, PlanFn, PlanRequest, PlanUpdate, Planning, PlanningReport};
@@ -148,6 +148,8 @@ pub struct PipelineOutcome {
     pub counts: PipelineCounts,
     /// Estimator counters.
     pub estimator_counts: EstimatorCounts,
+    /// The noise-model check (windowed NIS) at the end; `None` without updates.
+    pub consistency: Option<crate::estimation::NisStatus>,
     /// The last estimate.
     pub final_estimate: Option<EstimateReport>,
     /// Run clock at the start.
@@ -297,7 +299,7 @@ pub async fn run_pipeline(
             counts.detector += r.detector;
         }
     }
-    let estimator_counts = estimation_task.await.unwrap_or_default();
+    let estimation = estimation_task.await.unwrap_or_default();
     // A plan still being made when the run ended is not waited for (the blocking job
     // finishes on its own; its outcome is not needed any more).
     planning_task.abort();
@@ -326,7 +328,8 @@ pub async fn run_pipeline(
         replans: execution.replans,
         events: view.events(),
         counts,
-        estimator_counts,
+        estimator_counts: estimation.counts,
+        consistency: estimation.consistency,
         final_estimate,
         started,
         ended: execution.ended,

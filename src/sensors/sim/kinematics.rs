@@ -47,16 +47,21 @@ pub struct OdometryNoise {
     pub heading_noise_rad_per_sqrt_m: f64,
     /// Heading std per sqrt(second), rad/sqrt(s) (gyro drift; also while turning in place).
     pub heading_noise_rad_per_sqrt_s: f64,
+    /// Position std per sqrt(second) on both body axes, m/sqrt(s) (drift while standing).
+    /// Default 0.
+    pub position_noise_m_per_sqrt_s: f64,
 }
 
 impl Default for OdometryNoise {
     fn default() -> Self {
-        // Spot's estimator values (docs/REFERENCE.md, "Robot side"), a little heading noise per second.
+        // The `simulated` robot model (crate::model::ModelPreset::Simulated): Spot's
+        // along/cross-track values, and heading noise per metre and per second.
         Self {
             along_track_noise_m_per_sqrt_m: 0.02,
             cross_track_noise_m_per_sqrt_m: 0.02,
             heading_noise_rad_per_sqrt_m: 1e-3,
             heading_noise_rad_per_sqrt_s: 1e-3,
+            position_noise_m_per_sqrt_s: 0.0,
         }
     }
 }
@@ -99,10 +104,12 @@ pub fn odometry_noise_cov(noise: &OdometryNoise, increment: &Pose2, dt_s: f64) -
     let c = noise.cross_track_noise_m_per_sqrt_m;
     let h = noise.heading_noise_rad_per_sqrt_m;
     let hs = noise.heading_noise_rad_per_sqrt_s;
+    let p = noise.position_noise_m_per_sqrt_s;
+    let dt = dt_s.max(0.0);
     Matrix3::from_diagonal(&Vector3::new(
-        a * a * s,
-        c * c * s,
-        h * h * s + hs * hs * dt_s.max(0.0),
+        a * a * s + p * p * dt,
+        c * c * s + p * p * dt,
+        h * h * s + hs * hs * dt,
     ))
 }
 

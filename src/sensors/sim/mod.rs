@@ -71,10 +71,12 @@ pub struct SimParams {
     pub odometry_rate_hz: f64,
     /// Actuation noise of the base.
     pub actuation: ActuationNoise,
-    /// Odometry drift.
-    pub odometry: OdometryNoise,
-    /// Oracle detector noise.
-    pub oracle: OracleNoise,
+    /// Odometry drift of the simulated world. `None` (the key left out): the robot model's
+    /// (`model:`; a launch fills it in at load, so that drift x1 is matched), else
+    /// [`OdometryNoise::default`].
+    pub odometry: Option<OdometryNoise>,
+    /// Oracle detector noise. `None`: the robot model's range/bearing noise, as `odometry`.
+    pub oracle: Option<OracleNoise>,
     /// Faults to inject.
     pub faults: Vec<FaultSpec>,
     /// Stop the simulation after this much simulated time, s.
@@ -88,14 +90,26 @@ pub struct SimParams {
 /// Longest actuation lag accepted, s: beyond it no controller of the stack stays stable.
 pub const MAX_ACTUATION_LAG_S: f64 = 2.0;
 
+impl SimParams {
+    /// The odometry drift in force (see [`SimParams::odometry`]).
+    pub fn odometry_noise(&self) -> OdometryNoise {
+        self.odometry.unwrap_or_default()
+    }
+
+    /// The oracle detector's noise in force (see [`SimParams::oracle`]).
+    pub fn oracle_noise(&self) -> OracleNoise {
+        self.oracle.unwrap_or_default()
+    }
+}
+
 impl Default for SimParams {
     fn default() -> Self {
         Self {
             physics_rate_hz: 100.0,
             odometry_rate_hz: 50.0,
             actuation: ActuationNoise::default(),
-            odometry: OdometryNoise::default(),
-            oracle: OracleNoise::default(),
+            odometry: None,
+            oracle: None,
             faults: Vec::new(),
             max_duration_s: 600.0,
             actuation_lag_s: 0.0,
@@ -373,7 +387,7 @@ impl SimRobot {
                 return;
             }
         };
-        let o = self.params.oracle;
+        let o = self.params.oracle_noise();
         let cov = Matrix2::new(
             o.range_noise_std_m.powi(2),
             0.0,
@@ -498,7 +512,7 @@ impl SimRobot {
             let inc = kinematics::unicycle_increment(v, w, dt);
             self.world_from_robot *= inc;
             distance += (v * dt).abs();
-            let odom_noise = self.params.odometry;
+            let odom_noise = self.params.odometry_noise();
             self.odom.step(&odom_noise, &inc, dt, &mut self.rng);
             let before_s = motion_s;
             motion_ns = motion_ns.saturating_add(dt_ns);
