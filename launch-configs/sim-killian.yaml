@@ -82,6 +82,13 @@ planner:
   # first leg agrees, else it turns at once). How presence is inferred: `presence:` below.
   # Default false (plan once, as the paper).
   replan_on_observation: false
+  # A replan is adopted only if its expected size (from the current estimate, the LEPD
+  # conditioned on the declarations) is below this fraction of carrying on with the current
+  # plan, in (0, 1]. Default 0.9.
+  replan_adopt_fraction: 0.9
+  # ... and below it by at least this much (probability outside the goal box), in [0, 1].
+  # Default 0 (the fraction alone decides).
+  replan_adopt_margin: 0.0
 
 # The robot model: how the robot's odometry drifts and how noisy its range/bearing measurements
 # are, as the estimator (EKF-SLAM) and the planner (BRULE's transfer functions) both believe it.
@@ -118,23 +125,39 @@ model:
   # planner's expected information scales with it (1 = the paper's model).
   detection_probability: 1.0
 
-# Presence inference, used when planner.replan_on_observation is true. Per tag of an LEPD
-# group, a log-odds from detections (+ln(p_d/p_fa) each) and from frames in which the tag was
-# predicted in a camera's view and range from the current estimate, with a 2-sigma margin, and
-# not detected (+ln((1-p_d)/(1-p_fa)) each), added to the LEPD's prior given the declarations
-# so far. Past a threshold the tag is declared present or absent, for good. Masked tags
-# (estimation.masked_ids) are never declared present.
+# Presence inference, used when planner.replan_on_observation is true (src/estimation/
+# presence.rs). Evidence is counted once per look: a look of a tag opens at the first frame of
+# any camera that may see it and closes once the robot has moved look_distance_m or turned
+# look_angle_rad; it is detected or missed, weighed with the probability v that the tag was in
+# view (marginalised over the pose uncertainty). A detection counts only if it fits the mapped
+# tag (innovation gate); one that does not is logged as unexplained and makes its look
+# inconclusive. The posterior is the joint one over the LEPD (a mutex or latent cause is
+# respected both ways). Past a threshold the tag is declared present or absent, for good, and
+# the planner is asked for a new plan, adopted only if better than carrying on (planner.
+# replan_adopt_*). Masked tags (estimation.masked_ids) are never declared present.
 presence:
-  # Probability that a present tag in view is detected in one frame, in (0, 0.999999].
-  # Default 0.9 (below 1: one missed frame is not proof of absence).
+  # Probability that a present tag in view is detected during one look, in (0, 0.999999].
+  # Default 0.9 (below 1: one missed look is not proof of absence).
   detection_probability: 0.9
-  # Probability that an absent tag is reported in one frame, in (0, detection_probability).
+  # Probability that an absent tag is reported, where the map puts it, during one look, in
+  # (0, detection_probability).
   # Default 0.01.
   false_positive_rate: 0.01
   # Declare present at a posterior of at least this, in [0.5, 0.999999]. Default 0.99.
   declare_present_at: 0.99
   # Declare absent at a posterior of at most this, in [0.000001, 0.5]. Default 0.01.
   declare_absent_at: 0.01
+  # A new look needs the robot this far from where the last one opened, m. Default 0.5.
+  look_distance_m: 0.5
+  # ... or turned this much, rad. Default 0.1745 (10 degrees).
+  look_angle_rad: 0.1745
+  # A detection is evidence only within this squared Mahalanobis distance of the mapped tag
+  # (chi-square, 2 dof). Default 13.82 (the 0.999 quantile).
+  detection_gate_chi2: 13.82
+  # Declare nothing while the estimator's NIS check says the noise model does not fit (its
+  # predictions of what should be visible, and the planner's of a new route, are then wrong).
+  # Default true.
+  pause_when_model_misfits: true
 
 estimation:
   # Tag ids whose detections the estimator ignores (the reference's ignore list: landmarks
@@ -249,6 +272,10 @@ sim:
   # Which way each tag faces, [{id, facing_rad}] in the map frame. Default: every tag faces
   # its nearest roadmap node.
   tag_facings: []
+  # The simulated detector's failures: each true detection lost with miss_rate per frame, and
+  # with false_positive_rate per frame one report of a random mapped id at a random range and
+  # bearing in the camera's view. Both in [0, 1]. Default 0 each (a perfect detector).
+  detection: {miss_rate: 0.0, false_positive_rate: 0.0}
   physics:
     # Physics steps per second, Hz. Default 100.
     physics_rate_hz: 100

@@ -541,7 +541,14 @@ mod tests {
                 "{}: the ignored tag was never seen",
                 a.run_id
             );
-            assert_eq!(a.detections_used_offline, a.detections, "{}", a.run_id);
+            // Every detection but the few a consistent filter's 0.999 innovation gate refuses.
+            assert!(
+                a.detections_used_offline * 100 >= a.detections * 99,
+                "{}: {} of {} used offline",
+                a.run_id,
+                a.detections_used_offline,
+                a.detections
+            );
             assert!(a.goal_error_true_m.is_some());
         }
         let dir_out = write_analysis(&out, dir.path()).unwrap();

@@ -137,6 +137,7 @@ fn cyclone_dds_peer_and_our_node_understand_each_other() {
         };
         let talk = async {
             let plan = PlanReport {
+                replan: None,
                 stamp: clock.now(),
                 node_ids: vec![1, 2],
                 map_from_waypoints: vec![pose(1.0, 2.0, 0.0), pose(4.0, 6.0, 0.9)],

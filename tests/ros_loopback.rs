@@ -238,6 +238,7 @@ fn robot_node_consumes_odometry_and_images_and_publishes_twist_and_path() {
                 angular_radps: -0.2,
             };
             let plan = PlanReport {
+                replan: None,
                 stamp: now,
                 node_ids: vec![0, 3, 7],
                 map_from_waypoints: vec![

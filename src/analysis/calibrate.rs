@@ -13,8 +13,9 @@
 //!   reference pose and the mapped tag position; the ML standard deviation of a zero-mean
 //!   Gaussian is the residuals' RMS, with the chi-square interval.
 //!
-//! Each parameter gets a 95 % interval from the Fisher information. A parameter whose interval
-//! is wider than the value itself, or whose information is singular (e.g. `p` when the robot
+//! Each parameter gets a 95 % interval from the Fisher information (a fit at zero gets `[0,
+//! upper bound]`). A parameter whose interval is wider than the value itself, or whose
+//! information is singular (e.g. `p` when the robot
 //! only ever drove at one speed, so time and distance are proportional), is reported as not
 //! identifiable from these logs: the fit says so instead of inventing a number.
 //!
@@ -389,8 +390,10 @@ fn variance_fit(rows: &[(DVector<f64>, f64)], k: usize) -> Vec<ParamFit> {
             ParamFit {
                 value,
                 ci95: (lo, hi),
-                // The interval of the variance is narrower than the variance itself.
-                identifiable: se.is_finite() && theta[j] > 0.0 && 1.96 * se < theta[j],
+                // Pinned down: the information is regular and the interval of the variance is
+                // narrower than the variance itself, or the fit is at zero with a finite upper
+                // bound (the data say "at most this").
+                identifiable: se.is_finite() && (theta[j] == 0.0 || 1.96 * se < theta[j]),
             }
         })
         .collect()
@@ -490,7 +493,8 @@ mod tests {
     fn the_fit_recovers_the_parameters_errors_were_drawn_with() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let n = Normal::new(0.0, 1.0).unwrap();
-        let (h, hs) = (1e-3f64, 2e-3f64);
+        // Both terms matter: h^2 s = 1.25e-7 and hs^2 dt = 8e-8 per driving step.
+        let (h, hs) = (5e-3f64, 2e-3f64);
         let mut rows = Vec::new();
         for i in 0..20_000 {
             // Driving at 0.25 m/s for 20 ms, or turning in place.

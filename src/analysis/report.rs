@@ -161,9 +161,68 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
             },
         );
     }
+    paired_table(&mut s, runs, planners);
     consistency_table(&mut s, runs);
     pose_error_tables(&mut s, runs);
     s
+}
+
+/// Every planner against the first, run by run: the runs of a trial are paired (same presence
+/// configuration, same noise seed; their ids differ only in the planner's name), so each pair's
+/// difference cancels the seed's luck. Mean difference with its 95 % paired-bootstrap interval,
+/// for the true goal error and the true localisation error at the stop (simulation).
+fn paired_table(s: &mut String, runs: &[RunAnalysis], planners: &[PlannerSummary]) {
+    let Some(base) = planners.first() else { return };
+    let key = |r: &RunAnalysis| {
+        r.run_id
+            .strip_prefix(&format!("{}-", r.planner))
+            .map(str::to_string)
+    };
+    type Metric = fn(&RunAnalysis) -> Option<f64>;
+    let metrics: [(&str, Metric); 2] = [
+        ("true goal error", |r| r.goal_error_true_m),
+        ("true localisation error at stop", |r| r.localisation_error_true_m),
+    ];
+    let mut rows = Vec::new();
+    for other in planners.iter().skip(1) {
+        for (name, metric) in metrics {
+            let diffs: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.planner == other.planner)
+                .filter_map(|r| {
+                    let k = key(r)?;
+                    let b = runs
+                        .iter()
+                        .find(|b| b.planner == base.planner && key(b).as_deref() == Some(&k))?;
+                    Some(metric(r)? - metric(b)?)
+                })
+                .collect();
+            if let Some(p) = super::stats::paired_bootstrap(&diffs) {
+                rows.push(format!(
+                    "| {} - {} | {name} | {} | {:+.1} | [{:+.1}, {:+.1}] |",
+                    other.planner,
+                    base.planner,
+                    p.n,
+                    100.0 * p.mean,
+                    100.0 * p.lower95,
+                    100.0 * p.upper95
+                ));
+            }
+        }
+    }
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n## Paired comparison\n\nRuns paired by presence configuration and noise seed; \
+         difference of each pair in cm, mean with the 95 % paired-bootstrap interval (an \
+         interval that excludes 0 is a difference the seeds' luck does not explain).\n\n\
+         | planners | metric | pairs | mean difference (cm) | 95 % interval (cm) |\n|---|---|---|---|---|"
+    );
+    for r in rows {
+        let _ = writeln!(s, "{r}");
+    }
 }
 
 /// "mean (x % in 95 % bounds, slope y/min)" of a NEES series.

@@ -71,9 +71,70 @@ pub fn mean_std(values: &[f64]) -> (f64, f64) {
     ErrorStats::of(values).map_or((f64::NAN, f64::NAN), |s| (s.mean, s.std))
 }
 
+/// A paired difference `d_i = a_i - b_i` summarised: mean with a percentile bootstrap interval.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairedDifference {
+    /// Pairs.
+    pub n: usize,
+    /// Mean of the differences.
+    pub mean: f64,
+    /// Lower end of the two-sided 95 % interval (equivalently the one-sided 97.5 % bound).
+    pub lower95: f64,
+    /// Upper end of the two-sided 95 % interval.
+    pub upper95: f64,
+    /// One-sided 95 % upper bound.
+    pub upper_one_sided95: f64,
+    /// Share of the resampled means at or below 0: the one-sided bootstrap p-value of "the
+    /// mean is above 0".
+    pub p_not_above_zero: f64,
+}
+
+/// Resamples of [`paired_bootstrap`]: enough that the interval's ends move by well under 1 % of
+/// its width between seeds.
+pub const BOOTSTRAP_RESAMPLES: usize = 10_000;
+
+/// The mean of `diffs` with percentile bootstrap intervals ([`BOOTSTRAP_RESAMPLES`] resamples
+/// of the pairs with replacement, a fixed seed, so a report repeats exactly). `None` with
+/// fewer than 2 finite differences.
+pub fn paired_bootstrap(diffs: &[f64]) -> Option<PairedDifference> {
+    use rand::{RngExt, SeedableRng};
+    let d: Vec<f64> = diffs.iter().copied().filter(|v| v.is_finite()).collect();
+    let n = d.len();
+    if n < 2 {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+    let mut means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| (0..n).map(|_| d[rng.random_range(0..n)]).sum::<f64>() / n as f64)
+        .collect();
+    means.sort_by(f64::total_cmp);
+    Some(PairedDifference {
+        n,
+        mean: d.iter().sum::<f64>() / n as f64,
+        lower95: percentile_sorted(&means, 0.025),
+        upper95: percentile_sorted(&means, 0.975),
+        upper_one_sided95: percentile_sorted(&means, 0.95),
+        p_not_above_zero: means.iter().filter(|m| **m <= 0.0).count() as f64
+            / BOOTSTRAP_RESAMPLES as f64,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_paired_bootstrap_brackets_the_mean_and_shrinks_with_n() {
+        let d: Vec<f64> = (0..40).map(|i| (i % 7) as f64 - 3.0 + 0.5).collect();
+        let p = paired_bootstrap(&d).unwrap();
+        assert!((p.mean - 0.5).abs() < 0.2, "{p:?}");
+        assert!(p.lower95 < p.mean && p.mean < p.upper_one_sided95 && p.upper_one_sided95 < p.upper95);
+        let many: Vec<f64> = d.iter().cycle().take(400).copied().collect();
+        let q = paired_bootstrap(&many).unwrap();
+        assert!(q.upper95 - q.lower95 < 0.5 * (p.upper95 - p.lower95), "{p:?} {q:?}");
+        assert_eq!(paired_bootstrap(&d), paired_bootstrap(&d), "seeded: repeats");
+        assert!(paired_bootstrap(&[1.0]).is_none());
+    }
 
     #[test]
     fn statistics_match_hand_computed_values() {

@@ -59,6 +59,7 @@ fn synthetic(planner: &str, run: &str, offset_m: f64, short_m: f64) -> (RunLogDa
             .collect(),
         plans: vec![LoggedPlan {
             report: PlanReport {
+                replan: None,
                 stamp: Stamp { nanos: 0 },
                 node_ids: vec![16, 0, 6, 17],
                 map_from_waypoints: plan.iter().map(|p| pose(p.x, p.y, 0.0)).collect(),

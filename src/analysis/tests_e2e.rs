@@ -74,6 +74,7 @@ fn write_log(path: &std::path::Path) -> (Pose2, usize) {
     let mut log = RunLog::create(path, &meta).unwrap();
     log.log_plan(
         &PlanReport {
+            replan: None,
             stamp: Stamp { nanos: 0 },
             node_ids: vec![0, 1, 2],
             map_from_waypoints: plan.iter().map(|p| pose(p.x, p.y, 0.0)).collect(),

@@ -19,6 +19,33 @@ pub enum Command {
     Merge(MergeArgs),
     /// Box plots of regret and planning time against planner size, and the Markdown table.
     Report(ReportArgs),
+    /// Replanning on observed presence, off against on: paired seeded runs of the simulated
+    /// robot on both replanning maps, BRULE and BRULE-E, drift x1 and x5, detector miss rate 0
+    /// and 0.2; writes replan.md and replan.csv.
+    Replan(ReplanArgs),
+}
+
+/// Most worker threads of `brule experiment replan`.
+pub const MAX_REPLAN_THREADS: usize = 64;
+
+/// Arguments of `brule experiment replan`.
+#[derive(clap::Args, Debug)]
+pub struct ReplanArgs {
+    /// Output directory (replan.md, replan.csv).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Seeds per cell (split over each map's presence configurations). At least 2.
+    #[arg(long, default_value_t = 30)]
+    pub seeds: usize,
+    /// Runs at once (default: the machine's cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Repository root holding launch-configs/ (default: the current directory).
+    #[arg(long, default_value = ".")]
+    pub root: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Arguments of `brule experiment run`.
@@ -181,6 +208,7 @@ pub struct GenerateArgs {
 /// Runs an experiment subcommand.
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
+        Command::Replan(a) => replan(a),
         Command::Generate(a) => {
             let opts = GeneratorOptions {
                 seed: a.seed,
@@ -274,4 +302,37 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
+}
+
+/// `brule experiment replan`.
+fn replan(a: ReplanArgs) -> anyhow::Result<ExitCode> {
+    use crate::experiments::replan::{ReplanSpec, run_experiment};
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = a.threads.unwrap_or(cores);
+    if !(1..=MAX_REPLAN_THREADS).contains(&threads) {
+        anyhow::bail!("--threads must be in 1..={MAX_REPLAN_THREADS} (this machine has {cores} cores), got {threads}");
+    }
+    if a.seeds < 2 {
+        anyhow::bail!("--seeds must be at least 2 (a paired interval needs two pairs), got {}", a.seeds);
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let spec = ReplanSpec::standard(&a.root, a.seeds, threads);
+    let cells = spec.cells();
+    let bar = if a.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(0)
+    };
+    let report = run_experiment(&spec, &mut |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    let md = report.markdown();
+    std::fs::write(a.out.join("replan.md"), &md)
+        .with_context(|| format!("writing {}", a.out.join("replan.md").display()))?;
+    std::fs::write(a.out.join("replan.csv"), report.csv(&cells))
+        .with_context(|| format!("writing {}", a.out.join("replan.csv").display()))?;
+    super::write_stdout(&md)?;
+    Ok(ExitCode::SUCCESS)
 }

@@ -302,7 +302,7 @@ pub async fn simulate(
         clock,
         ..
     } = SimRobot::build(
-        sim.physics.clone(),
+        sim.params(map.landmarks().iter().map(|l| l.id).collect()),
         world,
         specs,
         renderer,

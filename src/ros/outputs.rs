@@ -446,6 +446,7 @@ mod tests {
     #[test]
     fn path_has_one_pose_per_waypoint_in_order() {
         let p = PlanReport {
+            replan: None,
             stamp: Stamp { nanos: 3 },
             node_ids: vec![0, 4, 2],
             map_from_waypoints: vec![

@@ -780,6 +780,7 @@ pub fn parse_run_log(buf: &[u8], path: &Path) -> Result<RunLogData, RunLogError>
         });
         data.plans.push(LoggedPlan {
             report: PlanReport {
+                replan: None,
                 stamp,
                 node_ids: info
                     .node_ids

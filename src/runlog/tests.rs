@@ -83,6 +83,7 @@ fn every_topic_round_trips_through_a_closed_log() {
         map_from_odom: pose(0.5, -0.5, 0.1),
     };
     let plan = PlanReport {
+        replan: None,
         stamp: ms(1),
         node_ids: vec![16, 0, 1, 6],
         map_from_waypoints: vec![
@@ -520,6 +521,7 @@ fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
     .unwrap();
     log.log_plan(
         &PlanReport {
+            replan: None,
             stamp: ms(42),
             node_ids: vec![16, 0, 5],
             map_from_waypoints: vec![

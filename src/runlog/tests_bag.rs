@@ -53,6 +53,7 @@ fn estimate(ms: i64, yaw: f64) -> EstimateReport {
 
 fn plan(ms: i64) -> PlanReport {
     PlanReport {
+        replan: None,
         stamp: at(ms),
         node_ids: vec![3, 1],
         map_from_waypoints: vec![pose(0.0, 0.0, 0.0), pose(1.0, 1.0, 0.0)],

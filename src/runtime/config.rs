@@ -81,6 +81,13 @@ pub struct PlannerSection {
     /// LEPD is conditioned on every declaration and BRULE plans again from the current
     /// estimate. Off (default): the first plan is followed to the end, as in the paper.
     pub replan_on_observation: bool,
+    /// A replan is adopted only if its expected size is below this fraction of carrying on
+    /// with the current plan (both evaluated from the same belief and conditioned LEPD), in
+    /// (0, 1]. Default 0.9.
+    pub replan_adopt_fraction: f64,
+    /// ... and below it by at least this much (the size's unit: probability outside the
+    /// goal box), in [0, 1]. Default 0 (the fraction alone decides).
+    pub replan_adopt_margin: f64,
 }
 
 impl Default for PlannerSection {
@@ -92,6 +99,8 @@ impl Default for PlannerSection {
             timeout_s: None,
             goal: None,
             replan_on_observation: false,
+            replan_adopt_fraction: 0.9,
+            replan_adopt_margin: 0.0,
         }
     }
 }
@@ -304,6 +313,22 @@ pub struct SimSection {
     /// Physics, noise and faults.
     #[serde(default)]
     pub physics: SimParams,
+    /// The simulated detector's misses and false positives (default none).
+    #[serde(default)]
+    pub detection: crate::sensors::sim::DetectionFaults,
+}
+
+impl SimSection {
+    /// The physics a simulated robot runs with: `physics` with this section's detector faults,
+    /// false positives carrying any of the `map_ids`.
+    pub fn params(&self, map_ids: Vec<u32>) -> SimParams {
+        let mut p = self.physics.clone();
+        p.detection = crate::sensors::sim::DetectionFaults {
+            false_positive_ids: map_ids,
+            ..self.detection.clone()
+        };
+        p
+    }
 }
 
 fn default_tag_height() -> f64 {
@@ -770,6 +795,18 @@ impl PlannerSection {
         if let Some(g) = &self.goal {
             g.validate(file, "planner.goal")?;
         }
+        check_range_above(
+            file,
+            "planner.replan_adopt_fraction",
+            self.replan_adopt_fraction,
+            0.0..=1.0,
+        )?;
+        check_range(
+            file,
+            "planner.replan_adopt_margin",
+            self.replan_adopt_margin,
+            0.0..=1.0,
+        )?;
         Ok(())
     }
 
@@ -821,6 +858,14 @@ fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError>
         p.declare_absent_at,
         (1.0 - NEAR_ONE)..=0.5,
     )?;
+    check_range(
+        file,
+        "presence.look_distance_m",
+        p.look_distance_m,
+        crate::config::DISTANCE_RANGE_M,
+    )?;
+    check_range(file, "presence.look_angle_rad", p.look_angle_rad, 0.0..=std::f64::consts::PI)?;
+    check_range_above(file, "presence.detection_gate_chi2", p.detection_gate_chi2, 0.0..=1e6)?;
     Ok(())
 }
 
@@ -855,6 +900,13 @@ impl SimSection {
                 ANGLE_RANGE_RAD,
             )?;
         }
+        check_range(file, "sim.detection.miss_rate", self.detection.miss_rate, 0.0..=1.0)?;
+        check_range(
+            file,
+            "sim.detection.false_positive_rate",
+            self.detection.false_positive_rate,
+            0.0..=1.0,
+        )?;
         validate_sim(&self.physics, n_cameras, file)
     }
 }
@@ -1105,7 +1157,9 @@ mod tests {
             crate::belief::iterative_ekf_edge(&l.planning_models(), &landmarks, &[], &start, &target, &cov0).1
         };
         let (a, b) = (edge(&base), edge(&noisier));
-        assert!(b[(2, 2)] > a[(2, 2)] * 1.5, "heading variance {} -> {}", a[(2, 2)], b[(2, 2)]);
+        // The heading variance added along the edge: h^2 grows 16x (plus the same hs^2 dt).
+        let (da, db) = (a[(2, 2)] - cov0[(2, 2)], b[(2, 2)] - cov0[(2, 2)]);
+        assert!(db > 5.0 * da && da > 0.0, "added heading variance {da} -> {db}");
     }
 
     #[test]
@@ -1261,7 +1315,15 @@ mod tests {
         );
         let l = load_text("replan.yaml", &text).unwrap_or_else(|e| panic!("{e}"));
         assert!(l.config.planner.replan_on_observation);
-        assert_eq!(l.config.presence, PresenceParams::default());
+        // sim-killian.yaml writes the defaults, rounded.
+        assert_eq!(
+            l.config.presence,
+            PresenceParams {
+                look_angle_rad: 0.1745,
+                detection_gate_chi2: 13.82,
+                ..PresenceParams::default()
+            }
+        );
         // Without a `presence:` section the defaults hold.
         let text = std::fs::read_to_string(dir().join("sim-grid.yaml")).unwrap();
         let l = load_text("grid.yaml", &text).unwrap();

@@ -153,6 +153,8 @@ pub struct RunSummary {
     pub estimator_counts: EstimatorCounts,
     /// The noise-model check at the end (windowed NIS of the range/bearing updates).
     pub consistency: Option<crate::estimation::NisStatus>,
+    /// Every presence declaration, in order.
+    pub declarations: Vec<crate::estimation::Declaration>,
     /// Every event.
     pub events: Vec<RunEvent>,
     /// The final estimate.
@@ -202,11 +204,12 @@ impl std::fmt::Display for RunSummary {
         if self.replanning {
             writeln!(
                 f,
-                "presence: {} declared; replans: {} asked, {} failed or over budget, {} \
-                 switched to {:?}",
+                "presence: {} declared; replans: {} asked, {} failed or over budget, {} declined \
+                 (no better than carrying on), {} switched to {:?}",
                 c.presence_declarations,
                 c.replans_requested,
                 c.replans_failed,
+                c.replans_declined,
                 c.replans_adopted,
                 self.replan_nodes
             )?;
@@ -531,7 +534,7 @@ pub async fn run_sim(
         truth,
         clock,
     } = SimRobot::build(
-        sim.physics.clone(),
+        sim.params(map.landmarks().iter().map(|l| l.id).collect()),
         world,
         cams,
         renderer,
@@ -667,6 +670,7 @@ fn summarise(
         counts: o.counts,
         estimator_counts: o.estimator_counts,
         consistency: o.consistency,
+        declarations: o.declarations,
         events: o.events,
         final_estimate: o.final_estimate,
         truth,
@@ -701,6 +705,7 @@ pub fn fixed_plan(
     pts.push(goal);
     ids.push(n + 1);
     Ok(PlanReport {
+        replan: None,
         stamp: Stamp::default(),
         node_ids: ids,
         map_from_waypoints: waypoint_poses(&pts),
@@ -821,6 +826,9 @@ pub fn planner_fn(
             }
             let plan = crate::planning::plan(&problem, &kind)?;
             let n = map.roadmap().len();
+            let replan = (request.is_replan() && !request.continuation.is_empty())
+                .then(|| compare_with_continuation(&problem, &plan, &request.continuation, n, &p))
+                .flatten();
             let node_ids = plan
                 .nodes
                 .iter()
@@ -831,12 +839,48 @@ pub fn planner_fn(
                 })
                 .collect();
             Ok(PlanReport {
+                replan,
                 stamp: est.stamp,
                 node_ids,
                 map_from_waypoints: waypoint_poses(&plan.waypoints),
             })
         },
     ))
+}
+
+/// The new plan against carrying on with the current one (`continuation`: roadmap node ids
+/// still to visit, `n + 1` the goal), both from the problem's start belief under its
+/// conditioned LEPD, by the unbiased evaluation; adopted when the new size is below
+/// `planner.replan_adopt_fraction` of the continuation's and lower by at least
+/// `planner.replan_adopt_margin`. `None` (adopt as before, with a warning) when either cannot
+/// be evaluated.
+fn compare_with_continuation(
+    problem: &crate::planning::PlanProblem<'_>,
+    plan: &crate::planning::Plan,
+    continuation: &[usize],
+    n: usize,
+    p: &config::PlannerSection,
+) -> Option<crate::sensors::ReplanComparison> {
+    use crate::planning::{EvaluationOptions, PlanNode, evaluate_plan_unbiased};
+    let mut carry_on = vec![PlanNode::Start];
+    carry_on.extend(continuation.iter().filter(|&&id| id < n).map(|&id| PlanNode::Node(id)));
+    carry_on.push(PlanNode::Goal);
+    let options = EvaluationOptions::default();
+    let evaluate = |nodes: &[PlanNode]| evaluate_plan_unbiased(problem, nodes, &options);
+    match (evaluate(&plan.nodes), evaluate(&carry_on)) {
+        (Ok(new), Ok(old)) => {
+            let (a, b) = (new.expected_size, old.expected_size);
+            Some(crate::sensors::ReplanComparison {
+                new_size: a,
+                continuation_size: b,
+                adopt: a < p.replan_adopt_fraction * b && b - a >= p.replan_adopt_margin,
+            })
+        }
+        (Err(e), _) | (_, Err(e)) => {
+            tracing::warn!("replan: cannot compare with carrying on ({e}); taking the new plan");
+            None
+        }
+    }
 }
 
 /// Checks that every id names a landmark of the map; `what` names the option in the error.

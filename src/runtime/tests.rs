@@ -432,7 +432,9 @@ fn inputs_of_one_instant_reach_the_estimator_by_stamp_then_source() {
             self.0.lock().push(format!("cam{camera}@{}", stamp.nanos));
             Vec::new()
         }
-        fn advance(&mut self, _now: Stamp) {}
+        fn advance(&mut self, _now: Stamp) -> Vec<f64> {
+            Vec::new()
+        }
         fn estimate(&self) -> Option<EstimateReport> {
             None
         }
@@ -504,4 +506,81 @@ fn inputs_of_one_instant_reach_the_estimator_by_stamp_then_source() {
         stage.await.unwrap();
         recorder.await.unwrap();
     });
+}
+
+/// `sim.detection`: a 50 % miss rate loses about half the detections of the same seeded run,
+/// and false positives report mapped ids at random places (rejected by the estimator's gate,
+/// which the run's counts show); both draw nothing at rate 0 (the run is the perfect one).
+#[test]
+fn the_simulated_detector_misses_and_invents_at_its_configured_rates() {
+    let run = |miss: f64, fp: f64| {
+        let mut launch = killian();
+        if let Some(s) = launch.config.sim.as_mut() {
+            s.detection.miss_rate = miss;
+            s.detection.false_positive_rate = fp;
+        }
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
+        let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let options = RunOptions {
+            realtime: Some(false),
+            seed: Some(3),
+            ..Default::default()
+        };
+        rt.block_on(run_launch(launch, options, cancel_rx, false))
+            .unwrap()
+    };
+    let perfect = run(0.0, 0.0);
+    let again = run(0.0, 0.0);
+    assert_eq!(perfect.counts.detections, again.counts.detections);
+    let lossy = run(0.5, 0.0);
+    let ratio = lossy.counts.detections as f64 / perfect.counts.detections as f64;
+    assert!((0.35..0.65).contains(&ratio), "{} of {}", lossy.counts.detections, perfect.counts.detections);
+    let noisy = run(0.0, 0.5);
+    assert!(noisy.counts.detections > perfect.counts.detections, "{noisy}");
+    assert!(noisy.estimator_counts.detections_rejected > 0, "{noisy}");
+    assert!(noisy.reached && lossy.reached, "{noisy}\n{lossy}");
+}
+
+/// Replanning on the two-routes map: the declaration is logged with both figures of the
+/// adoption gate, and a replan no better than carrying on is declined, not followed.
+#[test]
+fn a_replan_is_adopted_only_when_better_than_carrying_on_and_both_figures_are_logged() {
+    let launch = |fraction: f64| {
+        let mut l = Launch::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/launch-configs/sim-two-routes.yaml"
+        )))
+        .unwrap();
+        l.config.planner.replan_adopt_fraction = fraction;
+        l
+    };
+    let run = |l: Launch| {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
+        let (_cancel_tx, cancel_rx) = watch::channel(false);
+        let options = RunOptions {
+            realtime: Some(false),
+            present_ids: Some(vec![302]),
+            ..Default::default()
+        };
+        rt.block_on(run_launch(l, options, cancel_rx, false)).unwrap()
+    };
+    let s = run(launch(0.9));
+    let replans = events_of(&s, RunEventKind::Replan);
+    let adopted: Vec<_> = replans.iter().filter(|e| e.message.contains("adopted")).collect();
+    assert_eq!(adopted.len(), 1, "{s}");
+    assert!(adopted[0].message.contains("for the new plan against"), "{}", adopted[0].message);
+    assert_eq!(s.counts.replans_declined, 0);
+    // Demand a new plan 10^9 times better: the same declaration's replan is declined.
+    let s = run(launch(1e-9));
+    assert_eq!(s.counts.replans_declined, 1, "{s}");
+    assert_eq!(s.counts.replans_adopted, 0, "{s}");
+    assert!(events_of(&s, RunEventKind::Replan).iter().any(|e| e.message.contains("declined")));
 }

@@ -337,6 +337,32 @@ pub struct PlanReport {
     /// One pose per node; heading = direction of the edge leaving it (the last keeps the
     /// previous edge's heading).
     pub map_from_waypoints: Vec<Pose2>,
+    /// For a replan: how it compares with carrying on with the current plan (`None` for a
+    /// first plan, or when the comparison could not be made).
+    pub replan: Option<ReplanComparison>,
+}
+
+/// A replan against the continuation of the current plan, both evaluated from the same belief
+/// (the current estimate) under the same conditioned LEPD with the planner's unbiased plan
+/// evaluation: the expected size (the planner's objective) of each.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplanComparison {
+    /// Expected size of the new plan.
+    pub new_size: f64,
+    /// Expected size of the rest of the current plan from the current pose.
+    pub continuation_size: f64,
+    /// Whether the new plan is better by the configured fraction and margin (adopted).
+    pub adopt: bool,
+}
+
+impl std::fmt::Display for ReplanComparison {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "expected size {:.4e} for the new plan against {:.4e} for carrying on",
+            self.new_size, self.continuation_size
+        )
+    }
 }
 
 /// A detection as the runtime used it.

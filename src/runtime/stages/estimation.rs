@@ -242,8 +242,7 @@ impl Estimation {
                 observations,
             } => {
                 if self.presence.is_some() {
-                    let ids: Vec<u32> = observations.iter().map(|o| o.tag_id).collect();
-                    frame = Some((camera, ids));
+                    frame = Some((camera, observations.clone()));
                 }
                 let reports = self.estimator.push_detections(camera, stamp, observations);
                 if !reports.is_empty() {
@@ -269,11 +268,20 @@ impl Estimation {
                 output.send_replace(Some(e));
             }
         }
-        if let (Some((camera, ids)), Some((tracker, facts))) = (frame, self.presence.as_mut())
+        if let (Some((camera, observations)), Some((tracker, facts))) =
+            (frame, self.presence.as_mut())
             && let Some(e) = output.borrow().clone()
         {
-            let declared =
-                tracker.observe_frame(camera, &ids, &e.map_from_robot, &e.covariance_body);
+            tracker.set_model_fits(!matches!(
+                self.nis.status().verdict,
+                NisVerdict::Overconfident | NisVerdict::Underconfident
+            ));
+            let declared = tracker.observe_frame(
+                camera,
+                &observations,
+                &e.map_from_robot,
+                &e.covariance_body,
+            );
             if !declared.is_empty() {
                 for d in &declared {
                     ctx.event(

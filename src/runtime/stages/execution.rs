@@ -67,6 +67,8 @@ pub struct ExecutionReport {
     pub replans_requested: u64,
     /// Replans that came back without a plan (failed or over budget).
     pub replans_failed: u64,
+    /// Replans declined: not better than carrying on with the current plan.
+    pub replans_declined: u64,
     /// Plan nodes reached, in order.
     pub nodes_reached: Vec<usize>,
     /// Why it failed, if it did.
@@ -147,6 +149,7 @@ impl Execution {
             replans: Vec::new(),
             replans_requested: 0,
             replans_failed: 0,
+            replans_declined: 0,
             nodes_reached: Vec::new(),
             failure: None,
             ended: self.started,
@@ -413,10 +416,17 @@ fn replan_tick(
         return;
     };
     let declared = facts.declarations.len();
+    let continuation = executor
+        .path()
+        .node_ids()
+        .get(executor.target()..)
+        .unwrap_or(&[])
+        .to_vec();
     let request = PlanRequest {
         estimate,
         presence: facts.declarations,
         lepd: Some(facts.lepd),
+        continuation,
     };
     // The planning stage has taken every earlier request (one at a time), so there is room;
     // if not, the next tick tries again.
@@ -445,12 +455,31 @@ fn adopt(
     let current = executor.path().node_ids();
     let rest = current.get(executor.target()..).unwrap_or(&[]);
     let new_rest = plan.node_ids.get(1..).unwrap_or(&[]);
+    let compared = plan
+        .replan
+        .map(|c| format!(" ({c})"))
+        .unwrap_or_default();
+    if let Some(c) = plan.replan.filter(|c| !c.adopt) {
+        report.replans_declined += 1;
+        ctx.event(
+            now,
+            RunEventKind::Replan,
+            format!(
+                "replan {} declined: {c}; not better by the required fraction and margin, \
+                 following the current plan",
+                seq.saturating_sub(1)
+            ),
+            None,
+            Vec::new(),
+        );
+        return;
+    }
     if rest == new_rest {
         ctx.event(
             now,
             RunEventKind::Replan,
             format!(
-                "replan {}: the same route on, nothing changes",
+                "replan {}: the same route on, nothing changes{compared}",
                 seq.saturating_sub(1)
             ),
             None,
@@ -479,7 +508,10 @@ fn adopt(
             ctx.event(
                 now,
                 RunEventKind::Replan,
-                adopted_note(seq.saturating_sub(1), &plan.node_ids, &how),
+                format!(
+                    "{}{compared}",
+                    adopted_note(seq.saturating_sub(1), &plan.node_ids, &how)
+                ),
                 None,
                 Vec::new(),
             );

@@ -115,6 +115,8 @@ pub struct PipelineCounts {
     pub replans_requested: u64,
     /// Of those, replans that failed or ran over budget (the current plan stayed).
     pub replans_failed: u64,
+    /// Of those, replans declined as no better than carrying on with the current plan.
+    pub replans_declined: u64,
     /// Replans that changed the route and were switched to.
     pub replans_adopted: u64,
 }
@@ -150,6 +152,8 @@ pub struct PipelineOutcome {
     pub estimator_counts: EstimatorCounts,
     /// The noise-model check (windowed NIS) at the end; `None` without updates.
     pub consistency: Option<crate::estimation::NisStatus>,
+    /// Every presence declaration, in order (replanning on observed presence).
+    pub declarations: Vec<crate::estimation::Declaration>,
     /// The last estimate.
     pub final_estimate: Option<EstimateReport>,
     /// Run clock at the start.
@@ -310,11 +314,14 @@ pub async fn run_pipeline(
     }
     counts.replans_requested = execution.replans_requested;
     counts.replans_failed = execution.replans_failed;
+    counts.replans_declined = execution.replans_declined;
     counts.replans_adopted = execution.replans.len() as u64;
-    counts.presence_declarations = facts_rx
+    let declarations = facts_rx
         .borrow()
         .as_ref()
-        .map_or(0, |f| f.declarations.len() as u64);
+        .map(|f| f.declarations.clone())
+        .unwrap_or_default();
+    counts.presence_declarations = declarations.len() as u64;
     drop(ctx);
     if let Err(e) = recorder.await {
         tracing::error!("recorder stage: {e}");
@@ -330,6 +337,7 @@ pub async fn run_pipeline(
         counts,
         estimator_counts: estimation.counts,
         consistency: estimation.consistency,
+        declarations,
         final_estimate,
         started,
         ended: execution.ended,

@@ -64,6 +64,9 @@ pub struct PlanRequest {
     pub presence: Vec<Declaration>,
     /// The map's LEPD conditioned on `presence` (`None`: the map's own LEPD).
     pub lepd: Option<Arc<dyn Lepd>>,
+    /// For a replan: the roadmap node ids the current plan still has to visit (the one being
+    /// driven to first, the goal `n + 1` last), to compare the new plan with carrying on.
+    pub continuation: Vec<usize>,
 }
 
 impl PlanRequest {
@@ -73,6 +76,7 @@ impl PlanRequest {
             estimate,
             presence: Vec::new(),
             lepd: None,
+            continuation: Vec::new(),
         }
     }
 

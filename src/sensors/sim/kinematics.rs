@@ -203,6 +203,7 @@ mod tests {
             cross_track_noise_m_per_sqrt_m: 0.02,
             heading_noise_rad_per_sqrt_m: 0.01,
             heading_noise_rad_per_sqrt_s: 0.0,
+            position_noise_m_per_sqrt_s: 0.0,
         };
         let inc = pose(0.1, 0.0, 0.0);
         let truth = pose(10.0, 0.0, 0.0);

@@ -26,7 +26,7 @@ use parking_lot::Mutex;
 use std::time::Duration;
 
 use nalgebra::{Matrix2, Matrix3};
-use rand::{Rng, SeedableRng};
+use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
@@ -60,6 +60,23 @@ impl Default for OracleNoise {
     }
 }
 
+/// How the simulated detector fails (the launch's `sim.detection`): each true detection of a
+/// frame is lost with `miss_rate`, and each frame reports with `false_positive_rate` one tag
+/// that is not there: a mapped id drawn uniformly from `false_positive_ids`, at a range and
+/// bearing drawn uniformly in the camera's view. Both 0 by default (no random draw is made
+/// then, so seeded runs are those of a perfect detector).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetectionFaults {
+    /// Probability that a visible, present tag is not reported in one frame, [0, 1].
+    pub miss_rate: f64,
+    /// Probability that a frame reports one tag that is not there, [0, 1].
+    pub false_positive_rate: f64,
+    /// The ids a false positive may carry (filled by the runtime with the map's tag ids).
+    #[serde(skip)]
+    pub false_positive_ids: Vec<u32>,
+}
+
 /// The simulation's physics and noise settings (the `sim:` section of a launch config, minus
 /// the world, which the runtime builds from the map).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -77,6 +94,10 @@ pub struct SimParams {
     pub odometry: Option<OdometryNoise>,
     /// Oracle detector noise. `None`: the robot model's range/bearing noise, as `odometry`.
     pub oracle: Option<OracleNoise>,
+    /// Detector misses and false positives (written as the launch's `sim.detection`, not
+    /// under `sim.physics`; the runtime copies it here).
+    #[serde(skip)]
+    pub detection: DetectionFaults,
     /// Faults to inject.
     pub faults: Vec<FaultSpec>,
     /// Stop the simulation after this much simulated time, s.
@@ -110,6 +131,7 @@ impl Default for SimParams {
             actuation: ActuationNoise::default(),
             odometry: None,
             oracle: None,
+            detection: DetectionFaults::default(),
             faults: Vec::new(),
             max_duration_s: 600.0,
             actuation_lag_s: 0.0,
@@ -402,6 +424,32 @@ impl SimRobot {
             ob.bearing_rad = crate::geometry::wrap_angle(
                 ob.bearing_rad + gauss(&mut self.rng, o.bearing_noise_std_rad),
             );
+        }
+        let faults = &self.params.detection;
+        if faults.miss_rate > 0.0 {
+            let p = faults.miss_rate.clamp(0.0, 1.0);
+            obs.retain(|_| !self.rng.random_bool(p));
+        }
+        if faults.false_positive_rate > 0.0
+            && !faults.false_positive_ids.is_empty()
+            && self.rng.random_bool(faults.false_positive_rate.clamp(0.0, 1.0))
+        {
+            let ids = &faults.false_positive_ids;
+            let id = ids[self.rng.random_range(0..ids.len())];
+            let range_m = self.rng.random_range(0.3..cone.max_range_m.max(0.31));
+            let local = self
+                .rng
+                .random_range(-cone.half_fov_rad..=cone.half_fov_rad.max(0.0));
+            obs.push(RangeBearing {
+                stamp: now,
+                camera: i,
+                tag_id: id,
+                range_m,
+                bearing_rad: crate::geometry::wrap_angle(
+                    cone.robot_from_camera.rotation.angle() + local,
+                ),
+                covariance: cov,
+            });
         }
         self.oracle.put(i, now, obs);
         let Some(tx) = self.cam_txs.get(i) else {
