@@ -571,11 +571,17 @@ mod tests {
         assert_eq!(r.model.odometry.heading_noise_rad_per_sqrt_s, 0.002);
         assert_eq!(r.model.odometry.heading_noise_rad_per_sqrt_m, 1e-4);
         assert_eq!(r.from_preset.len(), KEY_COUNT - 1);
-        assert!(!r.from_preset.contains(&"odometry.heading_noise_rad_per_sqrt_s"));
+        assert!(
+            !r.from_preset
+                .contains(&"odometry.heading_noise_rad_per_sqrt_s")
+        );
         let line = r.to_string();
         assert!(line.contains("preset spot_reference"), "{line}");
         assert!(line.contains("0.002 rad/sqrt(s)"), "{line}");
-        assert_eq!(ModelSection::default().resolve().from_preset.len(), KEY_COUNT);
+        assert_eq!(
+            ModelSection::default().resolve().from_preset.len(),
+            KEY_COUNT
+        );
     }
 
     #[test]
@@ -594,7 +600,10 @@ mod tests {
         .unwrap();
         let m = s.with_file(&launch, dir.path()).unwrap().resolve().model;
         assert_eq!(m.odometry.heading_noise_rad_per_sqrt_s, 0.003);
-        assert_eq!(m.odometry.heading_noise_rad_per_sqrt_m, 0.005, "the launch's key wins");
+        assert_eq!(
+            m.odometry.heading_noise_rad_per_sqrt_m, 0.005,
+            "the launch's key wins"
+        );
         let s: ModelSection = parse_yaml("file: nope.yaml\n", &launch).unwrap();
         let e = s.with_file(&launch, dir.path()).unwrap_err().to_string();
         assert!(e.contains("model.file") && e.contains("nope.yaml"), "{e}");
@@ -621,7 +630,10 @@ mod tests {
         ] {
             let s: ModelSection = parse_yaml(yaml, p).unwrap();
             let msg = s.validate(p).unwrap_err().to_string();
-            assert!(msg.contains(key) && msg.contains("launch.yaml"), "{yaml}: {msg}");
+            assert!(
+                msg.contains(key) && msg.contains("launch.yaml"),
+                "{yaml}: {msg}"
+            );
         }
         assert!(parse_yaml::<ModelSection>("odometry: {heading: 1}", p).is_err());
         assert!(parse_yaml::<ModelSection>("preset: spot", p).is_err());

@@ -31,18 +31,26 @@ fn calibrate_recovers_the_simulators_noise_from_a_six_run_trial_within_15_percen
                  heading_noise_rad_per_sqrt_m: 0.002, heading_noise_rad_per_sqrt_s: 0.0005}\n    \
                  oracle: {range_noise_std_m: 0.08, bearing_noise_std_rad: 0.015}\n";
     let marker = "    # mismatch, which the run summary names.\n";
-    assert!(text.contains(marker), "sim-killian.yaml changed: update this test");
-    let text = text
-        .replace(marker, &format!("{marker}{world}"))
-        .replace(
-            "map: ../maps/killian.yaml",
-            &format!("map: {}", root.join("maps/killian.yaml").display()),
-        );
+    assert!(
+        text.contains(marker),
+        "sim-killian.yaml changed: update this test"
+    );
+    let text = text.replace(marker, &format!("{marker}{world}")).replace(
+        "map: ../maps/killian.yaml",
+        &format!("map: {}", root.join("maps/killian.yaml").display()),
+    );
     let launch = dir.path().join("world.yaml");
     std::fs::write(&launch, text).unwrap();
     let out = dir.path().join("trial");
     let status = brule()
-        .args(["trial", launch.to_str().unwrap(), "--planners", "brule", "--runs", "6"])
+        .args([
+            "trial",
+            launch.to_str().unwrap(),
+            "--planners",
+            "brule",
+            "--runs",
+            "6",
+        ])
         .args(["--out", out.to_str().unwrap(), "--quiet"])
         .status()
         .unwrap();
@@ -60,7 +68,11 @@ fn calibrate_recovers_the_simulators_noise_from_a_six_run_trial_within_15_percen
         .output()
         .unwrap();
     let report = String::from_utf8_lossy(&run.stdout);
-    assert!(run.status.success(), "{report}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(
+        run.status.success(),
+        "{report}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     let fitted: serde_json::Value =
         serde_saphyr::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
     for (key, truth) in WORLD {

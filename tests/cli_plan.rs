@@ -174,7 +174,10 @@ fn plan_with_a_launch_uses_its_robot_model() {
     let dir = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(root.join("launch-configs/sim-killian.yaml")).unwrap();
-    let text = text.replace("map: ../maps/killian.yaml", &format!("map: {}", map("killian.yaml")));
+    let text = text.replace(
+        "map: ../maps/killian.yaml",
+        &format!("map: {}", map("killian.yaml")),
+    );
     let write = |name: &str, text: &str| {
         let p = dir.path().join(name);
         std::fs::write(&p, text).unwrap();
@@ -193,11 +196,17 @@ fn plan_with_a_launch_uses_its_robot_model() {
         v["final_size"].as_f64().expect("final_size")
     };
     let (a, b) = (size(&matched), size(&noisy));
-    assert!(b > a, "a noisier heading must not shrink the plan's size: {a} -> {b}");
+    assert!(
+        b > a,
+        "a noisier heading must not shrink the plan's size: {a} -> {b}"
+    );
     let out = brule()
         .args(["plan", "--launch", &matched, "--planner", "brm-optimistic"])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("model (") && err.contains("preset simulated"), "{err}");
+    assert!(
+        err.contains("model (") && err.contains("preset simulated"),
+        "{err}"
+    );
 }

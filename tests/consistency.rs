@@ -26,15 +26,21 @@ fn trial_consistency(name: &str, edit: impl Fn(String) -> String) -> (f64, f64, 
     std::fs::write(&launch, text).unwrap();
     let out = dir.path().join("trial");
     let status = Command::new(env!("CARGO_BIN_EXE_brule"))
-        .args(["trial", launch.to_str().unwrap(), "--planners", "brule", "--runs", "4"])
+        .args([
+            "trial",
+            launch.to_str().unwrap(),
+            "--planners",
+            "brule",
+            "--runs",
+            "4",
+        ])
         .args(["--seed", "11", "--out", out.to_str().unwrap(), "--quiet"])
         .status()
         .unwrap();
     assert!(status.success());
-    let json: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("analysis/analysis.json")).unwrap(),
-    )
-    .unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis/analysis.json")).unwrap())
+            .unwrap();
     let runs = json["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 4);
     let (mut sum, mut inside, mut total, mut nis) = (0.0, 0.0, 0.0, Vec::new());
@@ -52,7 +58,11 @@ fn trial_consistency(name: &str, edit: impl Fn(String) -> String) -> (f64, f64, 
         total += nees.len() as f64;
         nis.push(r["nis"]["mean"].as_f64().unwrap());
     }
-    (sum / total, inside / total, nis.iter().sum::<f64>() / nis.len() as f64)
+    (
+        sum / total,
+        inside / total,
+        nis.iter().sum::<f64>() / nis.len() as f64,
+    )
 }
 
 #[test]

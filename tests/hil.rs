@@ -460,9 +460,9 @@ scenario:
 "#;
 
 #[test]
-fn over_dds_the_robot_finds_the_north_tag_absent_and_replans_south() {
+fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
     if !brule::ros::peers::in_private_netns(
-        "over_dds_the_robot_finds_the_north_tag_absent_and_replans_south",
+        "over_dds_the_robot_finds_the_north_tag_absent_and_replans",
     ) {
         return;
     }
@@ -516,15 +516,14 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans_south() {
     assert!(robot_out.contains("tag 301 declared absent"), "{robot_out}");
     assert!(robot_out.contains("adopted"), "{robot_out}");
     assert!(robot_out.contains("presence: 1 declared"), "{robot_out}");
-    let reached = robot_out
-        .lines()
-        .find(|l| l.starts_with("plan: "))
-        .and_then(|l| l.split("reached: ").nth(1))
-        .unwrap_or_default()
-        .to_string();
+    // Which route follows depends on where the robot is when the evidence suffices: since
+    // evidence is counted once per look (0.5 m or 10 degrees apart, not once per frame), the
+    // declaration needs three distinct viewpoints, and over DDS in real time they may come
+    // only once the robot is on the north route. The replan must be judged against carrying on.
+    assert!(robot_out.contains("for carrying on"), "{robot_out}");
     assert!(
-        reached.contains('5') && !reached.contains('2'),
-        "reached {reached}"
+        robot_out.contains("looks in view without it"),
+        "{robot_out}"
     );
     let true_err = number_after(&sim_out, "true goal error");
     assert!(true_err < 0.4, "true goal error {true_err} m\n{sim_out}");

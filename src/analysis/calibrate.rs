@@ -233,13 +233,16 @@ fn pose_at(reference: &[(Stamp, Pose2)], stamp: Stamp) -> Option<Pose2> {
 
 fn increments(data: &RunLogData, reference: &[(Stamp, Pose2)]) -> Vec<Increment> {
     let mut out = Vec::new();
-    let finite = |p: &Pose2| p.translation.vector.iter().all(|v| v.is_finite()) && p.rotation.angle().is_finite();
+    let finite = |p: &Pose2| {
+        p.translation.vector.iter().all(|v| v.is_finite()) && p.rotation.angle().is_finite()
+    };
     for w in data.odometry.windows(2) {
         let (a, b) = (&w[0].sample, &w[1].sample);
         let dt = b.stamp.seconds_since(a.stamp);
-        if !(dt > 0.0 && dt <= MAX_INCREMENT_S)
-            || !finite(&a.odom_from_robot)
-            || !finite(&b.odom_from_robot)
+        if !(dt > 0.0
+            && dt <= MAX_INCREMENT_S
+            && finite(&a.odom_from_robot)
+            && finite(&b.odom_from_robot))
         {
             continue;
         }
@@ -511,11 +514,7 @@ mod tests {
             assert!(f.ci95.0 <= truth && truth <= f.ci95.1, "{f:?} vs {truth}");
         }
         // Only ever driving at one speed: s and dt are proportional, h and hs confounded.
-        let confounded: Vec<_> = rows
-            .iter()
-            .filter(|(g, _)| g[0] > 0.0)
-            .cloned()
-            .collect();
+        let confounded: Vec<_> = rows.iter().filter(|(g, _)| g[0] > 0.0).cloned().collect();
         let fit = variance_fit(&confounded, 2);
         assert!(fit.iter().any(|f| !f.identifiable), "{fit:?}");
     }
@@ -545,7 +544,10 @@ mod tests {
             crate::config::parse_yaml(&c.model_yaml(), path).unwrap();
         s.validate(path).unwrap();
         assert_eq!(s.odometry.cross_track_noise_m_per_sqrt_m, Some(0.03));
-        assert_eq!(s.odometry.position_noise_m_per_sqrt_s, None, "not identifiable: left out");
+        assert_eq!(
+            s.odometry.position_noise_m_per_sqrt_s, None,
+            "not identifiable: left out"
+        );
         assert_eq!(s.range_bearing.bearing_noise_std_rad, None);
         assert!(c.report().contains("NOT IDENTIFIABLE"));
     }

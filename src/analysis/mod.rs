@@ -560,9 +560,8 @@ pub fn analyze_run(
         nees_series_vs_reference: nees_series(&online, &reference.trajectory, ASSOCIATION_MAX_DT_S),
         nees_series_vs_truth: (!ground_truth.is_empty())
             .then(|| nees_series(&online, &ground_truth, ASSOCIATION_MAX_DT_S)),
-        nees_series_reference_vs_truth: (!ground_truth.is_empty()).then(|| {
-            nees_series(&reference.trajectory, &ground_truth, ASSOCIATION_MAX_DT_S)
-        }),
+        nees_series_reference_vs_truth: (!ground_truth.is_empty())
+            .then(|| nees_series(&reference.trajectory, &ground_truth, ASSOCIATION_MAX_DT_S)),
         nis: nis_series(&reference.nis),
         detections: data.detections.len(),
         detections_masked: data.detections.iter().filter(|d| d.masked).count(),

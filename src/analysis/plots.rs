@@ -658,7 +658,10 @@ where
         .iter()
         .map(|r| {
             let v = &r.nis.nis;
-            let means: Vec<f64> = v.windows(w).map(|x| x.iter().sum::<f64>() / w as f64).collect();
+            let means: Vec<f64> = v
+                .windows(w)
+                .map(|x| x.iter().sum::<f64>() / w as f64)
+                .collect();
             let stamps: Vec<f64> = r.nis.stamp_s.iter().skip(w - 1).copied().collect();
             (r.planner.as_str(), since_first(&stamps, &means))
         })

@@ -181,7 +181,9 @@ fn paired_table(s: &mut String, runs: &[RunAnalysis], planners: &[PlannerSummary
     type Metric = fn(&RunAnalysis) -> Option<f64>;
     let metrics: [(&str, Metric); 2] = [
         ("true goal error", |r| r.goal_error_true_m),
-        ("true localisation error at stop", |r| r.localisation_error_true_m),
+        ("true localisation error at stop", |r| {
+            r.localisation_error_true_m
+        }),
     ];
     let mut rows = Vec::new();
     for other in planners.iter().skip(1) {

@@ -128,11 +128,20 @@ mod tests {
         let d: Vec<f64> = (0..40).map(|i| (i % 7) as f64 - 3.0 + 0.5).collect();
         let p = paired_bootstrap(&d).unwrap();
         assert!((p.mean - 0.5).abs() < 0.2, "{p:?}");
-        assert!(p.lower95 < p.mean && p.mean < p.upper_one_sided95 && p.upper_one_sided95 < p.upper95);
+        assert!(
+            p.lower95 < p.mean && p.mean < p.upper_one_sided95 && p.upper_one_sided95 < p.upper95
+        );
         let many: Vec<f64> = d.iter().cycle().take(400).copied().collect();
         let q = paired_bootstrap(&many).unwrap();
-        assert!(q.upper95 - q.lower95 < 0.5 * (p.upper95 - p.lower95), "{p:?} {q:?}");
-        assert_eq!(paired_bootstrap(&d), paired_bootstrap(&d), "seeded: repeats");
+        assert!(
+            q.upper95 - q.lower95 < 0.5 * (p.upper95 - p.lower95),
+            "{p:?} {q:?}"
+        );
+        assert_eq!(
+            paired_bootstrap(&d),
+            paired_bootstrap(&d),
+            "seeded: repeats"
+        );
         assert!(paired_bootstrap(&[1.0]).is_none());
     }
 

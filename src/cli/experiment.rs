@@ -310,10 +310,15 @@ fn replan(a: ReplanArgs) -> anyhow::Result<ExitCode> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = a.threads.unwrap_or(cores);
     if !(1..=MAX_REPLAN_THREADS).contains(&threads) {
-        anyhow::bail!("--threads must be in 1..={MAX_REPLAN_THREADS} (this machine has {cores} cores), got {threads}");
+        anyhow::bail!(
+            "--threads must be in 1..={MAX_REPLAN_THREADS} (this machine has {cores} cores), got {threads}"
+        );
     }
     if a.seeds < 2 {
-        anyhow::bail!("--seeds must be at least 2 (a paired interval needs two pairs), got {}", a.seeds);
+        anyhow::bail!(
+            "--seeds must be at least 2 (a paired interval needs two pairs), got {}",
+            a.seeds
+        );
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let spec = ReplanSpec::standard(&a.root, a.seeds, threads);

@@ -352,10 +352,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         problem = problem.with_models(m);
     }
     let problem = problem
-    .with_sensor_range_m(args.max_sensor_range_m)
-    .with_connection_radius_m(args.connection_radius_m)
-    .with_detection_probability(args.detection_probability)
-    .with_timeout(timeout);
+        .with_sensor_range_m(args.max_sensor_range_m)
+        .with_connection_radius_m(args.connection_radius_m)
+        .with_detection_probability(args.detection_probability)
+        .with_timeout(timeout);
     // `brule run` plans with the launch's planner.max_components.
     let size = args
         .size

@@ -178,8 +178,8 @@ impl NisMonitor {
         if let Some(s) = self.last {
             return s;
         }
-        let (lower, upper) = mean_chi_square_interval(2.0, self.count.max(1), 0.05)
-            .unwrap_or((f64::NAN, f64::NAN));
+        let (lower, upper) =
+            mean_chi_square_interval(2.0, self.count.max(1), 0.05).unwrap_or((f64::NAN, f64::NAN));
         NisStatus {
             samples: self.count,
             mean: if self.count == 0 {
@@ -230,7 +230,9 @@ mod tests {
         assert!(alarms <= w, "{alarms} updates under an alarm");
         // Innovations 1.3x larger than predicted (variance 1.69x): one window is not enough,
         // two are.
-        let changed: Vec<bool> = (0..2 * w).map(|_| m.push(1.69 * chi.sample(&mut rng))).collect();
+        let changed: Vec<bool> = (0..2 * w)
+            .map(|_| m.push(1.69 * chi.sample(&mut rng)))
+            .collect();
         assert_ne!(m.status().verdict, NisVerdict::Consistent);
         assert!(changed[w - 1], "one window outside: suspect");
         assert!(changed[2 * w - 1], "two: does not fit");

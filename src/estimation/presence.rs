@@ -475,7 +475,13 @@ impl PresenceTracker {
     /// Whether `obs` fits `tag`'s mapped position seen from the estimate: its innovation's
     /// squared Mahalanobis distance, with the pose covariance propagated and the detection's
     /// own covariance, is within the gate.
-    fn fits(&self, obs: &RangeBearing, tag: &PresenceTag, map_from_robot: &Pose2, cov: &Matrix3<f64>) -> bool {
+    fn fits(
+        &self,
+        obs: &RangeBearing,
+        tag: &PresenceTag,
+        map_from_robot: &Pose2,
+        cov: &Matrix3<f64>,
+    ) -> bool {
         let l = tag.position.coords;
         let Some((z, h, _)) = super::ekf::measurement_model(map_from_robot, &l) else {
             return false;
@@ -527,8 +533,11 @@ impl PresenceTracker {
             let t = &mut self.tags[i];
             // The open look closes once the robot has left its viewpoint.
             if let Some(look) = t.open {
-                let moved = (map_from_robot.translation.vector - look.anchor.translation.vector).norm();
-                let turned = wrap_angle(map_from_robot.rotation.angle() - look.anchor.rotation.angle()).abs();
+                let moved =
+                    (map_from_robot.translation.vector - look.anchor.translation.vector).norm();
+                let turned =
+                    wrap_angle(map_from_robot.rotation.angle() - look.anchor.rotation.angle())
+                        .abs();
                 if moved >= d || turned >= a {
                     t.closed_llr += look.llr(&params);
                     if look.detected {
@@ -717,7 +726,10 @@ mod tests {
         let decl = t.observe_frame(0, &[], &x, &small_cov());
         assert_eq!(decl.len(), 1);
         let d = &decl[0];
-        assert_eq!((d.tag_id, d.present, d.detections, d.misses), (10, false, 1, 4));
+        assert_eq!(
+            (d.tag_id, d.present, d.detections, d.misses),
+            (10, false, 1, 4)
+        );
         // Sticky: detections now do not undo it.
         for _ in 0..10 {
             assert!(t.observe_frame(0, &[ten()], &x, &small_cov()).is_empty());
@@ -728,8 +740,13 @@ mod tests {
 
     #[test]
     fn repeated_frames_from_one_viewpoint_are_one_look() {
-        let mut t =
-            PresenceTracker::new(PresenceParams::default(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t = PresenceTracker::new(
+            PresenceParams::default(),
+            &tags(),
+            independent(0.5),
+            vec![cone()],
+            &[],
+        );
         let x = pose(0.0, 0.0, FACING_10);
         // 50 frames (several cameras at 5 Hz for seconds) from the same spot, none detecting:
         // one missed look, posterior r / (1 + r), no declaration.
@@ -740,7 +757,7 @@ mod tests {
         assert!((t.posterior(10).unwrap() - r / (1.0 + r)).abs() < 1e-12);
         // Creeping 0.1 m at a time stays one look until 0.5 m from where it opened.
         for k in 1..5 {
-            t.observe_frame(0, &[], &pose(0.1 * k as f64 * -1.0, 0.0, FACING_10), &small_cov());
+            t.observe_frame(0, &[], &pose(-0.1 * k as f64, 0.0, FACING_10), &small_cov());
         }
         assert!((t.posterior(10).unwrap() - r / (1.0 + r)).abs() < 1e-12);
         // At 0.5 m back a second look opens: two misses now.
@@ -754,8 +771,13 @@ mod tests {
         let r3 = r.powi(3);
         assert!((d[0].posterior - r3 / (1.0 + r3)).abs() < 1e-9);
         // A detection within an open look turns that look into a detected one, not another.
-        let mut t =
-            PresenceTracker::new(PresenceParams::default(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t = PresenceTracker::new(
+            PresenceParams::default(),
+            &tags(),
+            independent(0.5),
+            vec![cone()],
+            &[],
+        );
         let x = pose(0.0, 0.0, FACING_10);
         t.observe_frame(0, &[], &x, &small_cov());
         t.observe_frame(0, &[ten()], &x, &small_cov());
@@ -765,7 +787,8 @@ mod tests {
 
     #[test]
     fn visibility_is_marginalised_over_the_pose_so_an_uncertain_pose_is_weak_evidence() {
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t =
+            PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
         // The tag sits right at the edge of the view (45 degrees): a miss is half evidence.
         let edge = pose(0.0, 0.0, std::f64::consts::FRAC_PI_4);
         let cov = Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, 0.01));
@@ -774,7 +797,8 @@ mod tests {
         let r = 0.1_f64 / 0.99;
         assert!(p > r / (1.0 + r) + 0.1 && p < 0.5, "{p}");
         // Out of range, or a pose too uncertain to say: almost no evidence.
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t =
+            PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
         let far = pose(-2.0, 0.0, FACING_10);
         for _ in 0..20 {
             t.observe_frame(0, &[], &far, &small_cov());
@@ -785,11 +809,16 @@ mod tests {
 
     #[test]
     fn a_false_positive_far_from_the_mapped_tag_declares_nothing() {
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t =
+            PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
         // Tag 11's id reported 2 m ahead, where tag 10 is; tag 11 is mapped behind the robot.
         let x = pose(0.0, 0.0, FACING_10);
         for _ in 0..20 {
-            assert!(t.observe_frame(0, &[seen(11, 2.0, 0.3)], &x, &small_cov()).iter().all(|d| d.tag_id != 11));
+            assert!(
+                t.observe_frame(0, &[seen(11, 2.0, 0.3)], &x, &small_cov())
+                    .iter()
+                    .all(|d| d.tag_id != 11)
+            );
         }
         assert!((t.posterior(11).unwrap() - 0.5).abs() < 1e-12);
         assert_eq!(t.unexplained_detections(), 20);
@@ -797,22 +826,30 @@ mod tests {
 
     #[test]
     fn nothing_is_declared_while_the_noise_model_does_not_fit() {
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t =
+            PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
         let x = pose(0.0, 0.0, FACING_10);
         t.set_model_fits(false);
         for _ in 0..10 {
             assert!(t.observe_frame(0, &[], &x, &small_cov()).is_empty());
         }
-        assert!(t.posterior(10).unwrap() < 0.01, "evidence still accumulates");
+        assert!(
+            t.posterior(10).unwrap() < 0.01,
+            "evidence still accumulates"
+        );
         t.set_model_fits(true);
         let d = t.observe_frame(0, &[], &x, &small_cov());
         assert_eq!(d.len(), 1);
         assert!(!d[0].present);
         // Tag 10 reported 1 m off its mapped range: unexplained too, and the look is
         // inconclusive (the pose may be off): neither presence nor a miss.
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
+        let mut t =
+            PresenceTracker::new(every_frame(), &tags(), independent(0.5), vec![cone()], &[]);
         for _ in 0..20 {
-            assert!(t.observe_frame(0, &[seen(10, 3.0, 0.0)], &x, &small_cov()).is_empty());
+            assert!(
+                t.observe_frame(0, &[seen(10, 3.0, 0.0)], &x, &small_cov())
+                    .is_empty()
+            );
         }
         assert!((t.posterior(10).unwrap() - 0.5).abs() < 1e-12);
         assert_eq!(t.unexplained_detections(), 20);
@@ -871,14 +908,23 @@ mod tests {
         assert_eq!(t.lepd().log_prob(&a), f64::NEG_INFINITY);
         assert_eq!(t.posterior(11), Some(0.0));
         for _ in 0..10 {
-            assert!(t.observe_frame(0, &[], &pose(0.0, 0.0, std::f64::consts::PI), &small_cov()).is_empty());
+            assert!(
+                t.observe_frame(0, &[], &pose(0.0, 0.0, std::f64::consts::PI), &small_cov())
+                    .is_empty()
+            );
         }
         assert_eq!(t.declarations().len(), 1);
     }
 
     #[test]
     fn masked_tags_are_never_declared_present() {
-        let mut t = PresenceTracker::new(every_frame(), &tags(), independent(0.995), vec![cone()], &[10]);
+        let mut t = PresenceTracker::new(
+            every_frame(),
+            &tags(),
+            independent(0.995),
+            vec![cone()],
+            &[10],
+        );
         let x = pose(0.0, 0.0, FACING_10);
         // A prior above the present threshold declares nothing without a detection, and the
         // masked tag's detections do not count: it is missed, then declared absent.
@@ -915,7 +961,11 @@ mod tests {
                 PresenceTracker::new(params, &tags()[..1], independent(0.5), vec![cone()], &[]);
             for _ in 0..200 {
                 let p = if present { p_present } else { p_absent };
-                let obs: Vec<RangeBearing> = if rng.random_bool(p) { vec![ten()] } else { vec![] };
+                let obs: Vec<RangeBearing> = if rng.random_bool(p) {
+                    vec![ten()]
+                } else {
+                    vec![]
+                };
                 if let Some(d) = t.observe_frame(0, &obs, &x, &small_cov()).pop() {
                     return Some((d.present != present, d.posterior, d.present));
                 }
@@ -934,7 +984,10 @@ mod tests {
         let promised = posterior_error_sum / declared as f64;
         let se = (0.05 * 0.95 / declared as f64).sqrt();
         assert!(promised <= 0.05);
-        assert!((rate - promised).abs() < 3.0 * se, "wrong {rate:.4}, posterior error {promised:.4}");
+        assert!(
+            (rate - promised).abs() < 3.0 * se,
+            "wrong {rate:.4}, posterior error {promised:.4}"
+        );
         // And the test can fail: a detector 2x worse than modelled is wrong more often.
         let (mut worse, mut n) = (0usize, 0usize);
         for _ in 0..trials {

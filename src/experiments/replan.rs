@@ -304,8 +304,7 @@ pub fn run_experiment(
                 Ok(Ok(row)) => rows.push(row),
                 Ok(Err(e)) => failure = failure.or(Some(e)),
                 Err(e) => {
-                    failure =
-                        failure.or(Some(RuntimeError::Ros(format!("a run panicked: {e}"))))
+                    failure = failure.or(Some(RuntimeError::Ros(format!("a run panicked: {e}"))))
                 }
             }
             progress(rows.len(), total);
@@ -332,13 +331,12 @@ pub fn run_experiment(
 }
 
 fn pairs(rows: &[RunRow], cell: usize) -> Vec<(&RunRow, &RunRow)> {
-    let of = |replan: bool| rows.iter().filter(move |r| r.cell == cell && r.replan == replan);
+    let of = |replan: bool| {
+        rows.iter()
+            .filter(move |r| r.cell == cell && r.replan == replan)
+    };
     of(false)
-        .filter_map(|off| {
-            of(true)
-                .find(|on| on.seed == off.seed)
-                .map(|on| (off, on))
-        })
+        .filter_map(|off| of(true).find(|on| on.seed == off.seed).map(|on| (off, on)))
         .collect()
 }
 
@@ -433,9 +431,9 @@ impl ReplanReport {
                 .launch
                 .file_stem()
                 .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-            let (n, m, u) = r
-                .difference
-                .map_or((0, "-".into(), "-".into()), |d| (d.n, cm(d.mean), cm(d.upper_one_sided95)));
+            let (n, m, u) = r.difference.map_or((0, "-".into(), "-".into()), |d| {
+                (d.n, cm(d.mean), cm(d.upper_one_sided95))
+            });
             let _ = writeln!(
                 s,
                 "| {map} | {} | x{} | {} | {n} | {m} | {u} | {} | {} ({}) | {:.1} / {:.1} | {:.0} / {:.0} | {} / {} |",
@@ -472,7 +470,10 @@ impl ReplanReport {
             self.rows.len(),
             self.wall_s,
             self.cpu_s
-                .map(|c| format!(", CPU {c:.0} s ({:.2} s per run)", c / self.rows.len().max(1) as f64))
+                .map(|c| format!(
+                    ", CPU {c:.0} s ({:.2} s per run)",
+                    c / self.rows.len().max(1) as f64
+                ))
                 .unwrap_or_default()
         );
         s
@@ -488,7 +489,9 @@ impl ReplanReport {
             let _ = writeln!(
                 s,
                 "{},{},{},{},{},{},{},{},{:.6},{:.6},{:.3},{:.2},{},{},{},{}",
-                c.launch.file_stem().map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
+                c.launch
+                    .file_stem()
+                    .map_or_else(String::new, |s| s.to_string_lossy().into_owned()),
                 c.planner.name(),
                 c.drift,
                 c.miss_rate,
@@ -517,7 +520,10 @@ mod tests {
     #[test]
     fn holm_steps_down_and_stops_at_the_first_acceptance() {
         // m = 4: thresholds 0.0125, 0.0167, 0.025, 0.05 in p order.
-        assert_eq!(holm(&[0.01, 0.04, 0.015, 0.5], 0.05), vec![true, false, true, false]);
+        assert_eq!(
+            holm(&[0.01, 0.04, 0.015, 0.5], 0.05),
+            vec![true, false, true, false]
+        );
         assert_eq!(holm(&[0.02, 0.02], 0.05), vec![true, true]);
         assert_eq!(holm(&[0.03, 0.02], 0.05), vec![true, true]);
         assert_eq!(holm(&[0.03, 0.04], 0.05), vec![false, false]);

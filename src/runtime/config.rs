@@ -479,7 +479,9 @@ impl Launch {
         // The simulated world drifts as the model says unless `sim.physics` says otherwise.
         let model = config.model.resolve().model;
         if let Some(sim) = config.sim.as_mut() {
-            sim.physics.odometry.get_or_insert_with(|| model.sim_odometry());
+            sim.physics
+                .odometry
+                .get_or_insert_with(|| model.sim_odometry());
             sim.physics.oracle.get_or_insert_with(|| model.sim_oracle());
         }
         if config.robot.kind == RobotKind::Ros {
@@ -864,8 +866,18 @@ fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError>
         p.look_distance_m,
         crate::config::DISTANCE_RANGE_M,
     )?;
-    check_range(file, "presence.look_angle_rad", p.look_angle_rad, 0.0..=std::f64::consts::PI)?;
-    check_range_above(file, "presence.detection_gate_chi2", p.detection_gate_chi2, 0.0..=1e6)?;
+    check_range(
+        file,
+        "presence.look_angle_rad",
+        p.look_angle_rad,
+        0.0..=std::f64::consts::PI,
+    )?;
+    check_range_above(
+        file,
+        "presence.detection_gate_chi2",
+        p.detection_gate_chi2,
+        0.0..=1e6,
+    )?;
     Ok(())
 }
 
@@ -900,7 +912,12 @@ impl SimSection {
                 ANGLE_RANGE_RAD,
             )?;
         }
-        check_range(file, "sim.detection.miss_rate", self.detection.miss_rate, 0.0..=1.0)?;
+        check_range(
+            file,
+            "sim.detection.miss_rate",
+            self.detection.miss_rate,
+            0.0..=1.0,
+        )?;
         check_range(
             file,
             "sim.detection.false_positive_rate",
@@ -1139,14 +1156,30 @@ mod tests {
             let ekf = crate::runtime::estimator_setup::estimator_config(l).ekf;
             let planning = l.planning_models();
             let sim = l.config.sim.as_ref().unwrap().physics.odometry_noise();
-            assert_eq!(ekf.heading_noise_rad_per_sqrt_m, m.odometry.heading_noise_rad_per_sqrt_m);
-            assert_eq!(planning.heading_noise_rad_per_sqrt_m, m.odometry.heading_noise_rad_per_sqrt_m);
+            assert_eq!(
+                ekf.heading_noise_rad_per_sqrt_m,
+                m.odometry.heading_noise_rad_per_sqrt_m
+            );
+            assert_eq!(
+                planning.heading_noise_rad_per_sqrt_m,
+                m.odometry.heading_noise_rad_per_sqrt_m
+            );
             assert_eq!(sim, m.sim_odometry(), "the world defaults to the model");
             assert_eq!(planning.max_sensor_range_m, l.config.detection.max_range_m);
-            assert_eq!(planning.camera_fields_of_view.as_ref().map(Vec::len), Some(5));
+            assert_eq!(
+                planning.camera_fields_of_view.as_ref().map(Vec::len),
+                Some(5)
+            );
             assert!(l.sim_mismatch().is_empty());
         }
-        assert_eq!(noisier.robot_model().model.odometry.heading_noise_rad_per_sqrt_m, 0.004);
+        assert_eq!(
+            noisier
+                .robot_model()
+                .model
+                .odometry
+                .heading_noise_rad_per_sqrt_m,
+            0.004
+        );
         // The planner's edge covariance follows the config's noise value.
         let map = crate::map::Map::load(&base.config.map).unwrap();
         let landmarks = map.landmark_positions();
@@ -1154,12 +1187,23 @@ mod tests {
         let target = nalgebra::Point2::new(10.0, 0.0);
         let cov0 = nalgebra::Matrix3::from_diagonal_element(0.01);
         let edge = |l: &Launch| {
-            crate::belief::iterative_ekf_edge(&l.planning_models(), &landmarks, &[], &start, &target, &cov0).1
+            crate::belief::iterative_ekf_edge(
+                &l.planning_models(),
+                landmarks,
+                &[],
+                &start,
+                &target,
+                &cov0,
+            )
+            .1
         };
         let (a, b) = (edge(&base), edge(&noisier));
         // The heading variance added along the edge: h^2 grows 16x (plus the same hs^2 dt).
         let (da, db) = (a[(2, 2)] - cov0[(2, 2)], b[(2, 2)] - cov0[(2, 2)]);
-        assert!(db > 5.0 * da && da > 0.0, "added heading variance {da} -> {db}");
+        assert!(
+            db > 5.0 * da && da > 0.0,
+            "added heading variance {da} -> {db}"
+        );
     }
 
     #[test]

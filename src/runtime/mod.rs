@@ -640,9 +640,9 @@ fn summarise(
         .as_ref()
         .map(|e| (Point2::from(e.map_from_robot.translation.vector) - goal).norm());
     let localisation_err = match (&o.final_estimate, &truth) {
-        (Some(e), Some(t)) => {
-            Some((e.map_from_robot.translation.vector - t.world_from_robot.translation.vector).norm())
-        }
+        (Some(e), Some(t)) => Some(
+            (e.map_from_robot.translation.vector - t.world_from_robot.translation.vector).norm(),
+        ),
         _ => None,
     };
     RunSummary {
@@ -863,10 +863,25 @@ fn compare_with_continuation(
 ) -> Option<crate::sensors::ReplanComparison> {
     use crate::planning::{EvaluationOptions, PlanNode, evaluate_plan_unbiased};
     let mut carry_on = vec![PlanNode::Start];
-    carry_on.extend(continuation.iter().filter(|&&id| id < n).map(|&id| PlanNode::Node(id)));
+    carry_on.extend(
+        continuation
+            .iter()
+            .filter(|&&id| id < n)
+            .map(|&id| PlanNode::Node(id)),
+    );
     carry_on.push(PlanNode::Goal);
+    // Both from the same belief: the start must reach the node being driven to, however far
+    // it is (the robot is on its way there), so the connection radius is widened to it.
+    let mut problem = problem.clone();
+    let here = Point2::from(problem.start_world_from_robot.translation.vector);
+    if let Some(first) = continuation.first().and_then(|&id| problem.roadmap.nodes().get(id)) {
+        let d = (first - here).norm();
+        if d >= problem.connection_radius_m {
+            problem.connection_radius_m = d * (1.0 + 1e-9) + 1e-9;
+        }
+    }
     let options = EvaluationOptions::default();
-    let evaluate = |nodes: &[PlanNode]| evaluate_plan_unbiased(problem, nodes, &options);
+    let evaluate = |nodes: &[PlanNode]| evaluate_plan_unbiased(&problem, nodes, &options);
     match (evaluate(&plan.nodes), evaluate(&carry_on)) {
         (Ok(new), Ok(old)) => {
             let (a, b) = (new.expected_size, old.expected_size);

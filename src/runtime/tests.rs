@@ -538,9 +538,17 @@ fn the_simulated_detector_misses_and_invents_at_its_configured_rates() {
     assert_eq!(perfect.counts.detections, again.counts.detections);
     let lossy = run(0.5, 0.0);
     let ratio = lossy.counts.detections as f64 / perfect.counts.detections as f64;
-    assert!((0.35..0.65).contains(&ratio), "{} of {}", lossy.counts.detections, perfect.counts.detections);
+    assert!(
+        (0.35..0.65).contains(&ratio),
+        "{} of {}",
+        lossy.counts.detections,
+        perfect.counts.detections
+    );
     let noisy = run(0.0, 0.5);
-    assert!(noisy.counts.detections > perfect.counts.detections, "{noisy}");
+    assert!(
+        noisy.counts.detections > perfect.counts.detections,
+        "{noisy}"
+    );
     assert!(noisy.estimator_counts.detections_rejected > 0, "{noisy}");
     assert!(noisy.reached && lossy.reached, "{noisy}\n{lossy}");
 }
@@ -570,17 +578,29 @@ fn a_replan_is_adopted_only_when_better_than_carrying_on_and_both_figures_are_lo
             present_ids: Some(vec![302]),
             ..Default::default()
         };
-        rt.block_on(run_launch(l, options, cancel_rx, false)).unwrap()
+        rt.block_on(run_launch(l, options, cancel_rx, false))
+            .unwrap()
     };
     let s = run(launch(0.9));
     let replans = events_of(&s, RunEventKind::Replan);
-    let adopted: Vec<_> = replans.iter().filter(|e| e.message.contains("adopted")).collect();
+    let adopted: Vec<_> = replans
+        .iter()
+        .filter(|e| e.message.contains("adopted"))
+        .collect();
     assert_eq!(adopted.len(), 1, "{s}");
-    assert!(adopted[0].message.contains("for the new plan against"), "{}", adopted[0].message);
+    assert!(
+        adopted[0].message.contains("for the new plan against"),
+        "{}",
+        adopted[0].message
+    );
     assert_eq!(s.counts.replans_declined, 0);
     // Demand a new plan 10^9 times better: the same declaration's replan is declined.
     let s = run(launch(1e-9));
     assert_eq!(s.counts.replans_declined, 1, "{s}");
     assert_eq!(s.counts.replans_adopted, 0, "{s}");
-    assert!(events_of(&s, RunEventKind::Replan).iter().any(|e| e.message.contains("declined")));
+    assert!(
+        events_of(&s, RunEventKind::Replan)
+            .iter()
+            .any(|e| e.message.contains("declined"))
+    );
 }

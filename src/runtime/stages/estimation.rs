@@ -26,8 +26,8 @@ use super::context::{Held, StageContext};
 use super::recorder::Record;
 use crate::estimation::consistency::DEFAULT_NIS_WINDOW;
 use crate::estimation::{
-    Declaration, EstimatorCounts, NisMonitor, NisStatus, NisVerdict, PresenceTracker,
-    RejectReason, StateEstimator,
+    Declaration, EstimatorCounts, NisMonitor, NisStatus, NisVerdict, PresenceTracker, RejectReason,
+    StateEstimator,
 };
 use crate::lepd::Lepd;
 use crate::runtime::RunEventKind;
@@ -276,12 +276,8 @@ impl Estimation {
                 self.nis.status().verdict,
                 NisVerdict::Overconfident | NisVerdict::Underconfident
             ));
-            let declared = tracker.observe_frame(
-                camera,
-                &observations,
-                &e.map_from_robot,
-                &e.covariance_body,
-            );
+            let declared =
+                tracker.observe_frame(camera, &observations, &e.map_from_robot, &e.covariance_body);
             if !declared.is_empty() {
                 for d in &declared {
                     ctx.event(

@@ -455,10 +455,7 @@ fn adopt(
     let current = executor.path().node_ids();
     let rest = current.get(executor.target()..).unwrap_or(&[]);
     let new_rest = plan.node_ids.get(1..).unwrap_or(&[]);
-    let compared = plan
-        .replan
-        .map(|c| format!(" ({c})"))
-        .unwrap_or_default();
+    let compared = plan.replan.map(|c| format!(" ({c})")).unwrap_or_default();
     if let Some(c) = plan.replan.filter(|c| !c.adopt) {
         report.replans_declined += 1;
         ctx.event(

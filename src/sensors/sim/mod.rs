@@ -432,7 +432,9 @@ impl SimRobot {
         }
         if faults.false_positive_rate > 0.0
             && !faults.false_positive_ids.is_empty()
-            && self.rng.random_bool(faults.false_positive_rate.clamp(0.0, 1.0))
+            && self
+                .rng
+                .random_bool(faults.false_positive_rate.clamp(0.0, 1.0))
         {
             let ids = &faults.false_positive_ids;
             let id = ids[self.rng.random_range(0..ids.len())];
