@@ -244,14 +244,11 @@ pub async fn run_trial(
     }
     let mut launch = launch.clone();
     if let Some(sim) = launch.config.sim.as_mut() {
-        let mut o = sim.physics.odometry_noise();
-        let k = spec.odometry_drift_scale;
-        o.along_track_noise_m_per_sqrt_m *= k;
-        o.cross_track_noise_m_per_sqrt_m *= k;
-        o.position_noise_m_per_sqrt_s *= k;
-        o.heading_noise_rad_per_sqrt_m *= k;
-        o.heading_noise_rad_per_sqrt_s *= k;
-        sim.physics.odometry = Some(o);
+        sim.physics.odometry = Some(
+            sim.physics
+                .odometry_noise()
+                .scaled(spec.odometry_drift_scale),
+        );
     }
     let launch = &launch;
     if let Some(sides) = &spec.hil {

@@ -169,14 +169,7 @@ fn arm_launch(cell: &Cell, replan: bool) -> Result<Launch, RuntimeError> {
     let c = &mut launch.config;
     c.planner.replan_on_observation = replan;
     if let Some(sim) = c.sim.as_mut() {
-        let mut o = sim.physics.odometry_noise();
-        let k = cell.drift;
-        o.along_track_noise_m_per_sqrt_m *= k;
-        o.cross_track_noise_m_per_sqrt_m *= k;
-        o.position_noise_m_per_sqrt_s *= k;
-        o.heading_noise_rad_per_sqrt_m *= k;
-        o.heading_noise_rad_per_sqrt_s *= k;
-        sim.physics.odometry = Some(o);
+        sim.physics.odometry = Some(sim.physics.odometry_noise().scaled(cell.drift));
         sim.detection.miss_rate = cell.miss_rate;
     }
     Ok(launch)

@@ -874,7 +874,10 @@ fn compare_with_continuation(
     // it is (the robot is on its way there), so the connection radius is widened to it.
     let mut problem = problem.clone();
     let here = Point2::from(problem.start_world_from_robot.translation.vector);
-    if let Some(first) = continuation.first().and_then(|&id| problem.roadmap.nodes().get(id)) {
+    if let Some(first) = continuation
+        .first()
+        .and_then(|&id| problem.roadmap.nodes().get(id))
+    {
         let d = (first - here).norm();
         if d >= problem.connection_radius_m {
             problem.connection_radius_m = d * (1.0 + 1e-9) + 1e-9;

@@ -508,6 +508,18 @@ fn inputs_of_one_instant_reach_the_estimator_by_stamp_then_source() {
     });
 }
 
+/// `run_launch` on a runtime of its own (what `brule run` does), to the end.
+fn launch_blocking(launch: Launch, options: RunOptions) -> RunSummary {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    rt.block_on(run_launch(launch, options, cancel_rx, false))
+        .unwrap()
+}
+
 /// `sim.detection`: a 50 % miss rate loses about half the detections of the same seeded run,
 /// and false positives report mapped ids at random places (rejected by the estimator's gate,
 /// which the run's counts show); both draw nothing at rate 0 (the run is the perfect one).
@@ -519,19 +531,12 @@ fn the_simulated_detector_misses_and_invents_at_its_configured_rates() {
             s.detection.miss_rate = miss;
             s.detection.false_positive_rate = fp;
         }
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .unwrap();
-        let (_cancel_tx, cancel_rx) = watch::channel(false);
         let options = RunOptions {
             realtime: Some(false),
             seed: Some(3),
             ..Default::default()
         };
-        rt.block_on(run_launch(launch, options, cancel_rx, false))
-            .unwrap()
+        launch_blocking(launch, options)
     };
     let perfect = run(0.0, 0.0);
     let again = run(0.0, 0.0);
@@ -567,19 +572,12 @@ fn a_replan_is_adopted_only_when_better_than_carrying_on_and_both_figures_are_lo
         l
     };
     let run = |l: Launch| {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .unwrap();
-        let (_cancel_tx, cancel_rx) = watch::channel(false);
         let options = RunOptions {
             realtime: Some(false),
             present_ids: Some(vec![302]),
             ..Default::default()
         };
-        rt.block_on(run_launch(l, options, cancel_rx, false))
-            .unwrap()
+        launch_blocking(l, options)
     };
     let s = run(launch(0.9));
     let replans = events_of(&s, RunEventKind::Replan);

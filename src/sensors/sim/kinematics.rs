@@ -66,6 +66,20 @@ impl Default for OdometryNoise {
     }
 }
 
+impl OdometryNoise {
+    /// Every noise multiplied by `k` (a world `k` times worse than the model: `brule trial
+    /// --odometry-drift-scale`, the replanning experiment's x5 drift).
+    pub fn scaled(self, k: f64) -> Self {
+        Self {
+            along_track_noise_m_per_sqrt_m: self.along_track_noise_m_per_sqrt_m * k,
+            cross_track_noise_m_per_sqrt_m: self.cross_track_noise_m_per_sqrt_m * k,
+            heading_noise_rad_per_sqrt_m: self.heading_noise_rad_per_sqrt_m * k,
+            heading_noise_rad_per_sqrt_s: self.heading_noise_rad_per_sqrt_s * k,
+            position_noise_m_per_sqrt_s: self.position_noise_m_per_sqrt_s * k,
+        }
+    }
+}
+
 fn gauss(rng: &mut dyn Rng, std: f64) -> f64 {
     if std > 0.0 && std.is_finite() {
         Normal::new(0.0, std).map(|n| n.sample(rng)).unwrap_or(0.0)
