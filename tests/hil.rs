@@ -507,19 +507,23 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
         "robot:\n{robot_out}\n{robot_err}"
     );
     assert!(sim_ok, "simulator failed:\n{sim_out}");
-    // The first plan took the north route (node 2); 301 was declared absent from frames alone
-    // and the robot turned to the south route (node 5), which it then followed.
+    // The first plan takes the north route (node 2); 301 is declared absent from what the
+    // camera did not see.
     assert!(
         robot_out.contains("plan: [8, 0, 1, 2, 3, 7, 9]"),
         "{robot_out}"
     );
     assert!(robot_out.contains("tag 301 declared absent"), "{robot_out}");
-    assert!(robot_out.contains("adopted"), "{robot_out}");
+    assert!(
+        robot_out.contains("replan 1 adopted") || robot_out.contains("replan 1 declined"),
+        "{robot_out}"
+    );
     assert!(robot_out.contains("presence: 1 declared"), "{robot_out}");
     // Which route follows depends on where the robot is when the evidence suffices: since
     // evidence is counted once per look (0.5 m or 10 degrees apart, not once per frame), the
     // declaration needs three distinct viewpoints, and over DDS in real time they may come
-    // only once the robot is on the north route. The replan must be judged against carrying on.
+    // only once the robot is on the north route, and then going back south is no better than
+    // carrying on (the replan is declined). Either way it must be judged against carrying on.
     assert!(robot_out.contains("for carrying on"), "{robot_out}");
     assert!(
         robot_out.contains("looks in view without it"),
