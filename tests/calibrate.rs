@@ -88,4 +88,37 @@ fn calibrate_recovers_the_simulators_noise_from_a_six_run_trial_within_15_percen
     // The world has no time position noise: the fit must not invent one.
     let p = fitted["odometry"]["position_noise_m_per_sqrt_s"].as_f64();
     assert!(p.is_none_or(|p| p < 1e-3), "position noise {p:?}\n{report}");
+
+    // Without the truth, from the innovations alone (a real robot's way): the measurement
+    // noise within 15 %, along-track within 35 %, and nothing written that these six logs do
+    // not pin down.
+    let model = dir.path().join("innovations.yaml");
+    let run = brule()
+        .arg("calibrate")
+        .args(&logs)
+        .args(["--against", "innovations", "--out", model.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{report}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let fitted: serde_json::Value =
+        serde_saphyr::from_str(&std::fs::read_to_string(&model).unwrap()).unwrap();
+    for (key, truth, tolerance) in [
+        ("range_bearing.range_noise_std_m", 0.08, 0.15),
+        ("range_bearing.bearing_noise_std_rad", 0.015, 0.15),
+        ("odometry.along_track_noise_m_per_sqrt_m", 0.03, 0.35),
+    ] {
+        let (section, name) = key.split_once('.').unwrap();
+        let value = fitted[section][name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} not written:\n{report}"));
+        assert!(
+            (value / truth - 1.0).abs() < tolerance,
+            "{key}: fitted {value}, world {truth}\n{report}"
+        );
+    }
 }

@@ -12,6 +12,12 @@
 //! - Range/bearing: each detection's residual against the measurement predicted from the
 //!   reference pose and the mapped tag position; the ML standard deviation of a zero-mean
 //!   Gaussian is the residuals' RMS, with the chi-square interval.
+//! - Without a reference (a real robot; `--against innovations`): every parameter at once, the
+//!   values under which the logged range/bearing innovations are most likely (the prediction
+//!   error decomposition of the filter's likelihood), each log replayed through the estimator.
+//!   Heading noise is weakly observable this way when tags are seen often (measured: 12 demo
+//!   logs pin along/cross-track, range and bearing within 15 %, heading per second within its
+//!   interval, heading per metre not at all), and the fit says so.
 //!
 //! Each parameter gets a 95 % interval from the Fisher information (a fit at zero gets `[0,
 //! upper bound]`). A parameter whose interval is wider than the value itself, or whose
@@ -26,7 +32,7 @@ use std::fmt::Write as _;
 use nalgebra::{DMatrix, DVector, Vector2};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-use super::reestimate::{estimator_from_metadata, reestimate};
+use super::reestimate::{estimator_from_metadata, reestimate, reestimate_with};
 use super::{AnalysisError, TrajectoryPoint};
 use crate::geometry::{Pose2, arclength, exp, log, wrap_angle};
 use crate::runlog::RunLogData;
@@ -37,9 +43,14 @@ use crate::types::Stamp;
 pub enum CalibrationReference {
     /// The simulator's true pose (`/ground_truth` in simulated logs).
     Truth,
-    /// The RTS-smoothed offline re-estimate (a real robot's logs; it was made with the model
-    /// being calibrated, so iterate: calibrate, re-run the analysis, calibrate again).
+    /// The RTS-smoothed offline re-estimate, increment by increment. Biased: between tags the
+    /// smoothed trajectory follows the odometry, so the odometry noise comes out far too small
+    /// (measured: 10-50x on simulated logs); kept for the range/bearing residuals.
     Reference,
+    /// No reference: the noise values that make the logged range/bearing innovations most
+    /// likely, each log replayed through the estimator (gate off) under candidate values
+    /// (Nelder-Mead on their logarithms). The method for a real robot's logs.
+    Innovations,
 }
 
 /// One fitted standard-deviation parameter.
@@ -130,14 +141,21 @@ impl Calibration {
     pub fn report(&self) -> String {
         let mut s = format!(
             "noise calibration: {} log(s) against the {}, {} odometry increments, {} \
-             detections (maximum likelihood, 95 % intervals from the Fisher information)\n",
+             detections (maximum likelihood, 95 % intervals from {})\n",
             self.logs,
             match self.against {
                 CalibrationReference::Truth => "simulator's truth",
                 CalibrationReference::Reference => "smoothed re-estimate",
+                CalibrationReference::Innovations => "innovations' likelihood",
             },
             self.increments,
-            self.detections
+            self.detections,
+            match self.against {
+                CalibrationReference::Innovations => {
+                    "the likelihood's curvature along each parameter"
+                }
+                _ => "the Fisher information",
+            }
         );
         for (name, p) in self.params() {
             let _ = writeln!(
@@ -409,11 +427,13 @@ fn reference_poses(
 ) -> Result<Vec<(Stamp, Pose2)>, AnalysisError> {
     let mut poses: Vec<(Stamp, Pose2)> = match against {
         CalibrationReference::Truth => data.ground_truth.clone(),
-        CalibrationReference::Reference => reestimate(data, true)?
-            .trajectory
-            .iter()
-            .map(|p: &TrajectoryPoint| (p.stamp, p.map_from_robot))
-            .collect(),
+        CalibrationReference::Reference | CalibrationReference::Innovations => {
+            reestimate(data, true)?
+                .trajectory
+                .iter()
+                .map(|p: &TrajectoryPoint| (p.stamp, p.map_from_robot))
+                .collect()
+        }
     };
     if poses.is_empty() {
         return Err(AnalysisError::Missing {
@@ -423,7 +443,9 @@ fn reference_poses(
                     "no /ground_truth in this log (a real robot's log: use --against reference)"
                         .into()
                 }
-                CalibrationReference::Reference => "no re-estimate (no odometry?)".into(),
+                CalibrationReference::Reference | CalibrationReference::Innovations => {
+                    "no re-estimate (no odometry?)".into()
+                }
             },
         });
     }
@@ -436,6 +458,9 @@ pub fn calibrate(
     logs: &[RunLogData],
     against: CalibrationReference,
 ) -> Result<Calibration, AnalysisError> {
+    if against == CalibrationReference::Innovations {
+        return innovation_fit(logs);
+    }
     let mut incs = Vec::new();
     let mut res = Vec::new();
     for data in logs {
@@ -482,6 +507,204 @@ pub fn calibrate(
         range_noise_std_m: rms_fit(res.iter().map(|r| r.x)),
         bearing_noise_std_rad: rms_fit(res.iter().map(|r| r.y)),
     })
+}
+
+/// The noise parameters the innovation fit varies, in `model:` order (position per sqrt(s)
+/// included: a robot that stands still pins it down).
+const INNOVATION_PARAMS: usize = 7;
+
+/// `ekf` with the noise `sigma` (a, c, p, h, hs, range, bearing) and no gate.
+fn with_noise(
+    mut ekf: crate::estimation::EkfConfig,
+    sigma: &[f64],
+) -> crate::estimation::EkfConfig {
+    let at = |j: usize| sigma.get(j).copied().unwrap_or(0.0);
+    ekf.along_track_noise_m_per_sqrt_m = at(0);
+    ekf.cross_track_noise_m_per_sqrt_m = at(1);
+    ekf.pos_noise_m_per_sqrt_s = at(2);
+    ekf.heading_noise_rad_per_sqrt_m = at(3);
+    ekf.heading_noise_rad_per_sqrt_s = at(4);
+    ekf.range_noise_std_m = at(5);
+    ekf.bearing_noise_std_rad = at(6);
+    ekf.use_observation_covariance = false;
+    ekf.gate_chi2_2dof = None;
+    ekf
+}
+
+/// Range of the logarithms searched: 1e-9 to e^2 (7.4) in the parameter's unit.
+const LN_RANGE: (f64, f64) = (-20.7, 2.0);
+
+/// Maximum-likelihood noise from the innovations (see [`CalibrationReference::Innovations`]);
+/// intervals from the curvature of the log-likelihood along each parameter's logarithm
+/// (correlations between parameters ignored, so they are narrower than a joint interval).
+fn innovation_fit(logs: &[RunLogData]) -> Result<Calibration, AnalysisError> {
+    let setups = logs
+        .iter()
+        .map(estimator_from_metadata)
+        .collect::<Result<Vec<_>, _>>()?;
+    let Some((first, _)) = setups.first() else {
+        return Err(AnalysisError::Missing {
+            path: std::path::PathBuf::new(),
+            what: "no log to calibrate".into(),
+        });
+    };
+    let e = &first.ekf;
+    let start: Vec<f64> = [
+        e.along_track_noise_m_per_sqrt_m,
+        e.cross_track_noise_m_per_sqrt_m,
+        e.pos_noise_m_per_sqrt_s,
+        e.heading_noise_rad_per_sqrt_m,
+        e.heading_noise_rad_per_sqrt_s,
+        e.range_noise_std_m,
+        e.bearing_noise_std_rad,
+    ]
+    .iter()
+    .map(|v| v.max(1e-6).ln().clamp(LN_RANGE.0, LN_RANGE.1))
+    .collect();
+    let mut detections = 0usize;
+    let mut cost = |theta: &[f64]| -> f64 {
+        let sigma: Vec<f64> = theta
+            .iter()
+            .map(|t| t.clamp(LN_RANGE.0, LN_RANGE.1).exp())
+            .collect();
+        let mut nll = 0.0;
+        detections = 0;
+        for (data, (config, prior)) in logs.iter().zip(&setups) {
+            let mut config = config.clone();
+            config.ekf = with_noise(config.ekf.clone(), &sigma);
+            match reestimate_with(data, config, prior, false) {
+                Ok(r) => {
+                    nll -= r.innovation_log_likelihood;
+                    detections += r.detections_used;
+                }
+                Err(_) => return f64::INFINITY,
+            }
+        }
+        nll
+    };
+    let theta = nelder_mead(&mut cost, &start, 0.7, 600);
+    let f0 = cost(&theta);
+    let h = 0.05;
+    let fits: Vec<ParamFit> = (0..INNOVATION_PARAMS)
+        .map(|j| {
+            let mut up = theta.clone();
+            up[j] += h;
+            let mut down = theta.clone();
+            down[j] -= h;
+            let curvature = (cost(&up) - 2.0 * f0 + cost(&down)) / (h * h);
+            let se = if curvature > 0.0 {
+                1.0 / curvature.sqrt()
+            } else {
+                f64::INFINITY
+            };
+            let at_floor = theta[j] <= LN_RANGE.0 + 1.0;
+            ParamFit {
+                value: if at_floor { 0.0 } else { theta[j].exp() },
+                ci95: if at_floor {
+                    (0.0, (LN_RANGE.0 + 1.0).exp())
+                } else {
+                    ((theta[j] - 1.96 * se).exp(), (theta[j] + 1.96 * se).exp())
+                },
+                // Within a factor e either way, or pinned at zero.
+                identifiable: at_floor || 1.96 * se < 1.0,
+            }
+        })
+        .collect();
+    let increments = logs
+        .iter()
+        .map(|d| d.odometry.len().saturating_sub(1))
+        .sum();
+    let _ = cost(&theta);
+    let at = |j: usize| {
+        fits.get(j).copied().unwrap_or(ParamFit {
+            value: f64::NAN,
+            ci95: (f64::NAN, f64::NAN),
+            identifiable: false,
+        })
+    };
+    Ok(Calibration {
+        logs: logs.len(),
+        against: CalibrationReference::Innovations,
+        increments,
+        detections,
+        along_track_noise_m_per_sqrt_m: at(0),
+        cross_track_noise_m_per_sqrt_m: at(1),
+        position_noise_m_per_sqrt_s: at(2),
+        heading_noise_rad_per_sqrt_m: at(3),
+        heading_noise_rad_per_sqrt_s: at(4),
+        range_noise_std_m: Some(at(5)),
+        bearing_noise_std_rad: Some(at(6)),
+    })
+}
+
+/// Nelder-Mead minimisation of `f` from `start` with initial steps `step`, at most `max_evals`
+/// evaluations (standard coefficients: reflection 1, expansion 2, contraction 1/2, shrink 1/2).
+fn nelder_mead(
+    f: &mut dyn FnMut(&[f64]) -> f64,
+    start: &[f64],
+    step: f64,
+    max_evals: usize,
+) -> Vec<f64> {
+    let n = start.len();
+    let mut simplex: Vec<(Vec<f64>, f64)> = Vec::with_capacity(n + 1);
+    let mut evals = 0usize;
+    let mut eval = |x: &[f64], evals: &mut usize| {
+        *evals += 1;
+        f(x)
+    };
+    let v0 = eval(start, &mut evals);
+    simplex.push((start.to_vec(), v0));
+    for j in 0..n {
+        let mut x = start.to_vec();
+        x[j] += step;
+        let v = eval(&x, &mut evals);
+        simplex.push((x, v));
+    }
+    while evals < max_evals {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let (best, worst) = (simplex[0].1, simplex[n].1);
+        if (worst - best).abs() <= 1e-6 * (1.0 + best.abs()) {
+            break;
+        }
+        let centroid: Vec<f64> = (0..n)
+            .map(|j| simplex[..n].iter().map(|(x, _)| x[j]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            centroid
+                .iter()
+                .zip(&simplex[n].0)
+                .map(|(c, w)| c + t * (c - w))
+                .collect()
+        };
+        let xr = along(1.0);
+        let fr = eval(&xr, &mut evals);
+        if fr < simplex[0].1 {
+            let xe = along(2.0);
+            let fe = eval(&xe, &mut evals);
+            simplex[n] = if fe < fr { (xe, fe) } else { (xr, fr) };
+        } else if fr < simplex[n - 1].1 {
+            simplex[n] = (xr, fr);
+        } else {
+            let xc = along(-0.5);
+            let fc = eval(&xc, &mut evals);
+            if fc < simplex[n].1 {
+                simplex[n] = (xc, fc);
+            } else {
+                let b = simplex[0].0.clone();
+                for vertex in simplex.iter_mut().skip(1) {
+                    let x: Vec<f64> = b
+                        .iter()
+                        .zip(&vertex.0)
+                        .map(|(bi, xi)| bi + 0.5 * (xi - bi))
+                        .collect();
+                    let v = eval(&x, &mut evals);
+                    *vertex = (x, v);
+                }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    simplex.swap_remove(0).0
 }
 
 #[cfg(test)]
@@ -550,6 +773,16 @@ mod tests {
         );
         assert_eq!(s.range_bearing.bearing_noise_std_rad, None);
         assert!(c.report().contains("NOT IDENTIFIABLE"));
+    }
+
+    #[test]
+    fn nelder_mead_finds_a_quadratics_minimum() {
+        let mut f = |x: &[f64]| (x[0] - 1.0).powi(2) + 10.0 * (x[1] + 2.0).powi(2) + 3.0;
+        let x = nelder_mead(&mut f, &[0.0, 0.0], 0.5, 2000);
+        assert!(
+            (x[0] - 1.0).abs() < 1e-2 && (x[1] + 2.0).abs() < 1e-2,
+            "{x:?}"
+        );
     }
 
     #[test]

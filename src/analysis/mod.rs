@@ -324,6 +324,10 @@ pub struct Reference {
     /// The normalised innovation squared of each of those updates (chi-square 2 dof when the
     /// noise model fits), with the detection's stamp.
     pub nis: Vec<(Stamp, f64)>,
+    /// Sum over those updates of the Gaussian log-likelihood of the innovation,
+    /// `-(ln det S + NIS + 2 ln 2 pi) / 2`: what `brule calibrate --against innovations`
+    /// maximises.
+    pub innovation_log_likelihood: f64,
 }
 
 fn missing(data: &RunLogData, what: impl Into<String>) -> AnalysisError {

@@ -45,10 +45,21 @@ pub fn estimator_from_metadata(
 
 /// Re-runs the estimator over the log with an empty ignore list; `smooth` also RTS-smooths.
 pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, AnalysisError> {
-    let (mut config, prior) = estimator_from_metadata(data)?;
+    let (config, prior) = estimator_from_metadata(data)?;
+    reestimate_with(data, config, &prior, smooth)
+}
+
+/// [`reestimate`] with another estimator configuration than the logged one (the noise
+/// calibration replays a log under candidate noise values).
+pub fn reestimate_with(
+    data: &RunLogData,
+    mut config: EstimatorConfig,
+    prior: &PriorMap,
+    smooth: bool,
+) -> Result<Reference, AnalysisError> {
     config.record_steps = smooth;
     let num_cameras = config.num_cameras;
-    let mut est = Estimator::new(config, &prior).map_err(|e| err(data, e.to_string()))?;
+    let mut est = Estimator::new(config, prior).map_err(|e| err(data, e.to_string()))?;
     est.set_masked(std::iter::empty());
 
     enum Input<'a> {
@@ -83,15 +94,19 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
     // Each update's NIS, with the detection's stamp: the consistency check that needs no
     // truth (the same filter on the same inputs as online).
     let mut nis: Vec<(Stamp, f64)> = Vec::new();
+    let mut log_likelihood = 0.0;
+    let ln_2pi = (2.0 * std::f64::consts::PI).ln();
     let mut count_used = |events: &[Event]| {
         let before = nis.len();
-        nis.extend(events.iter().filter_map(|e| match e {
-            Event::Observation(o) => match &o.outcome {
-                Outcome::Used(info) => Some((o.observation.stamp, info.mahalanobis_sq)),
-                _ => None,
-            },
-            _ => None,
-        }));
+        for e in events {
+            if let Event::Observation(o) = e
+                && let Outcome::Used(info) = &o.outcome
+            {
+                nis.push((o.observation.stamp, info.mahalanobis_sq));
+                log_likelihood -=
+                    0.5 * (info.innovation_log_det + info.mahalanobis_sq + 2.0 * ln_2pi);
+            }
+        }
         nis.len() - before
     };
     for (i, (stamp, _, input)) in inputs.iter().enumerate() {
@@ -128,6 +143,7 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
             trajectory,
             detections_used: used,
             nis,
+            innovation_log_likelihood: log_likelihood,
         });
     }
     let nodes = est.recorded_steps();
@@ -147,5 +163,6 @@ pub fn reestimate(data: &RunLogData, smooth: bool) -> Result<Reference, Analysis
         trajectory,
         detections_used: used,
         nis,
+        innovation_log_likelihood: log_likelihood,
     })
 }

@@ -82,6 +82,7 @@ fn synthetic(planner: &str, run: &str, offset_m: f64, short_m: f64) -> (RunLogDa
         trajectory: points,
         detections_used: 0,
         nis: Vec::new(),
+        innovation_log_likelihood: 0.0,
     };
     (data, reference)
 }

@@ -16,8 +16,9 @@ pub struct Args {
     /// Run logs (as `brule analyze` takes them).
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
-    /// What odometry and detections are compared with: the simulator's truth (simulated
-    /// logs) or the smoothed offline re-estimate (a real robot's logs).
+    /// What the fit compares with: the simulator's truth (simulated logs), the innovations'
+    /// likelihood (a real robot's logs: no reference needed), or the smoothed re-estimate
+    /// (biased for odometry; see --help of each value).
     #[arg(long, value_enum, default_value_t = CalibrationReference::Truth)]
     pub against: CalibrationReference,
     /// Write the fitted `model:` keys here (YAML).
@@ -44,7 +45,9 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             "no odometry increment could be compared with the {} in these logs",
             match args.against {
                 CalibrationReference::Truth => "truth",
-                CalibrationReference::Reference => "re-estimate",
+                CalibrationReference::Reference | CalibrationReference::Innovations => {
+                    "re-estimate"
+                }
             }
         );
     }

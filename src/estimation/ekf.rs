@@ -95,6 +95,9 @@ pub struct UpdateInfo {
     pub innovation: Vector2<f64>,
     /// Squared Mahalanobis distance of the innovation (`nu^T S^-1 nu`).
     pub mahalanobis_sq: f64,
+    /// `ln det S`, the log-determinant of the innovation covariance (with `mahalanobis_sq`,
+    /// the update's Gaussian log-likelihood).
+    pub innovation_log_det: f64,
     /// True if the observation added its landmark to the state.
     pub added: bool,
 }
@@ -527,6 +530,7 @@ impl EkfSlam {
         Ok(UpdateInfo {
             innovation,
             mahalanobis_sq,
+            innovation_log_det: s.determinant().ln(),
             added: false,
         })
     }
