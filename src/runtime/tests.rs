@@ -39,14 +39,20 @@ fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> SimRu
     }
 }
 
-fn run_blocking(run: SimRun) -> RunSummary {
-    let rt = tokio::runtime::Builder::new_multi_thread()
+/// A two-worker runtime, as the binary's, for the blocking helpers below.
+fn two_worker_runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .unwrap();
+        .unwrap()
+}
+
+fn run_blocking(run: SimRun) -> RunSummary {
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    rt.block_on(run_sim(run, cancel_rx)).unwrap()
+    two_worker_runtime()
+        .block_on(run_sim(run, cancel_rx))
+        .unwrap()
 }
 
 #[test]
@@ -510,13 +516,9 @@ fn inputs_of_one_instant_reach_the_estimator_by_stamp_then_source() {
 
 /// `run_launch` on a runtime of its own (what `brule run` does), to the end.
 fn launch_blocking(launch: Launch, options: RunOptions) -> RunSummary {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    rt.block_on(run_launch(launch, options, cancel_rx, false))
+    two_worker_runtime()
+        .block_on(run_launch(launch, options, cancel_rx, false))
         .unwrap()
 }
 
