@@ -1,5 +1,6 @@
-# spot-xavier: BRULE on a Boston Dynamics Spot through ROS 2 (spot_ros2 driver), with the
-# planner running on an on-board Jetson AGX Xavier: the paper's real-world setup.
+# spot-xavier: BRULE on a Spot with the paper's rig (calibration files, planar mounts, frames
+# without a prefix): for a driver remapped to these names. For the public spot_ros2 driver as
+# it ships, use spot-ros2.yaml (its names, live calibration, mounts from TF, motion services).
 #
 #   brule run launch-configs/spot-xavier.yaml [--planner brule|brule-e|brm-optimistic] [--log run.mcap]
 #
@@ -76,7 +77,7 @@ estimation:
 execution:
   follower: turn_then_drive         # turn_then_drive (the reference's) | regulated_pure_pursuit (default turn_then_drive)
   control_rate_hz: 20               # control rate, Hz (default 20)
-  command_timeout_s: 0.6            # every cmd_vel expires after this; a zero is sent, s (Spot examples: 0.6; default 0.6)
+  command_timeout_s: 0.6            # our commands expire after this, s (spot_ros2 holds each cmd_vel 0.125 s; default 0.6)
   node_tolerance_m: 0.3             # intermediate node reached within, m (reference 0.3; default 0.3)
   turn_then_drive:
     turn_tolerance_rad: 0.15        # stop turning in place within, rad (reference 0.15; default 0.15)

@@ -24,7 +24,7 @@ install -m 644 "$dest/systemd/brule.service" /etc/systemd/system/brule.service
 if [ ! -e /etc/default/brule ]; then
   cat >/etc/default/brule <<'CONF'
 # Read by brule.service. The launch config `brule run` starts with:
-BRULE_CONFIG=/opt/brule/current/launch-configs/spot-xavier.yaml
+BRULE_CONFIG=/opt/brule/current/launch-configs/spot-ros2.yaml
 # Extra `brule run` options, e.g. --planner brule-e
 BRULE_ARGS=
 # ROS 2 wire format of the peers: jazzy (Iron and newer) or humble (Foxy/Galactic/Humble).

@@ -411,13 +411,13 @@ fn run_ros_with_injected_parts_reaches_the_goal_over_loopback() {
     let frames: Arc<Mutex<Vec<(u32, u32, Stamp)>>> = Arc::default();
     let run = RosRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: vec![Box::new(CountingDetector {
+        detectors: Some(vec![Box::new(CountingDetector {
             frames: frames.clone(),
-        })],
-        plan: {
+        })]),
+        plan: Some({
             let plan = plan.clone();
             Box::new(move |_| Ok(plan.clone()))
-        },
+        }),
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
         launch,
@@ -527,10 +527,10 @@ fn ctrl_c_stops_the_ros_robot_where_it_is() {
     let plan = fixed_plan(&map, &[0, 1], Point2::new(0.0, 0.0), goal).expect("plan");
     let run = RosRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: vec![Box::new(CountingDetector {
+        detectors: Some(vec![Box::new(CountingDetector {
             frames: Arc::default(),
-        })],
-        plan: Box::new(move |_| Ok(plan.clone())),
+        })]),
+        plan: Some(Box::new(move |_| Ok(plan.clone()))),
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
         launch,
@@ -581,8 +581,8 @@ fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
     let start = start_pose(&launch, &map).expect("start");
     let run = RosRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: Vec::new(),
-        plan: Box::new(|_| Err(PlanError::Unavailable)),
+        detectors: Some(Vec::new()),
+        plan: Some(Box::new(|_| Err(PlanError::Unavailable))),
         options: RunOptions {
             realtime: Some(false),
             ..RunOptions::default()

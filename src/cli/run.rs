@@ -41,6 +41,9 @@ pub struct Args {
     /// Replace the run log if the file exists (default: refuse).
     #[arg(long)]
     pub overwrite: bool,
+    /// Use this map instead of the config's (the same robot at another site).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
 }
 
 /// The number of the stop signal received, once one is (0 before).
@@ -104,7 +107,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         realtime: args.realtime,
         ..RunOptions::default()
     };
-    let launch = Launch::load(&args.config)?.with_overrides(&options)?;
+    let launch =
+        Launch::load_with_map(&args.config, args.map.as_deref())?.with_overrides(&options)?;
     if let Some(log) = &launch.config.run.log {
         super::check_overwrite(log, args.overwrite)?;
     }

@@ -26,14 +26,25 @@ pub struct Args {
     /// Also stop when standard input closes (the parent process is done or gone).
     #[arg(long)]
     pub stop_on_stdin_eof: bool,
+    /// Play a robot driver's ROS 2 interface: `spot-ros2` is the public Spot driver
+    /// (spot_ros2) with `spot_name:=spot`: its frames, live rectified calibration, rolled
+    /// cameras on /tf_static, bgr8 images, claim/power_on/stand services and 0.125 s command
+    /// hold. The config may then be a real robot's (launch-configs/spot-ros2.yaml): without a
+    /// `sim:` section the world is the map, presence drawn from its LEPD with the seed.
+    #[arg(long, value_enum)]
+    pub profile: Option<crate::hil::spot_driver::DriverProfile>,
+    /// Use this map instead of the config's (the same robot at another site).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
 }
 
 /// Runs `brule simulate`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let launch = Launch::load(&args.config)?;
+    let launch = Launch::load_with_map(&args.config, args.map.as_deref())?;
     let options = SimulateOptions {
         seed: args.seed,
         actuation_lag_s: args.actuation_lag_s,
+        profile: args.profile,
     };
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

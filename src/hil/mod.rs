@@ -19,6 +19,7 @@
 //! in-process simulation) and expires after `execution.command_timeout_s` like every command
 //! of the stack: a silent robot side stops the simulated base.
 
+pub mod spot_driver;
 pub mod trial;
 
 use std::sync::Arc;
@@ -33,13 +34,17 @@ use crate::geometry::{heading, pose};
 use crate::map::Map;
 use crate::msgs::RosMessage;
 use crate::msgs::convert::{odometry_from_sample, pose_from_pose2};
+use crate::msgs::geometry_msgs::TransformStamped;
 use crate::msgs::geometry_msgs::{PoseStamped, Twist, TwistStamped};
 use crate::msgs::nav_msgs::Odometry as OdometryMsg;
 use crate::msgs::sensor_msgs::{CameraInfo, Image};
 use crate::msgs::std_msgs::Header;
+use crate::msgs::tf2_msgs::TfMessage;
 use crate::perception::camera::CameraModel;
+use crate::perception::rig::RigCamera;
 use crate::ros::outputs::publisher_qos;
 use crate::ros::robot::subscription_qos;
+use crate::ros::services::TriggerServer;
 use crate::ros::{CmdVelKind, RosConfig, RosError, RosNode, SensorReliability};
 use crate::runtime::config::{MAX_TAG_INCIDENCE_RAD, sibling_camera_info_topic};
 use crate::runtime::{Launch, RunOptions, RuntimeError, detectors, ros_run};
@@ -91,6 +96,11 @@ pub struct SimulateOptions {
     /// Delay between a command's arrival and its effect on the base, s (0 ..= 2); overrides
     /// the config's `sim.physics.actuation_lag_s` (default: the config's).
     pub actuation_lag_s: Option<f64>,
+    /// Play a robot driver's interface ([`spot_driver`]) instead of the launch's own: its
+    /// frames, calibration, camera mounts on `/tf_static`, image encoding, QoS, services and
+    /// command hold. A launch without a `sim:` section then gets the default world (presence
+    /// drawn from the map's LEPD with the seed).
+    pub profile: Option<spot_driver::DriverProfile>,
 }
 
 /// What the simulator did, when it stops.
@@ -106,6 +116,10 @@ pub struct SimulateSummary {
     pub publish_errors: u64,
     /// Present tag ids of the simulated world.
     pub present_ids: Vec<u32>,
+    /// Commands ignored because the (simulated) driver was not claimed, powered and standing.
+    pub commands_ignored: u64,
+    /// The driver services called, in order, with their success (driver profiles only).
+    pub service_calls: Vec<(String, bool)>,
 }
 
 impl SimulateSummary {
@@ -122,7 +136,8 @@ impl std::fmt::Display for SimulateSummary {
             f,
             "simulate: true pose x {:.3} m, y {:.3} m, heading {:.3} rad (map); \
              true goal error {:.3} m; driven {:.2} m in {:.1} s; frames published {:?}, \
-             dropped {:?}; odometry {}; commands received {}; publish errors {}",
+             dropped {:?}; odometry {}; commands received {}, ignored {}; services {}; \
+             publish errors {}",
             p.translation.vector.x,
             p.translation.vector.y,
             heading(p),
@@ -133,6 +148,16 @@ impl std::fmt::Display for SimulateSummary {
             self.truth.frames_dropped_at_source,
             self.truth.odometry_published,
             self.commands_received,
+            self.commands_ignored,
+            if self.service_calls.is_empty() {
+                "none".to_string()
+            } else {
+                self.service_calls
+                    .iter()
+                    .map(|(n, ok)| format!("{n}{}", if *ok { "" } else { " (refused)" }))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
             self.publish_errors,
         )
     }
@@ -168,6 +193,28 @@ pub fn image_from_frame(frame: &Frame, frame_id: &str) -> Image {
         is_bigendian: 0,
         step: frame.stride(),
         data: frame.data().to_vec(),
+    }
+}
+
+/// A mono8 frame as a `bgr8` `sensor_msgs/Image` (grey: the three channels equal), as
+/// spot_ros2 sends by default.
+pub fn bgr8_image_from_frame(frame: &Frame, frame_id: &str) -> Image {
+    let (w, h) = (frame.width() as usize, frame.height() as usize);
+    let stride = frame.stride() as usize;
+    let mut data = Vec::with_capacity(w * h * 3);
+    for row in frame.data().chunks(stride.max(1)).take(h) {
+        for &g in row.iter().take(w) {
+            data.extend_from_slice(&[g, g, g]);
+        }
+    }
+    Image {
+        header: Header::new(frame.stamp(), frame_id),
+        height: frame.height(),
+        width: frame.width(),
+        encoding: "bgr8".into(),
+        is_bigendian: 0,
+        step: frame.width() * 3,
+        data,
     }
 }
 
@@ -244,14 +291,21 @@ pub async fn simulate(
         ..RunOptions::default()
     })?;
     let c = &launch.config;
-    let mut sim = c.sim.clone().ok_or_else(|| {
-        ConfigError::invalid(
-            &launch.file,
-            "sim",
-            "the simulator needs a `sim:` section (world and physics)",
-        )
-    })?;
-    let ros: RosConfig = c.ros.clone().ok_or_else(|| {
+    let profile = options.profile;
+    let mut sim = match (c.sim.clone(), profile) {
+        (Some(s), _) => s,
+        (None, Some(_)) => default_sim_section(&launch)?,
+        (None, None) => {
+            return Err(ConfigError::invalid(
+                &launch.file,
+                "sim",
+                "the simulator needs a `sim:` section (world and physics), or a driver \
+                 profile (--profile)",
+            )
+            .into());
+        }
+    };
+    let mut ros: RosConfig = c.ros.clone().ok_or_else(|| {
         ConfigError::invalid(
             &launch.file,
             "ros",
@@ -267,8 +321,44 @@ pub async fn simulate(
         )
         .into());
     }
+    ros.check_build(&launch.file, "ros")?;
+    if profile.is_some() {
+        // The driver's node, not a second `brule` in the graph.
+        ros.node_name = "spot_ros2".to_string();
+    }
     let topics = camera_topics(&launch)?;
-    let models = ros_run::camera_models(&launch)?;
+    // The cameras as the simulated robot has them: the launch's calibrations and mounts, or
+    // the driver profile's own (which the robot side must read from the robot).
+    let profile_rigs: Option<Vec<RigCamera>> = match profile {
+        None => None,
+        Some(spot_driver::DriverProfile::SpotRos2) => Some(
+            c.cameras
+                .iter()
+                .enumerate()
+                .map(|(i, cam)| {
+                    let bad = |e: String| {
+                        ConfigError::invalid(&launch.file, format!("cameras[{i}].name"), e)
+                    };
+                    let spot = spot_driver::spot_camera(&cam.name).map_err(bad)?;
+                    let model = spot_driver::spot_model(&cam.name).map_err(bad)?;
+                    let mut rig = RigCamera::new(&cam.name, model, spot_driver::spot_mount(spot));
+                    rig.frame_id = ros.prefixed_frame(&format!(
+                        "{}{}",
+                        cam.name,
+                        spot_driver::CAMERA_FRAME_SUFFIX
+                    ));
+                    Ok(rig)
+                })
+                .collect::<Result<Vec<_>, ConfigError>>()?,
+        ),
+    };
+    let models: Vec<Option<(std::path::PathBuf, CameraModel)>> = match &profile_rigs {
+        Some(rigs) => rigs
+            .iter()
+            .map(|r| Some((std::path::PathBuf::from("spot-ros2"), r.model.clone())))
+            .collect(),
+        None => ros_run::camera_models(&launch)?,
+    };
     let map = Map::load(&c.map)?;
     if let Some(lag) = options.actuation_lag_s {
         sim.physics.actuation_lag_s = lag;
@@ -281,18 +371,37 @@ pub async fn simulate(
     let specs: Vec<SimCameraSpec> = c
         .cameras
         .iter()
-        .map(|cam| SimCameraSpec {
+        .enumerate()
+        .map(|(i, cam)| SimCameraSpec {
             name: cam.name.clone(),
             rate_hz: cam.rate_hz,
-            cone: ViewCone {
-                robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
-                half_fov_rad: 0.5 * cam.hfov_rad,
-                max_range_m: c.detection.max_range_m,
-                max_incidence_rad: MAX_TAG_INCIDENCE_RAD,
+            cone: match profile_rigs
+                .as_ref()
+                .and_then(|r| r.get(i))
+                .and_then(RigCamera::planar_footprint)
+            {
+                Some((x, y, yaw, fov)) => ViewCone {
+                    robot_from_camera: pose(x, y, yaw),
+                    half_fov_rad: 0.5 * fov,
+                    max_range_m: c.detection.max_range_m,
+                    max_incidence_rad: MAX_TAG_INCIDENCE_RAD,
+                },
+                None => ViewCone {
+                    robot_from_camera: {
+                        let m = cam.mount();
+                        pose(m.x_m, m.y_m, m.yaw_rad)
+                    },
+                    half_fov_rad: 0.5 * cam.hfov_rad,
+                    max_range_m: c.detection.max_range_m,
+                    max_incidence_rad: MAX_TAG_INCIDENCE_RAD,
+                },
             },
         })
         .collect();
-    let (renderer, _detectors) = detectors::sim_perception(&launch, &world)?;
+    let renderer: Box<dyn crate::sensors::sim::FrameRenderer> = match &profile_rigs {
+        Some(rigs) => profile_renderer(&launch, rigs)?,
+        None => detectors::sim_perception(&launch, &world)?.0,
+    };
     let SimParts {
         robot,
         cameras,
@@ -312,7 +421,34 @@ pub async fn simulate(
     );
 
     let mut node = RosNode::new(&ros)?;
-    let sensor_qos = publisher_qos(ros.sensor_queue_depth.max(1));
+    // spot_ros2's writers are reliable and transient-local; ours otherwise reliable, volatile.
+    let sensor_qos = match profile {
+        Some(_) => publisher_qos(ros.sensor_queue_depth.max(1))
+            .durability(ros2_client::qos::Durability::TransientLocal),
+        None => publisher_qos(ros.sensor_queue_depth.max(1)),
+    };
+    let bgr8 = profile.is_some();
+    let driver: spot_driver::SharedDriverState = Arc::default();
+    let mut service_tasks = Vec::new();
+    let mut tf_static_publisher = None;
+    if let Some(rigs) = &profile_rigs {
+        tf_static_publisher = Some(publish_tf_static(&mut node, &ros, rigs)?);
+        for name in crate::ros::robot::DRIVER_SERVICES {
+            let server = TriggerServer::new(&mut node, name, ros.service_mapping)?;
+            let state = driver.clone();
+            service_tasks.push(tokio::spawn(async move {
+                server
+                    .serve(|| {
+                        let mut s = state.lock();
+                        let answer = s.motion.call(name);
+                        s.calls.push((name.to_string(), answer.success));
+                        tracing::info!("simulate: service {name}: {}", answer.message);
+                        answer
+                    })
+                    .await;
+            }));
+        }
+    }
     let publish_errors = Arc::new(AtomicU64::new(0));
     let mut tasks = Vec::new();
     for ((cam, (image_topic, info_topic)), model) in cameras.into_iter().zip(topics).zip(models) {
@@ -327,7 +463,12 @@ pub async fn simulate(
         let image_pub = node.publisher::<Image>(&image_topic, Image::type_name(), &sensor_qos)?;
         let info_pub =
             node.publisher::<CameraInfo>(&info_topic, CameraInfo::type_name(), &sensor_qos)?;
-        let frame_id = format!("{}_optical", cam.name());
+        let frame_id = match &profile_rigs {
+            Some(rigs) => rigs
+                .get(cam.index())
+                .map_or_else(|| format!("{}_optical", cam.name()), |r| r.frame_id.clone()),
+            None => format!("{}_optical", cam.name()),
+        };
         let errors = publish_errors.clone();
         let mut cam = cam;
         tasks.push(tokio::spawn(async move {
@@ -335,7 +476,11 @@ pub async fn simulate(
             // the robot side has the intrinsics when the image arrives.
             while let Ok(Some(frame)) = cam.next_frame().await {
                 let info = camera_info_from_model(&model, frame.stamp(), &frame_id);
-                let img = image_from_frame(&frame, &frame_id);
+                let img = if bgr8 {
+                    bgr8_image_from_frame(&frame, &frame_id)
+                } else {
+                    image_from_frame(&frame, &frame_id)
+                };
                 for r in [
                     info_pub.publish(info).map_err(|e| e.to_string()),
                     image_pub.publish(img).map_err(|e| e.to_string()),
@@ -389,17 +534,33 @@ pub async fn simulate(
     // each command by the actuation lag (simulated time, which here is the wall clock).
     let commands_received = Arc::new(AtomicU64::new(0));
     let cmd_qos = subscription_qos(SensorReliability::Reliable, 10);
+    let commands_ignored = Arc::new(AtomicU64::new(0));
     let actuator = Arc::new(parking_lot::Mutex::new(Actuator {
         limits: c.execution.limits,
-        command_timeout_s: c.execution.command_timeout_s,
+        command_timeout_s: match profile {
+            Some(_) => spot_driver::SPOT_COMMAND_HOLD_S,
+            None => c.execution.command_timeout_s,
+        },
         previous: None,
     }));
     let apply = {
         let base = base.clone();
         let clock = clock.clone();
         let received = commands_received.clone();
+        let ignored = commands_ignored.clone();
+        let driver = driver.clone();
         move |requested: (f64, f64)| {
             received.fetch_add(1, Ordering::Relaxed);
+            if profile.is_some() && !driver.lock().motion.obeys_commands() {
+                let n = ignored.fetch_add(1, Ordering::Relaxed) + 1;
+                if n.is_power_of_two() {
+                    tracing::warn!(
+                        "simulate: cmd_vel ignored ({n} so far): the robot is not claimed, \
+                         powered on and standing (call claim, power_on, stand)"
+                    );
+                }
+                return;
+            }
             let cmd = actuator.lock().command(requested, clock.now());
             // The simulated base's sink cannot fail.
             let _ = base.clone().send_velocity(&cmd);
@@ -454,6 +615,10 @@ pub async fn simulate(
     let final_truth = robot.run(true, stop_rx).await;
     forward.abort();
     receive.abort();
+    for t in service_tasks {
+        t.abort();
+    }
+    drop(tf_static_publisher);
     for t in tasks {
         // The sources close when the simulation ends; the publishers finish their last message.
         let _ = t.await;
@@ -465,7 +630,84 @@ pub async fn simulate(
         commands_received: commands_received.load(Ordering::Relaxed),
         publish_errors: publish_errors.load(Ordering::Relaxed),
         present_ids: present,
+        commands_ignored: commands_ignored.load(Ordering::Relaxed),
+        service_calls: std::mem::take(&mut driver.lock().calls),
     })
+}
+
+/// The world of a launch without a `sim:` section (a robot's launch played by a driver
+/// profile): presence drawn from the map's LEPD with `run.seed`, the physics and noise of the
+/// launch's robot model.
+fn default_sim_section(launch: &Launch) -> Result<crate::runtime::config::SimSection, ConfigError> {
+    let mut sim: crate::runtime::config::SimSection = crate::config::parse_yaml(
+        &format!(
+            "presence: {{kind: sample, seed: {}}}\n",
+            launch.config.run.seed
+        ),
+        &launch.file,
+    )?;
+    let model = launch.robot_model().model;
+    sim.physics.odometry = Some(model.sim_odometry());
+    sim.physics.oracle = Some(model.sim_oracle());
+    sim.validate(&launch.file, launch.config.cameras.len())?;
+    Ok(sim)
+}
+
+/// The tag renderer of a driver profile's cameras.
+fn profile_renderer(
+    launch: &Launch,
+    rigs: &[RigCamera],
+) -> Result<Box<dyn crate::sensors::sim::FrameRenderer>, ConfigError> {
+    let kind = detectors::detector_config(launch)?.family;
+    let family = Arc::new(
+        crate::perception::FamilyLayout::load(kind)
+            .map_err(|e| ConfigError::invalid(&launch.file, "detection.family", format!("{e}")))?,
+    );
+    Ok(Box::new(detectors::TagSceneRenderer::new(
+        rigs.iter()
+            .map(|r| {
+                detectors::CameraRenderer::new(
+                    r.clone(),
+                    family.clone(),
+                    detectors::sim_render_options(),
+                )
+            })
+            .collect(),
+    )))
+}
+
+/// Publishes every profile camera's mount on `ros.tf_static_topic` once, latched (reliable,
+/// transient-local, as tf2's static broadcaster): `ros.base_frame -> <camera frame>`.
+/// The publisher is returned: keep it for the run, so that late joiners still get the
+/// transforms.
+fn publish_tf_static(
+    node: &mut RosNode,
+    ros: &RosConfig,
+    rigs: &[RigCamera],
+) -> Result<ros2_client::Publisher<TfMessage>, HilError> {
+    let publisher = node.publisher::<TfMessage>(
+        &ros.tf_static_topic,
+        TfMessage::type_name(),
+        &crate::ros::outputs::latched_qos(),
+    )?;
+    let now = WallClock.now();
+    let msg = TfMessage {
+        transforms: rigs
+            .iter()
+            .map(|r| TransformStamped {
+                header: Header::new(now, ros.base_frame.as_str()),
+                child_frame_id: r.frame_id.clone(),
+                transform: crate::ros::tf::transform_from_isometry(&r.base_from_optical),
+            })
+            .collect(),
+    };
+    publisher.publish(msg).map_err(|e| {
+        HilError::Ros(RosError::Publish {
+            topic: ros.tf_static_topic.clone(),
+            message: format!("{e:?}"),
+        })
+    })?;
+    Ok(publisher)
 }
 
 /// Counts a publishing error and logs the first one of each kind and then every power of two.

@@ -60,6 +60,39 @@ impl RigCamera {
         RigCamera::new(name, model, Isometry3::identity())
     }
 
+    /// The camera seen from above: the optical centre's (x, y) in `base_link` (m), the yaw of
+    /// the optical axis projected on the ground (rad, from base x), and the horizontal field
+    /// of view (rad) that the image's border pixels span about that yaw, whatever the
+    /// camera's roll (a camera rolled by 90 degrees spans its image height horizontally).
+    /// `None` when the axis is within about 6 degrees of vertical (no ground-plane yaw).
+    pub fn planar_footprint(&self) -> Option<(f64, f64, f64, f64)> {
+        let rot = self.base_from_optical.rotation;
+        let axis = rot * Vector3::z();
+        if axis.xy().norm() < 0.1 {
+            return None;
+        }
+        let yaw = axis.y.atan2(axis.x);
+        let (w, h) = (f64::from(self.model.width), f64::from(self.model.height));
+        let mut half = 0.0_f64;
+        let steps = 32;
+        for i in 0..=steps {
+            let t = f64::from(i) / f64::from(steps);
+            for (u, v) in [(t * w, 0.0), (t * w, h), (0.0, t * h), (w, t * h)] {
+                let Some(ray) = self.model.unproject(nalgebra::Point2::new(u, v)) else {
+                    continue;
+                };
+                let d = rot * ray;
+                if d.xy().norm() < 1e-9 {
+                    continue;
+                }
+                let off = crate::geometry::wrap_angle(d.y.atan2(d.x) - yaw).abs();
+                half = half.max(off);
+            }
+        }
+        let p = self.position_in_base();
+        Some((p.x, p.y, yaw, 2.0 * half))
+    }
+
     /// The optical centre in `base_link`, metres.
     pub fn position_in_base(&self) -> Vector3<f64> {
         self.base_from_optical.translation.vector
@@ -96,6 +129,39 @@ mod tests {
         assert!((r * Vector3::z() - Vector3::x()).norm() < 1e-12);
         assert!((r * Vector3::x() + Vector3::y()).norm() < 1e-12);
         assert!((r * Vector3::y() + Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_footprint_of_a_rolled_camera_spans_its_image_height() {
+        // 640x480, f = 320: 90 deg across the width, about 73.7 deg across the height.
+        let model = CameraModel::pinhole("c", 640, 480, 320.0, 320.0, 320.0, 240.0).unwrap();
+        let level = RigCamera::new(
+            "c",
+            model.clone(),
+            mount_from_xyz_rpy([0.4, 0.1, 0.5], [0.0, 0.0, 0.3]),
+        );
+        let (x, y, yaw, fov) = level.planar_footprint().expect("level");
+        assert!((x - 0.4).abs() < 1e-12 && (y - 0.1).abs() < 1e-12);
+        assert!((yaw - 0.3).abs() < 1e-9, "{yaw}");
+        assert!((fov - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{fov}");
+        // Rolled 90 deg about its optical axis (camera_link x): the height spans the ground.
+        let rolled = RigCamera::new(
+            "c",
+            model.clone(),
+            mount_from_xyz_rpy([0.4, 0.1, 0.5], [std::f64::consts::FRAC_PI_2, 0.0, 0.3]),
+        );
+        let (_, _, yaw, fov) = rolled.planar_footprint().expect("rolled");
+        assert!((yaw - 0.3).abs() < 1e-9, "{yaw}");
+        assert!(
+            (fov - 2.0 * (240.0_f64 / 320.0).atan()).abs() < 1e-9,
+            "{fov}"
+        );
+        let down = RigCamera::new(
+            "c",
+            model,
+            mount_from_xyz_rpy([0.0, 0.0, 0.5], [0.0, std::f64::consts::FRAC_PI_2, 0.0]),
+        );
+        assert!(down.planar_footprint().is_none());
     }
 
     #[test]

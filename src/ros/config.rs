@@ -31,6 +31,14 @@ pub const DEFAULT_STARTUP_TIMEOUT_S: f64 = 10.0;
 /// has not produced data by then is not coming up; waiting longer hides the fault).
 pub const STARTUP_TIMEOUT_RANGE_S: std::ops::RangeInclusive<f64> = 0.5..=600.0;
 
+/// Default of [`RosConfig::service_timeout_s`]: how long one call of a robot driver's service
+/// (`claim`, `power_on`, `stand`, ...) may take, s. Spot stands up in 2-4 s; power-on of the
+/// motors takes up to about 10 s on a cold robot, so 20 s leaves room without hiding a fault.
+pub const DEFAULT_SERVICE_TIMEOUT_S: f64 = 20.0;
+
+/// Accepted range of [`RosConfig::service_timeout_s`], s.
+pub const SERVICE_TIMEOUT_RANGE_S: std::ops::RangeInclusive<f64> = 0.5..=300.0;
+
 /// Default depth of every subscription's DDS history (keep-last): small, so a slow consumer
 /// sees the newest data, not a backlog.
 pub const DEFAULT_SENSOR_QUEUE_DEPTH: usize = 2;
@@ -91,6 +99,56 @@ pub enum CmdVelKind {
     TwistStamped,
 }
 
+/// What `brule run` asks a Spot driver (spot_ros2) to do before the first command. The driver
+/// ignores `cmd_vel` until its `claim`, `power_on` and `stand` services (std_srvs/Trigger)
+/// succeeded, unless it was started with `auto_claim`, `auto_power_on`, `auto_stand`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpotSetup {
+    /// Nothing: an operator (or the driver's `auto_*` parameters) prepared the robot.
+    None,
+    /// Call `claim`, `power_on` and `stand`, in that order, each within
+    /// `service_timeout_s`; the run does not start unless all three succeed.
+    ClaimPowerStand,
+}
+
+/// What `brule run` asks a Spot driver to do after the robot was stopped at the end of a run
+/// (goal, abort or signal).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpotRelease {
+    /// Nothing: the robot stays standing and claimed (an operator takes over).
+    None,
+    /// Call `sit`, then `release` (the lease goes back to the tablet or the next client).
+    SitRelease,
+}
+
+/// How request and reply of a ROS 2 service are matched on the wire; it must be the peer
+/// RMW's. rmw_fastrtps (Fast DDS, spot_ros2's default) and rmw_connextdds use the "enhanced"
+/// mapping of the DDS-RPC specification (the request's sample identity travels as the reply's
+/// related sample identity); rmw_cyclonedds puts a request header in the payload.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ServiceWireMapping {
+    /// DDS-RPC enhanced (Fast DDS, Connext).
+    Enhanced,
+    /// rmw_cyclonedds's request header.
+    Cyclone,
+    /// DDS-RPC basic.
+    Basic,
+}
+
+impl ServiceWireMapping {
+    /// ros2-client's name for it.
+    pub fn to_ros2_client(self) -> ros2_client::ServiceMapping {
+        match self {
+            ServiceWireMapping::Enhanced => ros2_client::ServiceMapping::Enhanced,
+            ServiceWireMapping::Cyclone => ros2_client::ServiceMapping::Cyclone,
+            ServiceWireMapping::Basic => ros2_client::ServiceMapping::Basic,
+        }
+    }
+}
+
 /// The topics of one camera. Image and info must share a stamp (ROS convention).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -132,6 +190,12 @@ fn default_diagnostics_topic() -> String {
 fn default_tf_topic() -> String {
     "/tf".to_string()
 }
+fn default_tf_static_topic() -> String {
+    "/tf_static".to_string()
+}
+fn default_service_timeout_s() -> f64 {
+    DEFAULT_SERVICE_TIMEOUT_S
+}
 fn default_map_frame() -> String {
     "map".to_string()
 }
@@ -161,6 +225,15 @@ fn default_reliability() -> SensorReliability {
 }
 fn default_cmd_vel_kind() -> CmdVelKind {
     CmdVelKind::Twist
+}
+fn default_spot_setup() -> SpotSetup {
+    SpotSetup::None
+}
+fn default_spot_release() -> SpotRelease {
+    SpotRelease::None
+}
+fn default_service_mapping() -> ServiceWireMapping {
+    ServiceWireMapping::Enhanced
 }
 
 /// The ROS 2 interface of the robot binary. Every key has a default; see
@@ -231,6 +304,28 @@ pub struct RosConfig {
     /// `tf2_msgs/TFMessage` output.
     #[serde(default = "default_tf_topic")]
     pub tf_topic: String,
+    /// `tf2_msgs/TFMessage` input of the static transforms (reliable, transient-local, as
+    /// tf2 latches them): the camera mounts of cameras with `extrinsics: tf`.
+    #[serde(default = "default_tf_static_topic")]
+    pub tf_static_topic: String,
+    /// Prepended to `odom_frame`, `base_frame` and every camera's `tf_frame` at load (the
+    /// driver's TF prefix: spot_ros2 names its frames `<spot_name>/odom`, `<spot_name>/body`,
+    /// ...). Empty or ending in `/`; the map frame is ours and never prefixed. Default empty.
+    #[serde(default)]
+    pub frame_prefix: String,
+    /// What to ask the driver before the first command ([`SpotSetup`]; default `none`).
+    #[serde(default = "default_spot_setup")]
+    pub spot_setup: SpotSetup,
+    /// What to ask the driver after the final stop ([`SpotRelease`]; default `none`).
+    #[serde(default = "default_spot_release")]
+    pub spot_release: SpotRelease,
+    /// Longest wait for one service call of the driver, s, in [`SERVICE_TIMEOUT_RANGE_S`]
+    /// (default [`DEFAULT_SERVICE_TIMEOUT_S`]).
+    #[serde(default = "default_service_timeout_s")]
+    pub service_timeout_s: f64,
+    /// Request/reply wire mapping of the driver's services (default `enhanced`: Fast DDS).
+    #[serde(default = "default_service_mapping")]
+    pub service_mapping: ServiceWireMapping,
     /// Global frame of the estimate and the plan.
     #[serde(default = "default_map_frame")]
     pub map_frame: String,
@@ -280,6 +375,12 @@ impl Default for RosConfig {
             publish_odom_tf: false,
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             tf_topic: default_tf_topic(),
+            tf_static_topic: default_tf_static_topic(),
+            frame_prefix: String::new(),
+            spot_setup: SpotSetup::None,
+            spot_release: SpotRelease::None,
+            service_timeout_s: DEFAULT_SERVICE_TIMEOUT_S,
+            service_mapping: ServiceWireMapping::Enhanced,
             map_frame: default_map_frame(),
             odom_frame: default_odom_frame(),
             base_frame: default_base_frame(),
@@ -329,6 +430,24 @@ pub fn check_ros_name(
 }
 
 impl RosConfig {
+    /// `frame` with the driver's TF prefix ([`RosConfig::frame_prefix`]), unless it already
+    /// carries it.
+    pub fn prefixed_frame(&self, frame: &str) -> String {
+        if frame.starts_with(&self.frame_prefix) {
+            frame.to_string()
+        } else {
+            format!("{}{frame}", self.frame_prefix)
+        }
+    }
+
+    /// Writes the frame prefix into `odom_frame` and `base_frame` (idempotent: a frame that
+    /// already starts with the prefix is kept). Called once at load, after
+    /// [`RosConfig::resolve_shorthands`].
+    pub fn apply_frame_prefix(&mut self) {
+        self.odom_frame = self.prefixed_frame(&self.odom_frame);
+        self.base_frame = self.prefixed_frame(&self.base_frame);
+    }
+
     /// Folds the shorthand keys (`humble_compatible`, `cmd_vel_stamped`) into `distro` and
     /// `cmd_vel_kind`, then clears them. Call before [`RosConfig::validate`] on a parsed config.
     pub fn resolve_shorthands(&mut self) {
@@ -388,20 +507,6 @@ impl RosConfig {
                 ));
             }
         }
-        let compiled = RosDistroFamily::compiled();
-        if self.distro != compiled {
-            return Err(ConfigError::invalid(
-                file,
-                key("distro"),
-                format!(
-                    "this binary speaks the {:?} wire format; rebuild with \
-                     `--no-default-features --features {}` for {:?} peers",
-                    compiled,
-                    self.distro.cargo_feature(),
-                    self.distro
-                ),
-            ));
-        }
         if self.networks.is_empty() {
             return Err(ConfigError::invalid(
                 file,
@@ -445,6 +550,7 @@ impl RosConfig {
             ("detections_topic", &self.detections_topic),
             ("diagnostics_topic", &self.diagnostics_topic),
             ("tf_topic", &self.tf_topic),
+            ("tf_static_topic", &self.tf_static_topic),
         ];
         for (k, t) in topics {
             check_ros_name(file, &key(k), t, false)?;
@@ -479,6 +585,34 @@ impl RosConfig {
                 ));
             }
         }
+        if !(self.frame_prefix.is_empty()
+            || (self.frame_prefix.ends_with('/')
+                && !self.frame_prefix.starts_with('/')
+                && !self.frame_prefix.contains("//")
+                && !self.frame_prefix.chars().any(char::is_whitespace)))
+        {
+            return Err(ConfigError::invalid(
+                file,
+                key("frame_prefix"),
+                format!(
+                    "`{}` is not a TF prefix: empty, or a name ending in `/` (`spot/`), no \
+                     leading `/`, no spaces",
+                    self.frame_prefix
+                ),
+            ));
+        }
+        if !SERVICE_TIMEOUT_RANGE_S.contains(&self.service_timeout_s) {
+            return Err(ConfigError::invalid(
+                file,
+                key("service_timeout_s"),
+                format!(
+                    "must be in {}..={} s, got {}",
+                    SERVICE_TIMEOUT_RANGE_S.start(),
+                    SERVICE_TIMEOUT_RANGE_S.end(),
+                    self.service_timeout_s
+                ),
+            ));
+        }
         if self.max_image_bytes == 0 {
             return Err(ConfigError::invalid(
                 file,
@@ -503,6 +637,35 @@ impl RosConfig {
                 file,
                 key("sensor_queue_depth"),
                 format!("must be in 1..=1000, got {}", self.sensor_queue_depth),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks that this binary speaks the peers' wire format (`distro`), naming the key and
+    /// the rebuild. Checked when a node is about to start (`brule run`, `brule simulate`),
+    /// not at load: planning from a robot's launch (`brule plan --launch`) or checking it
+    /// needs no DDS, and works with either build.
+    pub fn check_build(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
+        let key = |k: &str| {
+            if prefix.is_empty() {
+                k.to_string()
+            } else {
+                format!("{prefix}.{k}")
+            }
+        };
+        let compiled = RosDistroFamily::compiled();
+        if self.distro != compiled {
+            return Err(ConfigError::invalid(
+                file,
+                key("distro"),
+                format!(
+                    "this binary speaks the {:?} wire format; rebuild with \
+                     `--no-default-features --features {}` for {:?} peers",
+                    compiled,
+                    self.distro.cargo_feature(),
+                    self.distro
+                ),
             ));
         }
         Ok(())
@@ -543,6 +706,7 @@ mod tests {
         let mut c: RosConfig = parse_yaml(text, Path::new("launch.yaml"))?;
         c.resolve_shorthands();
         c.validate(Path::new("launch.yaml"), "ros")?;
+        c.check_build(Path::new("launch.yaml"), "ros")?;
         Ok(c)
     }
 

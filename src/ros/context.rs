@@ -137,6 +137,11 @@ impl RosNode {
         &self.node
     }
 
+    /// The underlying node, to create service clients and servers ([`super::services`]).
+    pub(crate) fn node_mut(&mut self) -> &mut Node {
+        &mut self.node
+    }
+
     /// A publisher of `M` (CDR via serde) on `topic` with ROS type `ros_type`
     /// (`pkg/msg/Type`).
     pub fn publisher<M: Serialize>(

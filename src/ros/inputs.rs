@@ -361,6 +361,23 @@ impl RosCamera {
         self.counters.clone()
     }
 
+    /// Waits for the next valid camera info (invalid ones are refused and counted, as in
+    /// [`Camera::next_frame`]) and keeps it; images are left in the subscription's bounded
+    /// history meanwhile. For the start of a run, when the calibration comes from the robot.
+    pub async fn next_camera_info(&mut self) -> Result<CameraInfo, SensorError> {
+        loop {
+            let (info, _) = self
+                .info_sub
+                .async_take()
+                .await
+                .map_err(|e| transport(&self.name, format!("{e:?}")))?;
+            self.take_info(info);
+            if let Some(info) = &self.info {
+                return Ok(info.clone());
+            }
+        }
+    }
+
     fn take_info(&mut self, info: CameraInfo) {
         match check_camera_info(&info) {
             Ok(()) => self.info = Some(info),

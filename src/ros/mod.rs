@@ -18,6 +18,7 @@
 //! peers. The config's `distro` key states which one the deployment expects and is checked
 //! against the build at load.
 
+pub mod camera_info;
 pub mod config;
 pub mod context;
 pub mod discovery;
@@ -27,6 +28,8 @@ pub mod netns;
 pub mod outputs;
 pub mod peers;
 pub mod robot;
+pub mod services;
+pub mod tf;
 
 pub use config::{CmdVelKind, RosCameraTopics, RosConfig, RosDistroFamily, SensorReliability};
 pub use context::RosNode;

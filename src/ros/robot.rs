@@ -7,12 +7,13 @@
 use std::sync::Arc;
 
 use super::RosError;
-use super::config::{CmdVelKind, RosConfig, SensorReliability};
+use super::config::{CmdVelKind, RosConfig, SensorReliability, SpotRelease, SpotSetup};
 use super::context::RosNode;
 use super::inputs::{OdomTf, RosCamera, RosOdometry};
 use super::outputs::{
     CmdPublisher, RosCommandSink, RosTelemetry, TelemetryPublishers, latched_qos, publisher_qos,
 };
+use super::services::{ServiceError, TriggerClient};
 use crate::msgs::RosMessage;
 use crate::msgs::brule_msgs::TagDetection;
 use crate::msgs::diagnostic_msgs::DiagnosticArray;
@@ -21,6 +22,7 @@ use crate::msgs::nav_msgs::{Odometry as OdometryMsg, Path};
 use crate::msgs::sensor_msgs::{CameraInfo, Image};
 use crate::msgs::tf2_msgs::TfMessage;
 use crate::sensors::Clock;
+use ros2_client::Subscription;
 use ros2_client::ros2::QosProfile;
 
 /// The ROS 2 robot: sources and sinks for the runtime, all on one node.
@@ -37,6 +39,67 @@ pub struct RosRobot {
     pub domain_id: u16,
     /// A simulator's true pose (`ground_truth_topic`, when configured), for the run log only.
     pub ground_truth: Option<GroundTruth>,
+    /// The static transforms (`tf_static_topic`; reliable, transient-local, so transforms
+    /// latched before we started arrive too): camera mounts for `extrinsics: tf`.
+    pub tf_static: Subscription<TfMessage>,
+    /// The driver's motion services, when `spot_setup` or `spot_release` asks for them.
+    pub services: Option<DriverServices>,
+}
+
+/// The Spot driver's `std_srvs/Trigger` services (spot_ros2), relative to the node's
+/// namespace as the driver's are: `claim`, `power_on`, `stand`, `sit`, `release`.
+pub struct DriverServices {
+    /// `claim`: take the lease.
+    pub claim: TriggerClient,
+    /// `power_on`: motors on.
+    pub power_on: TriggerClient,
+    /// `stand`.
+    pub stand: TriggerClient,
+    /// `sit`.
+    pub sit: TriggerClient,
+    /// `release`: give the lease back.
+    pub release: TriggerClient,
+    /// Longest wait for one call.
+    pub timeout: std::time::Duration,
+    node: Arc<RosNode>,
+}
+
+impl DriverServices {
+    /// `claim`, `power_on`, `stand`, in order; stops at the first that fails. Each success
+    /// is logged with the driver's message.
+    pub async fn prepare(&self) -> Result<(), ServiceError> {
+        for s in [&self.claim, &self.power_on, &self.stand] {
+            let msg = s.call(&self.node, self.timeout).await?;
+            tracing::info!("{}: {msg}", s.service());
+        }
+        Ok(())
+    }
+
+    /// `sit`, then `release` (both tried; the errors are returned, not fatal: the robot was
+    /// already told to stop).
+    pub async fn release(&self) -> Vec<ServiceError> {
+        let mut errors = Vec::new();
+        for s in [&self.sit, &self.release] {
+            match s.call(&self.node, self.timeout).await {
+                Ok(msg) => tracing::info!("{}: {msg}", s.service()),
+                Err(e) => errors.push(e),
+            }
+        }
+        errors
+    }
+}
+
+/// Service names of the Spot driver, relative (resolved in the node's namespace).
+pub const DRIVER_SERVICES: [&str; 5] = ["claim", "power_on", "stand", "sit", "release"];
+
+/// QoS of the `/tf_static` subscription: reliable and transient-local, as tf2's static
+/// broadcaster publishes, so that transforms sent before we joined are delivered.
+pub fn tf_static_qos() -> QosProfile {
+    use ros2_client::qos::{Durability, History, WhenFull};
+    QosProfile::subscription_default()
+        .reliability_reliable(WhenFull::Fail)
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 100 })
 }
 
 /// The subscription to a simulator's true pose (hardware-in-the-loop runs). Holds the node.
@@ -146,8 +209,35 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
         )?),
         None => None,
     };
+    let tf_static = node.subscription::<TfMessage>(
+        &config.tf_static_topic,
+        TfMessage::type_name(),
+        &tf_static_qos(),
+    )?;
+    let clients =
+        if config.spot_setup != SpotSetup::None || config.spot_release != SpotRelease::None {
+            let mut made = Vec::with_capacity(DRIVER_SERVICES.len());
+            for name in DRIVER_SERVICES {
+                made.push(TriggerClient::new(&mut node, name, config.service_mapping)?);
+            }
+            Some(made)
+        } else {
+            None
+        };
     let domain_id = node.domain_id();
     let node = Arc::new(node);
+    let services = clients.and_then(|made| {
+        let [claim, power_on, stand, sit, release]: [TriggerClient; 5] = made.try_into().ok()?;
+        Some(DriverServices {
+            claim,
+            power_on,
+            stand,
+            sit,
+            release,
+            timeout: std::time::Duration::from_secs_f64(config.service_timeout_s),
+            node: node.clone(),
+        })
+    });
     let ground_truth = truth_sub.map(|subscription| GroundTruth {
         subscription,
         _node: node.clone(),
@@ -183,5 +273,7 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
         telemetry,
         domain_id,
         ground_truth,
+        tf_static,
+        services,
     })
 }

@@ -141,7 +141,7 @@ fn default_start_heading_std() -> f64 {
 }
 
 /// Mount of a camera on the body (planar part; the full extrinsics live in the calibration).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MountSpec {
     /// Forward offset from base_link, m.
@@ -165,8 +165,23 @@ pub struct CameraSection {
     /// Frame rate, Hz (sim: frames rendered per second; ROS: expected rate).
     #[serde(default = "default_camera_rate")]
     pub rate_hz: f64,
-    /// Planar mount (sim and oracle); with a calibration, its extrinsics win.
-    pub mount: MountSpec,
+    /// Planar mount (sim and oracle); with a calibration, its extrinsics win. Required unless
+    /// `extrinsics: tf` (then filled from TF when a ROS run starts); read it with
+    /// [`CameraSection::mount`].
+    #[serde(default)]
+    pub mount: Option<MountSpec>,
+    /// Where the camera's 3-D mount comes from (default `config`: `mount` or the rig file).
+    #[serde(default)]
+    pub extrinsics: ExtrinsicsSource,
+    /// The camera's frame in TF, for `extrinsics: tf` (`frontleft_fisheye`; `ros.frame_prefix`
+    /// is prepended at load). Default: the `frame_id` of the camera's `CameraInfo`, which
+    /// ROS drivers set to the camera's optical frame.
+    #[serde(default)]
+    pub tf_frame: Option<String>,
+    /// `calibration: camera_info`: the intrinsics are the live `CameraInfo`'s (set at load;
+    /// `calibration` is then `None`).
+    #[serde(skip)]
+    pub live_intrinsics: bool,
     /// Horizontal field of view, rad (oracle visibility).
     #[serde(default = "default_hfov")]
     pub hfov_rad: f64,
@@ -177,6 +192,34 @@ pub struct CameraSection {
     /// image topic (`/spot/camera/back/image` -> `/spot/camera/back/camera_info`).
     #[serde(default)]
     pub camera_info_topic: Option<String>,
+}
+
+/// The `calibration` value that means "the robot's live `sensor_msgs/CameraInfo`".
+pub const LIVE_CALIBRATION: &str = "camera_info";
+
+/// Where a camera's mount (its 3-D pose on the body) comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExtrinsicsSource {
+    /// `cameras[i].mount` (level, planar) or the rig file's 3-D extrinsics.
+    #[default]
+    Config,
+    /// The robot's static transforms (`ros.tf_static_topic`): `ros.base_frame ->
+    /// cameras[i].tf_frame`, read when a ROS run starts (ROS robots only).
+    Tf,
+}
+
+impl CameraSection {
+    /// The planar mount: the configured one, or (for `extrinsics: tf` before a ROS run
+    /// filled it in) the body origin looking forward.
+    pub fn mount(&self) -> MountSpec {
+        self.mount.unwrap_or_default()
+    }
+
+    /// Whether a ROS run must read this camera's calibration or mount from the robot.
+    pub fn needs_robot_calibration(&self) -> bool {
+        self.live_intrinsics || self.extrinsics == ExtrinsicsSource::Tf
+    }
 }
 
 fn default_camera_rate() -> f64 {
@@ -428,7 +471,17 @@ fn resolve(base: &Path, p: &Path) -> PathBuf {
 impl Launch {
     /// Loads and validates `path`.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let config: LaunchConfig = load_yaml(path)?;
+        Self::load_with_map(path, None)
+    }
+
+    /// Loads and validates `path` with `map` (relative to the working directory, as a
+    /// command-line path) in place of its `map:` key when given: the same robot at another
+    /// site (`--map`).
+    pub fn load_with_map(path: &Path, map: Option<&Path>) -> Result<Self, ConfigError> {
+        let mut config: LaunchConfig = load_yaml(path)?;
+        if let Some(m) = map {
+            config.map = std::path::absolute(m).unwrap_or_else(|_| m.to_path_buf());
+        }
         Self::from_config(config, path)
     }
 
@@ -489,7 +542,29 @@ impl Launch {
             ros.cameras = ros_camera_topics(&config.cameras, &ros, file)?;
             ros.resolve_shorthands();
             ros.validate(file, "ros")?;
+            ros.apply_frame_prefix();
+            for c in &mut config.cameras {
+                if let Some(f) = c.tf_frame.as_mut() {
+                    *f = ros.prefixed_frame(f);
+                }
+            }
             config.ros = Some(ros);
+        } else if let Some((i, c)) = config
+            .cameras
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.needs_robot_calibration())
+        {
+            let (key, what) = if c.live_intrinsics {
+                ("calibration", "`camera_info` (the live CameraInfo)")
+            } else {
+                ("extrinsics", "`tf`")
+            };
+            return Err(ConfigError::invalid(
+                file,
+                format!("cameras[{i}].{key}"),
+                format!("{what} needs a ROS robot (`robot.kind: ros`); give a file or a mount"),
+            ));
         } else if let Some(ros) = config.ros.as_mut() {
             // Checked even when unused, so a typo does not wait for the day it matters.
             if !ros.cameras.is_empty() {
@@ -573,7 +648,7 @@ impl Launch {
             .cameras
             .iter()
             .map(|c| crate::belief::FieldOfView {
-                mount_yaw_rad: c.mount.yaw_rad,
+                mount_yaw_rad: c.mount().yaw_rad,
                 half_fov_rad: (c.hfov_rad / 2.0).min(std::f64::consts::PI),
             })
             .collect();
@@ -686,21 +761,42 @@ impl CameraSection {
             return Err(ConfigError::invalid(file, k("name"), "must not be empty"));
         }
         check_range_above(file, &k("rate_hz"), self.rate_hz, RATE_RANGE_HZ)?;
-        check_range(file, &k("mount.x_m"), self.mount.x_m, -100.0..=100.0)?;
-        check_range(file, &k("mount.y_m"), self.mount.y_m, -100.0..=100.0)?;
-        check_range(
-            file,
-            &k("mount.yaw_rad"),
-            self.mount.yaw_rad,
-            ANGLE_RANGE_RAD,
-        )?;
+        match (&self.mount, self.extrinsics) {
+            (Some(m), _) => {
+                check_range(file, &k("mount.x_m"), m.x_m, -100.0..=100.0)?;
+                check_range(file, &k("mount.y_m"), m.y_m, -100.0..=100.0)?;
+                check_range(file, &k("mount.yaw_rad"), m.yaw_rad, ANGLE_RANGE_RAD)?;
+            }
+            (None, ExtrinsicsSource::Config) => {
+                return Err(ConfigError::invalid(
+                    file,
+                    k("mount"),
+                    "required: {x_m, y_m, yaw_rad} on the body, or `extrinsics: tf` to read \
+                     the mount from the robot's TF",
+                ));
+            }
+            (None, ExtrinsicsSource::Tf) => {}
+        }
+        if let Some(f) = &self.tf_frame
+            && (f.is_empty() || f.starts_with('/') || f.chars().any(char::is_whitespace))
+        {
+            return Err(ConfigError::invalid(
+                file,
+                k("tf_frame"),
+                format!("`{f}` is not a TF frame id (non-empty, no leading `/`, no spaces)"),
+            ));
+        }
         check_range_above(
             file,
             &k("hfov_rad"),
             self.hfov_rad,
             0.0..=2.0 * std::f64::consts::PI,
         )?;
-        if let Some(cal) = &self.calibration {
+        if self.calibration.as_deref() == Some(Path::new(LIVE_CALIBRATION)) {
+            // The robot's own CameraInfo (checked for ROS robots in `Launch::from_config`).
+            self.calibration = None;
+            self.live_intrinsics = true;
+        } else if let Some(cal) = &self.calibration {
             let p = resolve(base, cal);
             if !p.is_file() {
                 return Err(ConfigError::invalid(
@@ -714,7 +810,8 @@ impl CameraSection {
             return Err(ConfigError::invalid(
                 file,
                 k("calibration"),
-                "the apriltag detector needs a calibration file for every camera",
+                "the apriltag detector needs a calibration for every camera: a file, or \
+                 `camera_info` (the robot's live CameraInfo)",
             ));
         }
         Ok(())

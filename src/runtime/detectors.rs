@@ -313,18 +313,10 @@ pub fn rig_camera(launch: &Launch, index: usize) -> Result<CameraRig, ConfigErro
         }
     } else {
         let model = load_calibration(path)?;
-        let height = launch
-            .config
-            .sim
-            .as_ref()
-            .map_or(DEFAULT_CAMERA_HEIGHT_M, |s| s.tag_height_m);
-        let m = cam.mount;
-        let camera = RigCamera::new(
-            cam.name.clone(),
-            model,
-            mount_from_xyz_rpy([m.x_m, m.y_m, height], [0.0, 0.0, m.yaw_rad]),
-        );
-        (camera, MeasurementNoise::default())
+        (
+            level_camera(launch, index, model),
+            MeasurementNoise::default(),
+        )
     };
     camera.name = cam.name.clone();
     Ok(CameraRig {
@@ -334,9 +326,62 @@ pub fn rig_camera(launch: &Launch, index: usize) -> Result<CameraRig, ConfigErro
     })
 }
 
+/// Camera `index` with intrinsics `model` at the launch's planar mount, level, at the height
+/// of the tag centres (see the module doc).
+fn level_camera(launch: &Launch, index: usize, model: crate::perception::CameraModel) -> RigCamera {
+    let height = launch
+        .config
+        .sim
+        .as_ref()
+        .map_or(DEFAULT_CAMERA_HEIGHT_M, |s| s.tag_height_m);
+    let (name, m) = launch
+        .config
+        .cameras
+        .get(index)
+        .map(|c| (c.name.clone(), c.mount()))
+        .unwrap_or_default();
+    RigCamera::new(
+        name,
+        model,
+        mount_from_xyz_rpy([m.x_m, m.y_m, height], [0.0, 0.0, m.yaw_rad]),
+    )
+}
+
+/// Camera `index` of a launch with the intrinsics `model` (the robot's live camera info) in
+/// place of a calibration file: at its planar mount, level, with the default noise model.
+pub fn rig_camera_with_model(
+    launch: &Launch,
+    index: usize,
+    model: crate::perception::CameraModel,
+) -> Result<CameraRig, ConfigError> {
+    if index >= launch.config.cameras.len() {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "cameras",
+            format!(
+                "no camera {index} (the launch has {})",
+                launch.config.cameras.len()
+            ),
+        ));
+    }
+    Ok(CameraRig {
+        cameras: vec![level_camera(launch, index, model)],
+        tag_sizes: TagSizes::uniform(launch.config.detection.tag_size_m),
+        noise: MeasurementNoise::default(),
+    })
+}
+
 /// The apriltag detector of camera `index` of a launch.
 pub fn apriltag_detector(launch: &Launch, index: usize) -> Result<AprilTagDetector, ConfigError> {
-    let rig = rig_camera(launch, index)?;
+    apriltag_detector_for(launch, index, rig_camera(launch, index)?)
+}
+
+/// The apriltag detector of camera `index` of a launch, seeing through `rig` (one camera).
+pub fn apriltag_detector_for(
+    launch: &Launch,
+    index: usize,
+    rig: CameraRig,
+) -> Result<AprilTagDetector, ConfigError> {
     let config = detector_config(launch)?;
     let min_side = config.min_image_side_px();
     if let Some(c) = rig.cameras.first()

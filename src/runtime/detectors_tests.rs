@@ -41,7 +41,10 @@ fn camera(name: &str, calibration: &Path, x_m: f64, y_m: f64, yaw_rad: f64) -> C
         name: name.into(),
         calibration: Some(calibration.to_path_buf()),
         rate_hz: 5.0,
-        mount: MountSpec { x_m, y_m, yaw_rad },
+        mount: Some(MountSpec { x_m, y_m, yaw_rad }),
+        extrinsics: Default::default(),
+        tf_frame: None,
+        live_intrinsics: false,
         hfov_rad: 1.3,
         image_topic: None,
         camera_info_topic: None,
@@ -63,7 +66,10 @@ fn tag(id: u32, x: f64, y: f64, facing_rad: f64) -> SimTag {
 fn truth(world: &SimWorld, launch: &Launch, i: usize, at: &Pose2) -> Vec<RangeBearing> {
     let c = &launch.config.cameras[i];
     let cone = ViewCone {
-        robot_from_camera: pose(c.mount.x_m, c.mount.y_m, c.mount.yaw_rad),
+        robot_from_camera: {
+            let m = c.mount();
+            pose(m.x_m, m.y_m, m.yaw_rad)
+        },
         half_fov_rad: 0.5 * c.hfov_rad,
         max_range_m: launch.config.detection.max_range_m,
         max_incidence_rad: 1.0,
@@ -237,7 +243,7 @@ fn the_shipped_apriltag_launch_takes_each_rig_camera_by_name_with_the_launch_tag
         );
         // The planar mount written in the launch agrees with the rig's extrinsics.
         let t = want.position_in_base();
-        assert!((t.x - c.mount.x_m).abs() < 1e-9 && (t.y - c.mount.y_m).abs() < 1e-9);
+        assert!((t.x - c.mount().x_m).abs() < 1e-9 && (t.y - c.mount().y_m).abs() < 1e-9);
     }
 }
 

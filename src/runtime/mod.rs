@@ -10,6 +10,7 @@ pub mod detectors;
 pub mod estimator_setup;
 pub mod logging;
 pub mod observer;
+pub mod robot_calibration;
 pub mod ros_run;
 pub mod stages;
 
@@ -76,6 +77,25 @@ pub enum RuntimeError {
     /// A ROS 2 robot runs in real time only.
     #[error("--realtime false: a ROS 2 robot runs in real time only")]
     RealtimeOnly,
+    /// The robot did not give the calibration or camera mounts the launch reads from it
+    /// (`calibration: camera_info`, `extrinsics: tf`) within `ros.startup_timeout_s`.
+    #[error(
+        "the robot did not give what {} reads from it within {waited_s} s: {}",
+        file.display(),
+        missing.join("; ")
+    )]
+    RobotCalibration {
+        /// The launch file.
+        file: PathBuf,
+        /// How long we waited, s.
+        waited_s: f64,
+        /// One phrase per camera and missing piece.
+        missing: Vec<String>,
+    },
+    /// A robot driver service of `ros.spot_setup` failed: the robot was not prepared, so the
+    /// run did not start.
+    #[error("robot setup (ros.spot_setup): {0}")]
+    RobotSetup(#[from] crate::ros::services::ServiceError),
     /// The number of detectors does not match the cameras.
     #[error("{detectors} detector(s) for {cameras} camera(s) in {}", file.display())]
     DetectorCount {
@@ -401,7 +421,10 @@ pub fn camera_cones(launch: &Launch) -> Vec<ViewCone> {
     c.cameras
         .iter()
         .map(|cam| ViewCone {
-            robot_from_camera: pose(cam.mount.x_m, cam.mount.y_m, cam.mount.yaw_rad),
+            robot_from_camera: {
+                let m = cam.mount();
+                pose(m.x_m, m.y_m, m.yaw_rad)
+            },
             half_fov_rad: 0.5 * cam.hfov_rad,
             max_range_m: c.detection.max_range_m,
             max_incidence_rad: config::MAX_TAG_INCIDENCE_RAD,
@@ -1019,13 +1042,15 @@ pub async fn run_launch(
         )
         .await
     } else {
-        let detectors = ros_run::launch_detectors(&launch)?;
+        // The ROS robot's detectors and planner are built once the robot gave the
+        // calibrations and camera mounts the launch reads from it.
+        drop(plan);
         run_ros(
             RosRun {
                 launch,
                 map,
-                detectors,
-                plan,
+                detectors: None,
+                plan: None,
                 estimator,
                 options,
                 observer,

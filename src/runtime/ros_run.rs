@@ -16,10 +16,22 @@
 //! `/diagnostics` as `brule/ros/odometry`, `brule/ros/camera/<name>` ([`input_health`]):
 //! stale when nothing arrived in the last period, warn when messages were refused or lost.
 //!
-//! Cameras and their calibration: each camera's frames are checked against the calibration
-//! file its detector uses ([`CalibratedCamera`]): a frame of another size, or one whose live
-//! `CameraInfo` intrinsics disagree with the file by more than 1 %, is refused and counted, so
-//! a detector never turns pixels into ranges with the wrong camera model.
+//! Cameras and their calibration: a camera's intrinsics come from its calibration file or, with
+//! `calibration: camera_info`, from the robot's first valid `CameraInfo`; its mount from the
+//! launch or, with `extrinsics: tf`, from the robot's static transforms. Both are read before
+//! the run starts ([`super::robot_calibration`]), and the detectors and the planner's fields
+//! of view are built from them. Every frame is then checked against the model its detector
+//! uses ([`CalibratedCamera`]): a frame of another size, or one whose live `CameraInfo`
+//! differs in any entry of K, in the distortion model or in any coefficient (beyond
+//! [`MAX_INTRINSICS_MISMATCH`] / [`crate::ros::camera_info::MAX_DISTORTION_MISMATCH`]), is
+//! refused and counted, naming what differs, so a detector never turns pixels into ranges
+//! with the wrong camera model.
+//!
+//! Motion setup: with `ros.spot_setup: claim_power_stand` the driver's `claim`, `power_on` and
+//! `stand` services are called (in order, each within `ros.service_timeout_s`) after the
+//! calibration was read and before the pipeline starts; the run does not start unless all
+//! succeed. With `ros.spot_release: sit_release`, `sit` and `release` are called after the
+//! final stop, whatever ended the run (goal, abort, signal).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -30,7 +42,8 @@ use parking_lot::Mutex;
 use futures::future::BoxFuture;
 use tokio::sync::watch;
 
-use super::config::DetectorKind;
+use super::config::{DetectorKind, ExtrinsicsSource};
+use super::robot_calibration::{read_from_robot, rig_on_robot, with_robot_mounts};
 use super::{
     FrameDetector, Launch, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver, RunOptions,
     RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params, run_pipeline, summarise,
@@ -39,6 +52,7 @@ use crate::config::ConfigError;
 use crate::map::Map;
 use crate::msgs::sensor_msgs::CameraInfo;
 use crate::perception::{CameraModel, load_rig_or_calibration};
+use crate::ros::config::{SpotRelease, SpotSetup};
 use crate::ros::{InputCounters, InputCounts, RosCamera, RosRobot, connect};
 use crate::sensors::{
     BodyPoseGoal, Camera, Clock, CommandSink, DetectionReport, EstimateReport, Frame, HealthLevel,
@@ -53,10 +67,12 @@ pub struct RosRun {
     pub launch: Launch,
     /// Its map (goal, for the summary).
     pub map: Map,
-    /// One detector per camera, in camera-id order.
-    pub detectors: Vec<Box<dyn FrameDetector>>,
-    /// Makes the plan from the first estimate.
-    pub plan: PlanFn,
+    /// One detector per camera, in camera-id order; `None`: the launch's apriltag detectors,
+    /// built once the robot gave the calibrations the launch reads from it.
+    pub detectors: Option<Vec<Box<dyn FrameDetector>>>,
+    /// Makes the plan from the first estimate; `None`: the launch's planner, built once the
+    /// robot gave its camera mounts (the planner's fields of view).
+    pub plan: Option<PlanFn>,
     /// The estimator (its prior is the launch's start).
     pub estimator: Box<dyn StateEstimator>,
     /// Overrides (`--realtime false` is refused: a real robot runs in real time).
@@ -65,11 +81,10 @@ pub struct RosRun {
     pub observer: Box<dyn RunObserver>,
 }
 
-/// Largest relative disagreement between a live `CameraInfo` and the calibration file
-/// (focal lengths relative to themselves, principal point relative to the image size).
-pub const MAX_INTRINSICS_MISMATCH: f64 = 0.01;
+pub use crate::ros::camera_info::MAX_INTRINSICS_MISMATCH;
 
-/// Why a frame does not fit the camera's calibration file, or `None` if it does.
+/// Why a frame does not fit the camera model in use, or `None` if it does: its size, and
+/// every entry of its camera info ([`crate::ros::camera_info::calibration_differences`]).
 pub fn calibration_mismatch(
     model: &CameraModel,
     frame: &Frame,
@@ -77,42 +92,25 @@ pub fn calibration_mismatch(
 ) -> Option<String> {
     if (frame.width(), frame.height()) != (model.width, model.height) {
         return Some(format!(
-            "image is {}x{} but the calibration file says {}x{}",
+            "image is {}x{} but the calibration in use says {}x{}",
             frame.width(),
             frame.height(),
             model.width,
             model.height
         ));
     }
-    let info = info?;
-    let [fx, _, cx, _, fy, cy, ..] = info.k;
-    let tol = MAX_INTRINSICS_MISMATCH;
-    let w = f64::from(model.width);
-    let h = f64::from(model.height);
-    // A NaN counts as a mismatch.
-    let far = |a: f64, b: f64, scale: f64| {
-        let d = (a - b).abs();
-        d.is_nan() || d > tol * scale
-    };
-    let bad = far(fx, model.fx, model.fx)
-        || far(fy, model.fy, model.fy)
-        || far(cx, model.cx, w)
-        || far(cy, model.cy, h);
-    bad.then(|| {
+    let diff = crate::ros::camera_info::calibration_differences(model, info?);
+    (!diff.is_empty()).then(|| {
         format!(
-            "camera_info intrinsics (fx {fx:.1}, fy {fy:.1}, cx {cx:.1}, cy {cy:.1}) differ from \
-             the calibration file's (fx {:.1}, fy {:.1}, cx {:.1}, cy {:.1}) by more than {:.0} %",
-            model.fx,
-            model.fy,
-            model.cx,
-            model.cy,
-            100.0 * tol
+            "camera_info differs from the calibration in use: {}",
+            diff.join(", ")
         )
     })
 }
 
-/// A ROS camera whose frames must fit its calibration file (see the module doc). Frames that
-/// do not are refused (`Ok(None)`), counted and logged (first, then every power of two).
+/// A ROS camera whose frames must fit the calibration its detector uses (see the module doc).
+/// Frames that do not are refused (`Ok(None)`), counted and logged (first, then every power
+/// of two), naming the camera, the source of the calibration and what differs.
 pub struct CalibratedCamera {
     inner: RosCamera,
     model: Option<(PathBuf, CameraModel)>,
@@ -120,7 +118,8 @@ pub struct CalibratedCamera {
 }
 
 impl CalibratedCamera {
-    /// Wraps `inner`; `model` is the calibration file and its model (None: frames pass).
+    /// Wraps `inner`; `model` is the calibration in use and where it came from (a file, or
+    /// `camera_info` for the robot's own at start; None: frames pass).
     pub fn new(inner: RosCamera, model: Option<(PathBuf, CameraModel)>) -> Self {
         Self {
             inner,
@@ -163,7 +162,7 @@ impl Camera for CalibratedCamera {
                     let n = self.refused.fetch_add(1, Ordering::Relaxed) + 1;
                     if n.is_power_of_two() {
                         tracing::warn!(
-                            "{}: frame refused ({n} so far): {why} ({})",
+                            "{}: frame refused ({n} so far): {why} (calibration in use: {})",
                             self.inner.name(),
                             file.display()
                         );
@@ -432,15 +431,26 @@ pub async fn run_ros(
     } = run;
     let launch = launch.with_overrides(&options)?;
     let c = &launch.config;
-    let Some(ros) = &c.ros else {
+    let Some(ros) = c.ros.clone() else {
         return Err(ConfigError::invalid(&launch.file, "ros", "missing").into());
     };
-    if detectors.len() != c.cameras.len() {
+    ros.check_build(&launch.file, "ros")?;
+    if let Some(d) = &detectors
+        && d.len() != c.cameras.len()
+    {
         return Err(RuntimeError::DetectorCount {
-            detectors: detectors.len(),
+            detectors: d.len(),
             cameras: c.cameras.len(),
             file: launch.file.clone(),
         });
+    }
+    if detectors.is_none() && c.detection.kind != DetectorKind::Apriltag {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "detection.kind",
+            "a ROS robot needs the apriltag detector",
+        )
+        .into());
     }
     if ros.cameras.len() != c.cameras.len() {
         return Err(ConfigError::invalid(
@@ -455,16 +465,77 @@ pub async fn run_ros(
         .into());
     }
     let goal = goal_point(&launch, &map)?;
-    let models = camera_models(&launch)?;
+    let file_models = camera_models(&launch)?;
     let clock: Arc<dyn Clock> = Arc::new(WallClock);
     let RosRobot {
         odometry,
-        cameras,
+        mut cameras,
         commands,
         telemetry,
         domain_id,
         ground_truth,
-    } = connect(ros, clock.clone()).map_err(|e| RuntimeError::Ros(e.to_string()))?;
+        tf_static,
+        services,
+    } = connect(&ros, clock.clone()).map_err(|e| RuntimeError::Ros(e.to_string()))?;
+    let spot_setup = ros.spot_setup;
+    let spot_release = ros.spot_release;
+    // What the launch reads from the robot: intrinsics, mounts (within startup_timeout_s).
+    let from_robot = read_from_robot(&launch, &mut cameras, &tf_static).await?;
+    drop(tf_static);
+    let any_tf = launch
+        .config
+        .cameras
+        .iter()
+        .any(|c| c.extrinsics == ExtrinsicsSource::Tf);
+    let rigs = if detectors.is_none() || any_tf {
+        Some(
+            from_robot
+                .iter()
+                .enumerate()
+                .map(|(i, r)| rig_on_robot(&launch, i, r))
+                .collect::<Result<Vec<_>, _>>()?,
+        )
+    } else {
+        None
+    };
+    let launch = match &rigs {
+        Some(rigs) if any_tf => with_robot_mounts(launch, rigs)?,
+        _ => launch,
+    };
+    let c = &launch.config;
+    let detectors = match (detectors, rigs) {
+        (Some(d), _) => d,
+        (None, Some(rigs)) => rigs
+            .into_iter()
+            .enumerate()
+            .map(|(i, rig)| {
+                super::detectors::apriltag_detector_for(&launch, i, rig)
+                    .map(|d| Box::new(d) as Box<dyn FrameDetector>)
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+        (None, None) => Vec::new(), // unreachable: rigs are built when detectors are not given
+    };
+    let plan = match plan {
+        Some(p) => p,
+        None => super::planner_fn(&launch, &map, c.planner.kind)?,
+    };
+    let models: Vec<Option<(PathBuf, CameraModel)>> = file_models
+        .into_iter()
+        .zip(&from_robot)
+        .map(|(file, robot)| match &robot.model {
+            Some(m) => Some((
+                PathBuf::from("camera_info (the robot's, at start)"),
+                m.clone(),
+            )),
+            None => file,
+        })
+        .collect();
+    if spot_setup == SpotSetup::ClaimPowerStand
+        && let Some(s) = &services
+    {
+        tracing::info!("{}: claim, power on and stand the robot", c.name);
+        s.prepare().await?;
+    }
     tracing::info!(
         "{}: ROS 2 robot on domain {domain_id}, odometry {}, {} camera(s), commands on {}",
         c.name,
@@ -543,6 +614,16 @@ pub async fn run_ros(
     }
     tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;
     drop(final_sink);
+    let mut release_errors = Vec::new();
+    if spot_release == SpotRelease::SitRelease
+        && let Some(s) = &services
+    {
+        tracing::info!("{}: sit and release the robot", c.name);
+        release_errors = s.release().await;
+        for e in &release_errors {
+            tracing::error!("robot release (ros.spot_release): {e}");
+        }
+    }
     let wall_time_s = wall.elapsed().as_secs_f64();
     let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
     tracing::info!("{line}");
@@ -567,6 +648,15 @@ pub async fn run_ros(
         estimate: summary.final_estimate.clone(),
         faults: Vec::new(),
     });
+    for e in release_errors {
+        summary.events.push(RunEvent {
+            stamp: clock.now(),
+            kind: RunEventKind::InputRejected,
+            message: format!("robot release (ros.spot_release): {e}"),
+            estimate: summary.final_estimate.clone(),
+            faults: Vec::new(),
+        });
+    }
     summary.masked_tags = masked_tags;
     Ok(summary)
 }

@@ -1,0 +1,241 @@
+//! `brule run launch-configs/spot-ros2.yaml`, unchanged, against the simulator playing the
+//! public Spot driver (`brule simulate --profile spot-ros2`): `/spot/...` topics, `spot/odom`
+//! and `spot/body` frames, the robot's rectified calibration (which no file in `calib/`
+//! holds) on CameraInfo, rolled body cameras on `/tf_static`, bgr8 images, reliable and
+//! transient-local writers, `claim`/`power_on`/`stand` before `cmd_vel` is obeyed, a 0.125 s
+//! command hold. The robot must read its calibration and mounts from the driver, prepare the
+//! robot through the services, reach the goal, and hand the robot back (`sit`, `release`).
+//! A second run with `ros.spot_setup: none` shows the driver refusing to move.
+//!
+//! The config says `distro: humble` (the driver runs Humble): the run is a test of the Humble
+//! build (`cargo test --no-default-features --features humble --test spot_hil`, as
+//! `.ci/test` runs it). In the default (Jazzy) build the test checks instead that the same
+//! config is refused before any DDS traffic, naming `ros.distro` and the rebuild.
+//!
+//! Runs only inside a private network namespace (see `tests/ros_loopback.rs`); the domain
+//! comes from `ROS_DOMAIN_ID`, as on the robot (the config leaves `ros.domain_id` null).
+// (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A short site for the Spot: two nodes in a row, the goal beyond, tags beside the path
+/// (seen by the side cameras and the rolled front pair) and one ahead.
+const SITE: &str = r#"
+name: spot-hil-site
+description: "a corridor of 2.6 m with tags on both sides"
+landmarks:
+  - {id: 10, x_m: 1.0, y_m: 0.9}
+  - {id: 11, x_m: 1.6, y_m: -0.9}
+  - {id: 12, x_m: 3.6, y_m: 0.2}
+roadmap:
+  nodes:
+    - {x_m: 0.8, y_m: 0.0}
+    - {x_m: 1.8, y_m: 0.0}
+  edges:
+    - [0, 1]
+lepd:
+  groups: []
+scenario:
+  start: {x_m: 0.0, y_m: 0.0}
+  start_heading_rad: 0.0
+  goal: {x_m: 2.6, y_m: 0.0}
+  max_sensor_range_m: 2.5
+  connection_radius_m: 1.0
+"#;
+
+/// Safety net only: a healthy run takes about 30 s (discovery, calibration, stand, 2.6 m at
+/// 0.25 m/s, sit).
+const OVERALL_LIMIT: Duration = Duration::from_secs(240);
+
+fn config() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("launch-configs/spot-ros2.yaml")
+}
+
+/// A child process that is killed if the test ends early.
+struct Proc(Child);
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(args: &[&str], dir: &Path, name: &str, domain: u16) -> Proc {
+    let stderr = std::fs::File::create(dir.join(format!("{name}.stderr"))).expect("stderr file");
+    Proc(
+        Command::new(env!("CARGO_BIN_EXE_brule"))
+            .args(args)
+            .current_dir(dir)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("RUST_LOG", "info,rustdds=off,ros2_client=warn")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(stderr)
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot start brule {args:?}: {e}")),
+    )
+}
+
+/// Waits for the process to exit until `deadline`; its status and stdout.
+fn wait(p: &mut Proc, deadline: Instant, what: &str, dir: &Path) -> (bool, String) {
+    loop {
+        if let Some(status) = p.0.try_wait().expect("try_wait") {
+            let mut out = String::new();
+            if let Some(mut s) = p.0.stdout.take() {
+                s.read_to_string(&mut out).expect("stdout");
+            }
+            return (status.success(), out);
+        }
+        if Instant::now() > deadline {
+            let err =
+                std::fs::read_to_string(dir.join(format!("{what}.stderr"))).unwrap_or_default();
+            panic!("{what} did not finish within {OVERALL_LIMIT:?}; stderr:\n{err}");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn stderr_of(dir: &Path, name: &str) -> String {
+    std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default()
+}
+
+/// The number after `key` in `text` (`key 0.123 m`).
+fn number_after(text: &str, key: &str) -> f64 {
+    let at = text
+        .find(key)
+        .unwrap_or_else(|| panic!("no `{key}` in:\n{text}"));
+    text[at + key.len()..]
+        .split_whitespace()
+        .next()
+        .and_then(|w| w.trim_end_matches([',', ';']).parse().ok())
+        .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
+}
+
+/// Runs the simulated driver and `brule run CONFIG`; returns (robot ok, robot stdout,
+/// simulator stdout) after stopping the simulator.
+fn drive(config: &Path, dir: &Path, domain: u16) -> (bool, String, String) {
+    let deadline = Instant::now() + OVERALL_LIMIT;
+    let cfg = config.to_str().unwrap();
+    let mut sim = spawn(
+        &[
+            "simulate",
+            cfg,
+            "--profile",
+            "spot-ros2",
+            "--map",
+            "site.yaml",
+            "--seed",
+            "4",
+            "--stop-on-stdin-eof",
+        ],
+        dir,
+        "sim",
+        domain,
+    );
+    let mut robot = spawn(&["run", cfg, "--map", "site.yaml"], dir, "robot", domain);
+    let (robot_ok, robot_out) = wait(&mut robot, deadline, "robot", dir);
+    // Closing its stdin stops the simulator, which then reports the true final state.
+    drop(sim.0.stdin.take());
+    let (sim_ok, sim_out) = wait(&mut sim, deadline, "sim", dir);
+    assert!(
+        sim_ok,
+        "simulator failed:\n{sim_out}\n{}",
+        stderr_of(dir, "sim")
+    );
+    (robot_ok, robot_out, sim_out)
+}
+
+#[test]
+fn spot_ros2_config_drives_the_simulated_spot_driver_to_the_goal() {
+    let test = "spot_ros2_config_drives_the_simulated_spot_driver_to_the_goal";
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    std::fs::write(d.join("site.yaml"), SITE).unwrap();
+    if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
+        // The Jazzy build refuses the Humble driver's config before opening DDS.
+        let out = Command::new(env!("CARGO_BIN_EXE_brule"))
+            .args(["run", config().to_str().unwrap(), "--map", "site.yaml"])
+            .current_dir(d)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            err.contains("ros.distro") && err.contains("--features humble"),
+            "{err}"
+        );
+        println!("{test}: the Jazzy build refuses spot-ros2.yaml as it should: {err}");
+        return;
+    }
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let (ok, robot, sim) = drive(&config(), d, 221);
+    println!("robot:\n{robot}\nsimulator:\n{sim}");
+    let robot_err = stderr_of(d, "robot");
+    assert!(
+        ok && robot.contains("result: goal reached"),
+        "robot:\n{robot}\n{robot_err}\nsimulator:\n{}",
+        stderr_of(d, "sim")
+    );
+    // Prepared through the services in order, handed back at the end.
+    assert!(
+        sim.contains("services claim, power_on, stand, sit, release;"),
+        "{sim}"
+    );
+    // The calibration and mounts came from the driver: the rolled front-left camera.
+    assert!(
+        robot_err.contains("camera `frontleft` from TF spot/frontleft_fisheye"),
+        "{robot_err}"
+    );
+    // Every frame fitted the live calibration; tags were seen through the rolled cameras.
+    assert!(!robot_err.contains("frame refused"), "{robot_err}");
+    let detections = number_after(&robot, "detections:");
+    assert!(detections >= 1.0, "{detections} detections\n{robot}");
+    let true_err = number_after(&sim, "true goal error");
+    assert!(true_err < 0.5, "true goal error {true_err} m\n{sim}");
+    assert_eq!(number_after(&sim, "ignored"), 0.0, "{sim}");
+}
+
+#[test]
+fn the_simulated_spot_driver_ignores_commands_until_the_robot_is_prepared() {
+    let test = "the_simulated_spot_driver_ignores_commands_until_the_robot_is_prepared";
+    if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
+        println!("{test}: needs the Humble build (spot-ros2.yaml says distro: humble)");
+        return;
+    }
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    std::fs::write(d.join("site.yaml"), SITE).unwrap();
+    // The shipped config with the motion setup switched off (an operator forgot the tablet).
+    let text = std::fs::read_to_string(config())
+        .unwrap()
+        .replace("spot_setup: claim_power_stand", "spot_setup: none")
+        .replace("spot_release: sit_release", "spot_release: none")
+        .replace(
+            "movement_time_allowance_s: 15.0",
+            "movement_time_allowance_s: 4.0",
+        )
+        .replace("map: ../maps/killian.yaml", "map: site.yaml")
+        .replace("../maps/", "");
+    let unprepared = d.join("unprepared.yaml");
+    std::fs::write(&unprepared, text).unwrap();
+    let (ok, robot, sim) = drive(&unprepared, d, 222);
+    println!("robot:\n{robot}\nsimulator:\n{sim}");
+    assert!(
+        !ok,
+        "the robot reached the goal on an unprepared driver:\n{robot}"
+    );
+    let ignored = number_after(&sim, "ignored");
+    assert!(ignored > 10.0, "{ignored} commands ignored\n{sim}");
+    assert!(number_after(&sim, "driven") < 0.05, "{sim}");
+    assert!(sim.contains("services none;"), "{sim}");
+}
