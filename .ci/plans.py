@@ -4,6 +4,9 @@
   plans.py cases                            the cases, one a line: NAME MAP ARGS...
   plans.py record RECORD.json BRULE_BINARY   run `brule plan --map MAP ARGS --json` for every
                                              case, write the reports
+  plans.py check RECORD.json BRULE_BINARY    run every case on this machine and compare it with
+                                             RECORD (what .ci/run does on x86_64, so that the
+                                             recording cannot go stale unnoticed)
   plans.py compare RECORD.json NAME REPORT.json
                                              REPORT (aarch64) against RECORD[NAME] (NAME is
                                              `<map stem>.<planner>`): same path, node ids,
@@ -108,12 +111,48 @@ def compare(record_file, name, report_file):
     return 1 if found else 0
 
 
+def check(record_file, binary):
+    """Every case planned now against the recording: exit 1 on any difference or missing case."""
+    with open(record_file) as f:
+        plans = json.load(f)["plans"]
+    failed = []
+    names = set()
+    for name, m, args in cases():
+        names.add(name)
+        res = subprocess.run([binary, "plan", "--map", m, *args, "--json"],
+                             capture_output=True, text=True)
+        if res.returncode != 0:
+            print(f"{name}: brule plan failed: {res.stderr.strip()}", file=sys.stderr)
+            failed.append(name)
+            continue
+        if name not in plans:
+            print(f"{name}: not in {record_file}", file=sys.stderr)
+            failed.append(name)
+            continue
+        found = list(diffs(plans[name], json.loads(res.stdout)))
+        for d in found[:5]:
+            print(f"{name}: {d}", file=sys.stderr)
+        if found:
+            failed.append(name)
+    for extra in sorted(set(plans) - names):
+        print(f"{extra}: recorded but no longer a case", file=sys.stderr)
+        failed.append(extra)
+    if failed:
+        print(f"plans: {len(failed)} case(s) differ from {record_file}: {', '.join(failed)}; "
+              "if the change is meant, re-record (see the header of .ci/plans.py)", file=sys.stderr)
+        return 1
+    print(f"plans: all {len(names)} cases equal {record_file}", file=sys.stderr)
+    return 0
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 2 and sys.argv[1] == "cases":
         for name, m, args in cases():
             print(name, m, *args)
     elif len(sys.argv) == 4 and sys.argv[1] == "record":
         record(sys.argv[2], sys.argv[3])
+    elif len(sys.argv) == 4 and sys.argv[1] == "check":
+        sys.exit(check(sys.argv[2], sys.argv[3]))
     elif len(sys.argv) == 5 and sys.argv[1] == "compare":
         sys.exit(compare(sys.argv[2], sys.argv[3], sys.argv[4]))
     else:

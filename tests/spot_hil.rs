@@ -116,15 +116,24 @@ fn number_after(text: &str, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
 }
 
-/// Runs the simulated driver and `brule run CONFIG`; returns (robot ok, robot stdout,
+/// One simulator-robot pair at a time: each renders and detects five 640x480 cameras at
+/// 5 Hz (about one core together), and three pairs at once on a 2-core machine starve the
+/// control path (odometry seconds late), which is not what these tests are about.
+static ONE_PAIR_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Runs the simulated driver (on the shipped config, as the driver is the same whatever the
+/// robot side is told) and `brule run ROBOT_CONFIG`; returns (robot ok, robot stdout,
 /// simulator stdout) after stopping the simulator.
-fn drive(config: &Path, dir: &Path, domain: u16) -> (bool, String, String) {
+fn drive(robot_config: &Path, dir: &Path, domain: u16) -> (bool, String, String) {
+    let _one = ONE_PAIR_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let deadline = Instant::now() + OVERALL_LIMIT;
-    let cfg = config.to_str().unwrap();
+    let sim_config = config();
     let mut sim = spawn(
         &[
             "simulate",
-            cfg,
+            sim_config.to_str().unwrap(),
             "--profile",
             "spot-ros2",
             "--map",
@@ -137,7 +146,13 @@ fn drive(config: &Path, dir: &Path, domain: u16) -> (bool, String, String) {
         "sim",
         domain,
     );
-    let mut robot = spawn(&["run", cfg, "--map", "site.yaml"], dir, "robot", domain);
+    let robot_cfg = robot_config.to_str().unwrap();
+    let mut robot = spawn(
+        &["run", robot_cfg, "--map", "site.yaml"],
+        dir,
+        "robot",
+        domain,
+    );
     let (robot_ok, robot_out) = wait(&mut robot, deadline, "robot", dir);
     // Closing its stdin stops the simulator, which then reports the true final state.
     drop(sim.0.stdin.take());
@@ -238,4 +253,47 @@ fn the_simulated_spot_driver_ignores_commands_until_the_robot_is_prepared() {
     assert!(ignored > 10.0, "{ignored} commands ignored\n{sim}");
     assert!(number_after(&sim, "driven") < 0.05, "{sim}");
     assert!(sim.contains("services none;"), "{sim}");
+}
+
+#[test]
+fn a_robot_without_the_camera_mounts_is_refused_naming_what_is_missing() {
+    let test = "a_robot_without_the_camera_mounts_is_refused_naming_what_is_missing";
+    if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
+        println!("{test}: needs the Humble build (spot-ros2.yaml says distro: humble)");
+        return;
+    }
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    std::fs::write(d.join("site.yaml"), SITE).unwrap();
+    // The robot side listens for the mounts where the driver does not publish them.
+    let text = std::fs::read_to_string(config())
+        .unwrap()
+        .replace(
+            "tf_static_topic: /tf_static",
+            "tf_static_topic: /elsewhere/tf_static",
+        )
+        .replace("startup_timeout_s: 20", "startup_timeout_s: 4")
+        .replace("map: ../maps/killian.yaml", "map: site.yaml");
+    let elsewhere = d.join("elsewhere.yaml");
+    std::fs::write(&elsewhere, text).unwrap();
+    let started = Instant::now();
+    let (ok, robot, sim) = drive(&elsewhere, d, 223);
+    let err = stderr_of(d, "robot");
+    println!("robot:\n{robot}\n{err}\nsimulator:\n{sim}");
+    assert!(!ok);
+    for cam in ["frontleft", "frontright", "left", "right", "back"] {
+        assert!(
+            err.contains(&format!(
+                "`{cam}`: no transform spot/body -> spot/{cam}_fisheye on /elsewhere/tf_static"
+            )),
+            "{cam}: {err}"
+        );
+    }
+    assert!(err.contains("within 4 s"), "{err}");
+    // Nothing was asked of the driver and nothing moved.
+    assert!(sim.contains("services none;"), "{sim}");
+    assert!(started.elapsed() < Duration::from_secs(60));
 }

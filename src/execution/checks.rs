@@ -103,6 +103,9 @@ impl Default for ProgressCheckParams {
 pub struct ProgressCheck {
     params: ProgressCheckParams,
     anchor: Option<(Point2<f64>, f64, Stamp)>,
+    /// Since when the robot is held still by the watchdog (not its own choice): that time
+    /// does not count against the allowance, but neither does it forgive the time before.
+    held_since: Option<Stamp>,
 }
 
 impl ProgressCheck {
@@ -111,17 +114,28 @@ impl ProgressCheck {
         Self {
             params,
             anchor: None,
+            held_since: None,
         }
     }
-    /// Forgets the anchor (call while the robot is held still on purpose).
+    /// Forgets the anchor (call while the robot is held still on purpose: settling).
     pub fn reset(&mut self) {
         self.anchor = None;
+        self.held_since = None;
+    }
+    /// The robot is held still by the watchdog at `now`: the held time is left out of the
+    /// allowance when it resumes. A watchdog that holds for 50 ms every second must not keep
+    /// a robot that makes no progress alive for ever (it did, when a hold reset the check).
+    pub fn hold(&mut self, now: Stamp) {
+        self.held_since.get_or_insert(now);
     }
     /// Updates with the pose at `now`; `Err(seconds without progress)` when the allowance has
     /// run out.
     pub fn update(&mut self, map_from_robot: &Pose2, now: Stamp) -> Result<(), f64> {
         let p = Point2::from(map_from_robot.translation.vector);
         let th = heading(map_from_robot);
+        if let (Some(h), Some((_, _, t0))) = (self.held_since.take(), self.anchor.as_mut()) {
+            *t0 = t0.plus_secs(now.seconds_since(h).max(0.0));
+        }
         match self.anchor {
             None => {
                 self.anchor = Some((p, th, now));
@@ -188,5 +202,25 @@ mod tests {
         assert!(c.update(&pose(0.6, 0.0, 0.6), t(26.5)).is_err());
         c.reset();
         assert!(c.update(&pose(0.6, 0.0, 0.6), t(100.0)).is_ok());
+    }
+
+    #[test]
+    fn watchdog_holds_pause_the_allowance_without_resetting_it() {
+        // A 0.2 s hold every second: 8 s of the allowance left after 10 s of wall time.
+        let mut c = ProgressCheck::new(ProgressCheckParams::default());
+        assert!(c.update(&pose(0.0, 0.0, 0.0), t(0.0)).is_ok());
+        let mut now = 0.0;
+        let mut fired = None;
+        while now < 30.0 {
+            c.hold(t(now + 0.8));
+            now += 1.0;
+            if let Err(idle) = c.update(&pose(0.1, 0.0, 0.0), t(now)) {
+                fired = Some((now, idle));
+                break;
+            }
+        }
+        let (at, idle) = fired.expect("the progress check never fired");
+        assert!((12.0..=13.0).contains(&at), "fired at {at} s");
+        assert!(idle > 10.0 && idle < 10.9, "{idle} s idle");
     }
 }

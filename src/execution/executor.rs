@@ -216,7 +216,7 @@ impl Executor {
         match verdict {
             WatchdogVerdict::Ok => {}
             WatchdogVerdict::Hold(_) => {
-                self.progress.reset();
+                self.progress.hold(now);
                 return self.finish(now, ExecState::Holding, events);
             }
             WatchdogVerdict::Abort(faults) => {

@@ -669,7 +669,12 @@ fn profile_renderer(
                 detectors::CameraRenderer::new(
                     r.clone(),
                     family.clone(),
-                    detectors::sim_render_options(),
+                    // One ray per pixel: five 640x480 cameras at 5 Hz are the simulator's
+                    // main load, and a robot's rectified JPEG frames are not anti-aliased.
+                    crate::perception::RenderOptions {
+                        supersampling: 1,
+                        ..detectors::sim_render_options()
+                    },
                 )
             })
             .collect(),

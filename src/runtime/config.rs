@@ -643,19 +643,24 @@ impl Launch {
     /// (`cameras[i].mount.yaw_rad`, `hfov_rad`, from `base_link`), over the planner's search
     /// settings (`PlanningModels::default`'s step sizes).
     pub fn planning_models(&self) -> crate::belief::PlanningModels {
-        let fields_of_view = self
-            .config
-            .cameras
-            .iter()
-            .map(|c| crate::belief::FieldOfView {
-                mount_yaw_rad: c.mount().yaw_rad,
-                half_fov_rad: (c.hfov_rad / 2.0).min(std::f64::consts::PI),
-            })
-            .collect();
+        // A camera whose mount comes from TF has none until a ROS run read it from the robot
+        // (`brule plan --launch` before a run): the planner then cannot know where it looks
+        // and treats the sensor as seeing all around, as the paper's planner does.
+        let known = self.config.cameras.iter().all(|c| c.mount.is_some());
+        let fields_of_view = known.then(|| {
+            self.config
+                .cameras
+                .iter()
+                .map(|c| crate::belief::FieldOfView {
+                    mount_yaw_rad: c.mount().yaw_rad,
+                    half_fov_rad: (c.hfov_rad / 2.0).min(std::f64::consts::PI),
+                })
+                .collect()
+        });
         self.robot_model().model.planning_models(
             crate::belief::PlanningModels::default(),
             self.config.detection.max_range_m,
-            Some(fields_of_view),
+            fields_of_view,
         )
     }
 

@@ -282,16 +282,28 @@ impl std::fmt::Display for RunSummary {
             c.detector_errors,
             e.heartbeats_rejected
         )?;
+        // Why detections were refused, reason by reason (odometry and heartbeats share the
+        // reasons, so only the detection total is exact; the breakdown says what dominated).
+        let reasons: Vec<String> = crate::estimation::validate::RejectReason::ALL
+            .iter()
+            .filter(|r| e.get(**r) > 0)
+            .map(|r| format!("{}: {}", r, e.get(*r)))
+            .collect();
         writeln!(
             f,
             "detections: {} produced ({} beyond range, {} tags without an observation), {} used, \
-             {} masked, {} rejected",
+             {} masked, {} rejected{}",
             c.detections,
             c.detector.beyond_range,
             c.detector.skipped,
             e.used,
             e.masked,
-            e.detections_rejected
+            e.detections_rejected,
+            if reasons.is_empty() {
+                String::new()
+            } else {
+                format!(" (inputs refused by reason: {})", reasons.join(", "))
+            }
         )?;
         writeln!(
             f,

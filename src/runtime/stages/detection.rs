@@ -137,6 +137,7 @@ impl Detection {
                 continue;
             }
             let joined = tokio::task::spawn_blocking(move || {
+                run_below_the_control_path();
                 let r = detector.detect(&frame);
                 (detector, r)
             })
@@ -172,4 +173,34 @@ impl Detection {
         report.detector = detector.counts();
         report
     }
+}
+
+/// The nice value of the threads that run detection: below the async workers that carry
+/// odometry, estimation, execution and the watchdog (nice 0). Measured 2026-12-24 on this
+/// 2-core VM: with five 640x480 cameras at 5 Hz (the Spot HIL test), detection at the same
+/// priority left odometry 0.5-2.2 s late at the estimator and the watchdog holding the robot
+/// dozens of times per run; the scheduler now serves the control path first, and detection
+/// sheds late frames (counted) instead.
+pub const DETECTION_NICE: i32 = 10;
+
+/// Lowers the calling thread's priority to [`DETECTION_NICE`], once per thread (a blocking
+/// pool thread keeps it for later jobs, which are background work too: planning, files).
+/// Best effort: a failure (another OS, a sandbox) is logged once and detection goes on.
+fn run_below_the_control_path() {
+    thread_local! {
+        static LOWERED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+    LOWERED.with(|done| {
+        if done.replace(true) {
+            return;
+        }
+        #[cfg(target_os = "linux")]
+        {
+            // On Linux a thread id names one thread for setpriority (PRIO_PROCESS).
+            let tid = rustix::thread::gettid();
+            if let Err(e) = rustix::process::setpriority_process(Some(tid), DETECTION_NICE) {
+                tracing::debug!("cannot lower the detection thread's priority: {e}");
+            }
+        }
+    });
 }
