@@ -472,14 +472,20 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
 }
 
 /// Time from creating our node to its first odometry from a peer that has been running for
-/// `warm_up` (a robot whose driver is up before `brule run`).
-fn time_to_first_odometry(config: &RosConfig, warm_up: Duration) -> Option<f64> {
+/// `warm_up` (a robot whose driver is up before `brule run`). Returns (when our node was
+/// created, seconds after `peer_started`; seconds to the first odometry).
+fn time_to_first_odometry(
+    config: &RosConfig,
+    peer_started: Instant,
+    warm_up: Duration,
+) -> (f64, Option<f64>) {
     std::thread::sleep(warm_up);
     let rt = runtime();
     rt.block_on(async {
         let started = Instant::now();
+        let offset = started.duration_since(peer_started).as_secs_f64();
         let mut robot = connect(config, Arc::new(WallClock)).expect("robot node");
-        tokio::time::timeout(Duration::from_secs(15), async {
+        let first = tokio::time::timeout(Duration::from_secs(15), async {
             loop {
                 if let Ok(Some(_)) = robot.odometry.next_reading().await {
                     break started.elapsed().as_secs_f64();
@@ -487,7 +493,8 @@ fn time_to_first_odometry(config: &RosConfig, warm_up: Duration) -> Option<f64> 
             }
         })
         .await
-        .ok()
+        .ok();
+        (offset, first)
     })
 }
 
@@ -515,12 +522,22 @@ fn a_running_fastdds_peer_is_discovered_within_2_s() {
         }
     };
     let domain = 217u16;
+    let peer_started = Instant::now();
     let peer = Peer::start(&bin, domain, 40);
-    let ours = time_to_first_odometry(&spot_config(domain), Duration::from_secs(3));
+    let (offset, ours) =
+        time_to_first_odometry(&spot_config(domain), peer_started, Duration::from_secs(3));
     let (_, lines) = peer.stop();
     let ours = ours.unwrap_or_else(|| panic!("no odometry within 15 s; peer: {lines:?}"));
+    // When the peer matched our odometry reader, on our clock (the peer prints its own time).
+    let matched = lines
+        .iter()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "first_subscriber_matched" && v["topic"] == "rt/spot/odometry")
+        .and_then(|v| v["t_s"].as_f64())
+        .map(|t| format!("{:.3}", t - offset))
+        .unwrap_or_else(|| "never".into());
     eprintln!(
-        "DISCOVERY fastdds multicast_flag={} first_odometry_s={ours:.3}",
+        "DISCOVERY fastdds multicast_flag={} first_odometry_s={ours:.3} peer_matched_our_reader_s={matched}",
         lo_multicast()
     );
     assert!(ours < 2.0, "first odometry after {ours:.3} s; peer: {lines:?}");

@@ -294,3 +294,70 @@ fn a_running_cyclone_peer_is_discovered_as_fast_as_cyclone_discovers_it() {
         "brule needed {ours:.3} s, Cyclone {cyclone_s:.3} s"
     );
 }
+
+/// Start-up against a running Cyclone DDS peer on a `lo` with or without the MULTICAST flag:
+/// prints the time from creating our node to its first odometry (`DISCOVERY cyclone ...`, the
+/// line the discovery measurements in `brule::ros::discovery` were taken from) and, with the
+/// flag, asserts the 2-second start-up goal.
+#[test]
+fn a_running_cyclone_peer_start_up_time_is_measured() {
+    let test = "a_running_cyclone_peer_start_up_time_is_measured";
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let py = match python_with_cyclonedds() {
+        Ok(p) => p,
+        Err(why) => {
+            brule::ros::peers::skip_test(test, &why);
+            return;
+        }
+    };
+    let multicast = brule::ros::discovery::multicast_interfaces(&[std::net::Ipv4Addr::LOCALHOST])
+        .iter()
+        .any(|c| c.multicast);
+    let domain = 218u16;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/interop");
+    // `BRULE_CYCLONEDDS_URI` overrides the peer's config (to measure other Cyclone set-ups).
+    let uri = std::env::var("BRULE_CYCLONEDDS_URI").unwrap_or_else(|_| CYCLONE_LOOPBACK_ONLY.into());
+    let mut peer = Command::new(&py)
+        .arg(dir.join("cyclone_peer.py"))
+        .args([domain.to_string(), "40".to_string()])
+        .env("CYCLONEDDS_URI", &uri)
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("start the Cyclone peer");
+    // Let the peer finish its own start-up announcements: we join a running system.
+    std::thread::sleep(Duration::from_secs(3));
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let ours = rt.block_on(async {
+        let config = RosConfig {
+            domain_id: Some(domain),
+            ..RosConfig::default()
+        };
+        let started = Instant::now();
+        let mut robot = connect(&config, Arc::new(WallClock)).expect("robot node");
+        tokio::time::timeout(Duration::from_secs(20), async {
+            loop {
+                if let Ok(Some(_)) = robot.odometry.next_reading().await {
+                    break started.elapsed().as_secs_f64();
+                }
+            }
+        })
+        .await
+    });
+    let _ = peer.kill();
+    let _ = peer.wait();
+    let ours = ours.expect("no odometry from the running Cyclone peer within 20 s");
+    eprintln!("DISCOVERY cyclone multicast_flag={multicast} first_odometry_s={ours:.3}");
+    // The 2-second goal holds only with the flag: without it RustDDS 0.15 cannot announce
+    // itself to a Cyclone peer on an ephemeral port, and waits for the peer's periodic SPDP
+    // (measured 5.7 s; see `brule::ros::discovery`).
+    if multicast {
+        assert!(ours < 2.0, "first odometry after {ours:.3} s with lo multicast on");
+    }
+}

@@ -24,7 +24,12 @@ for h in /usr/include/fastdds/dds/domain/DomainParticipant.hpp /usr/include/fast
   [[ -f "$h" ]] || { echo "missing $h: install libfastrtps-dev libfastcdr-dev (.ci/setup)" >&2; exit 1; }
 done
 mkdir -p "$out"
-# Build into a temporary name and rename, so a failed build never leaves a stale-but-new binary.
-"$cxx" -std=c++17 -O2 -Wall -Wextra -o "$bin.tmp" "$src"/fastdds_peer.cpp -lfastrtps -lfastcdr -lpthread
+# Build into a temporary name and rename; a failed build also removes the old binary, so the
+# tests never run a peer older than its sources.
+if ! "$cxx" -std=c++17 -O2 -Wall -Wextra -o "$bin.tmp" "$src"/fastdds_peer.cpp -lfastrtps -lfastcdr -lpthread; then
+  rm -f "$bin" "$bin.tmp"
+  echo "the Fast DDS peer did not compile" >&2
+  exit 1
+fi
 mv -f "$bin.tmp" "$bin"
 echo "built $bin" >&2
