@@ -18,6 +18,9 @@
 //! carrying it as the `related_sample_identity` inline QoS (see the comment at the top of
 //! `tests/interop/fastdds_peer/fastdds_peer.cpp`).
 
+// Test helpers outside `#[test]` functions unwrap too: a failure is a test failure.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::io::{BufRead, BufReader};
 use std::net::Ipv4Addr;
 use std::path::PathBuf;
@@ -234,6 +237,16 @@ fn spot_config(domain: u16) -> RosConfig {
     }
 }
 
+/// Logs (RustDDS's too) on stderr when `RUST_LOG` asks for them; silent otherwise.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("off"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
 fn runtime() -> tokio::runtime::Runtime {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -245,8 +258,9 @@ fn runtime() -> tokio::runtime::Runtime {
 /// Roll of an optical frame about its own z axis relative to an upright camera looking the
 /// same way (image x horizontal, pointing right), degrees in (-180, 180]; `q` is body <- camera.
 fn optical_roll_deg(q: &brule::msgs::geometry_msgs::Quaternion) -> f64 {
-    let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
-        .to_rotation_matrix();
+    let r =
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z))
+            .to_rotation_matrix();
     let m = r.matrix();
     let x_opt = m.column(0).into_owned();
     let f = m.column(2).into_owned();
@@ -262,6 +276,7 @@ fn optical_roll_deg(q: &brule::msgs::geometry_msgs::Quaternion) -> f64 {
 #[test]
 fn fastdds_spot_driver_and_our_node_understand_each_other() {
     let test = "fastdds_spot_driver_and_our_node_understand_each_other";
+    init_logging();
     if !brule::ros::peers::in_private_netns(test) {
         return;
     }
@@ -330,7 +345,10 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
             let info = camera.camera_info().expect("camera info");
             assert_eq!(info.distortion_model, "plumb_bob");
             assert_eq!(info.d, vec![0.0; 5]);
-            assert_eq!((info.k[0], info.k[2], info.k[4], info.k[5]), (330.0, 320.0, 330.0, 240.0));
+            assert_eq!(
+                (info.k[0], info.k[2], info.k[4], info.k[5]),
+                (330.0, 320.0, 330.0, 240.0)
+            );
             assert_eq!(info.header.frame_id, "spot/frontleft_fisheye");
             started.elapsed().as_millis()
         };
@@ -387,7 +405,10 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
                 "the peer never saw our cmd_vel: {:?}",
                 peer.output()
             );
-            robot.commands.send_velocity(&twist(clock.now())).expect("send");
+            robot
+                .commands
+                .send_velocity(&twist(clock.now()))
+                .expect("send");
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         assert!(peer.event("first_cmd_vel_obeyed").is_none());
@@ -401,7 +422,10 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
         let drive_start = Instant::now();
         let mut moved = None;
         while drive_start.elapsed() < Duration::from_secs(10) {
-            robot.commands.send_velocity(&twist(clock.now())).expect("send");
+            robot
+                .commands
+                .send_velocity(&twist(clock.now()))
+                .expect("send");
             if let Ok(Ok(Some(r))) =
                 tokio::time::timeout(Duration::from_millis(100), robot.odometry.next_reading())
                     .await
@@ -432,7 +456,10 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
     });
     drop(rt);
     let (status, lines) = peer.stop();
-    assert!(status.success(), "Fast DDS peer failed ({status}); output: {lines:?}");
+    assert!(
+        status.success(),
+        "Fast DDS peer failed ({status}); output: {lines:?}"
+    );
     let events: Vec<serde_json::Value> = lines
         .iter()
         .filter_map(|l| serde_json::from_str(l).ok())
@@ -457,11 +484,23 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
         .collect();
     assert_eq!(
         calls,
-        ["/spot/claim", "/spot/power_on", "/spot/stand", "/spot/sit", "/spot/release"]
+        [
+            "/spot/claim",
+            "/spot/power_on",
+            "/spot/stand",
+            "/spot/sit",
+            "/spot/release"
+        ]
     );
     let summary = find("summary");
-    assert!(summary["cmd_vel_ignored"].as_u64().unwrap() >= 1, "{summary}");
-    assert!(summary["cmd_vel_obeyed"].as_u64().unwrap() >= 1, "{summary}");
+    assert!(
+        summary["cmd_vel_ignored"].as_u64().unwrap() >= 1,
+        "{summary}"
+    );
+    assert!(
+        summary["cmd_vel_obeyed"].as_u64().unwrap() >= 1,
+        "{summary}"
+    );
     assert!(summary["distance_m"].as_f64().unwrap() > 0.1, "{summary}");
     assert_eq!(summary["signal"], true);
     eprintln!(
@@ -511,6 +550,7 @@ fn lo_multicast() -> bool {
 #[test]
 fn a_running_fastdds_peer_is_discovered_within_2_s() {
     let test = "a_running_fastdds_peer_is_discovered_within_2_s";
+    init_logging();
     if !brule::ros::peers::in_private_netns(test) {
         return;
     }
@@ -540,5 +580,8 @@ fn a_running_fastdds_peer_is_discovered_within_2_s() {
         "DISCOVERY fastdds multicast_flag={} first_odometry_s={ours:.3} peer_matched_our_reader_s={matched}",
         lo_multicast()
     );
-    assert!(ours < 2.0, "first odometry after {ours:.3} s; peer: {lines:?}");
+    assert!(
+        ours < 2.0,
+        "first odometry after {ours:.3} s; peer: {lines:?}"
+    );
 }

@@ -318,7 +318,8 @@ fn a_running_cyclone_peer_start_up_time_is_measured() {
     let domain = 218u16;
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/interop");
     // `BRULE_CYCLONEDDS_URI` overrides the peer's config (to measure other Cyclone set-ups).
-    let uri = std::env::var("BRULE_CYCLONEDDS_URI").unwrap_or_else(|_| CYCLONE_LOOPBACK_ONLY.into());
+    let uri =
+        std::env::var("BRULE_CYCLONEDDS_URI").unwrap_or_else(|_| CYCLONE_LOOPBACK_ONLY.into());
     let mut peer = Command::new(&py)
         .arg(dir.join("cyclone_peer.py"))
         .args([domain.to_string(), "40".to_string()])
@@ -358,6 +359,9 @@ fn a_running_cyclone_peer_start_up_time_is_measured() {
     // itself to a Cyclone peer on an ephemeral port, and waits for the peer's periodic SPDP
     // (measured 5.7 s; see `brule::ros::discovery`).
     if multicast {
-        assert!(ours < 2.0, "first odometry after {ours:.3} s with lo multicast on");
+        assert!(
+            ours < 2.0,
+            "first odometry after {ours:.3} s with lo multicast on"
+        );
     }
 }
