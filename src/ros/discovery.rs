@@ -11,6 +11,37 @@
 //! `<Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery>`), the first data came
 //! after 0.17-0.2 s, the same as Cyclone to Cyclone (0.18-0.25 s).
 //!
+//! Against Fast DDS (2026-12-24, `tests/fastdds_interop.rs`, the C++ spot_ros2 stand-in on
+//! Debian's libfastrtps 2.9, started 3 s before our node, inside `unshare -n`, 5 runs per cell
+//! on the shared 2-core VM), time from creating our node to its first odometry, median / max:
+//!
+//! | peer | `lo` MULTICAST | jazzy build | humble build |
+//! |---|---|---|---|
+//! | Fast DDS 2.9 (defaults, UDPv4 on 127.0.0.1) | off | 1.136 / 1.145 s | 1.142 / 1.146 s |
+//! | Fast DDS 2.9 | on | 1.148 / 1.155 s | 1.131 / 1.156 s |
+//! | Cyclone 11.0.1 (PyPI, `tests/interop/cyclone_peer.py`) | off | 5.708 / 5.755 s | 5.654 / 5.746 s |
+//! | Cyclone 11.0.1 | on | 0.180 / 0.232 s | 0.182 / 0.210 s |
+//! | Cyclone 11.0.1 with `ParticipantIndex auto` | off | 0.182 / 0.213 s | - |
+//!
+//! Fast DDS takes the well-known unicast discovery port of its participant index, so it hears
+//! our unicast SPDP at once and needs no multicast. Its first odometry nevertheless came after
+//! ~1.13 s in most runs (0.14-0.23 s in the others): the RustDDS debug log shows Fast DDS's SEDP
+//! announcements of its writers arriving a fraction of a millisecond before RustDDS had set up
+//! the proxies of Fast DDS's built-in writers (it processes the SPDP in its discovery thread),
+//! so they were dropped and came again with Fast DDS's next SEDP heartbeat, about 1 s later.
+//! Meanwhile Fast DDS had matched our reader after ~0.1 s. That is inside RustDDS / Fast DDS.
+//!
+//! What RustDDS 0.15.1 (through ros2-client 0.12) offers to speed this up without multicast:
+//! `DomainParticipantBuilder::with_only_networks` and `same_host_loopback` (on: SPDP also goes
+//! by unicast to `127.0.0.1` at the ports of participant indices 0-11, `SPDP_LOCALHOST_PEER_COUNT`)
+//! and nothing else: no initial-peers list, no choice of participant index (the first free one
+//! is taken), and a fixed 10 s SPDP period (`SPDP_PUBLISH_PERIOD`), with a one-shot quick
+//! announcement to each newly discovered participant. A multicast sender is made only for an
+//! interface with the MULTICAST flag. So a Cyclone peer on an ephemeral port cannot be told we
+//! are here: we find it on its next periodic announcement and answer it at once, which made
+//! 5.5-5.8 s. The 2-second goal on a default `lo` therefore holds against Fast DDS but not
+//! against a default Cyclone; `.ci/test` keeps `ip link set lo multicast on`.
+//!
 //! [`multicast_interfaces`] says which configured addresses sit on a multicast-capable
 //! interface; [`crate::ros::RosNode::new`] warns, with the remedy, when none does.
 //!
@@ -62,8 +93,9 @@ pub fn multicast_warning(checks: &[NetworkCheck]) -> Option<String> {
         .collect();
     Some(format!(
         "DDS discovery cannot multicast: no configured interface ({}) has the MULTICAST flag, \
-         so peers on non-standard ports (Cyclone DDS by default) are found only when they \
-         re-announce, seconds later. On this host run `sudo ip link set lo multicast on` (or \
+         so peers on non-standard ports (Cyclone DDS by default; Fast DDS uses the standard \
+         ones) are found only when they re-announce, seconds later (5.7 s measured against \
+         Cyclone). On this host run `sudo ip link set lo multicast on` (or \
          give the peers fixed participant indices, Cyclone: \
          <Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery>)",
         list.join(", ")
