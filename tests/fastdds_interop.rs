@@ -209,7 +209,10 @@ impl TestNode {
             });
             match tokio::time::timeout(Duration::from_secs(2), call).await {
                 Ok(Ok(r)) => return r,
-                Ok(Err(e)) => eprintln!("{NS}/{name}: call failed: {e:?}, retrying"),
+                Ok(Err(e)) => {
+                    eprintln!("{NS}/{name}: call failed: {e:?}, retrying");
+                    tokio::time::sleep(Duration::from_millis(200)).await;
+                }
                 Err(_) => eprintln!("{NS}/{name}: no reply within 2 s, retrying"),
             }
             assert!(

@@ -23,6 +23,8 @@
 //! | Cyclone 11.0.1 | on | 0.180 / 0.232 s | 0.182 / 0.210 s |
 //! | Cyclone 11.0.1 with `ParticipantIndex auto` | off | 0.182 / 0.213 s | - |
 //!
+//! (`tests/interop/measure_discovery.sh` repeats the runs.)
+//!
 //! Fast DDS takes the well-known unicast discovery port of its participant index, so it hears
 //! our unicast SPDP at once and needs no multicast. Its first odometry nevertheless came after
 //! ~1.13 s in most runs (0.14-0.23 s in the others): the RustDDS debug log shows Fast DDS's SEDP
