@@ -415,6 +415,9 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
         assert!(peer.event("first_cmd_vel_obeyed").is_none());
+        // ... the robot refuses to power on before it is claimed ...
+        let refused = extra.trigger("power_on", Duration::from_secs(15)).await;
+        assert!(!refused.success, "power_on before claim: {refused:?}");
         // ... the services answer, in order ...
         for name in ["claim", "power_on", "stand"] {
             let r = extra.trigger(name, Duration::from_secs(15)).await;
@@ -488,6 +491,7 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
     assert_eq!(
         calls,
         [
+            "/spot/power_on",
             "/spot/claim",
             "/spot/power_on",
             "/spot/stand",
@@ -495,6 +499,12 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
             "/spot/release"
         ]
     );
+    let successes: Vec<bool> = events
+        .iter()
+        .filter(|v| v["event"] == "service_call")
+        .map(|v| v["success"].as_bool().unwrap())
+        .collect();
+    assert_eq!(successes, [false, true, true, true, true, true]);
     let summary = find("summary");
     assert!(
         summary["cmd_vel_ignored"].as_u64().unwrap() >= 1,
@@ -505,6 +515,7 @@ fn fastdds_spot_driver_and_our_node_understand_each_other() {
         "{summary}"
     );
     assert!(summary["distance_m"].as_f64().unwrap() > 0.1, "{summary}");
+    assert_eq!(summary["services_called"]["power_on"], 2, "{summary}");
     assert_eq!(summary["signal"], true);
     eprintln!(
         "Fast DDS (spot_ros2 stand-in) -> brule: first odometry after {} ms, first 921,600-byte \
