@@ -12,11 +12,13 @@
 //! g++; fast when up to date). Otherwise the test prints SKIPPED and returns; under `CI=true` it
 //! fails (`brule::ros::peers::skip_test`).
 //!
-//! Services: the crate has no service client yet, so [`TriggerClient`] below is a minimal one on
-//! ros2-client. It uses `ServiceMapping::Enhanced`, the mapping rmw_fastrtps uses: no header in
-//! the payload, the request identified by the DDS sample identity of its DATA, the reply
+//! Services: the crate has no service client yet, so `TestNode::trigger` below is a minimal one
+//! on ros2-client. It uses `ServiceMapping::Enhanced`, the mapping rmw_fastrtps uses: no header
+//! in the payload, the request identified by the DDS sample identity of its DATA, the reply
 //! carrying it as the `related_sample_identity` inline QoS (see the comment at the top of
-//! `tests/interop/fastdds_peer/fastdds_peer.cpp`).
+//! `tests/interop/fastdds_peer/fastdds_peer.cpp`). Measured 2026-12-24 against the peer:
+//! `Basic` and `Cyclone` get every reply but fail to decode it ("unexpected end of input",
+//! "Expected 0 or 1 as Boolean, got: 116": they look for a header the reply does not have).
 
 // Test helpers outside `#[test]` functions unwrap too: a failure is a test failure.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
