@@ -601,3 +601,97 @@ fn a_running_fastdds_peer_is_discovered_within_2_s() {
         "first odometry after {ours:.3} s; peer: {lines:?}"
     );
 }
+
+/// A short site for `brule run`: start, two nodes, the goal 2.6 m ahead (the peer's images are
+/// blank: the robot drives on its odometry).
+const SITE: &str = r#"
+name: fastdds-site
+description: "2.6 m straight ahead"
+landmarks:
+  - {id: 10, x_m: 1.0, y_m: 0.9}
+roadmap:
+  nodes:
+    - {x_m: 0.8, y_m: 0.0}
+    - {x_m: 1.8, y_m: 0.0}
+  edges:
+    - [0, 1]
+lepd:
+  groups: []
+scenario:
+  start: {x_m: 0.0, y_m: 0.0}
+  start_heading_rad: 0.0
+  goal: {x_m: 2.6, y_m: 0.0}
+  max_sensor_range_m: 2.5
+  connection_radius_m: 1.0
+"#;
+
+/// The whole robot stack, `brule run launch-configs/spot-ros2.yaml` unchanged (the Humble
+/// build, as on the robot), against the Fast DDS stand-in of the Spot driver: it must read the
+/// five cameras' live CameraInfo and their mounts on `/tf_static`, call claim, power_on and
+/// stand over Fast DDS's request/reply mapping, walk to the goal on the peer's odometry, and
+/// call sit and release at the end. On `lo` with or without the MULTICAST flag (Fast DDS is on
+/// the well-known ports).
+#[test]
+fn brule_run_spot_ros2_reaches_the_goal_over_fast_dds() {
+    let test = "brule_run_spot_ros2_reaches_the_goal_over_fast_dds";
+    if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
+        println!("{test}: spot-ros2.yaml says distro: humble; run in the Humble build");
+        return;
+    }
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let bin = match fastdds_peer() {
+        Ok(p) => p,
+        Err(why) => {
+            brule::ros::peers::skip_test(test, &why);
+            return;
+        }
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("site.yaml"), SITE).unwrap();
+    let domain = 218u16;
+    let peer = Peer::start(&bin, domain, 120);
+    let config = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("launch-configs/spot-ros2.yaml");
+    let mut robot = Command::new(env!("CARGO_BIN_EXE_brule"))
+        .args(["run", config.to_str().unwrap(), "--map", "site.yaml"])
+        .current_dir(dir.path())
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("RUST_LOG", "info,rustdds=off,ros2_client=warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start brule run");
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while matches!(robot.try_wait(), Ok(None)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    if matches!(robot.try_wait(), Ok(None)) {
+        let _ = robot.kill();
+    }
+    let out = robot.wait_with_output().expect("brule run output");
+    let (_, lines) = peer.stop();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let report = format!("robot:\n{stdout}\n{stderr}\npeer:\n{}", lines.join("\n"));
+    assert!(
+        out.status.success() && stdout.contains("result: goal reached"),
+        "{report}"
+    );
+    // The mounts came from the Fast DDS peer's /tf_static (its front-left camera is rolled).
+    assert!(
+        stderr.contains("camera `frontleft` from TF spot/frontleft_fisheye"),
+        "{report}"
+    );
+    let summary: serde_json::Value = lines
+        .iter()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .find(|v| v["event"] == "summary")
+        .unwrap_or_else(|| panic!("no peer summary\n{report}"));
+    for s in ["claim", "power_on", "stand", "sit", "release"] {
+        assert_eq!(summary["services_called"][s], 1, "{s}\n{report}");
+    }
+    assert_eq!(summary["cmd_vel_ignored"], 0, "{report}");
+    let driven = summary["distance_m"].as_f64().unwrap_or(0.0);
+    assert!((2.0..3.0).contains(&driven), "driven {driven} m\n{report}");
+}
