@@ -185,6 +185,161 @@ pub fn check_count(
     }
 }
 
+/// Largest standard deviation of an angle (a key ending in `_rad`), rad: half a turn. A
+/// Gaussian heading wider than that wraps onto itself and says no more than "any heading"
+/// (the uniform heading's own deviation is pi/sqrt(3) = 1.8 rad), so a larger value is a
+/// typo or a unit mistake (degrees), not a belief.
+pub const MAX_ANGLE_STD_RAD: f64 = std::f64::consts::PI;
+
+/// Largest standard deviation of anything else (lengths, speeds, pixels, factors, and noise
+/// densities per sqrt(m) or sqrt(s)): [`NOISE_RANGE`]'s end, 1000 of the key's unit. A
+/// kilometre of position doubt is already "anywhere in the building"; the cap keeps squares
+/// and sums of variances far from overflow.
+pub const MAX_STD: f64 = *NOISE_RANGE.end();
+
+/// Whether a standard deviation of 0 means something ([`check_std_dev`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ZeroStd {
+    /// Refused: the deviation is a prior or a measurement noise whose variance the filter
+    /// divides by (a zero makes the innovation covariance singular, a zero prior claims
+    /// certainty no robot has).
+    Refused,
+    /// Allowed: the deviation is noise added to something that may be exact (the simulated
+    /// base's actuation, a drift density along a direction that does not drift, a term
+    /// added to a positive floor); 0 means "none".
+    MeansNoiseless,
+}
+
+/// The upper bound [`check_std_dev`] applies to `key`: [`MAX_ANGLE_STD_RAD`] for a key whose
+/// unit suffix is `_rad` (the crate names every key with its unit), [`MAX_STD`] otherwise.
+pub fn std_dev_bound(key: &str) -> f64 {
+    if key.ends_with("_rad") {
+        MAX_ANGLE_STD_RAD
+    } else {
+        MAX_STD
+    }
+}
+
+/// The one rule for every standard deviation and noise density of a config (launch config,
+/// robot model, simulated physics, estimator, measurement noise, map): finite, at most
+/// [`std_dev_bound`] of `field`, and more than 0 unless `zero` says a zero means noiseless.
+/// One rule so that a prior, a sensor noise and a simulated world's noise cannot disagree
+/// about what a deviation may be.
+pub fn check_std_dev(
+    file: &Path,
+    field: &str,
+    value: f64,
+    zero: ZeroStd,
+) -> Result<f64, ConfigError> {
+    let hi = std_dev_bound(field);
+    let ok = value.is_finite()
+        && value <= hi
+        && match zero {
+            ZeroStd::Refused => value > 0.0,
+            ZeroStd::MeansNoiseless => value >= 0.0,
+        };
+    if ok {
+        Ok(value)
+    } else {
+        let (open, why) = match zero {
+            ZeroStd::Refused => ("(", ""),
+            ZeroStd::MeansNoiseless => ("[", " (0: none)"),
+        };
+        Err(ConfigError::invalid(
+            file,
+            field,
+            format!(
+                "a standard deviation must be a finite number in {open}0, {hi}]{why}, got {value}"
+            ),
+        ))
+    }
+}
+
+/// The one rule for every list of ids or names that must not repeat (camera names, present,
+/// masked and faced tag ids, landmark ids, rig cameras): the second occurrence is named by
+/// `key(index)` with the index of the first. A repeated id is always a mistake (a tag listed
+/// twice in `present_ids` is not "more present") and a repeated camera name makes two
+/// cameras' logs and topics indistinguishable.
+pub fn check_unique_ids<T, I>(
+    file: &Path,
+    items: I,
+    key: impl Fn(usize) -> String,
+) -> Result<(), ConfigError>
+where
+    T: Eq + std::hash::Hash + std::fmt::Display,
+    I: IntoIterator<Item = T>,
+{
+    let mut seen = std::collections::HashMap::new();
+    for (i, item) in items.into_iter().enumerate() {
+        if let Some(first) = seen.get(&item) {
+            return Err(ConfigError::invalid(
+                file,
+                key(i),
+                format!("`{item}` is listed twice (also {})", key(*first)),
+            ));
+        }
+        seen.insert(item, i);
+    }
+    Ok(())
+}
+
+/// The one rule for ids that must name a landmark of a map: each of `ids` not `known` is
+/// named by `key(index)` of `file`, with the map file it is missing from.
+pub fn check_known_ids(
+    file: &Path,
+    ids: &[u32],
+    key: impl Fn(usize) -> String,
+    map_file: &Path,
+    known: impl Fn(u32) -> bool,
+) -> Result<(), ConfigError> {
+    match ids.iter().position(|id| !known(*id)) {
+        Some(i) => Err(ConfigError::invalid(
+            file,
+            key(i),
+            format!(
+                "tag {} is not a landmark of {}",
+                ids[i],
+                map_file.display()
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Most worker threads a command may start per core of the machine
+/// ([`max_worker_threads`]).
+pub const WORKER_THREADS_PER_CORE: usize = 4;
+
+/// Most worker threads a command may start whatever the machine (a 64-core host).
+pub const MAX_WORKER_THREADS: usize = 256;
+
+/// The cap on `--threads`: [`WORKER_THREADS_PER_CORE`] per core this process may use
+/// (`std::thread::available_parallelism`, which honours CPU affinity and cgroup quotas), at
+/// most [`MAX_WORKER_THREADS`]. The work is CPU-bound: past a few threads per core every
+/// thread only adds memory and scheduler load (a request for 10,000 threads once drove a
+/// 2-core machine's load to 290 before the OS refused), while a small factor still lets
+/// runs that wait on I/O or on a real-time clock overlap.
+pub fn max_worker_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    cores
+        .saturating_mul(WORKER_THREADS_PER_CORE)
+        .min(MAX_WORKER_THREADS)
+}
+
+/// A `--threads` value checked once: `None` is the default, one per core; otherwise in
+/// `1..=`[`max_worker_threads`]. `flag` names the option in the error.
+pub fn worker_threads_arg(flag: &str, value: Option<usize>) -> Result<usize, String> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let max = max_worker_threads();
+    match value {
+        None => Ok(cores.min(max)),
+        Some(n) if (1..=max).contains(&n) => Ok(n),
+        Some(n) => Err(format!(
+            "{flag} must be in 1..={max} ({WORKER_THREADS_PER_CORE} per core of this machine's              {cores}, at most {MAX_WORKER_THREADS}), got {n}"
+        )),
+    }
+}
+
 /// Checks that `value` is finite (and within [`MAX_MAGNITUDE`]), naming `field` of `file`
 /// otherwise.
 pub fn require_finite(file: &Path, field: &str, value: f64) -> Result<f64, ConfigError> {
@@ -386,6 +541,72 @@ mod tests {
         assert_eq!(distance_arg("--r", 2.0).unwrap(), 2.0);
         for bad in [1e20, f64::NAN, 0.0, -1.0] {
             assert!(distance_arg("--r", bad).unwrap_err().contains("--r"));
+        }
+    }
+
+    #[test]
+    fn one_rule_for_every_standard_deviation() {
+        let f = Path::new("s.yaml");
+        for zero in [ZeroStd::Refused, ZeroStd::MeansNoiseless] {
+            for (key, bad) in [
+                ("a.heading_std_rad", -1.0),
+                ("a.heading_std_rad", 3.2),
+                ("a.position_std_m", 1000.5),
+                ("a.position_std_m", f64::NAN),
+                ("a.position_std_m", f64::INFINITY),
+                ("a.noise_m_per_sqrt_m", -1e-9),
+            ] {
+                let e = check_std_dev(f, key, bad, zero).unwrap_err().to_string();
+                assert!(
+                    e.contains("s.yaml") && e.contains(&format!("`{key}`")),
+                    "{key} {bad}: {e}"
+                );
+            }
+            assert_eq!(check_std_dev(f, "a_rad", 3.0, zero).unwrap(), 3.0);
+            assert_eq!(check_std_dev(f, "a_m", 1000.0, zero).unwrap(), 1000.0);
+        }
+        let e = check_std_dev(f, "a.std_rad", 0.0, ZeroStd::Refused)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("(0, 3.14"), "{e}");
+        assert_eq!(check_std_dev(f, "a", 0.0, ZeroStd::MeansNoiseless).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn one_rule_for_every_id_list() {
+        let f = Path::new("i.yaml");
+        let key = |i: usize| format!("ids[{i}]");
+        assert!(check_unique_ids(f, [1, 2, 3], key).is_ok());
+        let e = check_unique_ids(f, [1, 2, 1], key).unwrap_err().to_string();
+        assert!(
+            e.contains("i.yaml") && e.contains("`ids[2]`") && e.contains("also ids[0]"),
+            "{e}"
+        );
+        let e = check_unique_ids(f, ["a", "b", "b"], |i| format!("cameras[{i}].name"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`cameras[2].name`") && e.contains("`b`"), "{e}");
+        let map = Path::new("maps/m.yaml");
+        assert!(check_known_ids(f, &[1, 2], key, map, |id| id < 3).is_ok());
+        let e = check_known_ids(f, &[1, 7], key, map, |id| id < 3)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("i.yaml") && e.contains("`ids[1]`") && e.contains("maps/m.yaml"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn worker_threads_are_capped_by_the_machine() {
+        let max = max_worker_threads();
+        assert!((WORKER_THREADS_PER_CORE..=MAX_WORKER_THREADS).contains(&max));
+        assert_eq!(worker_threads_arg("--threads", Some(1)), Ok(1));
+        assert_eq!(worker_threads_arg("--threads", Some(max)), Ok(max));
+        assert!(worker_threads_arg("--threads", None).is_ok_and(|n| (1..=max).contains(&n)));
+        for bad in [0, max + 1, 10_000, usize::MAX] {
+            let e = worker_threads_arg("--threads", Some(bad)).unwrap_err();
+            assert!(e.contains("--threads") && e.contains("per core"), "{e}");
         }
     }
 

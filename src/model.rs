@@ -21,7 +21,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, NOISE_RANGE, check_range, check_range_above};
+use crate::config::{
+    ConfigError, NOISE_RANGE, ZeroStd, check_range, check_range_above, check_std_dev,
+};
 
 /// A named set of model values (`model.preset`); every key written in the launch's `model:`
 /// section overrides the preset's value for that key.
@@ -400,8 +402,8 @@ impl ModelSection {
         }
     }
 
-    /// Checks every written value (noises in [`NOISE_RANGE`], measurement standard deviations
-    /// strictly positive, detection probability in (0, 1]), naming `file` and the key.
+    /// Checks every written value (noises by [`check_std_dev`], measurement standard
+    /// deviations strictly positive, detection probability in (0, 1]), naming `file` and the key.
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         self.resolve().model.validate(file, "model")
     }
@@ -437,22 +439,27 @@ impl RobotModel {
                 "landmark_noise_m_per_sqrt_s",
                 self.landmark_noise_m_per_sqrt_s,
             ),
-            ("range_bearing.min_range_m", self.range_bearing.min_range_m),
         ] {
-            check_range(file, &k(name), v, NOISE_RANGE)?;
+            check_std_dev(file, &k(name), v, ZeroStd::MeansNoiseless)?;
         }
+        check_range(
+            file,
+            &k("range_bearing.min_range_m"),
+            self.range_bearing.min_range_m,
+            NOISE_RANGE,
+        )?;
         // A zero measurement noise would make R singular: strictly positive.
-        check_range_above(
+        check_std_dev(
             file,
             &k("range_bearing.range_noise_std_m"),
             self.range_bearing.range_noise_std_m,
-            NOISE_RANGE,
+            ZeroStd::Refused,
         )?;
-        check_range_above(
+        check_std_dev(
             file,
             &k("range_bearing.bearing_noise_std_rad"),
             self.range_bearing.bearing_noise_std_rad,
-            NOISE_RANGE,
+            ZeroStd::Refused,
         )?;
         check_range_above(
             file,

@@ -212,6 +212,52 @@ pub fn configuration_of_run(index: usize, runs: usize, configurations: usize) ->
     (index * configurations / runs).min(configurations - 1)
 }
 
+/// The command-line spelling of [`TrialSpec::odometry_drift_scale`].
+pub const DRIFT_SCALE_FLAG: &str = "--odometry-drift-scale";
+
+/// The simulated odometry drift of `physics` multiplied by `scale`, checked: the factor is a
+/// finite number in [`crate::config::GAIN_RANGE`], and every scaled noise must still pass the
+/// rule of the `sim.physics.odometry` key it stands for ([`crate::config::check_std_dev`]),
+/// so a factor that makes the world's drift absurd is refused here, naming the flag and the
+/// key, instead of every run aborting on NaN odometry.
+pub fn scaled_odometry(
+    file: &Path,
+    physics: &crate::sensors::sim::SimParams,
+    scale: f64,
+) -> Result<crate::sensors::sim::OdometryNoise, String> {
+    let range = crate::config::GAIN_RANGE;
+    if !(scale.is_finite() && range.contains(&scale)) {
+        return Err(format!(
+            "{DRIFT_SCALE_FLAG} must be a finite factor in [{}, {}], got {scale}",
+            range.start(),
+            range.end()
+        ));
+    }
+    let o = physics.odometry_noise().scaled(scale);
+    for (name, v) in [
+        (
+            "along_track_noise_m_per_sqrt_m",
+            o.along_track_noise_m_per_sqrt_m,
+        ),
+        (
+            "cross_track_noise_m_per_sqrt_m",
+            o.cross_track_noise_m_per_sqrt_m,
+        ),
+        ("heading_noise_rad_per_sqrt_m", o.heading_noise_rad_per_sqrt_m),
+        ("heading_noise_rad_per_sqrt_s", o.heading_noise_rad_per_sqrt_s),
+        ("position_noise_m_per_sqrt_s", o.position_noise_m_per_sqrt_s),
+    ] {
+        crate::config::check_std_dev(
+            file,
+            &format!("sim.physics.odometry.{name}"),
+            v,
+            crate::config::ZeroStd::MeansNoiseless,
+        )
+        .map_err(|e| format!("{DRIFT_SCALE_FLAG} {scale}: {e}"))?;
+    }
+    Ok(o)
+}
+
 /// Runs the trial, then analyses every log.
 pub async fn run_trial(
     launch: &Launch,
@@ -236,18 +282,11 @@ pub async fn run_trial(
             launch.file.display()
         )));
     }
-    if !(spec.odometry_drift_scale.is_finite() && spec.odometry_drift_scale >= 0.0) {
-        return Err(TrialError::Invalid(format!(
-            "the odometry drift scale must be a finite number >= 0, got {}",
-            spec.odometry_drift_scale
-        )));
-    }
     let mut launch = launch.clone();
     if let Some(sim) = launch.config.sim.as_mut() {
         sim.physics.odometry = Some(
-            sim.physics
-                .odometry_noise()
-                .scaled(spec.odometry_drift_scale),
+            scaled_odometry(&launch.file, &sim.physics, spec.odometry_drift_scale)
+                .map_err(TrialError::Invalid)?,
         );
     }
     let launch = &launch;
@@ -403,6 +442,32 @@ pub fn write_analysis(outcome: &TrialOutcome, out: &Path) -> Result<PathBuf, Tri
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_drift_scale_is_refused_by_its_flag_before_it_makes_odometry_nan() {
+        let file = Path::new("launch-configs/sim-killian.yaml");
+        let physics = crate::sensors::sim::SimParams::default();
+        let base = physics.odometry_noise();
+        assert_eq!(scaled_odometry(file, &physics, 1.0), Ok(base));
+        assert_eq!(scaled_odometry(file, &physics, 0.0), Ok(base.scaled(0.0)));
+        for bad in [1e308, -1.0, f64::NAN, f64::INFINITY, 1000.5] {
+            let e = scaled_odometry(file, &physics, bad).unwrap_err();
+            assert!(e.contains(DRIFT_SCALE_FLAG) && e.contains("[0, 1000]"), "{e}");
+        }
+        // A factor in range that pushes a written noise past its key's bound names both.
+        let mut noisy = physics.clone();
+        noisy.odometry = Some(crate::sensors::sim::OdometryNoise {
+            along_track_noise_m_per_sqrt_m: 2.0,
+            ..base
+        });
+        let e = scaled_odometry(file, &noisy, 600.0).unwrap_err();
+        assert!(
+            e.contains(DRIFT_SCALE_FLAG)
+                && e.contains("sim-killian.yaml")
+                && e.contains("`sim.physics.odometry.along_track_noise_m_per_sqrt_m`"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn runs_split_into_contiguous_even_blocks() {

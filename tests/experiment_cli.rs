@@ -237,6 +237,10 @@ fn out_of_range_overrides_are_refused_with_the_flag_named() {
         ("--sizes", "0"),
         ("--sizes", "1,1000000000"),
         ("--sizes", "1,1"),
+        ("--plan-timeout-s", "1e308"),
+        ("--plan-timeout-s", "0"),
+        ("--threads", "10000"),
+        ("--threads", "0"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_brule"))
             .args(["experiment", "run", "--tier", "smoke", "--envs"])

@@ -25,9 +25,6 @@ pub enum Command {
     Replan(ReplanArgs),
 }
 
-/// Most worker threads of `brule experiment replan`.
-pub const MAX_REPLAN_THREADS: usize = 64;
-
 /// Arguments of `brule experiment replan`.
 #[derive(clap::Args, Debug)]
 pub struct ReplanArgs {
@@ -37,7 +34,8 @@ pub struct ReplanArgs {
     /// Seeds per cell (split over each map's presence configurations). At least 2.
     #[arg(long, default_value_t = 30)]
     pub seeds: usize,
-    /// Runs at once (default: the machine's cores).
+    /// Runs at once (default: the machine's cores; at most
+    /// [`crate::config::max_worker_threads`], 4 per core).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Repository root holding launch-configs/ (default: the current directory).
@@ -83,10 +81,12 @@ pub struct RunArgs {
     /// Override the tier's limit of environments per family (0: no limit).
     #[arg(long)]
     pub max_envs_per_family: Option<usize>,
-    /// Override the per-plan timeout, seconds.
+    /// Override the per-plan timeout, seconds: in (0, 86400], the range of a launch's
+    /// `planner.timeout_s`.
     #[arg(long)]
     pub plan_timeout_s: Option<f64>,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores; at most [`crate::config::max_worker_threads`],
+    /// 4 per core).
     #[arg(long)]
     pub threads: Option<usize>,
     /// Hide the progress bar.
@@ -176,12 +176,11 @@ pub fn run_config(a: &RunArgs) -> anyhow::Result<RunConfig> {
         c.max_envs_per_family = (m > 0).then_some(m);
     }
     if let Some(t) = a.plan_timeout_s {
-        anyhow::ensure!(
-            t.is_finite() && t > 0.0,
-            "--plan-timeout-s must be positive"
-        );
+        // The range of `planner.timeout_s`, which this flag is the experiment's version of.
+        crate::config::seconds_arg("--plan-timeout-s", t).map_err(anyhow::Error::msg)?;
         c.plan_timeout_s = t;
     }
+    crate::config::worker_threads_arg("--threads", a.threads).map_err(anyhow::Error::msg)?;
     debug_assert!(c.planners.contains(&PlannerSpec::Privileged));
     Ok(c)
 }
@@ -243,8 +242,10 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
                     dir
                 }
             };
+            let threads = crate::config::worker_threads_arg("--threads", a.threads)
+                .map_err(anyhow::Error::msg)?;
             let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(a.threads.unwrap_or(0))
+                .num_threads(threads)
                 .build()
                 .context("starting the worker threads")?;
             let bar = if a.quiet {
@@ -307,13 +308,8 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
 /// `brule experiment replan`.
 fn replan(a: ReplanArgs) -> anyhow::Result<ExitCode> {
     use crate::experiments::replan::{ReplanSpec, run_experiment};
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = a.threads.unwrap_or(cores);
-    if !(1..=MAX_REPLAN_THREADS).contains(&threads) {
-        anyhow::bail!(
-            "--threads must be in 1..={MAX_REPLAN_THREADS} (this machine has {cores} cores), got {threads}"
-        );
-    }
+    let threads =
+        crate::config::worker_threads_arg("--threads", a.threads).map_err(anyhow::Error::msg)?;
     if a.seeds < 2 {
         anyhow::bail!(
             "--seeds must be at least 2 (a paired interval needs two pairs), got {}",
@@ -340,4 +336,79 @@ fn replan(a: ReplanArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("writing {}", a.out.join("replan.csv").display()))?;
     super::write_stdout(&md)?;
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args() -> RunArgs {
+        RunArgs {
+            tier: Tier::Smoke,
+            envs: None,
+            seed: 0,
+            out: PathBuf::from("out"),
+            shard: None,
+            trials: None,
+            eval_samples: None,
+            sizes: None,
+            only: None,
+            max_envs_per_family: None,
+            plan_timeout_s: None,
+            threads: None,
+            quiet: true,
+        }
+    }
+
+    /// `--plan-timeout-s` has the range of `planner.timeout_s` (a day at most) and
+    /// `--threads` the machine's cap, each refused naming the flag before any work starts.
+    #[test]
+    fn plan_timeout_and_threads_are_refused_by_flag() {
+        let ok = RunArgs {
+            plan_timeout_s: Some(86_400.0),
+            threads: Some(crate::config::max_worker_threads()),
+            ..args()
+        };
+        assert_eq!(run_config(&ok).unwrap().plan_timeout_s, 86_400.0);
+        for (flag, a) in [
+            (
+                "--plan-timeout-s",
+                RunArgs {
+                    plan_timeout_s: Some(1e308),
+                    ..args()
+                },
+            ),
+            (
+                "--plan-timeout-s",
+                RunArgs {
+                    plan_timeout_s: Some(86_401.0),
+                    ..args()
+                },
+            ),
+            (
+                "--plan-timeout-s",
+                RunArgs {
+                    plan_timeout_s: Some(0.0),
+                    ..args()
+                },
+            ),
+            (
+                "--threads",
+                RunArgs {
+                    threads: Some(10_000),
+                    ..args()
+                },
+            ),
+            (
+                "--threads",
+                RunArgs {
+                    threads: Some(0),
+                    ..args()
+                },
+            ),
+        ] {
+            let e = run_config(&a).unwrap_err().to_string();
+            assert!(e.contains(flag), "{flag}: {e}");
+        }
+    }
 }

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ConfigError, require_non_negative, require_positive};
+use crate::config::{ConfigError, check_std_dev, require_non_negative, require_positive};
 
 /// What to do with a detection of a tag that is not in the state.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -127,57 +127,60 @@ impl EkfConfig {
     /// names are prefixed with `prefix` (e.g. `"ekf."`).
     pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
         let f = |name: &str| format!("{prefix}{name}");
-        require_non_negative(
-            file,
-            &f("along_track_noise_m_per_sqrt_m"),
-            self.along_track_noise_m_per_sqrt_m,
-        )?;
-        require_non_negative(
-            file,
-            &f("cross_track_noise_m_per_sqrt_m"),
-            self.cross_track_noise_m_per_sqrt_m,
-        )?;
-        require_non_negative(
-            file,
-            &f("pos_noise_m_per_sqrt_s"),
-            self.pos_noise_m_per_sqrt_s,
-        )?;
-        require_non_negative(
-            file,
-            &f("heading_noise_rad_per_sqrt_m"),
-            self.heading_noise_rad_per_sqrt_m,
-        )?;
-        require_non_negative(
-            file,
-            &f("heading_noise_rad_per_sqrt_s"),
-            self.heading_noise_rad_per_sqrt_s,
-        )?;
-        require_non_negative(
-            file,
-            &f("landmark_noise_m_per_sqrt_s"),
-            self.landmark_noise_m_per_sqrt_s,
-        )?;
-        require_positive(file, &f("range_noise_std_m"), self.range_noise_std_m)?;
-        require_positive(
-            file,
-            &f("bearing_noise_std_rad"),
-            self.bearing_noise_std_rad,
-        )?;
-        require_positive(
-            file,
-            &f("on_map_load_position_uncertainty_m"),
-            self.on_map_load_position_uncertainty_m,
-        )?;
-        require_positive(
-            file,
-            &f("on_map_load_heading_uncertainty_rad"),
-            self.on_map_load_heading_uncertainty_rad,
-        )?;
-        require_positive(
-            file,
-            &f("initial_landmark_uncertainty_m"),
-            self.initial_landmark_uncertainty_m,
-        )?;
+        use crate::config::ZeroStd::{MeansNoiseless, Refused};
+        // Every deviation by the one rule: drift densities may be 0 (a direction that does
+        // not drift); measurement noises and prior uncertainties may not.
+        for (name, v, zero) in [
+            (
+                "along_track_noise_m_per_sqrt_m",
+                self.along_track_noise_m_per_sqrt_m,
+                MeansNoiseless,
+            ),
+            (
+                "cross_track_noise_m_per_sqrt_m",
+                self.cross_track_noise_m_per_sqrt_m,
+                MeansNoiseless,
+            ),
+            (
+                "pos_noise_m_per_sqrt_s",
+                self.pos_noise_m_per_sqrt_s,
+                MeansNoiseless,
+            ),
+            (
+                "heading_noise_rad_per_sqrt_m",
+                self.heading_noise_rad_per_sqrt_m,
+                MeansNoiseless,
+            ),
+            (
+                "heading_noise_rad_per_sqrt_s",
+                self.heading_noise_rad_per_sqrt_s,
+                MeansNoiseless,
+            ),
+            (
+                "landmark_noise_m_per_sqrt_s",
+                self.landmark_noise_m_per_sqrt_s,
+                MeansNoiseless,
+            ),
+            ("range_noise_std_m", self.range_noise_std_m, Refused),
+            ("bearing_noise_std_rad", self.bearing_noise_std_rad, Refused),
+            (
+                "on_map_load_position_uncertainty_m",
+                self.on_map_load_position_uncertainty_m,
+                Refused,
+            ),
+            (
+                "on_map_load_heading_uncertainty_rad",
+                self.on_map_load_heading_uncertainty_rad,
+                Refused,
+            ),
+            (
+                "initial_landmark_uncertainty_m",
+                self.initial_landmark_uncertainty_m,
+                Refused,
+            ),
+        ] {
+            check_std_dev(file, &f(name), v, zero)?;
+        }
         require_non_negative(file, &f("min_range_m"), self.min_range_m)?;
         if let Some(g) = self.gate_chi2_2dof {
             require_positive(file, &f("gate_chi2_2dof"), g)?;

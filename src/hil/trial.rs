@@ -395,7 +395,7 @@ mod tests {
             run_id: "brule-present206-r1",
             planner: PlannerKind::Brule,
             seed: 12,
-            present_ids: vec![206, 207],
+            present_ids: vec![206, 202],
             masked_ids: vec![209],
             log: dir.path().join("x.mcap"),
             work_dir: dir.path(),
@@ -413,7 +413,7 @@ mod tests {
         assert_eq!(
             back.config.sim.unwrap().presence,
             crate::runtime::config::PresenceSpec::Given {
-                present_ids: vec![206, 207]
+                present_ids: vec![206, 202]
             }
         );
     }

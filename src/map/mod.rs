@@ -144,19 +144,14 @@ impl Map {
     /// Validates a spec built in code or parsed; `file` names it in error messages.
     pub fn from_spec(spec: MapSpec, file: &Path) -> Result<Self, ConfigError> {
         let landmarks = validate_landmarks(&spec, file)?;
-        let mut index_of_id = BTreeMap::new();
-        for (i, l) in landmarks.iter().enumerate() {
-            if let Some(first) = index_of_id.insert(l.id, i) {
-                return Err(ConfigError::invalid(
-                    file,
-                    format!("landmarks[{i}].id"),
-                    format!(
-                        "duplicate landmark id {} (also landmarks[{first}].id)",
-                        l.id
-                    ),
-                ));
-            }
-        }
+        config::check_unique_ids(file, landmarks.iter().map(|l| l.id), |i| {
+            format!("landmarks[{i}].id")
+        })?;
+        let index_of_id: BTreeMap<u32, usize> = landmarks
+            .iter()
+            .enumerate()
+            .map(|(i, l)| (l.id, i))
+            .collect();
         let roadmap = build_roadmap(&spec.roadmap, file)?;
         let (groups, group_of) = validate_groups(&spec.lepd, &index_of_id, landmarks.len(), file)?;
         let lepd = build_lepd(&groups).map_err(|e| {
@@ -260,11 +255,12 @@ fn validate_landmarks(spec: &MapSpec, file: &Path) -> Result<Vec<Landmark>, Conf
             let std = l
                 .position_std_m
                 .map(|s| {
-                    config::check_range(
+                    // 0: a surveyed landmark, known exactly.
+                    config::check_std_dev(
                         file,
                         &format!("landmarks[{i}].position_std_m"),
                         s,
-                        config::NOISE_RANGE,
+                        config::ZeroStd::MeansNoiseless,
                     )
                 })
                 .transpose()?;

@@ -117,7 +117,7 @@ fn duplicate_landmark_ids_are_rejected() {
     let msg = error_of(&BASE.replace("{id: 13,", "{id: 11,"));
     assert_eq!(
         msg,
-        "test.yaml: field `landmarks[3].id`: duplicate landmark id 11 (also landmarks[1].id)"
+        "test.yaml: field `landmarks[3].id`: `11` is listed twice (also landmarks[1].id)"
     );
 }
 

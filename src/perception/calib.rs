@@ -76,7 +76,7 @@ fn check_matrix(
     rows: usize,
     cols: usize,
 ) -> Result<(), ConfigError> {
-    if m.rows != rows || m.cols != cols || m.data.len() != rows * cols {
+    if m.rows != rows || m.cols != cols || m.rows.checked_mul(m.cols) != Some(m.data.len()) {
         return Err(ConfigError::invalid(
             file,
             key,
@@ -187,6 +187,7 @@ fn model_from(
             "image size must be positive",
         ));
     }
+    check_focal_and_centre(file, k_key, [*fx, *fy, *cx, *cy], [0, 4, 2, 5], width, height)?;
     let mut model = CameraModel::try_new(name, width, height, *fx, *fy, *cx, *cy, distortion)
         .map_err(|e| {
             let key = match e {
@@ -199,12 +200,111 @@ fn model_from(
     Ok(model)
 }
 
+/// Largest image side accepted, pixels: well past any camera's (a 100-megapixel sensor is
+/// about 12,000 px wide), and small enough that a side's square stays exact in f64.
+pub const MAX_IMAGE_SIDE_PX: u32 = 100_000;
+
+/// The one rule for the intrinsics in K or in the left 3x3 of P, wherever they come from:
+/// focal lengths `[fx, fy, ..]` more than 0 (a negative one mirrors the image) and the
+/// principal point `[.., cx, cy]` inside the image, [0, width] x [0, height] px (it is where
+/// the optical axis meets the sensor; outside, it is a sign or a unit mistake). `at` gives
+/// each value's index in `key.data` for the error.
+fn check_focal_and_centre(
+    file: &Path,
+    key: &str,
+    values: [f64; 4],
+    at: [usize; 4],
+    width: u32,
+    height: u32,
+) -> Result<(), ConfigError> {
+    let names = ["fx", "fy", "cx", "cy"];
+    for (i, v) in values.iter().enumerate() {
+        let field = format!("{key}.data[{}]", at[i]);
+        let ok = match i {
+            0 | 1 => v.is_finite() && *v > 0.0,
+            2 => (0.0..=f64::from(width)).contains(v),
+            _ => (0.0..=f64::from(height)).contains(v),
+        };
+        if !ok {
+            let want = match i {
+                0 | 1 => "more than 0".to_string(),
+                2 => format!("in [0, {width}] (the image width)"),
+                _ => format!("in [0, {height}] (the image height)"),
+            };
+            return Err(ConfigError::invalid(
+                file,
+                field,
+                format!("{} must be {want}, got {v}", names[i]),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// R, the stereo rectification, must be a rotation: orthonormal to within 1e-3 (what six
+/// printed decimals keep) with determinant +1. A matrix of -1s is not one.
+fn check_rotation(file: &Path, key: &str, r: &[f64]) -> Result<(), ConfigError> {
+    let m = nalgebra::Matrix3::from_row_slice(r);
+    let off = (m * m.transpose() - nalgebra::Matrix3::identity()).abs().max();
+    let det = m.determinant();
+    if off.is_finite() && off <= 1e-3 && (det - 1.0).abs() <= 1e-3 {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            file,
+            format!("{key}.data"),
+            format!(
+                "must be a rotation (R R^T = I, det R = 1), got |R R^T - I| = {off:.3e}, \
+                 det R = {det:.6}"
+            ),
+        ))
+    }
+}
+
+/// P, the projection of the rectified image, `[fx' s cx' Tx; 0 fy' cy' Ty; 0 0 1 0]`: its
+/// intrinsics by [`check_focal_and_centre`] and the fixed entries as written there.
+fn check_projection(
+    file: &Path,
+    key: &str,
+    p: &[f64],
+    width: u32,
+    height: u32,
+) -> Result<(), ConfigError> {
+    check_focal_and_centre(file, key, [p[0], p[5], p[2], p[6]], [0, 5, 2, 6], width, height)?;
+    for (i, want) in [(4, 0.0), (8, 0.0), (9, 0.0), (10, 1.0), (11, 0.0)] {
+        if p[i] != want {
+            return Err(ConfigError::invalid(
+                file,
+                format!("{key}.data[{i}]"),
+                format!(
+                    "must be {want} (P has the form [fx' s cx' Tx; 0 fy' cy' Ty; 0 0 1 0]), got {}",
+                    p[i]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn check_image_side(file: &Path, key: &str, v: u32) -> Result<(), ConfigError> {
+    if (1..=MAX_IMAGE_SIDE_PX).contains(&v) {
+        Ok(())
+    } else {
+        Err(ConfigError::invalid(
+            file,
+            key,
+            format!("must be a number of pixels in 1..={MAX_IMAGE_SIDE_PX}, got {v}"),
+        ))
+    }
+}
+
 impl RosCalibration {
     /// Validates and converts to a camera model; `file` is named in errors.
     pub fn to_model(&self, file: &Path) -> Result<CameraModel, ConfigError> {
         check_matrix(file, "camera_matrix", &self.camera_matrix, 3, 3)?;
         let d = &self.distortion_coefficients;
-        if d.rows * d.cols != d.data.len() {
+        // Computed without overflow: 2^63 x 2 with no data is a mismatch, not a wrap to 0.
+        if d.rows.checked_mul(d.cols) != Some(d.data.len()) {
             return Err(ConfigError::invalid(
                 file,
                 "distortion_coefficients",
@@ -216,11 +316,28 @@ impl RosCalibration {
                 ),
             ));
         }
+        if d.rows > 1 && d.cols > 1 {
+            return Err(ConfigError::invalid(
+                file,
+                "distortion_coefficients",
+                format!("expected a 1xN or Nx1 matrix, got {}x{}", d.rows, d.cols),
+            ));
+        }
+        check_image_side(file, "image_width", self.image_width)?;
+        check_image_side(file, "image_height", self.image_height)?;
         if let Some(r) = &self.rectification_matrix {
             check_matrix(file, "rectification_matrix", r, 3, 3)?;
+            check_rotation(file, "rectification_matrix", &r.data)?;
         }
         if let Some(p) = &self.projection_matrix {
             check_matrix(file, "projection_matrix", p, 3, 4)?;
+            check_projection(
+                file,
+                "projection_matrix",
+                &p.data,
+                self.image_width,
+                self.image_height,
+            )?;
         }
         let distortion = distortion_from(
             file,
@@ -691,11 +808,24 @@ fn node_matrix(
     Ok((rows, cols, data))
 }
 
+/// An image side: OpenCV converts a word (`image_width: wide`) to some number without
+/// complaint, so the node's type is checked first and the error stays on this key instead of
+/// surfacing later as an impossible distortion.
 fn node_int(fs: &FileStorage, file: &Path, key: &str) -> Result<u32, ConfigError> {
     let n = node(fs, file, key)?;
+    if !n.is_int().map_err(|e| cv_err(file, key, e))? {
+        let shown = n.to_string().unwrap_or_default();
+        return Err(ConfigError::invalid(
+            file,
+            key,
+            format!("must be an integer number of pixels, got `{shown}`"),
+        ));
+    }
     let v = n.to_i32().map_err(|e| cv_err(file, key, e))?;
-    u32::try_from(v)
-        .map_err(|_| ConfigError::invalid(file, key, format!("must be positive, got {v}")))
+    let v = u32::try_from(v)
+        .map_err(|_| ConfigError::invalid(file, key, format!("must be positive, got {v}")))?;
+    check_image_side(file, key, v)?;
+    Ok(v)
 }
 
 /// Loads an OpenCV FileStorage YAML calibration (size-capped, structure-checked).
@@ -859,17 +989,13 @@ pub fn load_rig(path: &Path) -> Result<CameraRig, ConfigError> {
             "at least one camera is needed",
         ));
     }
+    crate::config::check_unique_ids(path, cfg.cameras.iter().map(|c| c.name.as_str()), |i| {
+        format!("cameras[{i}].name")
+    })?;
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
     let mut cameras = Vec::new();
     for (i, c) in cfg.cameras.iter().enumerate() {
         let key = format!("cameras[{i}]");
-        if cfg.cameras.iter().take(i).any(|o| o.name == c.name) {
-            return Err(ConfigError::invalid(
-                path,
-                format!("{key}.name"),
-                format!("duplicate camera name `{}`", c.name),
-            ));
-        }
         for (j, v) in c
             .mount
             .xyz_m
@@ -1091,6 +1217,67 @@ distortion_coefficients: !!opencv-matrix
         );
     }
 
+    /// Every value of K, R and P, and the matrix shapes, by the rules of a camera: each bad
+    /// value refused naming the file and the entry.
+    #[test]
+    fn calibration_values_outside_a_cameras_range_name_the_entry() {
+        let k = "data: [500.0, 0.0, 319.5, 0.0, 500.0, 239.5, 0.0, 0.0, 1.0]";
+        let r = "data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]";
+        let p = "data: [500.0, 0.0, 319.5, 0.0, 0.0, 500.0, 239.5, 0.0, 0.0, 0.0, 1.0, 0.0]";
+        let cases = [
+            (k, k.replace("319.5", "-1"), "`camera_matrix.data[2]`"),
+            (k, k.replace("239.5", "-1"), "`camera_matrix.data[5]`"),
+            (k, k.replace("319.5", "641"), "`camera_matrix.data[2]`"),
+            (k, k.replacen("500.0", "-500.0", 1), "`camera_matrix.data[0]`"),
+            (r, r.replace("1.0", "-1.0"), "`rectification_matrix.data`"),
+            (r, r.replace("0.0", "-1.0"), "`rectification_matrix.data`"),
+            (r, r.replacen("1.0", "2.0", 1), "`rectification_matrix.data`"),
+            (p, p.replace("319.5", "-1"), "`projection_matrix.data[2]`"),
+            (p, p.replace("239.5", "-1"), "`projection_matrix.data[6]`"),
+            (p, p.replacen("500.0", "-1", 1), "`projection_matrix.data[0]`"),
+            (p, p.replace("1.0, 0.0]", "-1, 0.0]"), "`projection_matrix.data[10]`"),
+            (
+                "image_width: 640",
+                "image_width: 4294967295".into(),
+                "`image_width`",
+            ),
+            (
+                "  rows: 1\n  cols: 5\n  data: [-0.1, 0.01, 0.0, 0.0, 0.0]",
+                "  rows: 9223372036854775808\n  cols: 2\n  data: []".into(),
+                "`distortion_coefficients`",
+            ),
+            (
+                "  rows: 1\n  cols: 5\n  data: [-0.1, 0.01, 0.0, 0.0, 0.0]",
+                "  rows: 2\n  cols: 2\n  data: [-0.1, 0.01, 0.0, 0.0]".into(),
+                "`distortion_coefficients`",
+            ),
+        ];
+        for (from, to, key) in cases {
+            assert!(ROS.contains(from), "{from}");
+            let e = err_of(&ROS.replacen(from, &to, 1));
+            assert!(e.contains("cam.yaml") && e.contains(key), "{to}: {e}");
+        }
+        // The same rule for an OpenCV file's principal point.
+        let e = err_of(&OPENCV.replace("640., 0., 905., 360.", "-1., 0., 905., 360."));
+        assert!(e.contains("`camera_matrix.data[2]`"), "{e}");
+    }
+
+    /// A word where OpenCV expects an image side is blamed on that key, not on whatever
+    /// later check the number OpenCV made of it trips.
+    #[test]
+    fn an_opencv_image_side_that_is_not_a_number_is_named() {
+        for (key, value) in [("image_width", "1280"), ("image_height", "720")] {
+            let text = OPENCV.replace(&format!("{key}: {value}"), &format!("{key}: wide"));
+            let e = err_of(&text);
+            assert!(
+                e.contains("cam.yaml") && e.contains(&format!("`{key}`")) && e.contains("wide"),
+                "{key}: {e}"
+            );
+        }
+        let e = err_of(&OPENCV.replace("image_width: 1280", "image_width: 1280.5"));
+        assert!(e.contains("`image_width`"), "{e}");
+    }
+
     #[test]
     fn deeply_nested_opencv_yaml_is_refused_before_opencv_parses_it() {
         // 100000 nested flow sequences: libopencv's recursive parser overflows its stack
@@ -1273,7 +1460,7 @@ distortion_coefficients: !!opencv-matrix
         );
         let e = load_rig(&p).unwrap_err().to_string();
         assert!(
-            e.contains("cameras[1].name") && e.contains("duplicate"),
+            e.contains("cameras[1].name") && e.contains("twice"),
             "{e}"
         );
         let p = write(

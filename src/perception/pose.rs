@@ -33,7 +33,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::{CameraError, CameraModel};
 use super::detector::Detection;
 use super::rig::RigCamera;
-use crate::config::{ConfigError, require_non_negative, require_positive};
+use crate::config::{ConfigError, check_std_dev};
 use crate::types::{RangeBearing, Stamp};
 
 /// The largest angle from the optical axis (degrees) at which a corner is used for pose
@@ -241,28 +241,18 @@ impl Default for MeasurementNoise {
 }
 
 impl MeasurementNoise {
-    /// Checks that the floors are positive and the other terms non-negative.
+    /// Checks every deviation by [`check_std_dev`]: the floors more than 0 (they keep the
+    /// covariance invertible), the other terms at least 0.
     pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
-        require_non_negative(
-            file,
-            &format!("{prefix}.corner_noise_std_px"),
-            self.corner_noise_std_px,
-        )?;
-        require_positive(
-            file,
-            &format!("{prefix}.range_floor_std_m"),
-            self.range_floor_std_m,
-        )?;
-        require_non_negative(
-            file,
-            &format!("{prefix}.range_scale_std"),
-            self.range_scale_std,
-        )?;
-        require_positive(
-            file,
-            &format!("{prefix}.bearing_floor_std_rad"),
-            self.bearing_floor_std_rad,
-        )?;
+        use crate::config::ZeroStd::{MeansNoiseless, Refused};
+        for (name, v, zero) in [
+            ("corner_noise_std_px", self.corner_noise_std_px, MeansNoiseless),
+            ("range_floor_std_m", self.range_floor_std_m, Refused),
+            ("range_scale_std", self.range_scale_std, MeansNoiseless),
+            ("bearing_floor_std_rad", self.bearing_floor_std_rad, Refused),
+        ] {
+            check_std_dev(file, &format!("{prefix}.{name}"), v, zero)?;
+        }
         Ok(())
     }
 

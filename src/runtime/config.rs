@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{
-    ANGLE_RANGE_RAD, COORDINATE_RANGE_M, ConfigError, DURATION_RANGE_S, NOISE_RANGE, RATE_RANGE_HZ,
-    check_count, check_range, check_range_above, load_yaml,
+    ANGLE_RANGE_RAD, COORDINATE_RANGE_M, ConfigError, DURATION_RANGE_S, RATE_RANGE_HZ, ZeroStd,
+    check_count, check_known_ids, check_range, check_range_above, check_std_dev, check_unique_ids,
+    load_yaml,
 };
 use crate::estimation::PresenceParams;
 use crate::execution::ExecutorParams;
@@ -511,6 +512,9 @@ impl Launch {
         for (i, c) in config.cameras.iter_mut().enumerate() {
             c.validate(file, i, detector, base)?;
         }
+        check_unique_ids(file, config.cameras.iter().map(|c| c.name.trim()), |i| {
+            format!("cameras[{i}].name")
+        })?;
         config.detection.validate(file, config.robot.kind)?;
         config.planner.validate(file)?;
         config.model = std::mem::take(&mut config.model).with_file(file, base)?;
@@ -577,6 +581,7 @@ impl Launch {
         if let Some(l) = &config.run.log {
             config.run.log = Some(resolve(base, l));
         }
+        check_ids_on_map(&config, file)?;
         Ok(Self {
             file: file.to_path_buf(),
             config,
@@ -722,23 +727,23 @@ impl PoseSpec {
 }
 
 impl RobotSection {
-    /// The start pose and the prior's standard deviations (more than 0, at most 1000 m and
-    /// 100 rad).
+    /// The start pose and the prior's standard deviations ([`check_std_dev`]: more than 0,
+    /// at most 1000 m and pi rad).
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         if let Some(s) = &self.start {
             s.validate(file, "robot.start")?;
         }
-        check_range_above(
+        check_std_dev(
             file,
             "robot.start_position_std_m",
             self.start_position_std_m,
-            NOISE_RANGE,
+            ZeroStd::Refused,
         )?;
-        check_range_above(
+        check_std_dev(
             file,
             "robot.start_heading_std_rad",
             self.start_heading_std_rad,
-            ANGLE_RANGE_RAD,
+            ZeroStd::Refused,
         )?;
         Ok(())
     }
@@ -978,9 +983,47 @@ fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError>
     Ok(())
 }
 
+/// Every tag id the launch names (`estimation.masked_ids`, `sim.presence.present_ids`,
+/// `sim.tag_facings[i].id`) is a landmark of its map, checked at load so that the error names
+/// this file and the key rather than surfacing mid-run.
+fn check_ids_on_map(config: &LaunchConfig, file: &Path) -> Result<(), ConfigError> {
+    let map = crate::map::Map::load(&config.map)?;
+    let known = |id: u32| map.index_of_id(id).is_some();
+    check_known_ids(
+        file,
+        &config.estimation.masked_ids,
+        |i| format!("estimation.masked_ids[{i}]"),
+        map.file(),
+        known,
+    )?;
+    if let Some(sim) = &config.sim {
+        if let PresenceSpec::Given { present_ids } = &sim.presence {
+            check_known_ids(
+                file,
+                present_ids,
+                |i| format!("sim.presence.present_ids[{i}]"),
+                map.file(),
+                known,
+            )?;
+        }
+        let faced: Vec<u32> = sim.tag_facings.iter().map(|f| f.id).collect();
+        check_known_ids(
+            file,
+            &faced,
+            |i| format!("sim.tag_facings[{i}].id"),
+            map.file(),
+            known,
+        )?;
+    }
+    Ok(())
+}
+
 impl EstimationSection {
-    /// The gate, when set, is a chi-square value in (0, 1e6].
+    /// The gate, when set, is a chi-square value in (0, 1e6]; no masked id twice.
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        check_unique_ids(file, self.masked_ids.iter(), |i| {
+            format!("estimation.masked_ids[{i}]")
+        })?;
         if self.spot_noise.is_some() {
             return Err(ConfigError::invalid(
                 file,
@@ -998,9 +1041,17 @@ impl EstimationSection {
 }
 
 impl SimSection {
-    /// Tag height and facings, and the physics ([`validate_sim`]).
+    /// Tag height, presence and facings (each id once), and the physics ([`validate_sim`]).
     pub fn validate(&self, file: &Path, n_cameras: usize) -> Result<(), ConfigError> {
         check_range(file, "sim.tag_height_m", self.tag_height_m, 0.0..=100.0)?;
+        if let PresenceSpec::Given { present_ids } = &self.presence {
+            check_unique_ids(file, present_ids.iter(), |i| {
+                format!("sim.presence.present_ids[{i}]")
+            })?;
+        }
+        check_unique_ids(file, self.tag_facings.iter().map(|f| f.id), |i| {
+            format!("sim.tag_facings[{i}].id")
+        })?;
         for (i, f) in self.tag_facings.iter().enumerate() {
             check_range(
                 file,
@@ -1106,7 +1157,7 @@ fn ros_camera_topics(
 }
 
 /// The simulation's physics, noise and faults. Rates at most 10 kHz and the run at most a
-/// day, so a simulation ends; fault times within the run's day; noise in [`NOISE_RANGE`]; the
+/// day, so a simulation ends; fault times within the run's day; noise by [`check_std_dev`]; the
 /// actuation lag 0 to [`crate::sensors::sim::MAX_ACTUATION_LAG_S`].
 fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
     let k = |f: &str| format!("sim.physics.{f}");
@@ -1163,19 +1214,19 @@ fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), Conf
             o.position_noise_m_per_sqrt_s,
         ),
     ] {
-        check_range(file, &k(name), v, NOISE_RANGE)?;
+        check_std_dev(file, &k(name), v, ZeroStd::MeansNoiseless)?;
     }
-    check_range_above(
+    check_std_dev(
         file,
         &k("oracle.range_noise_std_m"),
         oracle.range_noise_std_m,
-        NOISE_RANGE,
+        ZeroStd::Refused,
     )?;
-    check_range_above(
+    check_std_dev(
         file,
         &k("oracle.bearing_noise_std_rad"),
         oracle.bearing_noise_std_rad,
-        NOISE_RANGE,
+        ZeroStd::Refused,
     )?;
     for (i, f) in p.faults.iter().enumerate() {
         let fk = |x: &str| format!("sim.physics.faults[{i}].{x}");
@@ -1379,6 +1430,141 @@ mod tests {
             }
         }
         assert!(checked > 1000, "only {checked} edge values tried");
+    }
+
+    /// The standard deviation class, on every shipped config: each numeric key named as a
+    /// deviation (`*_std*`) or a noise density (`*_noise_*`), wherever it sits, refuses -1
+    /// and a value past [`crate::config::std_dev_bound`] by name, and refuses 0 unless it is
+    /// noise that may be absent (a density per sqrt(m) or sqrt(s), the simulated base's
+    /// actuation).
+    #[test]
+    fn every_standard_deviation_of_every_shipped_config_follows_one_rule() {
+        use crate::config::edge_values::{Seg, key_name, numeric_leaves, with_leaf};
+        let mut checked = 0;
+        for file in shipped_files() {
+            let text = std::fs::read_to_string(&file).unwrap();
+            let raw: LaunchConfig = crate::config::parse_yaml(&text, &file).unwrap();
+            let v = serde_json::to_value(&raw).unwrap();
+            let load = |text: &str| {
+                crate::config::parse_yaml::<LaunchConfig>(text, &file)
+                    .and_then(|c| Launch::from_config(c, &file))
+            };
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            for (leaf, _) in numeric_leaves(&v) {
+                let Some(Seg::Key(last)) = leaf.last() else {
+                    continue;
+                };
+                if !(last.contains("_std") || last.contains("_noise_")) {
+                    continue;
+                }
+                let key = key_name(&leaf);
+                let zero_ok = key.contains("_per_sqrt_") || key.contains(".actuation.");
+                let over = format!("{}", crate::config::std_dev_bound(&key) * 1.01);
+                let mut bad = vec!["-1", over.as_str()];
+                if !zero_ok {
+                    bad.push("0");
+                }
+                for lit in bad {
+                    let e = match load(&with_leaf(&v, &leaf, lit)) {
+                        Ok(_) => panic!("{name}: `{key}: {lit}` was accepted"),
+                        Err(e) => e.to_string(),
+                    };
+                    assert!(
+                        e.contains(&name)
+                            && e.contains(&format!("`{key}`"))
+                            && e.contains("standard deviation"),
+                        "{key}: {lit}: {e}"
+                    );
+                    checked += 1;
+                }
+                if zero_ok {
+                    load(&with_leaf(&v, &leaf, "0"))
+                        .unwrap_or_else(|e| panic!("{name}: `{key}: 0` refused: {e}"));
+                }
+            }
+        }
+        assert!(checked > 50, "only {checked} deviations tried");
+    }
+
+    /// The id-list class, on every shipped config with a simulated world: camera names,
+    /// `estimation.masked_ids`, `sim.presence.present_ids` and `sim.tag_facings[i].id` each
+    /// refuse a repeat (naming the second entry) and an id that is not on the map (naming
+    /// the entry and the map file).
+    #[test]
+    fn every_id_list_refuses_repeats_and_ids_off_the_map() {
+        use serde_json::json;
+        let mut checked = 0;
+        for file in shipped_files() {
+            let text = std::fs::read_to_string(&file).unwrap();
+            let raw: LaunchConfig = crate::config::parse_yaml(&text, &file).unwrap();
+            let v = serde_json::to_value(&raw).unwrap();
+            let load = |v: &serde_json::Value| {
+                crate::config::parse_yaml::<LaunchConfig>(&v.to_string(), &file)
+                    .and_then(|c| Launch::from_config(c, &file))
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            };
+            let name = file.file_name().unwrap().to_string_lossy().into_owned();
+            let map = crate::map::Map::load(&resolve(file.parent().unwrap(), &raw.map)).unwrap();
+            let id = map.landmarks()[0].id;
+            let map_name = map.file().file_name().unwrap().to_string_lossy().into_owned();
+            type Set = fn(&mut serde_json::Value, serde_json::Value);
+            let mut lists: Vec<(&str, Set)> = vec![("estimation.masked_ids", |v, ids| {
+                v["estimation"]["masked_ids"] = ids
+            })];
+            if raw.sim.is_some() {
+                lists.push(("sim.presence.present_ids", |v, ids| {
+                    v["sim"]["presence"] = json!({"kind": "given", "present_ids": ids})
+                }));
+                lists.push(("sim.tag_facings", |v, ids| {
+                    let facings: Vec<_> = ids
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .map(|id| json!({"id": id, "facing_rad": 0.0}))
+                        .collect();
+                    v["sim"]["tag_facings"] = json!(facings)
+                }));
+            }
+            for (list, set) in lists {
+                let entry = |i: usize| {
+                    if list == "sim.tag_facings" {
+                        format!("`{list}[{i}].id`")
+                    } else {
+                        format!("`{list}[{i}]`")
+                    }
+                };
+                let mut ok = v.clone();
+                set(&mut ok, json!([id]));
+                load(&ok).unwrap_or_else(|e| panic!("{name}: {list}: [{id}]: {e}"));
+                let mut twice = v.clone();
+                set(&mut twice, json!([id, id]));
+                let e = load(&twice).expect_err(&format!("{name}: {list} twice"));
+                assert!(
+                    e.contains(&name) && e.contains(&entry(1)) && e.contains("twice"),
+                    "{e}"
+                );
+                let mut off = v.clone();
+                set(&mut off, json!([id, 999_999]));
+                let e = load(&off).expect_err(&format!("{name}: {list} off the map"));
+                assert!(
+                    e.contains(&name) && e.contains(&entry(1)) && e.contains(&map_name),
+                    "{e}"
+                );
+                checked += 1;
+            }
+            if raw.cameras.len() > 1 {
+                let mut twice = v.clone();
+                twice["cameras"][1]["name"] = v["cameras"][0]["name"].clone();
+                let e = load(&twice).expect_err(&format!("{name}: camera name twice"));
+                assert!(
+                    e.contains(&name) && e.contains("`cameras[1].name`") && e.contains("twice"),
+                    "{e}"
+                );
+                checked += 1;
+            }
+        }
+        assert!(checked > 15, "only {checked} id lists tried");
     }
 
     #[test]

@@ -951,6 +951,9 @@ pub async fn run_launch(
     if let Some(ids) = &options.present_ids {
         check_ids(ids, &map, "present tags")?;
     }
+    if let Some(ids) = &options.masked_ids {
+        check_ids(ids, &map, "masked tags")?;
+    }
     let launch = launch.with_overrides(&options)?;
     let present = match &options.present_ids {
         Some(ids) => ids.clone(),
@@ -958,8 +961,8 @@ pub async fn run_launch(
         None if launch.config.robot.kind != RobotKind::Sim => Vec::new(),
         None => presence(&launch, &map, None)?,
     };
+    // `estimation.masked_ids` of the file was checked against the map at load, by key.
     let masked = launch.config.estimation.masked_ids.clone();
-    check_ids(&masked, &map, "masked tags")?;
     let start = start_pose(&launch, &map)?;
     let goal = goal_point(&launch, &map)?;
     let planner = launch.config.planner.kind;
