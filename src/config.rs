@@ -296,11 +296,7 @@ pub fn check_known_ids(
         Some(i) => Err(ConfigError::invalid(
             file,
             key(i),
-            format!(
-                "tag {} is not a landmark of {}",
-                ids[i],
-                map_file.display()
-            ),
+            format!("tag {} is not a landmark of {}", ids[i], map_file.display()),
         )),
         None => Ok(()),
     }
@@ -569,7 +565,10 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("(0, 3.14"), "{e}");
-        assert_eq!(check_std_dev(f, "a", 0.0, ZeroStd::MeansNoiseless).unwrap(), 0.0);
+        assert_eq!(
+            check_std_dev(f, "a", 0.0, ZeroStd::MeansNoiseless).unwrap(),
+            0.0
+        );
     }
 
     #[test]

@@ -243,8 +243,14 @@ pub fn scaled_odometry(
             "cross_track_noise_m_per_sqrt_m",
             o.cross_track_noise_m_per_sqrt_m,
         ),
-        ("heading_noise_rad_per_sqrt_m", o.heading_noise_rad_per_sqrt_m),
-        ("heading_noise_rad_per_sqrt_s", o.heading_noise_rad_per_sqrt_s),
+        (
+            "heading_noise_rad_per_sqrt_m",
+            o.heading_noise_rad_per_sqrt_m,
+        ),
+        (
+            "heading_noise_rad_per_sqrt_s",
+            o.heading_noise_rad_per_sqrt_s,
+        ),
         ("position_noise_m_per_sqrt_s", o.position_noise_m_per_sqrt_s),
     ] {
         crate::config::check_std_dev(
@@ -452,7 +458,10 @@ mod tests {
         assert_eq!(scaled_odometry(file, &physics, 0.0), Ok(base.scaled(0.0)));
         for bad in [1e308, -1.0, f64::NAN, f64::INFINITY, 1000.5] {
             let e = scaled_odometry(file, &physics, bad).unwrap_err();
-            assert!(e.contains(DRIFT_SCALE_FLAG) && e.contains("[0, 1000]"), "{e}");
+            assert!(
+                e.contains(DRIFT_SCALE_FLAG) && e.contains("[0, 1000]"),
+                "{e}"
+            );
         }
         // A factor in range that pushes a written noise past its key's bound names both.
         let mut noisy = physics.clone();

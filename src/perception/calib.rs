@@ -187,7 +187,14 @@ fn model_from(
             "image size must be positive",
         ));
     }
-    check_focal_and_centre(file, k_key, [*fx, *fy, *cx, *cy], [0, 4, 2, 5], width, height)?;
+    check_focal_and_centre(
+        file,
+        k_key,
+        [*fx, *fy, *cx, *cy],
+        [0, 4, 2, 5],
+        width,
+        height,
+    )?;
     let mut model = CameraModel::try_new(name, width, height, *fx, *fy, *cx, *cy, distortion)
         .map_err(|e| {
             let key = match e {
@@ -245,7 +252,9 @@ fn check_focal_and_centre(
 /// printed decimals keep) with determinant +1. A matrix of -1s is not one.
 fn check_rotation(file: &Path, key: &str, r: &[f64]) -> Result<(), ConfigError> {
     let m = nalgebra::Matrix3::from_row_slice(r);
-    let off = (m * m.transpose() - nalgebra::Matrix3::identity()).abs().max();
+    let off = (m * m.transpose() - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
     let det = m.determinant();
     if off.is_finite() && off <= 1e-3 && (det - 1.0).abs() <= 1e-3 {
         Ok(())
@@ -270,7 +279,14 @@ fn check_projection(
     width: u32,
     height: u32,
 ) -> Result<(), ConfigError> {
-    check_focal_and_centre(file, key, [p[0], p[5], p[2], p[6]], [0, 5, 2, 6], width, height)?;
+    check_focal_and_centre(
+        file,
+        key,
+        [p[0], p[5], p[2], p[6]],
+        [0, 5, 2, 6],
+        width,
+        height,
+    )?;
     for (i, want) in [(4, 0.0), (8, 0.0), (9, 0.0), (10, 1.0), (11, 0.0)] {
         if p[i] != want {
             return Err(ConfigError::invalid(
@@ -1228,14 +1244,30 @@ distortion_coefficients: !!opencv-matrix
             (k, k.replace("319.5", "-1"), "`camera_matrix.data[2]`"),
             (k, k.replace("239.5", "-1"), "`camera_matrix.data[5]`"),
             (k, k.replace("319.5", "641"), "`camera_matrix.data[2]`"),
-            (k, k.replacen("500.0", "-500.0", 1), "`camera_matrix.data[0]`"),
+            (
+                k,
+                k.replacen("500.0", "-500.0", 1),
+                "`camera_matrix.data[0]`",
+            ),
             (r, r.replace("1.0", "-1.0"), "`rectification_matrix.data`"),
             (r, r.replace("0.0", "-1.0"), "`rectification_matrix.data`"),
-            (r, r.replacen("1.0", "2.0", 1), "`rectification_matrix.data`"),
+            (
+                r,
+                r.replacen("1.0", "2.0", 1),
+                "`rectification_matrix.data`",
+            ),
             (p, p.replace("319.5", "-1"), "`projection_matrix.data[2]`"),
             (p, p.replace("239.5", "-1"), "`projection_matrix.data[6]`"),
-            (p, p.replacen("500.0", "-1", 1), "`projection_matrix.data[0]`"),
-            (p, p.replace("1.0, 0.0]", "-1, 0.0]"), "`projection_matrix.data[10]`"),
+            (
+                p,
+                p.replacen("500.0", "-1", 1),
+                "`projection_matrix.data[0]`",
+            ),
+            (
+                p,
+                p.replace("1.0, 0.0]", "-1, 0.0]"),
+                "`projection_matrix.data[10]`",
+            ),
             (
                 "image_width: 640",
                 "image_width: 4294967295".into(),
@@ -1459,10 +1491,7 @@ distortion_coefficients: !!opencv-matrix
                 .replace("name: back", "name: front"),
         );
         let e = load_rig(&p).unwrap_err().to_string();
-        assert!(
-            e.contains("cameras[1].name") && e.contains("twice"),
-            "{e}"
-        );
+        assert!(e.contains("cameras[1].name") && e.contains("twice"), "{e}");
         let p = write(
             dir.path(),
             "rig3.yaml",

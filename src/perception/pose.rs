@@ -246,7 +246,11 @@ impl MeasurementNoise {
     pub fn validate(&self, file: &Path, prefix: &str) -> Result<(), ConfigError> {
         use crate::config::ZeroStd::{MeansNoiseless, Refused};
         for (name, v, zero) in [
-            ("corner_noise_std_px", self.corner_noise_std_px, MeansNoiseless),
+            (
+                "corner_noise_std_px",
+                self.corner_noise_std_px,
+                MeansNoiseless,
+            ),
             ("range_floor_std_m", self.range_floor_std_m, Refused),
             ("range_scale_std", self.range_scale_std, MeansNoiseless),
             ("bearing_floor_std_rad", self.bearing_floor_std_rad, Refused),

@@ -1507,7 +1507,12 @@ mod tests {
             let name = file.file_name().unwrap().to_string_lossy().into_owned();
             let map = crate::map::Map::load(&resolve(file.parent().unwrap(), &raw.map)).unwrap();
             let id = map.landmarks()[0].id;
-            let map_name = map.file().file_name().unwrap().to_string_lossy().into_owned();
+            let map_name = map
+                .file()
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
             type Set = fn(&mut serde_json::Value, serde_json::Value);
             let mut lists: Vec<(&str, Set)> = vec![("estimation.masked_ids", |v, ids| {
                 v["estimation"]["masked_ids"] = ids
