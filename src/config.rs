@@ -249,7 +249,7 @@ pub fn check_std_dev(
             file,
             field,
             format!(
-                "a standard deviation must be a finite number in {open}0, {hi}]{why}, got {value}"
+                "a standard deviation must be a finite number in {open}0, {hi}]{why}, got {value:?}"
             ),
         ))
     }
@@ -331,7 +331,8 @@ pub fn worker_threads_arg(flag: &str, value: Option<usize>) -> Result<usize, Str
         None => Ok(cores.min(max)),
         Some(n) if (1..=max).contains(&n) => Ok(n),
         Some(n) => Err(format!(
-            "{flag} must be in 1..={max} ({WORKER_THREADS_PER_CORE} per core of this machine's              {cores}, at most {MAX_WORKER_THREADS}), got {n}"
+            "{flag} must be in 1..={max} ({WORKER_THREADS_PER_CORE} per core of this machine's \
+             {cores}, at most {MAX_WORKER_THREADS}), got {n}"
         )),
     }
 }
@@ -372,7 +373,7 @@ pub fn seconds_arg(flag: &str, value: f64) -> Result<std::time::Duration, String
         std::time::Duration::try_from_secs_f64(value).map_err(|e| format!("{flag}: {e}"))
     } else {
         Err(format!(
-            "{flag} must be a number of seconds in (0, {max}], got {value}"
+            "{flag} must be a number of seconds in (0, {max}], got {value:?}"
         ))
     }
 }
@@ -385,7 +386,7 @@ pub fn distance_arg(flag: &str, value: f64) -> Result<f64, String> {
         Ok(value)
     } else {
         Err(format!(
-            "{flag} must be a distance in (0, {max}] m, got {value}"
+            "{flag} must be a distance in (0, {max}] m, got {value:?}"
         ))
     }
 }
