@@ -308,6 +308,10 @@ pub struct RosConfig {
     /// tf2 latches them): the camera mounts of cameras with `extrinsics: tf`.
     #[serde(default = "default_tf_static_topic")]
     pub tf_static_topic: String,
+    /// Subscribe `tf_static_topic` (set at load when a camera has `extrinsics: tf`; never
+    /// written in a config): nothing is subscribed that nothing reads.
+    #[serde(skip)]
+    pub read_tf_static: bool,
     /// Prepended to `odom_frame`, `base_frame` and every camera's `tf_frame` at load (the
     /// driver's TF prefix: spot_ros2 names its frames `<spot_name>/odom`, `<spot_name>/body`,
     /// ...). Empty or ending in `/`; the map frame is ours and never prefixed. Default empty.
@@ -376,6 +380,7 @@ impl Default for RosConfig {
             startup_timeout_s: DEFAULT_STARTUP_TIMEOUT_S,
             tf_topic: default_tf_topic(),
             tf_static_topic: default_tf_static_topic(),
+            read_tf_static: false,
             frame_prefix: String::new(),
             spot_setup: SpotSetup::None,
             spot_release: SpotRelease::None,

@@ -41,7 +41,8 @@ pub struct RosRobot {
     pub ground_truth: Option<GroundTruth>,
     /// The static transforms (`tf_static_topic`; reliable, transient-local, so transforms
     /// latched before we started arrive too): camera mounts for `extrinsics: tf`.
-    pub tf_static: Subscription<TfMessage>,
+    /// `None` unless `read_tf_static`.
+    pub tf_static: Option<Subscription<TfMessage>>,
     /// The driver's motion services, when `spot_setup` or `spot_release` asks for them.
     pub services: Option<DriverServices>,
 }
@@ -209,11 +210,15 @@ pub fn connect(config: &RosConfig, clock: Arc<dyn Clock>) -> Result<RosRobot, Ro
         )?),
         None => None,
     };
-    let tf_static = node.subscription::<TfMessage>(
-        &config.tf_static_topic,
-        TfMessage::type_name(),
-        &tf_static_qos(),
-    )?;
+    let tf_static = if config.read_tf_static {
+        Some(node.subscription::<TfMessage>(
+            &config.tf_static_topic,
+            TfMessage::type_name(),
+            &tf_static_qos(),
+        )?)
+    } else {
+        None
+    };
     let clients =
         if config.spot_setup != SpotSetup::None || config.spot_release != SpotRelease::None {
             let mut made = Vec::with_capacity(DRIVER_SERVICES.len());

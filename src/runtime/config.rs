@@ -547,6 +547,10 @@ impl Launch {
             ros.resolve_shorthands();
             ros.validate(file, "ros")?;
             ros.apply_frame_prefix();
+            ros.read_tf_static = config
+                .cameras
+                .iter()
+                .any(|c| c.extrinsics == ExtrinsicsSource::Tf);
             for c in &mut config.cameras {
                 if let Some(f) = c.tf_frame.as_mut() {
                     *f = ros.prefixed_frame(f);

@@ -50,7 +50,7 @@ fn needs_info(c: &super::config::CameraSection) -> bool {
 pub async fn read_from_robot(
     launch: &Launch,
     cameras: &mut [RosCamera],
-    tf_static: &Subscription<TfMessage>,
+    tf_static: Option<&Subscription<TfMessage>>,
 ) -> Result<Vec<CameraFromRobot>, RuntimeError> {
     let c = &launch.config;
     let Some(ros) = &c.ros else {
@@ -131,6 +131,9 @@ pub async fn read_from_robot(
         if unresolved == 0 {
             break;
         }
+        let Some(tf_static) = tf_static else {
+            break; // not subscribed: no camera reads its mount from TF
+        };
         match tokio::time::timeout_at(deadline, tf_static.async_take()).await {
             Ok(Ok((msg, _))) => {
                 for e in tree.insert(&msg) {

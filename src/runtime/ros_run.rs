@@ -480,7 +480,7 @@ pub async fn run_ros(
     let spot_setup = ros.spot_setup;
     let spot_release = ros.spot_release;
     // What the launch reads from the robot: intrinsics, mounts (within startup_timeout_s).
-    let from_robot = read_from_robot(&launch, &mut cameras, &tf_static).await?;
+    let from_robot = read_from_robot(&launch, &mut cameras, tf_static.as_ref()).await?;
     drop(tf_static);
     let any_tf = launch
         .config
