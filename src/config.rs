@@ -322,17 +322,44 @@ pub fn max_worker_threads() -> usize {
         .min(MAX_WORKER_THREADS)
 }
 
+/// A command-line value out of its range: the flag, what it must be, and what was given.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{flag} must be {requirement}, got {got}")]
+pub struct FlagError {
+    /// The option, `--threads`.
+    pub flag: String,
+    /// The rule it breaks, `in 1..=8 (...)`.
+    pub requirement: String,
+    /// The value given, as written back.
+    pub got: String,
+}
+
+impl FlagError {
+    /// `flag` must be `requirement`; `got` was given.
+    pub fn new(flag: &str, requirement: impl Into<String>, got: impl std::fmt::Display) -> Self {
+        Self {
+            flag: flag.to_string(),
+            requirement: requirement.into(),
+            got: got.to_string(),
+        }
+    }
+}
+
 /// A `--threads` value checked once: `None` is the default, one per core; otherwise in
 /// `1..=`[`max_worker_threads`]. `flag` names the option in the error.
-pub fn worker_threads_arg(flag: &str, value: Option<usize>) -> Result<usize, String> {
+pub fn worker_threads_arg(flag: &str, value: Option<usize>) -> Result<usize, FlagError> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let max = max_worker_threads();
     match value {
         None => Ok(cores.min(max)),
         Some(n) if (1..=max).contains(&n) => Ok(n),
-        Some(n) => Err(format!(
-            "{flag} must be in 1..={max} ({WORKER_THREADS_PER_CORE} per core of this machine's \
-             {cores}, at most {MAX_WORKER_THREADS}), got {n}"
+        Some(n) => Err(FlagError::new(
+            flag,
+            format!(
+                "in 1..={max} ({WORKER_THREADS_PER_CORE} per core of this machine's {cores}, at \
+                 most {MAX_WORKER_THREADS})"
+            ),
+            n,
         )),
     }
 }
@@ -367,26 +394,28 @@ pub fn require_probability(file: &Path, field: &str, value: f64) -> Result<f64, 
 /// A number given on the command line as seconds, checked and converted once: finite, more
 /// than 0 and at most [`DURATION_RANGE_S`]'s end (a day), so `Duration::from_secs_f64` never
 /// sees a value it panics on. `flag` names the option in the error.
-pub fn seconds_arg(flag: &str, value: f64) -> Result<std::time::Duration, String> {
+pub fn seconds_arg(flag: &str, value: f64) -> Result<std::time::Duration, FlagError> {
     let max = *DURATION_RANGE_S.end();
+    let rule = format!("a number of seconds in (0, {max}]");
     if value.is_finite() && value > 0.0 && value <= max {
-        std::time::Duration::try_from_secs_f64(value).map_err(|e| format!("{flag}: {e}"))
+        std::time::Duration::try_from_secs_f64(value)
+            .map_err(|e| FlagError::new(flag, format!("{rule} ({e})"), format!("{value:?}")))
     } else {
-        Err(format!(
-            "{flag} must be a number of seconds in (0, {max}], got {value:?}"
-        ))
+        Err(FlagError::new(flag, rule, format!("{value:?}")))
     }
 }
 
 /// A distance given on the command line, m: finite, more than 0, at most
 /// [`DISTANCE_RANGE_M`]'s end. `flag` names the option in the error.
-pub fn distance_arg(flag: &str, value: f64) -> Result<f64, String> {
+pub fn distance_arg(flag: &str, value: f64) -> Result<f64, FlagError> {
     let max = *DISTANCE_RANGE_M.end();
     if value.is_finite() && value > 0.0 && value <= max {
         Ok(value)
     } else {
-        Err(format!(
-            "{flag} must be a distance in (0, {max}] m, got {value:?}"
+        Err(FlagError::new(
+            flag,
+            format!("a distance in (0, {max}] m"),
+            format!("{value:?}"),
         ))
     }
 }
@@ -532,12 +561,17 @@ mod tests {
             std::time::Duration::from_millis(1500)
         );
         for bad in [1e20, f64::INFINITY, f64::NAN, 0.0, -1.0, 86_401.0] {
-            let e = seconds_arg("--timeout-s", bad).unwrap_err();
+            let e = seconds_arg("--timeout-s", bad).unwrap_err().to_string();
             assert!(e.contains("--timeout-s"), "{bad}: {e}");
         }
         assert_eq!(distance_arg("--r", 2.0).unwrap(), 2.0);
         for bad in [1e20, f64::NAN, 0.0, -1.0] {
-            assert!(distance_arg("--r", bad).unwrap_err().contains("--r"));
+            assert!(
+                distance_arg("--r", bad)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("--r")
+            );
         }
     }
 
@@ -605,7 +639,9 @@ mod tests {
         assert_eq!(worker_threads_arg("--threads", Some(max)), Ok(max));
         assert!(worker_threads_arg("--threads", None).is_ok_and(|n| (1..=max).contains(&n)));
         for bad in [0, max + 1, 10_000, usize::MAX] {
-            let e = worker_threads_arg("--threads", Some(bad)).unwrap_err();
+            let e = worker_threads_arg("--threads", Some(bad))
+                .unwrap_err()
+                .to_string();
             assert!(e.contains("--threads") && e.contains("per core"), "{e}");
         }
     }

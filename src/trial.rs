@@ -224,13 +224,13 @@ pub fn scaled_odometry(
     file: &Path,
     physics: &crate::sensors::sim::SimParams,
     scale: f64,
-) -> Result<crate::sensors::sim::OdometryNoise, String> {
+) -> Result<crate::sensors::sim::OdometryNoise, crate::config::FlagError> {
     let range = crate::config::GAIN_RANGE;
     if !(scale.is_finite() && range.contains(&scale)) {
-        return Err(format!(
-            "{DRIFT_SCALE_FLAG} must be a finite factor in [{}, {}], got {scale}",
-            range.start(),
-            range.end()
+        return Err(crate::config::FlagError::new(
+            DRIFT_SCALE_FLAG,
+            format!("a finite factor in [{}, {}]", range.start(), range.end()),
+            scale,
         ));
     }
     let o = physics.odometry_noise().scaled(scale);
@@ -259,7 +259,13 @@ pub fn scaled_odometry(
             v,
             crate::config::ZeroStd::MeansNoiseless,
         )
-        .map_err(|e| format!("{DRIFT_SCALE_FLAG} {scale}: {e}"))?;
+        .map_err(|e| {
+            crate::config::FlagError::new(
+                DRIFT_SCALE_FLAG,
+                format!("a factor that keeps every drift within its key's rule ({e})"),
+                scale,
+            )
+        })?;
     }
     Ok(o)
 }
@@ -292,7 +298,7 @@ pub async fn run_trial(
     if let Some(sim) = launch.config.sim.as_mut() {
         sim.physics.odometry = Some(
             scaled_odometry(&launch.file, &sim.physics, spec.odometry_drift_scale)
-                .map_err(TrialError::Invalid)?,
+                .map_err(|e| TrialError::Invalid(e.to_string()))?,
         );
     }
     let launch = &launch;
@@ -457,7 +463,9 @@ mod tests {
         assert_eq!(scaled_odometry(file, &physics, 1.0), Ok(base));
         assert_eq!(scaled_odometry(file, &physics, 0.0), Ok(base.scaled(0.0)));
         for bad in [1e308, -1.0, f64::NAN, f64::INFINITY, 1000.5] {
-            let e = scaled_odometry(file, &physics, bad).unwrap_err();
+            let e = scaled_odometry(file, &physics, bad)
+                .unwrap_err()
+                .to_string();
             assert!(
                 e.contains(DRIFT_SCALE_FLAG) && e.contains("[0, 1000]"),
                 "{e}"
@@ -469,7 +477,9 @@ mod tests {
             along_track_noise_m_per_sqrt_m: 2.0,
             ..base
         });
-        let e = scaled_odometry(file, &noisy, 600.0).unwrap_err();
+        let e = scaled_odometry(file, &noisy, 600.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains(DRIFT_SCALE_FLAG)
                 && e.contains("sim-killian.yaml")

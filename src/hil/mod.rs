@@ -339,8 +339,10 @@ pub async fn simulate(
                     let bad = |e: String| {
                         ConfigError::invalid(&launch.file, format!("cameras[{i}].name"), e)
                     };
-                    let spot = spot_driver::spot_camera(&cam.name).map_err(bad)?;
-                    let model = spot_driver::spot_model(&cam.name).map_err(bad)?;
+                    let spot =
+                        spot_driver::spot_camera(&cam.name).map_err(|e| bad(e.to_string()))?;
+                    let model =
+                        spot_driver::spot_model(&cam.name).map_err(|e| bad(e.to_string()))?;
                     let mut rig = RigCamera::new(&cam.name, model, spot_driver::spot_mount(spot));
                     rig.frame_id = ros.prefixed_frame(&format!(
                         "{}{}",

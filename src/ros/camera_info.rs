@@ -19,9 +19,29 @@ pub const MAX_INTRINSICS_MISMATCH: f64 = 0.01;
 /// by 0.001 moves a corner pixel of a 640x480 image with f = 330 px by about 0.2 px.
 pub const MAX_DISTORTION_MISMATCH: f64 = 1e-3;
 
+/// Why a camera info cannot be turned into a camera model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CameraInfoError {
+    /// A distortion model, or a coefficient count, this crate has no model for.
+    #[error("distortion_model `{model}` with {count} coefficients is not supported")]
+    UnsupportedDistortion {
+        /// The `distortion_model` field.
+        model: String,
+        /// The length of `d`.
+        count: usize,
+    },
+    /// The intrinsics do not make a usable model (non-finite, non-positive focal length, a
+    /// distortion that folds back inside the image).
+    #[error(transparent)]
+    Model(#[from] crate::perception::camera::ModelError),
+}
+
 /// The camera model of a camera info (its K, size and distortion; R and P are the rectified
 /// camera's and are not used: the detector works on the images as they come).
-pub fn camera_model_from_info(name: &str, info: &CameraInfo) -> Result<CameraModel, String> {
+pub fn camera_model_from_info(
+    name: &str,
+    info: &CameraInfo,
+) -> Result<CameraModel, CameraInfoError> {
     let d = &info.d;
     let distortion = match (info.distortion_model.as_str(), d.len()) {
         (_, 0) => Distortion::None,
@@ -34,14 +54,15 @@ pub fn camera_model_from_info(name: &str, info: &CameraInfo) -> Result<CameraMod
         }
         ("equidistant", 4) => Distortion::Equidistant([d[0], d[1], d[2], d[3]]),
         (m, n) => {
-            return Err(format!(
-                "distortion_model `{m}` with {n} coefficients is not supported"
-            ));
+            return Err(CameraInfoError::UnsupportedDistortion {
+                model: m.to_string(),
+                count: n,
+            });
         }
     };
     let [fx, skew, cx, _, fy, cy, ..] = info.k;
-    let mut model = CameraModel::try_new(name, info.width, info.height, fx, fy, cx, cy, distortion)
-        .map_err(|e| e.to_string())?;
+    let mut model =
+        CameraModel::try_new(name, info.width, info.height, fx, fy, cx, cy, distortion)?;
     model.skew = skew;
     Ok(model)
 }
@@ -190,7 +211,9 @@ mod tests {
 
     #[test]
     fn unsupported_distortions_are_refused_by_name() {
-        let e = camera_model_from_info("c", &info(K, "plumb_bob", vec![0.0; 4])).unwrap_err();
+        let e = camera_model_from_info("c", &info(K, "plumb_bob", vec![0.0; 4]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("plumb_bob") && e.contains('4'), "{e}");
     }
 }
