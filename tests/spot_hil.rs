@@ -172,14 +172,16 @@ fn spot_ros2_config_drives_the_simulated_spot_driver_to_the_goal() {
     let d = dir.path();
     std::fs::write(d.join("site.yaml"), SITE).unwrap();
     if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
-        // The Jazzy build refuses the Humble driver's config before opening DDS.
-        let out = Command::new(env!("CARGO_BIN_EXE_brule"))
-            .args(["run", config().to_str().unwrap(), "--map", "site.yaml"])
-            .current_dir(d)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success());
+        // The Jazzy build refuses the Humble driver's config before opening DDS. Checked in
+        // this process: which build `target/debug/brule` is depends on which cargo command ran
+        // last, not on this test binary's features.
+        let launch = brule::runtime::Launch::load_with_map(&config(), Some(&d.join("site.yaml")))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let ros = launch.config.ros.clone().expect("a ros section");
+        let err = ros
+            .check_build(&launch.file, "ros")
+            .expect_err("the Jazzy build accepted distro: humble")
+            .to_string();
         assert!(
             err.contains("ros.distro") && err.contains("--features humble"),
             "{err}"
