@@ -604,26 +604,7 @@ fn a_running_fastdds_peer_is_discovered_within_2_s() {
 
 /// A short site for `brule run`: start, two nodes, the goal 2.6 m ahead (the peer's images are
 /// blank: the robot drives on its odometry).
-const SITE: &str = r#"
-name: fastdds-site
-description: "2.6 m straight ahead"
-landmarks:
-  - {id: 10, x_m: 1.0, y_m: 0.9}
-roadmap:
-  nodes:
-    - {x_m: 0.8, y_m: 0.0}
-    - {x_m: 1.8, y_m: 0.0}
-  edges:
-    - [0, 1]
-lepd:
-  groups: []
-scenario:
-  start: {x_m: 0.0, y_m: 0.0}
-  start_heading_rad: 0.0
-  goal: {x_m: 2.6, y_m: 0.0}
-  max_sensor_range_m: 2.5
-  connection_radius_m: 1.0
-"#;
+const SITE: &str = include_str!("interop/spot-site.yaml");
 
 /// The whole robot stack, `brule run launch-configs/spot-ros2.yaml` unchanged (the Humble
 /// build, as on the robot), against the Fast DDS stand-in of the Spot driver: it must read the

@@ -71,6 +71,38 @@ fn trigger_type() -> ServiceTypeName {
     ServiceTypeName::new(TRIGGER_TYPE.0, TRIGGER_TYPE.1)
 }
 
+/// Creates one end (`what`: "client" or "server") of the Trigger service `service`: the name
+/// resolved as a topic is (relative names in the node's namespace), the type, ROS's service
+/// QoS both ways, and errors that name the end and the service.
+fn trigger_endpoint<T, E: std::fmt::Display>(
+    node: &mut RosNode,
+    service: &str,
+    mapping: ServiceWireMapping,
+    what: &str,
+    create: impl FnOnce(
+        &mut ros2_client::Node,
+        ros2_client::ServiceMapping,
+        &ros2_client::Name,
+        &ServiceTypeName,
+        ros2_client::ros2::QosProfile,
+        ros2_client::ros2::QosProfile,
+    ) -> Result<T, E>,
+) -> Result<T, RosError> {
+    let name = topic_name(service)?;
+    create(
+        node.node_mut(),
+        mapping.to_ros2_client(),
+        &name,
+        &trigger_type(),
+        service_qos(),
+        service_qos(),
+    )
+    .map_err(|e| RosError::Create {
+        what: format!("{what} of service {service}"),
+        message: e.to_string(),
+    })
+}
+
 /// A client of one `std_srvs/srv/Trigger` service.
 pub struct TriggerClient {
     service: String,
@@ -84,20 +116,9 @@ impl TriggerClient {
         service: &str,
         mapping: ServiceWireMapping,
     ) -> Result<Self, RosError> {
-        let name = topic_name(service)?;
-        let client = node
-            .node_mut()
-            .create_client::<TriggerRequest, TriggerResponse>(
-                mapping.to_ros2_client(),
-                &name,
-                &trigger_type(),
-                service_qos(),
-                service_qos(),
-            )
-            .map_err(|e| RosError::Create {
-                what: format!("client of service {service}"),
-                message: e.to_string(),
-            })?;
+        let client = trigger_endpoint(node, service, mapping, "client", |n, m, name, t, q, r| {
+            n.create_client::<TriggerRequest, TriggerResponse>(m, name, t, q, r)
+        })?;
         Ok(Self {
             service: service.to_string(),
             client,
@@ -158,20 +179,9 @@ impl TriggerServer {
         service: &str,
         mapping: ServiceWireMapping,
     ) -> Result<Self, RosError> {
-        let name = topic_name(service)?;
-        let server = node
-            .node_mut()
-            .create_server::<TriggerRequest, TriggerResponse>(
-                mapping.to_ros2_client(),
-                &name,
-                &trigger_type(),
-                service_qos(),
-                service_qos(),
-            )
-            .map_err(|e| RosError::Create {
-                what: format!("server of service {service}"),
-                message: e.to_string(),
-            })?;
+        let server = trigger_endpoint(node, service, mapping, "server", |n, m, name, t, q, r| {
+            n.create_server::<TriggerRequest, TriggerResponse>(m, name, t, q, r)
+        })?;
         Ok(Self {
             service: service.to_string(),
             server,
