@@ -14,7 +14,9 @@
 //! - the run metadata is an MCAP Metadata record named [`METADATA_NAME`] (string map: the whole
 //!   [`RunMetadata`] as JSON under `json`, plus the raw config and map texts under their own
 //!   keys so `mcap info`-style tools show them), and the same JSON once on
-//!   [`topics::RUN_METADATA`] as `std_msgs/String` for readers that ignore metadata records;
+//!   [`topics::RUN_METADATA`] as `std_msgs/String` for readers that ignore metadata records,
+//!   stamped with the run's earliest stamp so that a reader in time order meets it first
+//!   (written when the log is closed; [`recover_log`] writes it for a log never closed);
 //! - chunks are zstd-compressed, closed when they exceed `chunk_size_bytes` or when
 //!   `flush_interval_s` of wall time has passed since the last flush, and written through to the
 //!   OS at each close: a run killed with SIGKILL leaves a file that [`read_run_log`] reads back
@@ -53,7 +55,8 @@ use crate::msgs::MsgError;
 pub const METADATA_NAME: &str = "brule_run";
 
 /// The run-log format this build writes ([`RunMetadata::format_version`]): 2 = pose
-/// covariances in the header frame, `odom -> base_link` on `/tf`, metadata at the first stamp.
+/// covariances in the header frame, `odom -> base_link` on `/tf`, the metadata message at the
+/// run's earliest stamp.
 pub const LOG_FORMAT_VERSION: u32 = 2;
 
 /// Topic names and the message type each carries.

@@ -4,15 +4,18 @@
 //! indexed MCAP that `mcap`'s indexed reader, rosbags and `ros2 bag` read.
 //!
 //! Kept: the header's profile, every schema and channel (same ids), every metadata record and
-//! every complete message, in file order with its sequence, log and publish time. Not kept:
+//! every complete message, in file order with its sequence, log and publish time; added: the
+//! metadata message a log never closed lacks ([`topics::RUN_METADATA`]). Not kept:
 //! attachments (brule writes none) and whatever lies after the damage.
 
 use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use super::RunLogError;
 use super::reader::read_raw;
+use super::{METADATA_NAME, RunLogError, topics};
+use crate::msgs::std_msgs::StringMsg;
+use crate::msgs::{RosMessage, encode_cdr};
 
 /// What a recovery found and wrote.
 #[derive(Clone, Debug, PartialEq)]
@@ -21,7 +24,8 @@ pub struct RecoverReport {
     pub input: PathBuf,
     /// The rewritten log.
     pub output: PathBuf,
-    /// Messages written (every complete message of the input).
+    /// Messages written: every complete message of the input, and the metadata message when
+    /// the input lacked it.
     pub messages: usize,
     /// Of those, messages from the chunk the writer left open.
     pub salvaged_messages: usize,
@@ -31,6 +35,15 @@ pub struct RecoverReport {
     pub metadata_records: usize,
     /// Why the input was incomplete (`None`: it was a finished log, rewritten as is).
     pub damage: Option<String>,
+}
+
+/// The run metadata JSON of a brule log that has its Metadata record but no message on
+/// [`topics::RUN_METADATA`] (the writer writes that message when it closes the log).
+fn missing_metadata_message(raw: &super::RawLog) -> Option<String> {
+    if raw.messages.iter().any(|m| m.topic == topics::RUN_METADATA) {
+        return None;
+    }
+    raw.metadata.get(METADATA_NAME)?.get("json").cloned()
 }
 
 /// Rewrites `input` into a finished, indexed MCAP at `output`. `output` must not exist unless
@@ -107,6 +120,43 @@ pub fn recover_log(
             })
             .map_err(write_err)?;
     }
+    let mut messages = raw.messages.len();
+    if let Some(json) = missing_metadata_message(&raw) {
+        // A log never closed lacks the metadata message (written at close); its Metadata
+        // record has the same JSON. Stamped, as the writer does, with the earliest stamp.
+        let schema_id = writer
+            .add_schema(
+                StringMsg::type_name(),
+                "ros2msg",
+                StringMsg::schema().as_bytes(),
+            )
+            .map_err(write_err)?;
+        let channel_id = writer
+            .add_channel(
+                schema_id,
+                topics::RUN_METADATA,
+                "cdr",
+                &super::bag::channel_metadata(topics::RUN_METADATA),
+            )
+            .map_err(write_err)?;
+        let data = encode_cdr(&StringMsg { data: json }).map_err(|e| RunLogError::Write {
+            path: output.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let earliest = raw.messages.iter().map(|m| m.log_time).min().unwrap_or(0);
+        writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: 0,
+                    log_time: earliest,
+                    publish_time: earliest,
+                },
+                &data,
+            )
+            .map_err(write_err)?;
+        messages += 1;
+    }
     for m in &raw.messages {
         writer
             .write_to_known_channel(
@@ -138,7 +188,7 @@ pub fn recover_log(
     Ok(RecoverReport {
         input: input.to_path_buf(),
         output: output.to_path_buf(),
-        messages: raw.messages.len(),
+        messages,
         salvaged_messages: raw.salvaged.as_ref().map_or(0, |s| s.messages),
         chunks: raw.chunks,
         metadata_records: raw.metadata.len(),
@@ -283,6 +333,44 @@ mod tests {
     }
 
     #[test]
+    fn the_rebuilt_metadata_message_takes_the_earliest_stamp() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("killed.mcap");
+        let mut log = RunLog::create(&path, &RunMetadata::new("e", "brule")).unwrap();
+        for i in [30, 20, 25] {
+            log.log_odometry(&odo(i)).unwrap();
+        }
+        log.flush().unwrap();
+        std::mem::forget(log);
+        let out = dir.path().join("recovered.mcap");
+        recover_log(&path, &out, false).unwrap();
+        let rec = read_raw(&out).unwrap();
+        let meta: Vec<_> = rec
+            .messages
+            .iter()
+            .filter(|m| m.topic == topics::RUN_METADATA)
+            .collect();
+        assert_eq!(meta.len(), 1);
+        assert_eq!(meta[0].log_time, odo(20).sample.stamp.nanos as u64);
+        // A finished log has it already: recovery does not add a second one.
+        let finished = dir.path().join("finished.mcap");
+        let mut log = RunLog::create(&finished, &RunMetadata::new("f", "brule")).unwrap();
+        log.log_odometry(&odo(3)).unwrap();
+        log.close().unwrap();
+        let out = dir.path().join("again.mcap");
+        let report = recover_log(&finished, &out, false).unwrap();
+        let input = read_raw(&finished).unwrap().messages.len();
+        assert_eq!(report.messages, input, "{report:?}");
+        let again = read_raw(&out).unwrap();
+        let n_meta = again
+            .messages
+            .iter()
+            .filter(|m| m.topic == topics::RUN_METADATA)
+            .count();
+        assert_eq!(n_meta, 1);
+    }
+
+    #[test]
     fn a_writer_that_never_closed_its_chunk_loses_no_complete_message() {
         // `mem::forget` skips every destructor: the file holds exactly what the writer had
         // handed to the OS, as after kill -9 (the open chunk has placeholder sizes).
@@ -315,6 +403,28 @@ mod tests {
         }
         let indexed = indexed_messages(&std::fs::read(&out).unwrap()).unwrap();
         assert_eq!(indexed.len(), report.messages);
+        // The metadata message (written at close) is rebuilt from the Metadata record, first
+        // in time.
+        let rec = read_raw(&out).unwrap();
+        let meta: Vec<_> = rec
+            .messages
+            .iter()
+            .filter(|m| m.topic == topics::RUN_METADATA)
+            .collect();
+        assert_eq!(meta.len(), 1, "one metadata message");
+        assert_eq!(
+            report.messages,
+            raw.messages.len() + 1,
+            "every complete message and the metadata message"
+        );
+        let json: crate::msgs::std_msgs::StringMsg =
+            crate::msgs::decode_cdr(&meta[0].data).unwrap();
+        assert_eq!(
+            serde_json::from_str::<RunMetadata>(&json.data)
+                .unwrap()
+                .run_id,
+            "k"
+        );
         // An existing output is not overwritten unless asked, and never the input.
         let e = recover_log(&path, &out, false).unwrap_err().to_string();
         assert!(e.contains("--force"), "{e}");

@@ -264,11 +264,15 @@ fn tf_places_the_robot_from_the_log_alone() {
 }
 
 #[test]
-fn the_run_metadata_message_takes_the_first_stamp() {
+fn the_run_metadata_message_takes_the_earliest_stamp() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("m.mcap");
     let mut log = RunLog::create(&path, &RunMetadata::new("m", "brule")).unwrap();
+    // Written in arrival order: the reading stamped 7 arrived before the one stamped 9, which
+    // was in flight when the run started and arrived last.
+    log.log_odometry(&odometry(9, 0.0)).unwrap();
     log.log_odometry(&odometry(7, 0.0)).unwrap();
+    log.log_odometry(&odometry(8, 0.0)).unwrap();
     log.close().unwrap();
     let raw = read_raw(&path).unwrap();
     let meta = raw
@@ -277,7 +281,8 @@ fn the_run_metadata_message_takes_the_first_stamp() {
         .find(|m| m.topic == topics::RUN_METADATA)
         .unwrap();
     assert_eq!(meta.log_time, at(7).nanos as u64);
-    assert_eq!(raw.messages[0].topic, topics::RUN_METADATA, "written first");
+    let first = raw.messages.iter().map(|m| m.log_time).min().unwrap();
+    assert_eq!(meta.log_time, first, "first in time order");
     // A log with no message at all still carries it (at 0: there is no run stamp).
     let empty = dir.path().join("e.mcap");
     RunLog::create(&empty, &RunMetadata::new("e", "brule"))

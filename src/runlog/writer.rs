@@ -137,11 +137,16 @@ pub struct RunLog {
     messages: u64,
     /// Earliest and latest log time written, ns.
     span_ns: Option<(u64, u64)>,
-    /// The run metadata JSON, written on [`topics::RUN_METADATA`] with the first message's
-    /// stamp (a wall-clock run starts decades after time 0).
+    /// The run metadata JSON, written on [`topics::RUN_METADATA`] when the log is closed,
+    /// stamped with the earliest stamp of the run (a wall-clock run starts decades after time
+    /// 0). Not at the first message written: a wall-clock run writes in arrival order, and data
+    /// in flight when the run starts (an image still in the detector, odometry queued while the
+    /// plan was made) carries stamps earlier than whatever happened to be written first. The
+    /// same JSON is in the Metadata record at the head of the file from the start, so a run
+    /// killed before closing keeps it ([`super::recover_log`] writes the message from it).
     pending_metadata: Option<String>,
-    /// The map's landmarks ([`topics::MAP_LANDMARKS`]), written right after the metadata
-    /// (none when the metadata lists no landmark).
+    /// The map's landmarks ([`topics::MAP_LANDMARKS`]), written with the metadata (none when
+    /// the metadata lists no landmark).
     pending_map_landmarks: Option<LandmarkArray>,
     bag_dir: Option<PathBuf>,
     last_flush: Instant,
@@ -313,13 +318,10 @@ impl RunLog {
         stamp: Stamp,
         msg: &T,
     ) -> Result<(), RunLogError> {
-        if stamp.nanos >= 0 {
-            self.write_pending(stamp)?;
-        }
         self.write_message(topic, stamp, msg)
     }
 
-    /// The one-message topics (metadata, the map's landmarks), stamped with the run's first
+    /// The one-message topics (metadata, the map's landmarks), stamped with the run's earliest
     /// stamp.
     fn write_pending(&mut self, stamp: Stamp) -> Result<(), RunLogError> {
         if let Some(json) = self.pending_metadata.take() {
@@ -623,8 +625,12 @@ impl RunLog {
 
     /// Finishes the file (last chunk, indexes, summary, footer) and reports what was written.
     pub fn close(mut self) -> Result<LogSummary, RunLogError> {
-        // Nothing else was written: the metadata has no run stamp to take.
-        self.write_pending(Stamp::default())?;
+        // The earliest stamp of the run (0 when nothing else was written: there is no run
+        // stamp to take).
+        let earliest = self.span_ns.map_or(0, |(first, _)| first);
+        self.write_pending(Stamp {
+            nanos: i64::try_from(earliest).unwrap_or(i64::MAX),
+        })?;
         self.writer.finish().map_err(|e| self.write_err(e))?;
         let path = self.path.clone();
         let messages = self.messages;
