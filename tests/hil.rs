@@ -107,9 +107,34 @@ impl Drop for Proc {
 }
 
 fn spawn(args: &[&str], dir: &Path, name: &str) -> Proc {
+    spawn_command(Command::new(env!("CARGO_BIN_EXE_brule")), args, dir, name)
+}
+
+/// The x86_64 system's dynamic loader, to start `brule` through it the way the Xavier bundle
+/// starts its binary (`lib/ld-linux-aarch64.so.1 --library-path lib bin/brule-jazzy`); `None`
+/// elsewhere (under qemu the test launcher of `.ci/aarch64` is the bundle's way).
+fn system_loader() -> Option<&'static Path> {
+    let loader = Path::new("/lib64/ld-linux-x86-64.so.2");
+    (cfg!(target_arch = "x86_64") && loader.is_file()).then_some(loader)
+}
+
+/// `brule` started through `loader`; with `launcher_says`, `BRULE_EXE` names the binary, as
+/// the bundle's `brule` script does.
+fn through_loader(loader: &Path, launcher_says: bool) -> Command {
+    let mut cmd = Command::new(loader);
+    cmd.arg(env!("CARGO_BIN_EXE_brule"));
+    if launcher_says {
+        cmd.env("BRULE_EXE", env!("CARGO_BIN_EXE_brule"));
+    } else {
+        cmd.env_remove("BRULE_EXE");
+    }
+    cmd
+}
+
+fn spawn_command(mut command: Command, args: &[&str], dir: &Path, name: &str) -> Proc {
     let stderr = std::fs::File::create(dir.join(format!("{name}.stderr"))).expect("stderr file");
     Proc(
-        Command::new(env!("CARGO_BIN_EXE_brule"))
+        command
             .args(args)
             .current_dir(dir)
             .env("RUST_LOG", "info,rustdds=off,ros2_client=warn")
@@ -218,7 +243,11 @@ fn simulator_and_robot_processes_reach_the_goal_over_dds() {
 /// Runs `brule` with `args` in `dir` to the end (bounded by [`OVERALL_LIMIT`]); its status,
 /// stdout and stderr.
 fn brule(args: &[&str], dir: &Path, name: &str) -> (bool, String, String) {
-    let mut p = spawn(args, dir, name);
+    finish(spawn(args, dir, name), dir, name)
+}
+
+/// Waits for `p` (stdout and stderr as in [`spawn`]) and returns what [`brule`] returns.
+fn finish(mut p: Proc, dir: &Path, name: &str) -> (bool, String, String) {
     let (ok, out) = wait(&mut p, Instant::now() + OVERALL_LIMIT, name, dir);
     let err = std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default();
     (ok, out, err)
@@ -371,23 +400,39 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
         "inproc",
     );
     assert!(ok, "in-process trial:\n{out}\n{err}");
-    let (ok, out, err) = brule(
-        &[
-            "trial",
-            "sim.yaml",
-            "--hil",
-            "robot.yaml",
-            "--planners",
-            "brule",
-            "--runs",
-            "2",
-            "--out",
-            "hil",
-            "--quiet",
-        ],
-        d,
+    let hil_args = [
+        "trial",
+        "sim.yaml",
+        "--hil",
+        "robot.yaml",
+        "--planners",
+        "brule",
+        "--runs",
+        "2",
+        "--out",
         "hil",
-    );
+        "--quiet",
+    ];
+    // On x86_64 the trial is started the way the Xavier bundle starts brule: through the
+    // dynamic loader, so that its own executable is the loader. Without the launcher's word
+    // (BRULE_EXE) it cannot start the simulator and says so before any run.
+    let (ok, out, err) = match system_loader() {
+        Some(loader) => {
+            let (ok, _, err) = finish(
+                spawn_command(through_loader(loader, false), &hil_args, d, "hil-loader"),
+                d,
+                "hil-loader",
+            );
+            assert!(!ok && err.contains("BRULE_EXE"), "{err}");
+            assert!(!d.join("hil/logs").exists(), "nothing was run");
+            finish(
+                spawn_command(through_loader(loader, true), &hil_args, d, "hil"),
+                d,
+                "hil",
+            )
+        }
+        None => brule(&hil_args, d, "hil"),
+    };
     println!(
         "HIL trial ({:.1} s for both trials):\n{out}",
         started.elapsed().as_secs_f64()

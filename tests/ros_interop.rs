@@ -29,7 +29,7 @@ const CYCLONE_LOOPBACK_ONLY: &str = r#"<CycloneDDS><Domain><General><Interfaces>
 
 /// A Python with `cyclonedds`: `$BRULE_CYCLONEDDS_PYTHON`, else `target/pyvenv/bin/python`
 /// (what `.ci/test` makes), else `target/pyvenv-cyclonedds/bin/python`.
-fn python_with_cyclonedds() -> Result<PathBuf, String> {
+fn python_with_cyclonedds() -> Result<PathBuf, brule::ros::peers::NoPython> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     brule::ros::peers::python_with(
         "cyclonedds.domain",
@@ -50,7 +50,7 @@ fn cyclone_dds_peer_and_our_node_understand_each_other() {
     let py = match python_with_cyclonedds() {
         Ok(p) => p,
         Err(why) => {
-            brule::ros::peers::skip_test(test, &why);
+            brule::ros::peers::skip_test(test, &why.to_string());
             return;
         }
     };
@@ -234,7 +234,7 @@ fn a_running_cyclone_peer_is_discovered_as_fast_as_cyclone_discovers_it() {
     let py = match python_with_cyclonedds() {
         Ok(p) => p,
         Err(why) => {
-            brule::ros::peers::skip_test(test, &why);
+            brule::ros::peers::skip_test(test, &why.to_string());
             return;
         }
     };
@@ -308,7 +308,7 @@ fn a_running_cyclone_peer_start_up_time_is_measured() {
     let py = match python_with_cyclonedds() {
         Ok(p) => p,
         Err(why) => {
-            brule::ros::peers::skip_test(test, &why);
+            brule::ros::peers::skip_test(test, &why.to_string());
             return;
         }
     };

@@ -8,6 +8,7 @@ pub mod experiment;
 pub mod log;
 pub mod plan;
 pub mod run;
+pub mod self_exe;
 pub mod simulate;
 pub mod trial;
 

@@ -95,7 +95,7 @@ fn enter_private_netns() -> anyhow::Result<()> {
              nothing was run"
         );
     }
-    let exe = std::env::current_exe()?;
+    let exe = super::self_exe::brule_executable("trial")?;
     let args: Vec<std::ffi::OsString> = std::env::args_os().skip(1).collect();
     let mut tried = Vec::new();
     for way in UNSHARE_WAYS {
@@ -145,7 +145,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
             enter_private_netns()?;
             Some(HilSides {
                 robot,
-                exe: std::env::current_exe()?,
+                exe: super::self_exe::brule_executable("simulate")?,
             })
         }
         None => None,

@@ -258,7 +258,7 @@ pub fn run_experiment(
         .worker_threads(spec.threads.max(1))
         .enable_all()
         .build()
-        .map_err(|e| RuntimeError::Ros(format!("cannot start the tokio runtime: {e}")))?;
+        .map_err(RuntimeError::AsyncRuntime)?;
     let (_cancel_tx, cancel) = watch::channel(false);
     let rows: Vec<RunRow> = runtime.block_on(async {
         let mut rows = Vec::with_capacity(total);
@@ -296,9 +296,7 @@ pub fn run_experiment(
             match done {
                 Ok(Ok(row)) => rows.push(row),
                 Ok(Err(e)) => failure = failure.or(Some(e)),
-                Err(e) => {
-                    failure = failure.or(Some(RuntimeError::Ros(format!("a run panicked: {e}"))))
-                }
+                Err(e) => failure = failure.or(Some(RuntimeError::RunPanicked(e))),
             }
             progress(rows.len(), total);
         }

@@ -84,24 +84,51 @@ pub const SPOT_BODY_CAMERAS: [SpotCamera; 5] = [
 /// distinct from `calib/spot/*.yaml` (fx about 331, equidistant).
 pub const SPOT_RECTIFIED: (u32, u32, f64, f64, f64, f64) = (640, 480, 257.3, 257.9, 318.2, 241.6);
 
+/// Why the spot-ros2 profile has no camera of a name.
+#[derive(Debug, thiserror::Error)]
+pub enum SpotCameraError {
+    /// The name is none of spot_ros2's body cameras.
+    #[error("camera `{name}` is not a Spot body camera (the spot-ros2 profile has {known})")]
+    NotASpotCamera {
+        /// The name asked for.
+        name: String,
+        /// The body cameras, comma-separated.
+        known: String,
+    },
+    /// The rectified model is not a valid camera model under this name.
+    #[error("camera `{name}`: the driver's rectified model: {source}")]
+    Model {
+        /// The camera's name.
+        name: String,
+        /// Why.
+        source: crate::perception::camera::ModelError,
+    },
+}
+
 /// The camera of this name, or an error listing the known ones.
-pub fn spot_camera(name: &str) -> Result<&'static SpotCamera, String> {
+pub fn spot_camera(name: &str) -> Result<&'static SpotCamera, SpotCameraError> {
     SPOT_BODY_CAMERAS
         .iter()
         .find(|c| c.name == name)
-        .ok_or_else(|| {
-            let names: Vec<&str> = SPOT_BODY_CAMERAS.iter().map(|c| c.name).collect();
-            format!(
-                "camera `{name}` is not a Spot body camera (the spot-ros2 profile has {})",
-                names.join(", ")
-            )
+        .ok_or_else(|| SpotCameraError::NotASpotCamera {
+            name: name.to_string(),
+            known: SPOT_BODY_CAMERAS
+                .iter()
+                .map(|c| c.name)
+                .collect::<Vec<_>>()
+                .join(", "),
         })
 }
 
 /// The rectified model the driver publishes for a camera.
-pub fn spot_model(name: &str) -> Result<CameraModel, String> {
+pub fn spot_model(name: &str) -> Result<CameraModel, SpotCameraError> {
     let (w, h, fx, fy, cx, cy) = SPOT_RECTIFIED;
-    CameraModel::try_new(name, w, h, fx, fy, cx, cy, Distortion::None).map_err(|e| e.to_string())
+    CameraModel::try_new(name, w, h, fx, fy, cx, cy, Distortion::None).map_err(|source| {
+        SpotCameraError::Model {
+            name: name.to_string(),
+            source,
+        }
+    })
 }
 
 /// `body_from_camera_link` of a camera ([`crate::perception::RigCamera::new`] adds the

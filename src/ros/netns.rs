@@ -27,28 +27,46 @@ pub fn parse_net_dev(text: &str) -> Vec<String> {
         .collect()
 }
 
+/// Why DDS must not (or cannot) run in this process's network namespace.
+#[derive(Debug, thiserror::Error)]
+pub enum NetnsError {
+    /// `/proc/self/net/dev` could not be read.
+    #[error("cannot read /proc/self/net/dev: {0}")]
+    Unreadable(#[source] std::io::Error),
+    /// Interfaces besides `lo`: DDS traffic could leave the machine.
+    #[error(
+        "not in a private network namespace (interfaces besides lo: {}); run inside \
+         `unshare -n bash -c 'ip link set lo up; cargo test ...'`",
+        others.join(", ")
+    )]
+    NotPrivate {
+        /// The other interfaces.
+        others: Vec<String>,
+    },
+    /// No `lo` at all.
+    #[error("no loopback interface in this network namespace")]
+    NoLoopback,
+    /// `lo` is there but down (or filtered).
+    #[error("loopback does not carry UDP ({0}); run `ip link set lo up` in the namespace")]
+    LoopbackDown(#[source] std::io::Error),
+}
+
 /// `Ok(())` if this process is in a network namespace whose only interface is a working `lo`;
 /// otherwise the reason, phrased for a test's skip message.
-pub fn check_private_loopback_netns() -> Result<(), String> {
-    let ifaces = interfaces().map_err(|e| format!("cannot read /proc/self/net/dev: {e}"))?;
-    let others: Vec<&String> = ifaces.iter().filter(|n| n.as_str() != "lo").collect();
+pub fn check_private_loopback_netns() -> Result<(), NetnsError> {
+    let ifaces = interfaces().map_err(NetnsError::Unreadable)?;
+    let others: Vec<String> = ifaces
+        .iter()
+        .filter(|n| n.as_str() != "lo")
+        .cloned()
+        .collect();
     if !others.is_empty() {
-        return Err(format!(
-            "not in a private network namespace (interfaces besides lo: {}); run inside \
-             `unshare -n bash -c 'ip link set lo up; cargo test ...'`",
-            others
-                .iter()
-                .map(|s| s.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
+        return Err(NetnsError::NotPrivate { others });
     }
     if !ifaces.iter().any(|n| n == "lo") {
-        return Err("no loopback interface in this network namespace".to_string());
+        return Err(NetnsError::NoLoopback);
     }
-    loopback_carries_udp().map_err(|e| {
-        format!("loopback does not carry UDP ({e}); run `ip link set lo up` in the namespace")
-    })
+    loopback_carries_udp().map_err(NetnsError::LoopbackDown)
 }
 
 /// Sends one datagram to ourselves on 127.0.0.1 and waits up to 1 s for it.
@@ -86,9 +104,10 @@ mod tests {
         let ifaces = interfaces().unwrap();
         let verdict = check_private_loopback_netns();
         if ifaces.iter().any(|n| n != "lo") {
+            let why = verdict.unwrap_err();
+            assert!(matches!(why, NetnsError::NotPrivate { .. }), "{why}");
             assert!(
-                verdict
-                    .unwrap_err()
+                why.to_string()
                     .contains("not in a private network namespace")
             );
         } else if verdict.is_ok() {

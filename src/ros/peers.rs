@@ -40,7 +40,7 @@ pub fn in_private_netns(test: &str) -> bool {
     match super::netns::check_private_loopback_netns() {
         Ok(()) => true,
         Err(why) => {
-            skip_test(test, &why);
+            skip_test(test, &why.to_string());
             false
         }
     }
@@ -49,7 +49,11 @@ pub fn in_private_netns(test: &str) -> bool {
 /// The first Python interpreter that can `import module`, tried in order: `$env_var`, then each
 /// of `fallbacks` (paths relative to the crate root are the caller's business). `Err` lists
 /// what was tried and how to provide one.
-pub fn python_with(module: &str, env_var: &str, fallbacks: &[PathBuf]) -> Result<PathBuf, String> {
+pub fn python_with(
+    module: &str,
+    env_var: &str,
+    fallbacks: &[PathBuf],
+) -> Result<PathBuf, NoPython> {
     let mut candidates: Vec<PathBuf> = Vec::new();
     if let Some(p) = std::env::var_os(env_var) {
         candidates.push(PathBuf::from(p));
@@ -66,10 +70,26 @@ pub fn python_with(module: &str, env_var: &str, fallbacks: &[PathBuf]) -> Result
             return Ok(py.clone());
         }
     }
-    Err(format!(
-        "no Python that can `import {module}` among {candidates:?} (set {env_var}, or \
-         `python3 -m venv target/pyvenv && target/pyvenv/bin/pip install cyclonedds rosbags`)"
-    ))
+    Err(NoPython {
+        module: module.to_string(),
+        tried: candidates,
+        env_var: env_var.to_string(),
+    })
+}
+
+/// No Python interpreter could import the module a peer test needs.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "no Python that can `import {module}` among {tried:?} (set {env_var}, or \
+     `python3 -m venv target/pyvenv && target/pyvenv/bin/pip install cyclonedds rosbags`)"
+)]
+pub struct NoPython {
+    /// The module.
+    pub module: String,
+    /// The interpreters tried, in order.
+    pub tried: Vec<PathBuf>,
+    /// The environment variable that names one.
+    pub env_var: String,
 }
 
 #[cfg(test)]
@@ -95,9 +115,11 @@ mod tests {
             &[PathBuf::from("/nonexistent/python")],
         )
         .unwrap_err();
+        assert_eq!(e.tried, vec![PathBuf::from("/nonexistent/python")]);
+        let text = e.to_string();
         assert!(
-            e.contains("surely_no_such_module_brule") && e.contains("/nonexistent/python"),
-            "{e}"
+            text.contains("surely_no_such_module_brule") && text.contains("/nonexistent/python"),
+            "{text}"
         );
     }
 

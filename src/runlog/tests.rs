@@ -458,7 +458,7 @@ fn a_writer_killed_with_sigkill_leaves_every_flushed_message() {
 
 /// The Python interpreter that has `rosbags`, if any: `$BRULE_ROSBAGS_PYTHON`, the venv
 /// `target/pyvenv` (what `.ci/test` makes), `target/rosbags-venv`, or `python3`.
-pub(crate) fn python_with_rosbags() -> Result<std::path::PathBuf, String> {
+pub(crate) fn python_with_rosbags() -> Result<std::path::PathBuf, crate::ros::peers::NoPython> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     crate::ros::peers::python_with(
         "rosbags.highlevel",
@@ -480,7 +480,7 @@ fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
         Err(reason) => {
             crate::ros::peers::skip_test(
                 "rosbags_decodes_every_topic_from_the_embedded_schemas",
-                &reason,
+                &reason.to_string(),
             );
             return;
         }

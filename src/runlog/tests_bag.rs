@@ -319,7 +319,7 @@ fn rosbags_opens_a_run_log_as_a_bag_and_reads_its_qos() {
     let python = match super::tests::python_with_rosbags() {
         Ok(p) => p,
         Err(why) => {
-            crate::ros::peers::skip_test(test, &why);
+            crate::ros::peers::skip_test(test, &why.to_string());
             return;
         }
     };

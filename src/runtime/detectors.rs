@@ -38,8 +38,8 @@ use crate::perception::{
     CameraRig, DetectorConfig, FamilyKind, FamilyLayout, ImageView, MeasurementNoise,
     RenderOptions, RigCamera, TagObserver, TagSizes, WorldTag, render,
 };
-use crate::sensors::Frame;
-use crate::sensors::sim::{BlankRenderer, FrameRenderer, OracleStore, SimWorld};
+use crate::sensors::sim::{BlankRenderer, FrameRenderError, FrameRenderer, OracleStore, SimWorld};
+use crate::sensors::{Frame, FrameError};
 use crate::types::{RangeBearing, Stamp};
 
 /// Height of the camera of a single calibration when the launch has no `sim:` section, m:
@@ -80,7 +80,7 @@ impl CameraRenderer {
         stamp: Stamp,
         world_from_robot: &Pose2,
         world: &SimWorld,
-    ) -> Result<Frame, String> {
+    ) -> Result<Frame, FrameRenderError> {
         let tags: Vec<WorldTag> = world
             .tags
             .iter()
@@ -106,14 +106,19 @@ impl CameraRenderer {
             &tags,
             &options,
         )
-        .map_err(|e| format!("camera `{}`: render: {e}", self.camera.name))?;
+        .map_err(|source| FrameRenderError::Render {
+            camera: self.camera.name.clone(),
+            source,
+        })?;
+        let frame_error = |source| FrameRenderError::Frame {
+            camera: self.camera.name.clone(),
+            source,
+        };
         let (w, h) = (image.width(), image.height());
-        let (w32, h32) = (
-            u32::try_from(w).map_err(|_| format!("image width {w} too large"))?,
-            u32::try_from(h).map_err(|_| format!("image height {h} too large"))?,
-        );
-        Frame::mono8(stamp, index, w32, h32, w32, image.into_vec())
-            .map_err(|e| format!("camera `{}`: {e}", self.camera.name))
+        let too_large = |what, size| frame_error(FrameError::TooLarge { what, size });
+        let w32 = u32::try_from(w).map_err(|_| too_large("width", w))?;
+        let h32 = u32::try_from(h).map_err(|_| too_large("height", h))?;
+        Frame::mono8(stamp, index, w32, h32, w32, image.into_vec()).map_err(frame_error)
     }
 }
 
@@ -137,13 +142,14 @@ impl FrameRenderer for TagSceneRenderer {
         stamp: Stamp,
         world_from_robot: &Pose2,
         world: &SimWorld,
-    ) -> Result<Frame, String> {
-        let r = self.cameras.get(camera).ok_or_else(|| {
-            format!(
-                "no renderer for camera {camera} ({} cameras)",
-                self.cameras.len()
-            )
-        })?;
+    ) -> Result<Frame, FrameRenderError> {
+        let r = self
+            .cameras
+            .get(camera)
+            .ok_or(FrameRenderError::NoSuchCamera {
+                camera,
+                cameras: self.cameras.len(),
+            })?;
         r.render_frame(camera, stamp, world_from_robot, world)
     }
 }

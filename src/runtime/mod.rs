@@ -55,7 +55,13 @@ pub enum RuntimeError {
     Config(#[from] ConfigError),
     /// The ROS 2 middleware (DDS participant, topics) could not be set up.
     #[error("ROS 2: {0}")]
-    Ros(String),
+    Ros(#[source] crate::ros::RosError),
+    /// The async runtime of a batch of runs could not be started.
+    #[error("cannot start the tokio runtime: {0}")]
+    AsyncRuntime(#[source] std::io::Error),
+    /// A run of a batch panicked (a bug: its task is gone, the others go on).
+    #[error("a run panicked: {0}")]
+    RunPanicked(#[source] tokio::task::JoinError),
     /// The run log could not be created.
     #[error("cannot start the run log {}: {source}", path.display())]
     RunLog {

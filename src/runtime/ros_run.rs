@@ -476,7 +476,7 @@ pub async fn run_ros(
         ground_truth,
         tf_static,
         services,
-    } = connect(&ros, clock.clone()).map_err(|e| RuntimeError::Ros(e.to_string()))?;
+    } = connect(&ros, clock.clone()).map_err(RuntimeError::Ros)?;
     let spot_setup = ros.spot_setup;
     let spot_release = ros.spot_release;
     // What the launch reads from the robot: intrinsics, mounts (within startup_timeout_s).

@@ -93,6 +93,14 @@ pub enum FrameError {
         /// Bytes per row.
         stride: u32,
     },
+    /// A width or height that does not fit a frame's `u32`.
+    #[error("image {what} {size} pixels is too large for a frame")]
+    TooLarge {
+        /// `width` or `height`.
+        what: &'static str,
+        /// The size, pixels.
+        size: usize,
+    },
 }
 
 /// One monochrome (mono8) image from one camera, exposed at `stamp`.

@@ -150,6 +150,36 @@ pub struct SimCameraSpec {
     pub cone: ViewCone,
 }
 
+/// Why a simulated camera made no frame (the simulation logs it and skips the frame).
+#[derive(Debug, thiserror::Error)]
+pub enum FrameRenderError {
+    /// The renderer has no camera of this index.
+    #[error("no renderer for camera {camera} ({cameras} cameras)")]
+    NoSuchCamera {
+        /// The index asked for.
+        camera: usize,
+        /// How many cameras the renderer has.
+        cameras: usize,
+    },
+    /// The scene could not be rendered (bad render options, a camera model that cannot
+    /// project).
+    #[error("camera `{camera}`: render: {source}")]
+    Render {
+        /// The camera's name.
+        camera: String,
+        /// The renderer's error.
+        source: crate::perception::render::RenderError,
+    },
+    /// The rendered image does not make a frame (too large, bad size).
+    #[error("camera `{camera}`: {source}")]
+    Frame {
+        /// The camera's name.
+        camera: String,
+        /// Why.
+        source: crate::sensors::FrameError,
+    },
+}
+
 /// Makes the image of one camera at one instant.
 pub trait FrameRenderer: Send {
     /// The frame camera `camera` sees from `world_from_robot` at `stamp`.
@@ -159,7 +189,7 @@ pub trait FrameRenderer: Send {
         stamp: Stamp,
         world_from_robot: &Pose2,
         world: &SimWorld,
-    ) -> Result<Frame, String>;
+    ) -> Result<Frame, FrameRenderError>;
 }
 
 /// A renderer of small blank frames, for the oracle detector (which needs no pixels).
@@ -173,8 +203,13 @@ impl FrameRenderer for BlankRenderer {
         stamp: Stamp,
         _: &Pose2,
         _: &SimWorld,
-    ) -> Result<Frame, String> {
-        Frame::mono8(stamp, camera, 8, 8, 8, vec![128; 64]).map_err(|e| e.to_string())
+    ) -> Result<Frame, FrameRenderError> {
+        Frame::mono8(stamp, camera, 8, 8, 8, vec![128; 64]).map_err(|source| {
+            FrameRenderError::Frame {
+                camera: format!("camera{camera}"),
+                source,
+            }
+        })
     }
 }
 
