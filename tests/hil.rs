@@ -176,15 +176,20 @@ fn number_after(text: &str, key: &str) -> f64 {
         .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
 }
 
-#[test]
-fn simulator_and_robot_processes_reach_the_goal_over_dds() {
-    if !brule::ros::peers::in_private_netns("simulator_and_robot_processes_reach_the_goal_over_dds")
-    {
-        return;
-    }
-    let dir = tempfile::tempdir().expect("tempdir");
-    let d = dir.path();
-    let domain = DOMAIN.to_string();
+/// One HIL pair (or trial) at a time: the overload test below keeps every core busy, which
+/// another pair beside it would feel, and the pairs would load the overload test further.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// `brule simulate` and `brule run` on the test map over DDS domain `domain`; checks that the
+/// robot reached the goal and the simulator agrees, returns (robot stdout, simulator stdout).
+fn drive_pair(domain: u16, d: &Path) -> (String, String) {
+    let domain = domain.to_string();
     for (name, text) in [
         ("map.yaml", MAP.to_string()),
         ("cam.yaml", CALIBRATION.to_string()),
@@ -229,6 +234,19 @@ fn simulator_and_robot_processes_reach_the_goal_over_dds() {
     assert!(true_err < 0.3, "true goal error {true_err} m\n{sim_out}");
     let driven = number_after(&sim_out, "driven");
     assert!(driven > 1.0, "driven {driven} m");
+    (robot_out, sim_out)
+}
+
+#[test]
+fn simulator_and_robot_processes_reach_the_goal_over_dds() {
+    if !brule::ros::peers::in_private_netns("simulator_and_robot_processes_reach_the_goal_over_dds")
+    {
+        return;
+    }
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let (robot_out, sim_out) = drive_pair(DOMAIN, d);
     let commands = number_after(&sim_out, "commands received");
     assert!(commands > 20.0, "{commands} commands");
     // Rendered frames reached the robot's detector and the tag ahead was detected.
@@ -238,6 +256,44 @@ fn simulator_and_robot_processes_reach_the_goal_over_dds() {
     assert!(detections >= 1.0, "{detections} detections\n{robot_out}");
     // The robot's run log was written (a rosbag2 directory next to `--log`).
     assert!(robot_out.contains("run log:"), "{robot_out}");
+}
+
+/// Issue 24: with every core kept busy (one more spinning thread than there are cores, at
+/// normal priority, as another program would), the control path of `brule run` keeps its
+/// rates: the robot reaches the goal and the watchdog never trips, while detection may shed
+/// frames (counted).
+#[test]
+fn under_cpu_overload_the_control_path_stays_fresh() {
+    if !brule::ros::peers::in_private_netns("under_cpu_overload_the_control_path_stays_fresh") {
+        return;
+    }
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let spinners: Vec<_> = (0..=cores)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 0u64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+            })
+        })
+        .collect();
+    let outcome = std::panic::catch_unwind(|| drive_pair(DOMAIN + 7, d));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for s in spinners {
+        s.join().expect("spinner");
+    }
+    let (robot_out, _) = outcome.unwrap_or_else(|p| std::panic::resume_unwind(p));
+    let trips = number_after(&robot_out, "held by the watchdog, ");
+    assert_eq!(trips, 0.0, "the watchdog tripped under load:\n{robot_out}");
+    // Detection went on, perhaps shedding frames: the tag ahead was still seen.
+    let detections = number_after(&robot_out, "detections:");
+    assert!(detections >= 1.0, "{detections} detections\n{robot_out}");
 }
 
 /// Runs `brule` with `args` in `dir` to the end (bounded by [`OVERALL_LIMIT`]); its status,
@@ -366,6 +422,7 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
     ) {
         return;
     }
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     let domain = (DOMAIN + 1).to_string();
@@ -511,6 +568,7 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
     ) {
         return;
     }
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     let domain = (DOMAIN + 2).to_string();
