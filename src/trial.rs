@@ -288,13 +288,23 @@ pub async fn run_trial(
             spec.runs
         )));
     }
-    if launch.config.sim.is_none() {
-        return Err(TrialError::Invalid(format!(
-            "{}: `brule trial` runs the simulated robot; this launch has no `sim` section",
-            launch.file.display()
-        )));
-    }
     let mut launch = launch.clone();
+    let profile = spec.hil.as_ref().and_then(|h| h.profile);
+    match (&launch.config.sim, profile) {
+        (Some(_), _) => {}
+        // A robot's own launch, played by a driver profile: the world is its map.
+        (None, Some(_)) => {
+            launch.config.sim =
+                Some(crate::hil::default_sim_section(&launch).map_err(RuntimeError::from)?);
+        }
+        (None, None) => {
+            return Err(TrialError::Invalid(format!(
+                "{}: `brule trial` runs the simulated robot; this launch has no `sim` section \
+                 (or, with --hil, play a robot driver with --profile)",
+                launch.file.display()
+            )));
+        }
+    }
     if let Some(sim) = launch.config.sim.as_mut() {
         sim.physics.odometry = Some(
             scaled_odometry(&launch.file, &sim.physics, spec.odometry_drift_scale)
@@ -684,6 +694,7 @@ mod tests {
             analysis: AnalysisOptions::default(),
             odometry_drift_scale: 1.0,
             hil: Some(HilSides {
+                profile: None,
                 robot: shipped("hil-robot.yaml"),
                 exe: PathBuf::from("/nonexistent/brule"),
             }),

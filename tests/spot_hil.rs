@@ -278,3 +278,80 @@ fn a_robot_without_the_camera_mounts_is_refused_naming_what_is_missing() {
     assert!(sim.contains("services none;"), "{sim}");
     assert!(started.elapsed() < Duration::from_secs(60));
 }
+
+/// `brule trial --hil --profile spot-ros2`: the shipped Spot launch on both sides, the
+/// simulator playing the driver, one run per planner; the trial's tables have the true goal
+/// error of the run.
+#[test]
+fn a_hil_trial_plays_the_spot_driver_with_the_shipped_launch_on_both_sides() {
+    let test = "a_hil_trial_plays_the_spot_driver_with_the_shipped_launch_on_both_sides";
+    if brule::ros::RosDistroFamily::compiled() != brule::ros::RosDistroFamily::Humble {
+        println!("{test}: needs the Humble build (spot-ros2.yaml says distro: humble)");
+        return;
+    }
+    if !brule::ros::peers::in_private_netns(test) {
+        return;
+    }
+    let _one = ONE_PAIR_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    std::fs::write(d.join("site.yaml"), SITE).unwrap();
+    let cfg = config();
+    let cfg = cfg.to_str().unwrap();
+    let mut trial = spawn(
+        &[
+            "trial",
+            cfg,
+            "--hil",
+            cfg,
+            "--profile",
+            "spot-ros2",
+            "--map",
+            "site.yaml",
+            "--planners",
+            "brule",
+            "--runs",
+            "1",
+            "--out",
+            "t",
+            "--quiet",
+        ],
+        d,
+        "trial",
+        223,
+    );
+    let (ok, out) = wait(&mut trial, Instant::now() + OVERALL_LIMIT, "trial", d);
+    let sim_err: String = std::fs::read_dir(d.join("t/hil"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "stderr"))
+        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+        .collect();
+    assert!(
+        ok,
+        "trial:\n{out}\n{}\nsimulator:\n{sim_err}",
+        stderr_of(d, "trial")
+    );
+    let runs = std::fs::read_to_string(d.join("t/analysis/runs.csv")).expect("runs.csv");
+    let mut lines = runs.lines().map(|l| l.split(',').collect::<Vec<_>>());
+    let header = lines.next().expect("header");
+    let rows: Vec<Vec<&str>> = lines.collect();
+    assert_eq!(rows.len(), 1, "{runs}");
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    assert_eq!(rows[0][col("final_state")], "succeeded", "{runs}");
+    let true_err: f64 = rows[0][col("goal_error_true_m")]
+        .parse()
+        .unwrap_or_else(|_| panic!("no true goal error in {runs}"));
+    assert!(true_err < 0.5, "true goal error {true_err} m");
+    // The simulator was the driver profile: its per-run config says how to repeat it.
+    let sim_cfg: String = std::fs::read_dir(d.join("t/hil"))
+        .expect("t/hil")
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with("-sim.yaml"))
+        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
+        .collect();
+    assert!(sim_cfg.contains("--profile spot-ros2"), "{sim_cfg}");
+}

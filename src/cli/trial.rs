@@ -67,6 +67,14 @@ pub struct Args {
     /// and this robot stack over DDS, in a private network namespace (real time).
     #[arg(long, value_name = "ROBOT_CONFIG")]
     pub hil: Option<PathBuf>,
+    /// With --hil: the simulator plays this robot driver's ROS 2 interface (`brule simulate
+    /// --profile`); CONFIG may then be the robot's own launch (e.g.
+    /// launch-configs/spot-ros2.yaml for both sides), its world the map.
+    #[arg(long, value_enum, requires = "hil")]
+    pub profile: Option<crate::hil::spot_driver::DriverProfile>,
+    /// Use this map instead of the configs' (both sides: the same robot at another site).
+    #[arg(long)]
+    pub map: Option<PathBuf>,
 }
 
 /// Set in the environment of the re-executed trial, so that a namespace that still is not
@@ -138,14 +146,15 @@ fn enter_private_netns() -> anyhow::Result<()> {
 
 /// Runs `brule trial`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
-    let launch = Launch::load(&args.config)?;
+    let launch = Launch::load_with_map(&args.config, args.map.as_deref())?;
     let hil = match &args.hil {
         Some(robot) => {
-            let robot = Launch::load(robot)?;
+            let robot = Launch::load_with_map(robot, args.map.as_deref())?;
             enter_private_netns()?;
             Some(HilSides {
                 robot,
                 exe: super::self_exe::brule_executable("simulate")?,
+                profile: args.profile,
             })
         }
         None => None,

@@ -640,7 +640,9 @@ pub async fn simulate(
 /// The world of a launch without a `sim:` section (a robot's launch played by a driver
 /// profile): presence drawn from the map's LEPD with `run.seed`, the physics and noise of the
 /// launch's robot model.
-fn default_sim_section(launch: &Launch) -> Result<crate::runtime::config::SimSection, ConfigError> {
+pub fn default_sim_section(
+    launch: &Launch,
+) -> Result<crate::runtime::config::SimSection, ConfigError> {
     let mut sim: crate::runtime::config::SimSection = crate::config::parse_yaml(
         &format!(
             "presence: {{kind: sample, seed: {}}}\n",

@@ -37,6 +37,15 @@ pub enum DriverProfile {
     SpotRos2,
 }
 
+impl DriverProfile {
+    /// The name on the command line (`--profile spot-ros2`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SpotRos2 => "spot-ros2",
+        }
+    }
+}
+
 /// One body camera of the simulated Spot: its name, the `camera_link` pose on the body
 /// (x, y, z in m; roll, pitch, yaw in rad, as URDF's `origin`; roll turns the image about
 /// the optical axis).
@@ -240,6 +249,10 @@ mod tests {
         // Upside down: image right is body +x (forward) for a camera looking right.
         assert!(x_axis.x > 0.99, "{x_axis}");
         assert!(spot_camera("hand").is_err());
+        // The command-line name is the one clap parses.
+        let parsed =
+            <DriverProfile as clap::ValueEnum>::from_str(DriverProfile::SpotRos2.name(), false);
+        assert_eq!(parsed, Ok(DriverProfile::SpotRos2));
         let (w, h, fx, ..) = SPOT_RECTIFIED;
         assert!((w, h) == (640, 480) && (fx - 331.2).abs() > 10.0);
     }

@@ -101,6 +101,8 @@ pub struct HilSides {
     pub robot: Launch,
     /// The `brule` binary started as `brule simulate`.
     pub exe: PathBuf,
+    /// The robot driver the simulator plays (`brule simulate --profile`), if any.
+    pub profile: Option<super::spot_driver::DriverProfile>,
 }
 
 /// One run's settings.
@@ -206,8 +208,15 @@ pub fn simulator_config(run: &HilRun<'_>) -> Result<Launch, HilRunError> {
         if let Some(cal) = &cam.calibration {
             cam.calibration = Some(absolute(cal)?);
         }
+        if cam.live_intrinsics {
+            // Read back as the live CameraInfo, as the trial's config said.
+            cam.calibration = Some(PathBuf::from(crate::runtime::config::LIVE_CALIBRATION));
+        }
     }
     let ros = c.ros.get_or_insert_with(Default::default);
+    // A ROS robot's camera topics are derived from `cameras[i]` at load (a robot's own
+    // launch played by a driver profile): the file gives them per camera only.
+    ros.cameras.clear();
     ros.domain_id = Some(run.domain_id);
     ros.networks = vec![Ipv4Addr::LOCALHOST];
     Ok(sim)
@@ -287,11 +296,19 @@ pub async fn run_hil(
         path: config_path.clone(),
         message: e.to_string(),
     })?;
+    let profile_args: Vec<&str> = match sides.profile {
+        Some(p) => vec!["--profile", p.name()],
+        None => Vec::new(),
+    };
     let header = format!(
         "# The simulator of HIL run {} (written by `brule trial --hil` from {}).\n\
-         # Repeat by hand: brule simulate {}\n",
+         # Repeat by hand: brule simulate {}{}\n",
         run.run_id,
         run.sim.file.display(),
+        profile_args
+            .iter()
+            .map(|a| format!("{a} "))
+            .collect::<String>(),
         config_path.display()
     );
     std::fs::write(&config_path, header + &yaml).map_err(|source| HilRunError::Io {
@@ -302,6 +319,7 @@ pub async fn run_hil(
     let child = Command::new(&sides.exe)
         .arg("simulate")
         .arg(&config_path)
+        .args(&profile_args)
         .arg("--stop-on-stdin-eof")
         .env("RUST_LOG", "info,rustdds=off,ros2_client=warn")
         .stdin(Stdio::piped())
