@@ -223,6 +223,11 @@ pub struct RunAnalysis {
     pub detections_used_offline: usize,
     /// Why the log is incomplete, if it is.
     pub truncated: Option<String>,
+    /// The damaged stretches of the log (a damaged chunk or record, skipped; every intact
+    /// chunk around them analysed), one line each: bytes, reason, log-time range, messages
+    /// lost per topic ([`crate::runlog::DamagedRegion`]).
+    #[serde(default)]
+    pub damaged: Vec<String>,
     /// The online estimate.
     pub online: Vec<TrajectoryPoint>,
     /// The reference trajectory (re-estimate or smoothed).
@@ -571,6 +576,7 @@ pub fn analyze_run(
         detections_masked: data.detections.iter().filter(|d| d.masked).count(),
         detections_used_offline: reference.detections_used,
         truncated: data.truncated.clone(),
+        damaged: data.damaged.iter().map(|d| d.to_string()).collect(),
         online,
         reference_trajectory: reference.trajectory,
         ground_truth,

@@ -62,6 +62,12 @@ pub fn analyze_log(
             data.chunks
         );
     }
+    for d in &data.damaged {
+        tracing::warn!(
+            "{}: damaged log: {d}; analysing every intact chunk around it",
+            path.display()
+        );
+    }
     let reference = reestimate(&data, options.smooth)?;
     let run = analyze_run(&data, reference, options)?;
     Ok((run, data.metadata.landmarks.clone()))

@@ -154,17 +154,50 @@ pub fn markdown(runs: &[RunAnalysis], planners: &[PlannerSummary]) -> String {
                 .map_or_else(|| "-".into(), |v| format!("{v:.2}")),
             nees_cell(r.nees_online_vs_truth, r.nees_series_vs_truth.as_ref()),
             r.final_state.as_deref().unwrap_or("-"),
-            if r.truncated.is_some() {
-                " (log truncated)"
-            } else {
-                ""
-            },
+            log_state(r),
         );
     }
+    damaged_logs(&mut s, runs);
     paired_table(&mut s, runs, planners);
     consistency_table(&mut s, runs);
     pose_error_tables(&mut s, runs);
     s
+}
+
+/// The per-run table's note on an incomplete or damaged log.
+fn log_state(r: &RunAnalysis) -> String {
+    let mut notes = Vec::new();
+    if r.truncated.is_some() {
+        notes.push("log truncated".to_string());
+    }
+    if !r.damaged.is_empty() {
+        let n = r.damaged.len();
+        notes.push(format!(
+            "log damaged: {n} gap{}",
+            if n == 1 { "" } else { "s" }
+        ));
+    }
+    if notes.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", notes.join(", "))
+    }
+}
+
+/// The gaps of every damaged log: what was skipped, when, and what it held.
+fn damaged_logs(s: &mut String, runs: &[RunAnalysis]) {
+    if runs.iter().all(|r| r.damaged.is_empty()) {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "\n## Damaged logs\n\nStretches that could not be read (every intact chunk around them was analysed):\n"
+    );
+    for r in runs.iter().filter(|r| !r.damaged.is_empty()) {
+        for d in &r.damaged {
+            let _ = writeln!(s, "- {} ({}): {d}", r.run_id, r.log_path.display());
+        }
+    }
 }
 
 /// Every planner against the first, run by run: the runs of a trial are paired (same presence
@@ -611,6 +644,7 @@ struct RunJson<'a> {
     nis: &'a super::pose_error::NisSeries,
     localisation_error_true_m: Option<f64>,
     truncated: &'a Option<String>,
+    damaged: &'a [String],
     online: TrajectoryJson,
     reference_trajectory: TrajectoryJson,
     ground_truth: TrajectoryJson,
@@ -671,6 +705,7 @@ pub fn json(
                 nis: &r.nis,
                 localisation_error_true_m: r.localisation_error_true_m,
                 truncated: &r.truncated,
+                damaged: &r.damaged,
                 online: TrajectoryJson::of(&r.online),
                 reference_trajectory: TrajectoryJson::of(&r.reference_trajectory),
                 ground_truth: TrajectoryJson::of(&r.ground_truth),

@@ -75,6 +75,7 @@ fn synthetic(planner: &str, run: &str, offset_m: f64, short_m: f64) -> (RunLogDa
         invalid: Vec::new(),
         other_topics: BTreeMap::new(),
         truncated: None,
+        damaged: Vec::new(),
         chunks: 1,
     };
     let reference = Reference {

@@ -233,6 +233,45 @@ fn an_unfinished_log_is_analysed_and_marked_in_the_json_and_summary() {
 }
 
 #[test]
+fn a_damaged_log_is_analysed_and_its_gaps_are_in_the_json_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("full.mcap");
+    write_log(&path);
+    // Flip a byte of the summary section (between the summary start and the footer).
+    let mut bytes = std::fs::read(&path).unwrap();
+    let footer = bytes.len() - 8 - 20 - 9;
+    let start = u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    bytes[(start + footer) / 2] ^= 0xff;
+    let damaged = dir.path().join("damaged.mcap");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let analysis = super::pipeline::analyze_logs(
+        std::slice::from_ref(&damaged),
+        &AnalysisOptions::default(),
+        &mut |_| {},
+    );
+    assert!(analysis.failures.is_empty(), "{:?}", analysis.failures);
+    let run = &analysis.runs[0];
+    assert_eq!(run.truncated, None);
+    assert_eq!(run.damaged.len(), 1, "{:?}", run.damaged);
+    assert!(
+        run.damaged[0].contains("no messages lost"),
+        "{:?}",
+        run.damaged
+    );
+    let out = dir.path().join("out");
+    analysis.write(&out).unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("analysis.json")).unwrap()).unwrap();
+    let text = json.to_string();
+    assert!(text.contains("\"damaged\":[\"bytes "), "{text:.400}");
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(
+        md.contains("log damaged: 1 gap)") && md.contains("## Damaged logs"),
+        "{md}"
+    );
+}
+
+#[test]
 fn a_spacing_that_would_resample_into_billions_of_samples_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("e2e.mcap");

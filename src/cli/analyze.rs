@@ -77,6 +77,12 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
                 r.log_path.display()
             );
         }
+        for d in &r.damaged {
+            eprintln!(
+                "warning: {}: damaged run log: {d}; analysed every intact chunk around it",
+                r.log_path.display()
+            );
+        }
     }
     if analysis.runs.is_empty() {
         anyhow::bail!("no log could be analysed");

@@ -22,6 +22,16 @@
 //!   OS at each close: a run killed with SIGKILL leaves a file that [`read_run_log`] reads back
 //!   up to its last complete chunk (at most ~`flush_interval_s` of data lost).
 //!
+//! Damage: chunks are independent and each carries a CRC of its records, so a log damaged in
+//! the middle (a flipped bit) loses only what the damage touched. [`read_raw`] skips a chunk
+//! that does not check out, resumes after damaged records at the next record that does
+//! (`resync`), takes the schemas and channels of a lost chunk from the summary section's
+//! repeats, and reports every damaged stretch ([`DamagedRegion`]: bytes, reason, log-time
+//! range, messages lost per topic when the file's indexes tell); [`read_run_log`] (so
+//! `brule analyze`) and [`recover_log`] (`brule log recover`) read logs through it. Modules:
+//! `wire` (record layout checks), `chunk` (decoding one chunk), `resync`, `summary`, `scan`
+//! (the raw scan), `reader` (types and the typed pass).
+//!
 //! - pose covariances are in the header's frame (format version 2; version 0/1 logs carried the
 //!   body-frame matrix and are read as such, see [`RunMetadata::format_version`]), `/tf` holds
 //!   `map -> odom` and `odom -> base_link`;
@@ -32,14 +42,20 @@
 //! Topics and types are listed in [`topics`].
 
 pub mod bag;
+mod chunk;
 pub mod diagnostics;
 mod reader;
 mod recover;
+mod resync;
+mod scan;
+mod summary;
+mod wire;
 mod writer;
 
+pub use chunk::MAX_CHUNK_UNCOMPRESSED_BYTES;
 pub use reader::{
-    LoggedMessage, LoggedPlan, MAX_CHUNK_UNCOMPRESSED_BYTES, RawLog, RunLogData, SalvagedTail,
-    parse_raw, parse_run_log, read_raw, read_run_log, topic_types,
+    DamagedRegion, LoggedMessage, LoggedPlan, RawLog, RunLogData, SalvagedTail, parse_raw,
+    parse_run_log, read_raw, read_run_log, topic_types,
 };
 pub use recover::{RecoverReport, recover_log};
 pub use writer::{ExecutorStateRecord, LogSummary, RunLog, RunLogOptions, WatchdogRecord};
@@ -261,6 +277,10 @@ pub enum RunLogError {
         len: u64,
         reason: String,
     },
+    /// A log from which not one message could be recovered (`brule log recover` refuses to
+    /// write an empty log).
+    #[error("{}: nothing recovered: not one complete message in the file ({reason})", path.display())]
+    NothingRecovered { path: PathBuf, reason: String },
     /// A valid MCAP file that this project did not write (no `brule_run` metadata).
     #[error("{}: an MCAP file but not a brule run log: {reason}", path.display())]
     NotRunLog { path: PathBuf, reason: String },
@@ -297,3 +317,5 @@ pub enum RunLogError {
 mod tests;
 #[cfg(test)]
 mod tests_bag;
+#[cfg(test)]
+mod tests_damage;

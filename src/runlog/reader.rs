@@ -1,23 +1,21 @@
-//! Reading run logs back: a raw pass that tolerates truncation ([`read_raw`]) and a typed pass
-//! that decodes our topics ([`read_run_log`]).
+//! Reading run logs back: a raw pass that tolerates truncation and damage ([`read_raw`]) and a
+//! typed pass that decodes our topics ([`read_run_log`]).
 //!
-//! Truncation: records are scanned front to back; a chunk's messages are kept only when the
-//! whole chunk decoded and its CRC matched, so a file cut anywhere yields the messages of its
-//! complete chunks, with [`RawLog::truncated`] saying why the scan stopped. A chunk the writer
-//! never closed (it streams chunks to the file and writes their sizes at the end) gives its
-//! complete records too ([`RawLog::salvaged`]).
+//! Truncation and damage: the raw scan ([`super::scan`]) keeps a chunk's messages only when
+//! the whole chunk decoded and its CRC matched, skips a damaged chunk, and after a damaged
+//! record resumes at the next record that checks out ([`super::resync`]). A file cut anywhere
+//! yields the messages of its complete chunks, with [`RawLog::truncated`] saying why the scan
+//! stopped; a chunk the writer never closed (it streams chunks to the file and writes their
+//! sizes at the end) gives its complete records too ([`RawLog::salvaged`]); a file damaged in
+//! the middle (a flipped bit) yields every intact chunk, with [`RawLog::damaged`] saying which
+//! bytes were lost, why, when their messages were logged and how many per topic.
 //!
 //! Bounded memory: every length in the file is checked against the bytes that are there
 //! before anything is allocated, and a chunk's declared uncompressed size against
-//! [`MAX_CHUNK_UNCOMPRESSED_BYTES`]. The mcap crate's own chunk reader
-//! (`mcap::read::ChunkReader`) sets no record length limit, so a corrupt record length inside
-//! a chunk made it allocate until the process aborted; chunks are decoded here with its sans-io
-//! reader and an explicit limit instead.
+//! [`MAX_CHUNK_UNCOMPRESSED_BYTES`] ([`super::chunk`]).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-
-use mcap::records::Record;
 
 use super::{ExecutorStateRecord, WatchdogRecord};
 use super::{METADATA_NAME, RunLogError, RunMetadata, topics};
@@ -96,15 +94,94 @@ pub struct RawLog {
     pub channels: BTreeMap<u16, LoggedChannel>,
     /// Complete chunks read.
     pub chunks: usize,
-    /// `Some(reason)` when the file ended early or a damaged record stopped the scan.
+    /// `Some(reason)` when the file ends early (cut off, or the writer never finished it).
     pub truncated: Option<String>,
     /// Set when the file ends inside a chunk the writer never closed (kill -9): how many of
     /// its messages were complete and are included in `messages`.
     pub salvaged: Option<SalvagedTail>,
+    /// Stretches of the file that could not be read (a damaged chunk, damaged records, a
+    /// damaged summary or footer), in file order; empty for an undamaged file. The scan went
+    /// on after each: `messages` holds everything intact around them.
+    pub damaged: Vec<DamagedRegion>,
+    /// Messages in intact chunks whose channel record was lost (in a damaged chunk, and no
+    /// intact summary repeats it), by channel id: not in `messages` (their topic and type are
+    /// unknown).
+    pub unknown_channel_messages: BTreeMap<u16, u64>,
 }
 
-/// Scans `path` and returns every message up to the last complete chunk. Errors only when the
-/// file cannot be read, is empty, is not MCAP, or is cut before anything could be recovered.
+/// A stretch of a run log that could not be read, and what it held as far as the file tells.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DamagedRegion {
+    /// Byte offset of its first byte.
+    pub start: u64,
+    /// Byte offset one past its last byte.
+    pub end: u64,
+    /// What was wrong (a CRC mismatch, a record that does not parse, ...) and where the scan
+    /// resumed.
+    pub reason: String,
+    /// Log times (ns) of the first and last message it held, from the chunk's header or the
+    /// summary's chunk index; `None` when not known (or it held no chunk).
+    pub time_range: Option<(u64, u64)>,
+    /// Messages lost, per topic, from the message index records of the lost chunk or the
+    /// summary's chunk indexes (an empty map: nothing was lost, e.g. a damaged index or
+    /// summary record); `None` when not knowable.
+    pub lost: Option<BTreeMap<String, u64>>,
+}
+
+impl DamagedRegion {
+    /// Total messages lost, when known.
+    pub fn lost_messages(&self) -> Option<u64> {
+        self.lost.as_ref().map(|m| m.values().sum())
+    }
+}
+
+impl std::fmt::Display for DamagedRegion {
+    /// `bytes 1200..5400 (4200 bytes): <reason>; log time 1.000..2.500 s; lost 80 messages
+    /// (/odom 40, /tf 40)`; `lost: unknown` when not knowable.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "bytes {}..{} ({} bytes): {}",
+            self.start,
+            self.end,
+            self.end.saturating_sub(self.start),
+            self.reason
+        )?;
+        if let Some((a, b)) = self.time_range {
+            write!(
+                f,
+                "; log time {:.3}..{:.3} s",
+                a as f64 * 1e-9,
+                b as f64 * 1e-9
+            )?;
+        }
+        match &self.lost {
+            None => write!(f, "; messages lost: unknown"),
+            Some(m) if m.is_empty() => write!(f, "; no messages lost"),
+            Some(m) => {
+                let topics: Vec<String> = m.iter().map(|(t, n)| format!("{t} {n}")).collect();
+                write!(
+                    f,
+                    "; lost {} messages ({})",
+                    self.lost_messages().unwrap_or(0),
+                    topics.join(", ")
+                )
+            }
+        }
+    }
+}
+
+/// What became of the last chunk when the writer was killed while it was open.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SalvagedTail {
+    /// Messages decoded from the complete records of the unfinished chunk (no CRC to check
+    /// them against: the writer never wrote it).
+    pub messages: usize,
+}
+
+/// Scans `path` and returns every message of every intact chunk (and the complete records of
+/// an unfinished last chunk), with an account of what was lost. Errors only when the file
+/// cannot be read, is empty, is not MCAP, or nothing could be recovered from it.
 pub fn read_raw(path: impl AsRef<Path>) -> Result<RawLog, RunLogError> {
     let (file, buf) = read_log_file(path.as_ref())?;
     parse_raw(&buf, &file)
@@ -134,381 +211,11 @@ pub fn parse_raw(buf: &[u8], path: &Path) -> Result<RawLog, RunLogError> {
             path: path.to_path_buf(),
         });
     }
-    scan(buf).map_err(|reason| RunLogError::Truncated {
+    super::scan::scan(buf).map_err(|reason| RunLogError::Truncated {
         path: path.to_path_buf(),
         len: buf.len() as u64,
         reason,
     })
-}
-
-#[derive(Default)]
-struct Scanner {
-    schemas: BTreeMap<u16, LoggedSchema>,
-    channels: BTreeMap<u16, LoggedChannel>,
-}
-
-impl Scanner {
-    /// Handles a record that may appear inside or outside chunks. Returns a message if it was one.
-    fn record(&mut self, record: Record<'_>) -> Result<Option<LoggedMessage>, String> {
-        match record {
-            Record::Schema { header, data } => {
-                self.schemas.insert(
-                    header.id,
-                    LoggedSchema {
-                        name: header.name,
-                        encoding: header.encoding,
-                        data: data.into_owned(),
-                    },
-                );
-                Ok(None)
-            }
-            Record::Channel(c) => {
-                self.channels.insert(
-                    c.id,
-                    LoggedChannel {
-                        topic: c.topic,
-                        schema_id: c.schema_id,
-                        message_encoding: c.message_encoding,
-                        metadata: c.metadata,
-                    },
-                );
-                Ok(None)
-            }
-            Record::Message { header, data } => {
-                let ch = self.channels.get(&header.channel_id).ok_or_else(|| {
-                    format!(
-                        "message {} refers to unknown channel {}",
-                        header.sequence, header.channel_id
-                    )
-                })?;
-                Ok(Some(LoggedMessage {
-                    topic: ch.topic.clone(),
-                    schema_name: self
-                        .schemas
-                        .get(&ch.schema_id)
-                        .map(|s| s.name.clone())
-                        .unwrap_or_default(),
-                    message_encoding: ch.message_encoding.clone(),
-                    sequence: header.sequence,
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    channel_id: header.channel_id,
-                    data: data.into_owned(),
-                }))
-            }
-            _ => Ok(None),
-        }
-    }
-}
-
-/// Most bytes a chunk may declare uncompressed. The reader allocates a chunk's declared size
-/// before decompressing it, so this bounds the memory one (possibly corrupt) chunk can take.
-/// brule writes 256 KiB chunks; rosbag2 and Foxglove write a few MiB.
-pub const MAX_CHUNK_UNCOMPRESSED_BYTES: u64 = 128 * 1024 * 1024;
-
-/// Opcode and length prefix of every MCAP record.
-const RECORD_PREFIX_BYTES: usize = 9;
-
-/// Fixed part of a chunk header: start and end time, uncompressed size, CRC, compression
-/// string length (the string follows), compressed size.
-const MIN_CHUNK_HEADER_BYTES: usize = 8 + 8 + 8 + 4 + 4 + 8;
-
-/// What became of the last chunk when the writer was killed while it was open.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SalvagedTail {
-    /// Messages decoded from the complete records of the unfinished chunk (no CRC to check
-    /// them against: the writer never wrote it).
-    pub messages: usize,
-}
-
-/// One top-level record: opcode and body, borrowed from the file.
-struct TopRecord<'a> {
-    opcode: u8,
-    body: &'a [u8],
-}
-
-/// The top-level records of an MCAP file, parsed here rather than by the mcap crate so that
-/// every length is checked against the bytes that are actually there before anything is
-/// allocated. Ends at the footer, at the end of the data, or with `Err((offset, why))` at the
-/// first record that does not fit.
-fn top_level_records(buf: &[u8]) -> impl Iterator<Item = Result<TopRecord<'_>, (usize, String)>> {
-    let mut pos = mcap::MAGIC.len();
-    let mut done = false;
-    std::iter::from_fn(move || {
-        if done || pos >= buf.len() {
-            return None;
-        }
-        let rest = &buf[pos..];
-        if rest.len() < RECORD_PREFIX_BYTES {
-            done = true;
-            return Some(Err((
-                pos,
-                format!("record at byte {pos} is cut off in its length prefix"),
-            )));
-        }
-        let opcode = rest[0];
-        let mut len_bytes = [0u8; 8];
-        len_bytes.copy_from_slice(&rest[1..RECORD_PREFIX_BYTES]);
-        let len = u64::from_le_bytes(len_bytes);
-        let available = (rest.len() - RECORD_PREFIX_BYTES) as u64;
-        if len > available {
-            done = true;
-            return Some(Err((
-                pos,
-                format!(
-                    "record 0x{opcode:02x} at byte {pos} declares {len} bytes but only {available} follow"
-                ),
-            )));
-        }
-        // `len <= available < buf.len()`, so it fits in usize.
-        let len = len as usize;
-        let body = &rest[RECORD_PREFIX_BYTES..RECORD_PREFIX_BYTES + len];
-        pos += RECORD_PREFIX_BYTES + len;
-        if opcode == mcap::records::op::FOOTER {
-            done = true;
-        }
-        Some(Ok(TopRecord { opcode, body }))
-    })
-}
-
-/// Parses a record of a kind the reader uses (header, footer, schema, channel, message, chunk,
-/// metadata); `None` for the others (attachments, indexes, statistics, data end), which are
-/// skipped without being parsed: `mcap::parse_record` panics on an attachment record shorter
-/// than its fixed fields (found by fuzzing, mcap 0.26), and nothing here needs them.
-fn parse_used(opcode: u8, body: &[u8]) -> Option<mcap::McapResult<Record<'_>>> {
-    use mcap::records::op;
-    matches!(
-        opcode,
-        op::HEADER | op::FOOTER | op::SCHEMA | op::CHANNEL | op::MESSAGE | op::CHUNK | op::METADATA
-    )
-    .then(|| mcap::parse_record(opcode, body))
-}
-
-/// Feeds `parts` (in order) to a sans-io reader whenever it asks for bytes.
-struct Feed<'a> {
-    parts: Vec<&'a [u8]>,
-}
-
-impl Feed<'_> {
-    fn fill(&mut self, dst: &mut [u8]) -> usize {
-        let mut written = 0;
-        while written < dst.len() {
-            let Some(first) = self.parts.first_mut() else {
-                break;
-            };
-            let n = first.len().min(dst.len() - written);
-            dst[written..written + n].copy_from_slice(&first[..n]);
-            *first = &first[n..];
-            written += n;
-            if first.is_empty() {
-                self.parts.remove(0);
-            }
-        }
-        written
-    }
-}
-
-/// Decodes the records of one chunk (`body` is the chunk record's body) with the mcap crate's
-/// sans-io reader, with its record length limit set to what the chunk can hold: the declared
-/// uncompressed size (itself at most [`MAX_CHUNK_UNCOMPRESSED_BYTES`]) or the chunk's own
-/// bytes, whichever is larger. (`mcap::read::ChunkReader` sets no limit, so a bogus record
-/// length inside a chunk made it allocate without bound.) With `check_crc` the chunk is
-/// decompressed whole and its CRC checked before any record is returned.
-///
-/// Returns the records decoded and, if decoding stopped early, why.
-fn chunk_records(body: &[u8], check_crc: bool) -> (Vec<Record<'static>>, Option<String>) {
-    let mut records = Vec::new();
-    let header = match mcap::parse_record(mcap::records::op::CHUNK, body) {
-        Ok(Record::Chunk { header, .. }) => header,
-        Ok(_) => return (records, Some("not a chunk".into())),
-        Err(e) => return (records, Some(format!("chunk header: {e}"))),
-    };
-    if header.uncompressed_size > MAX_CHUNK_UNCOMPRESSED_BYTES {
-        return (
-            records,
-            Some(format!(
-                "the chunk declares {} bytes uncompressed, over the limit of {MAX_CHUNK_UNCOMPRESSED_BYTES}",
-                header.uncompressed_size
-            )),
-        );
-    }
-    if header.compression.is_empty() && header.uncompressed_size != header.compressed_size {
-        return (
-            records,
-            Some(format!(
-                "an uncompressed chunk declares {} bytes stored but {} bytes uncompressed",
-                header.compressed_size, header.uncompressed_size
-            )),
-        );
-    }
-    // Both are at most MAX_CHUNK_UNCOMPRESSED_BYTES or the file length, so they fit in usize.
-    let limit = (header.uncompressed_size as usize).max(body.len());
-    let mut reader = mcap::sans_io::LinearReader::new_with_options(
-        mcap::sans_io::LinearReaderOptions::default()
-            .with_skip_start_magic(true)
-            .with_skip_end_magic(true)
-            .with_validate_chunk_crcs(check_crc)
-            .with_prevalidate_chunk_crcs(check_crc)
-            .with_record_length_limit(limit),
-    );
-    let mut prefix = [0u8; RECORD_PREFIX_BYTES];
-    prefix[0] = mcap::records::op::CHUNK;
-    prefix[1..].copy_from_slice(&(body.len() as u64).to_le_bytes());
-    let mut feed = Feed {
-        parts: vec![&prefix, body],
-    };
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
-                let n = feed.fill(reader.insert(need));
-                reader.notify_read(n);
-            }
-            Ok(mcap::sans_io::LinearReadEvent::Record { data, opcode }) => {
-                match parse_used(opcode, data) {
-                    Some(Ok(r)) => records.push(r.into_owned()),
-                    Some(Err(e)) => return (records, Some(e.to_string())),
-                    None => {}
-                }
-            }
-            Err(e) => return (records, Some(e.to_string())),
-        }
-    }
-    (records, None)
-}
-
-/// The body of an unfinished chunk (the writer streams a chunk to the file with placeholder
-/// sizes and fills them in when it closes the chunk), rewritten with the sizes of the bytes
-/// that are there and no CRC, so that its complete records can be decoded. `None` if not even
-/// the header is there.
-fn unfinished_chunk_body(rest: &[u8]) -> Option<Vec<u8>> {
-    let body = rest.get(RECORD_PREFIX_BYTES..)?;
-    let fixed = body.get(..MIN_CHUNK_HEADER_BYTES)?;
-    let mut len4 = [0u8; 4];
-    len4.copy_from_slice(&fixed[28..32]);
-    let compression_len = u32::from_le_bytes(len4) as usize;
-    let header_len = MIN_CHUNK_HEADER_BYTES.checked_add(compression_len)?;
-    let data = body.get(header_len..)?;
-    let compression = body.get(32..32 + compression_len)?;
-    let mut out = Vec::with_capacity(header_len + data.len());
-    out.extend_from_slice(&fixed[..16]); // start and end time
-    let uncompressed = if compression.is_empty() {
-        data.len() as u64
-    } else {
-        MAX_CHUNK_UNCOMPRESSED_BYTES
-    };
-    out.extend_from_slice(&uncompressed.to_le_bytes());
-    out.extend_from_slice(&0u32.to_le_bytes()); // no CRC
-    out.extend_from_slice(&(compression_len as u32).to_le_bytes());
-    out.extend_from_slice(compression);
-    out.extend_from_slice(&(data.len() as u64).to_le_bytes());
-    out.extend_from_slice(data);
-    Some(out)
-}
-
-/// Scans a buffer that starts with the MCAP magic. `Err` only if nothing was recoverable.
-fn scan(buf: &[u8]) -> Result<RawLog, String> {
-    let mut out = RawLog::default();
-    let mut scanner = Scanner::default();
-    let mut footer = false;
-    let mut header = false;
-    for record in top_level_records(buf) {
-        let TopRecord { opcode, body } = match record {
-            Ok(r) => r,
-            Err((offset, why)) => {
-                out.truncated = Some(why);
-                if buf.get(offset) == Some(&mcap::records::op::CHUNK)
-                    && let Some(body) = unfinished_chunk_body(&buf[offset..])
-                {
-                    let (records, _) = chunk_records(&body, false);
-                    let before = out.messages.len();
-                    for r in records {
-                        match scanner.record(r) {
-                            Ok(Some(m)) => out.messages.push(m),
-                            Ok(None) => {}
-                            Err(_) => break,
-                        }
-                    }
-                    let salvaged = out.messages.len() - before;
-                    out.salvaged = Some(SalvagedTail { messages: salvaged });
-                    if let Some(t) = out.truncated.as_mut() {
-                        t.push_str(&format!(
-                            "; the unfinished last chunk gave {salvaged} complete messages"
-                        ));
-                    }
-                }
-                break;
-            }
-        };
-        if opcode == mcap::records::op::CHUNK {
-            let (records, stopped) = chunk_records(body, true);
-            if let Some(why) = stopped {
-                out.truncated = Some(format!("chunk {}: {why}", out.chunks));
-                break;
-            }
-            let mut pending = Vec::new();
-            for r in records {
-                match scanner.record(r) {
-                    Ok(Some(m)) => pending.push(m),
-                    Ok(None) => {}
-                    Err(e) => {
-                        out.truncated = Some(format!("chunk {}: {e}", out.chunks));
-                        break;
-                    }
-                }
-            }
-            if out.truncated.is_some() {
-                break;
-            }
-            out.chunks += 1;
-            out.messages.append(&mut pending);
-            continue;
-        }
-        let record = match parse_used(opcode, body) {
-            Some(Ok(r)) => r,
-            Some(Err(e)) => {
-                out.truncated = Some(format!("record 0x{opcode:02x}: {e}"));
-                break;
-            }
-            None => continue,
-        };
-        match record {
-            Record::Header(h) => {
-                header = true;
-                out.profile = h.profile;
-            }
-            Record::Metadata(m) => {
-                out.metadata.insert(m.name, m.metadata);
-            }
-            Record::Footer(_) => {
-                footer = true;
-            }
-            other => match scanner.record(other.into_owned()) {
-                Ok(Some(m)) => out.messages.push(m),
-                Ok(None) => {}
-                Err(e) => {
-                    out.truncated = Some(e);
-                    break;
-                }
-            },
-        }
-    }
-    if out.truncated.is_none() && !footer {
-        out.truncated = Some("the file ends without a footer (writer did not finish)".into());
-    }
-    out.schemas = scanner.schemas;
-    out.channels = scanner.channels;
-    if !header {
-        return Err(out
-            .truncated
-            .unwrap_or_else(|| "no header record".to_string()));
-    }
-    if out.messages.is_empty()
-        && out.metadata.is_empty()
-        && let Some(reason) = out.truncated
-    {
-        return Err(reason);
-    }
-    Ok(out)
 }
 
 /// A plan as logged.
@@ -555,6 +262,8 @@ pub struct RunLogData {
     pub other_topics: BTreeMap<String, u64>,
     /// Why the file is incomplete, if it is.
     pub truncated: Option<String>,
+    /// What could not be read in the middle of the file ([`RawLog::damaged`]).
+    pub damaged: Vec<DamagedRegion>,
     /// Complete chunks read.
     pub chunks: usize,
 }
@@ -621,6 +330,7 @@ pub fn parse_run_log(buf: &[u8], path: &Path) -> Result<RunLogData, RunLogError>
         invalid: Vec::new(),
         other_topics: BTreeMap::new(),
         truncated: raw.truncated.clone(),
+        damaged: raw.damaged.clone(),
         chunks: raw.chunks,
     };
     let mut map_from_odom: HashMap<Stamp, Pose2> = HashMap::new();
@@ -832,6 +542,8 @@ pub fn topic_types() -> Vec<(&'static str, &'static str)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::runlog::chunk::MIN_CHUNK_HEADER_BYTES;
+    use crate::runlog::wire::{RECORD_PREFIX_BYTES, body_at};
     use crate::runlog::{RunLog, RunLogOptions};
 
     /// A small finished log, uncompressed so its chunk records can be edited in place.
@@ -850,12 +562,11 @@ mod tests {
     /// Offset of the first chunk record's body.
     fn first_chunk_body(buf: &[u8]) -> usize {
         let mut pos = mcap::MAGIC.len();
-        for r in top_level_records(buf) {
-            let r = r.unwrap();
-            if r.opcode == mcap::records::op::CHUNK {
+        while let Some((opcode, body)) = body_at(buf, pos) {
+            if opcode == mcap::records::op::CHUNK {
                 return pos + RECORD_PREFIX_BYTES;
             }
-            pos += RECORD_PREFIX_BYTES + r.body.len();
+            pos += RECORD_PREFIX_BYTES + body.len();
         }
         panic!("no chunk");
     }
@@ -873,9 +584,11 @@ mod tests {
         let first_record = body + MIN_CHUNK_HEADER_BYTES;
         bytes[first_record + 1..first_record + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
         let raw = parse_raw(&bytes, &path).unwrap();
-        let why = raw.truncated.unwrap();
-        assert!(why.contains("chunk 0"), "{why}");
+        assert_eq!(raw.damaged.len(), 1, "{:?}", raw.damaged);
+        let why = &raw.damaged[0].reason;
+        assert!(why.contains("chunk at byte"), "{why}");
         assert_eq!(raw.chunks, 0);
+        assert_eq!(raw.truncated, None, "the file is whole, one chunk damaged");
         // The typed reader gives a clear error or a partial log, never an abort.
         let _ = parse_run_log(&bytes, &path);
     }
@@ -887,13 +600,13 @@ mod tests {
         let body = first_chunk_body(&bytes);
         bytes[body + 16..body + 24].copy_from_slice(&(1u64 << 45).to_le_bytes());
         let raw = parse_raw(&bytes, &path).unwrap();
-        let why = raw.truncated.unwrap();
+        let why = &raw.damaged[0].reason;
         assert!(why.contains("over the limit"), "{why}");
         // Declared and stored sizes of an uncompressed chunk must agree.
         let (_, mut bytes) = plain_log(dir.path());
         bytes[body + 16..body + 24].copy_from_slice(&7u64.to_le_bytes());
         let raw = parse_raw(&bytes, &path).unwrap();
-        assert!(raw.truncated.unwrap().contains("uncompressed chunk"));
+        assert!(raw.damaged[0].reason.contains("uncompressed chunk"));
     }
 
     /// Fuzzing found (mcap 0.26): an attachment record shorter than its fixed fields made
@@ -922,6 +635,16 @@ mod tests {
         with.extend_from_slice(&bytes[17 + header_len..]);
         let raw = parse_raw(&with, &path).unwrap();
         assert_eq!(raw.truncated, None);
+        // Reported: the short record, and the footer (the inserted bytes moved the summary
+        // section away from where the footer says it starts).
+        assert_eq!(
+            raw.damaged[0].start,
+            (17 + header_len) as u64,
+            "{:?}",
+            raw.damaged
+        );
+        assert_eq!(raw.damaged.len(), 2, "{:?}", raw.damaged);
+        assert!(raw.damaged[1].reason.contains("CRC"), "{:?}", raw.damaged);
         assert_eq!(
             raw.messages.len(),
             parse_raw(&bytes, &path).unwrap().messages.len()
@@ -932,9 +655,21 @@ mod tests {
     fn bogus_top_level_lengths_are_checked_against_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let (path, mut bytes) = plain_log(dir.path());
-        // The header record's length.
+        let intact = parse_raw(&bytes, &path).unwrap();
+        let header_end = 17 + u64::from_le_bytes(bytes[9..17].try_into().unwrap()) as usize;
+        let mut garbage = bytes[..header_end].to_vec();
+        // The header record's length: the scan resumes at the next record.
         bytes[9..17].copy_from_slice(&u64::MAX.to_le_bytes());
-        let e = parse_raw(&bytes, &path).unwrap_err().to_string();
-        assert!(e.contains("declares") && e.contains("plain.mcap"), "{e}");
+        let raw = parse_raw(&bytes, &path).unwrap();
+        assert!(
+            raw.damaged[0].reason.contains("declares"),
+            "{:?}",
+            raw.damaged
+        );
+        assert_eq!(raw.messages, intact.messages);
+        // Garbage after a valid header: nothing to recover is an error naming the file.
+        garbage.extend((0..4000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8));
+        let e = parse_raw(&garbage, &path).unwrap_err().to_string();
+        assert!(e.contains("plain.mcap"), "{e}");
     }
 }

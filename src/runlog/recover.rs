@@ -1,19 +1,23 @@
-//! Recovering a run log the writer never finished (killed with SIGKILL, power lost): a
-//! streaming read of the damaged file ([`super::read_raw`]: every complete chunk, and the
-//! complete records of a chunk left open) rewritten with the mcap crate's writer into a valid,
-//! indexed MCAP that `mcap`'s indexed reader, rosbags and `ros2 bag` read.
+//! Recovering a run log the writer never finished (killed with SIGKILL, power lost) or that
+//! was damaged afterwards (a flipped bit on disk or in transfer): a streaming read of the file
+//! ([`super::read_raw`]: every intact chunk, before and after any damage, and the complete
+//! records of a chunk left open) rewritten with the mcap crate's writer into a valid, indexed
+//! MCAP that `mcap`'s indexed reader, rosbags and `ros2 bag` read.
 //!
-//! Kept: the header's profile, every schema and channel (same ids), every metadata record and
-//! every complete message, in file order with its sequence, log and publish time; added: the
-//! metadata message a log never closed lacks ([`topics::RUN_METADATA`]). Not kept:
-//! attachments (brule writes none) and whatever lies after the damage.
+//! Kept: the header's profile, every schema and channel (same ids; those of a lost chunk from
+//! the summary section's repeats when it is intact), every metadata record and every complete
+//! message, in file order with its sequence, log and publish time; added: the metadata message
+//! a log never closed lacks ([`topics::RUN_METADATA`]). Not kept: attachments (brule writes
+//! none) and the damaged stretches, each reported ([`RecoverReport::damaged`]: bytes, reason,
+//! log-time range and messages lost per topic when the file's indexes tell). A file with not
+//! one complete message is an error ([`RunLogError::NothingRecovered`]), not an empty log.
 
 use std::fs::OpenOptions;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use super::reader::read_raw;
-use super::{METADATA_NAME, RunLogError, topics};
+use super::{DamagedRegion, METADATA_NAME, RunLogError, topics};
 use crate::msgs::std_msgs::StringMsg;
 use crate::msgs::{RosMessage, encode_cdr};
 
@@ -35,6 +39,10 @@ pub struct RecoverReport {
     pub metadata_records: usize,
     /// Why the input was incomplete (`None`: it was a finished log, rewritten as is).
     pub damage: Option<String>,
+    /// The stretches of the input that could not be read, with what they held.
+    pub damaged: Vec<DamagedRegion>,
+    /// Messages of intact chunks dropped because their channel record was lost.
+    pub unknown_channel_messages: u64,
 }
 
 /// The run metadata JSON of a brule log that has its Metadata record but no message on
@@ -64,6 +72,17 @@ pub fn recover_log(
         });
     }
     let raw = read_raw(input)?;
+    if raw.messages.is_empty() {
+        let reason = raw
+            .truncated
+            .clone()
+            .or_else(|| raw.damaged.first().map(|d| d.to_string()))
+            .unwrap_or_else(|| "the log holds no message".into());
+        return Err(RunLogError::NothingRecovered {
+            path: input.to_path_buf(),
+            reason,
+        });
+    }
     let write_err = |e: mcap::McapError| RunLogError::Write {
         path: output.to_path_buf(),
         message: e.to_string(),
@@ -193,6 +212,8 @@ pub fn recover_log(
         chunks: raw.chunks,
         metadata_records: raw.metadata.len(),
         damage: raw.truncated,
+        damaged: raw.damaged,
+        unknown_channel_messages: raw.unknown_channel_messages.values().sum(),
     })
 }
 
