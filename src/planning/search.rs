@@ -197,6 +197,10 @@ pub struct SearchStats {
     pub queued: usize,
     /// Whether the timeout stopped the search.
     pub timed_out: bool,
+    /// BRULE-E only (0 otherwise): how many distinct landmark configurations its N samples
+    /// hold, i.e. how many inner searches it ran (each distinct configuration is planned and
+    /// evaluated once; the other counters still add up every sample's search).
+    pub distinct_configurations: usize,
 }
 
 /// The result of a search: the path (graph indices, start first, goal last), the belief and

@@ -1012,3 +1012,238 @@ fn a_lower_detection_probability_never_shrinks_a_fixed_paths_size() {
         );
     }
 }
+
+// ------------------------------------------- BRULE-E: each distinct configuration once
+
+/// Checks the deduplicated BRULE-E ([`plan`] with `BruleE`) against the per-sample oracle
+/// (every sample searched and evaluated, one shared cache) on `samples` configurations drawn
+/// with `seed`: the same plan, serialised byte for byte (every number bit for bit), and a
+/// distinct-configuration count equal to a direct count of an independent draw. Returns it.
+fn assert_dedup_brule_e_equals_per_sample(
+    p: &PlanProblem<'_>,
+    samples: usize,
+    seed: u64,
+    what: &str,
+) -> usize {
+    let ctx = Context::new(p).unwrap();
+    // A direct draw of the samples, independent of the grouping.
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let raw: Vec<LandmarkSet> = (0..samples)
+        .map(|_| ctx.full_present(&p.lepd.sample(&mut rng)))
+        .collect();
+    let direct = (0..raw.len())
+        .filter(|&i| !raw[..i].contains(&raw[i]))
+        .count();
+    let grouped = super::brule_e::sample_configurations(&ctx, samples, seed);
+    assert_eq!(grouped.distinct.len(), direct, "{what}");
+    let replayed: Vec<LandmarkSet> = grouped
+        .class_of_sample
+        .iter()
+        .map(|&k| grouped.distinct[k].clone())
+        .collect();
+    assert_eq!(
+        replayed, raw,
+        "{what}: the grouping must replay the samples"
+    );
+    let oracle =
+        super::brule_e::plan_brule_e_per_sample(&ctx, &grouped, std::time::Instant::now(), true);
+    let dedup = plan(p, &PlannerConfig::BruleE { samples, seed });
+    match (dedup, oracle) {
+        (Ok(mut a), Ok(b)) => {
+            a.planning_time_s = 0.0;
+            assert_eq!(a.stats.distinct_configurations, direct, "{what}");
+            assert_eq!(a.final_size.to_bits(), b.final_size.to_bits(), "{what}");
+            for (x, y) in a.beliefs.iter().zip(&b.beliefs) {
+                assert_eq!(x.size.to_bits(), y.size.to_bits(), "{what}");
+            }
+            assert_eq!(
+                serde_json::to_string(&a).unwrap(),
+                serde_json::to_string(&b).unwrap(),
+                "{what}"
+            );
+            assert_eq!(a, b, "{what}");
+        }
+        (Err(a), Err(b)) => assert_eq!(a, b, "{what}"),
+        (a, b) => panic!("{what}: {:?} vs {:?}", a.is_ok(), b.is_ok()),
+    }
+    direct
+}
+
+#[test]
+fn dedup_brule_e_equals_the_per_sample_planner_on_random_scenarios() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2323);
+    let mut some_repeated = false;
+    for trial in 0..12 {
+        let sc = random_scenario(&mut rng, trial);
+        let p = sc.problem();
+        for (samples, seed) in [(1, 0), (7, 3), (40, 12345)] {
+            let d = assert_dedup_brule_e_equals_per_sample(
+                &p,
+                samples,
+                seed,
+                &format!("trial {trial} N={samples} seed {seed}"),
+            );
+            some_repeated |= d < samples;
+        }
+    }
+    assert!(some_repeated, "no case had repeated configurations");
+}
+
+#[test]
+fn dedup_brule_e_with_all_samples_distinct_or_all_the_same() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4242);
+    // All distinct: 20 independent p = 0.5 landmarks (10^6 configurations), 10 samples.
+    let mut sc = random_scenario(&mut rng, 0);
+    sc.landmarks = (0..20)
+        .map(|_| Point2::new(rng.random_range(-1.0..7.0), rng.random_range(-1.0..7.0)))
+        .collect();
+    sc.lepd = independent(&(0..20).map(|l| (l, 0.5)).collect::<Vec<_>>());
+    let p = sc.problem();
+    for seed in [1, 2] {
+        let d = assert_dedup_brule_e_equals_per_sample(&p, 10, seed, "all distinct");
+        assert_eq!(
+            d, 10,
+            "seed {seed}: the case must have all samples distinct"
+        );
+    }
+    // All the same: no LEPD member (every landmark always present), and a one-member mutex
+    // (exactly one present: always that one).
+    for lepd in [
+        Arc::new(Product::new(vec![]).unwrap()) as Arc<dyn Lepd>,
+        mutex(&[3]),
+    ] {
+        sc.lepd = lepd;
+        let p = sc.problem();
+        for (samples, seed) in [(1, 5), (25, 6)] {
+            let d = assert_dedup_brule_e_equals_per_sample(&p, samples, seed, "all the same");
+            assert_eq!(d, 1);
+        }
+    }
+    // The stress scenario with a mutex pair: two configurations.
+    let sc = stress(mutex(&[0, 1]));
+    let d = assert_dedup_brule_e_equals_per_sample(&sc.problem(), 30, 7, "stress mutex");
+    assert_eq!(d, 2);
+}
+
+#[test]
+fn dedup_brule_e_equals_the_per_sample_planner_on_the_shipped_maps() {
+    for (stem, samples) in [
+        ("two-routes", 40),
+        ("mutex-stress", 40),
+        ("independent-stress", 40),
+        ("killian", 40),
+        ("paper-grid", 6),
+    ] {
+        let path = format!("{}/maps/{stem}.yaml", env!("CARGO_MANIFEST_DIR"));
+        let map = crate::map::Map::load(std::path::Path::new(&path)).unwrap();
+        let sc = map.scenario();
+        let (Some(start), Some(goal)) = (sc.start, sc.goal) else {
+            panic!("{stem}: no scenario start/goal");
+        };
+        let p = PlanProblem::on_map(
+            &map,
+            pose(start.x, start.y, sc.start_heading_rad),
+            PlanningModels::default().initial_covariance(),
+            goal,
+        );
+        for seed in [0, 12345] {
+            assert_dedup_brule_e_equals_per_sample(
+                &p,
+                samples,
+                seed,
+                &format!("{stem} N={samples} seed {seed}"),
+            );
+        }
+    }
+}
+
+#[test]
+fn brule_e_reports_its_distinct_configurations_with_either_cache() {
+    let sc = stress(independent(&[(0, 0.5), (1, 0.5)]));
+    let p = sc.problem();
+    let ctx = Context::new(&p).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(77);
+    let raw: Vec<LandmarkSet> = (0..50)
+        .map(|_| ctx.full_present(&p.lepd.sample(&mut rng)))
+        .collect();
+    let mut sorted: Vec<Vec<usize>> = raw.iter().map(|s| s.iter().collect()).collect();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(
+        sorted.len(),
+        4,
+        "50 samples of 2 fair coins hit all 4 patterns"
+    );
+    for kind in [
+        PlannerConfig::BruleE {
+            samples: 50,
+            seed: 77,
+        },
+        PlannerConfig::BruleEFreshCaches {
+            samples: 50,
+            seed: 77,
+        },
+    ] {
+        let pl = plan(&p, &kind).unwrap();
+        assert_eq!(pl.stats.distinct_configurations, sorted.len(), "{kind:?}");
+    }
+    let opt = plan(&p, &PlannerConfig::OptimisticBrm).unwrap();
+    assert_eq!(opt.stats.distinct_configurations, 0);
+}
+
+/// Measurement, not a check (`--ignored --nocapture`): how many distinct configurations
+/// the N = 1000 BRULE-E samples (planner seed 12345) of each of the 66 paper environments
+/// (`brule experiment generate --seed 0`) hold; min / median / max. Distinct member patterns
+/// are distinct full present sets (non-members are always present).
+#[test]
+#[ignore]
+fn measure_distinct_configurations_of_the_paper_environments() {
+    use crate::experiments::generate::{GeneratorOptions, generate};
+    let mut counts = Vec::new();
+    for env in generate(&GeneratorOptions::paper(0)) {
+        let map =
+            crate::map::Map::from_spec(env.map.clone(), std::path::Path::new(&env.name)).unwrap();
+        let lepd = map.lepd();
+        let members = lepd.members().clone();
+        let mut rng = ChaCha8Rng::seed_from_u64(crate::experiments::run::PLANNER_SEED);
+        let mut seen: Vec<Vec<usize>> = (0..1000)
+            .map(|_| {
+                lepd.sample(&mut rng)
+                    .intersection(&members)
+                    .iter()
+                    .collect()
+            })
+            .collect();
+        seen.sort();
+        seen.dedup();
+        println!(
+            "{} members {} distinct {}",
+            env.name,
+            members.len(),
+            seen.len()
+        );
+        counts.push(seen.len());
+    }
+    counts.sort_unstable();
+    let path = format!("{}/maps/paper-grid.yaml", env!("CARGO_MANIFEST_DIR"));
+    let grid = crate::map::Map::load(std::path::Path::new(&path)).unwrap();
+    let (lepd, mut rng) = (grid.lepd(), ChaCha8Rng::seed_from_u64(0));
+    let mut seen: Vec<Vec<usize>> = (0..1000)
+        .map(|_| {
+            lepd.sample(&mut rng)
+                .intersection(lepd.members())
+                .iter()
+                .collect()
+        })
+        .collect();
+    seen.sort();
+    seen.dedup();
+    println!("maps/paper-grid.yaml (seed 0) distinct {}", seen.len());
+    println!(
+        "environments {} distinct min {} median {} max {}",
+        counts.len(),
+        counts[0],
+        (counts[(counts.len() - 1) / 2] + counts[counts.len() / 2]) as f64 / 2.0,
+        counts[counts.len() - 1]
+    );
+}
