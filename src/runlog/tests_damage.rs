@@ -312,3 +312,31 @@ fn garbage_after_a_valid_header_recovers_nothing_and_is_an_error() {
     let e = recover_log(&input, &out, false).unwrap_err().to_string();
     assert!(e.contains("nothing recovered"), "{e}");
 }
+
+/// Every input the run-log fuzz target has collected (`fuzz/corpus/run_log`, grown by
+/// libFuzzer against the earlier reader) through the resynchronising reader: a typed log or a
+/// clear error, never a panic. Runs in the ordinary test suite, so the scanner cannot regress
+/// on them between fuzzing sessions.
+#[test]
+fn the_fuzz_corpus_reads_without_a_panic() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/run_log");
+    let Ok(entries) = std::fs::read_dir(&corpus) else {
+        panic!("{} is missing", corpus.display());
+    };
+    let mut read = 0;
+    for entry in entries.flatten() {
+        let bytes = std::fs::read(entry.path()).unwrap();
+        let name = entry.path();
+        let outcome = std::panic::catch_unwind(|| {
+            let _ = crate::runlog::parse_run_log(&bytes, &name);
+            let _ = crate::runlog::parse_raw(&bytes, &name);
+        });
+        assert!(outcome.is_ok(), "{} panicked", name.display());
+        read += 1;
+    }
+    assert!(
+        read >= 100,
+        "only {read} corpus files in {}",
+        corpus.display()
+    );
+}
