@@ -18,10 +18,12 @@
 // (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::io::Read as _;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{Proc, number_after, stderr_files, stderr_of, wait};
 
 const DOMAIN: u16 = 219;
 
@@ -96,16 +98,6 @@ ros: {domain_id: DOMAIN, startup_timeout_s: 30, odom_topic: /hil/odom, cmd_vel_t
 /// Safety net only: a healthy run takes ~10 s (start-up, 1.2 m at 0.4 m/s, settling).
 const OVERALL_LIMIT: Duration = Duration::from_secs(180);
 
-/// A child process that is killed (by its own id) if the test ends early.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 fn spawn(args: &[&str], dir: &Path, name: &str) -> Proc {
     spawn_command(Command::new(env!("CARGO_BIN_EXE_brule")), args, dir, name)
 }
@@ -143,37 +135,6 @@ fn spawn_command(mut command: Command, args: &[&str], dir: &Path, name: &str) ->
             .spawn()
             .unwrap_or_else(|e| panic!("cannot start brule {args:?}: {e}")),
     )
-}
-
-/// Waits for the process to exit until `deadline`; its status and stdout.
-fn wait(p: &mut Proc, deadline: Instant, what: &str, dir: &Path) -> (bool, String) {
-    loop {
-        if let Some(status) = p.0.try_wait().expect("try_wait") {
-            let mut out = String::new();
-            if let Some(mut s) = p.0.stdout.take() {
-                s.read_to_string(&mut out).expect("stdout");
-            }
-            return (status.success(), out);
-        }
-        if Instant::now() > deadline {
-            let err =
-                std::fs::read_to_string(dir.join(format!("{what}.stderr"))).unwrap_or_default();
-            panic!("{what} did not finish within {OVERALL_LIMIT:?}; stderr:\n{err}");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-}
-
-/// The number after `key` in `text` (`key 0.123 m`).
-fn number_after(text: &str, key: &str) -> f64 {
-    let at = text
-        .find(key)
-        .unwrap_or_else(|| panic!("no `{key}` in:\n{text}"));
-    text[at + key.len()..]
-        .split_whitespace()
-        .next()
-        .and_then(|w| w.trim_end_matches([',', ';']).parse().ok())
-        .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
 }
 
 /// One HIL pair (or trial) at a time: the overload test below keeps every core busy, which
@@ -222,8 +183,8 @@ fn drive_pair(domain: u16, d: &Path) -> (String, String) {
     assert!(killed.success());
     let (sim_ok, sim_out) = wait(&mut sim, deadline, "sim", d);
     println!("simulator:\n{sim_out}");
-    let sim_err = std::fs::read_to_string(d.join("sim.stderr")).unwrap_or_default();
-    let robot_err = std::fs::read_to_string(d.join("robot.stderr")).unwrap_or_default();
+    let sim_err = stderr_of(d, "sim");
+    let robot_err = stderr_of(d, "robot");
     assert!(
         robot_ok && robot_out.contains("result: goal reached"),
         "robot:\n{robot_out}\n{robot_err}\nsimulator:\n{sim_err}"
@@ -305,7 +266,7 @@ fn brule(args: &[&str], dir: &Path, name: &str) -> (bool, String, String) {
 /// Waits for `p` (stdout and stderr as in [`spawn`]) and returns what [`brule`] returns.
 fn finish(mut p: Proc, dir: &Path, name: &str) -> (bool, String, String) {
     let (ok, out) = wait(&mut p, Instant::now() + OVERALL_LIMIT, name, dir);
-    let err = std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default();
+    let err = stderr_of(dir, name);
     (ok, out, err)
 }
 
@@ -495,13 +456,7 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
         started.elapsed().as_secs_f64()
     );
     if !ok {
-        let sim_err: String = std::fs::read_dir(d.join("hil/hil"))
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter(|e| e.path().extension().is_some_and(|x| x == "stderr"))
-            .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
-            .collect();
+        let sim_err = stderr_files(&d.join("hil/hil"));
         panic!("HIL trial:\n{out}\n{err}\nsimulators:\n{sim_err}");
     }
     let (inproc_header, _) = read_csv(&d.join("inproc/analysis/runs.csv"));
@@ -604,7 +559,7 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
     assert!(killed.success());
     let (sim_ok, sim_out) = wait(&mut sim, deadline, "sim", d);
     println!("simulator:\n{sim_out}");
-    let robot_err = std::fs::read_to_string(d.join("robot.stderr")).unwrap_or_default();
+    let robot_err = stderr_of(d, "robot");
     assert!(
         robot_ok && robot_out.contains("result: goal reached"),
         "robot:\n{robot_out}\n{robot_err}"

@@ -17,10 +17,12 @@
 // (clippy.toml lets `#[test]` fns unwrap; this covers the helpers too).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+
+mod common;
+use common::{Proc, number_after, stderr_files, stderr_of, wait};
 
 /// A short site for the Spot: two nodes in a row, the goal beyond, tags beside the path
 /// (seen by the side cameras and the rolled front pair) and one ahead.
@@ -32,16 +34,6 @@ const OVERALL_LIMIT: Duration = Duration::from_secs(240);
 
 fn config() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("launch-configs/spot-ros2.yaml")
-}
-
-/// A child process that is killed if the test ends early.
-struct Proc(Child);
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn spawn(args: &[&str], dir: &Path, name: &str, domain: u16) -> Proc {
@@ -58,41 +50,6 @@ fn spawn(args: &[&str], dir: &Path, name: &str, domain: u16) -> Proc {
             .spawn()
             .unwrap_or_else(|e| panic!("cannot start brule {args:?}: {e}")),
     )
-}
-
-/// Waits for the process to exit until `deadline`; its status and stdout.
-fn wait(p: &mut Proc, deadline: Instant, what: &str, dir: &Path) -> (bool, String) {
-    loop {
-        if let Some(status) = p.0.try_wait().expect("try_wait") {
-            let mut out = String::new();
-            if let Some(mut s) = p.0.stdout.take() {
-                s.read_to_string(&mut out).expect("stdout");
-            }
-            return (status.success(), out);
-        }
-        if Instant::now() > deadline {
-            let err =
-                std::fs::read_to_string(dir.join(format!("{what}.stderr"))).unwrap_or_default();
-            panic!("{what} did not finish within {OVERALL_LIMIT:?}; stderr:\n{err}");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
-}
-
-fn stderr_of(dir: &Path, name: &str) -> String {
-    std::fs::read_to_string(dir.join(format!("{name}.stderr"))).unwrap_or_default()
-}
-
-/// The number after `key` in `text` (`key 0.123 m`).
-fn number_after(text: &str, key: &str) -> f64 {
-    let at = text
-        .find(key)
-        .unwrap_or_else(|| panic!("no `{key}` in:\n{text}"));
-    text[at + key.len()..]
-        .split_whitespace()
-        .next()
-        .and_then(|w| w.trim_end_matches([',', ';']).parse().ok())
-        .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
 }
 
 /// One simulator-robot pair at a time: each renders and detects five 640x480 cameras at
@@ -323,13 +280,7 @@ fn a_hil_trial_plays_the_spot_driver_with_the_shipped_launch_on_both_sides() {
         223,
     );
     let (ok, out) = wait(&mut trial, Instant::now() + OVERALL_LIMIT, "trial", d);
-    let sim_err: String = std::fs::read_dir(d.join("t/hil"))
-        .into_iter()
-        .flatten()
-        .flatten()
-        .filter(|e| e.path().extension().is_some_and(|x| x == "stderr"))
-        .map(|e| std::fs::read_to_string(e.path()).unwrap_or_default())
-        .collect();
+    let sim_err = stderr_files(&d.join("t/hil"));
     assert!(
         ok,
         "trial:\n{out}\n{}\nsimulator:\n{sim_err}",

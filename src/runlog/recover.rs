@@ -218,7 +218,7 @@ pub fn recover_log(
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use std::process::Command;
 
     use nalgebra::Matrix3;
@@ -229,7 +229,8 @@ mod tests {
     use crate::sensors::{BodyTwist, OdometryReading};
     use crate::types::{OdometrySample, Stamp};
 
-    fn odo(i: i64) -> OdometryReading {
+    /// Odometry reading `i`: stamped `i` ms, 1 cm apart (also the damage tests' log).
+    pub(in crate::runlog) fn odo(i: i64) -> OdometryReading {
         OdometryReading {
             sample: OdometrySample {
                 stamp: Stamp {
@@ -353,6 +354,14 @@ mod tests {
         assert_eq!(checked, 7);
     }
 
+    /// The messages on the metadata topic.
+    fn metadata_messages(raw: &crate::runlog::RawLog) -> Vec<&crate::runlog::LoggedMessage> {
+        raw.messages
+            .iter()
+            .filter(|m| m.topic == topics::RUN_METADATA)
+            .collect()
+    }
+
     #[test]
     fn the_rebuilt_metadata_message_takes_the_earliest_stamp() {
         let dir = tempfile::tempdir().unwrap();
@@ -366,11 +375,7 @@ mod tests {
         let out = dir.path().join("recovered.mcap");
         recover_log(&path, &out, false).unwrap();
         let rec = read_raw(&out).unwrap();
-        let meta: Vec<_> = rec
-            .messages
-            .iter()
-            .filter(|m| m.topic == topics::RUN_METADATA)
-            .collect();
+        let meta = metadata_messages(&rec);
         assert_eq!(meta.len(), 1);
         assert_eq!(meta[0].log_time, odo(20).sample.stamp.nanos as u64);
         // A finished log has it already: recovery does not add a second one.
@@ -427,11 +432,7 @@ mod tests {
         // The metadata message (written at close) is rebuilt from the Metadata record, first
         // in time.
         let rec = read_raw(&out).unwrap();
-        let meta: Vec<_> = rec
-            .messages
-            .iter()
-            .filter(|m| m.topic == topics::RUN_METADATA)
-            .collect();
+        let meta = metadata_messages(&rec);
         assert_eq!(meta.len(), 1, "one metadata message");
         assert_eq!(
             report.messages,

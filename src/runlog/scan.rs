@@ -148,6 +148,26 @@ pub(super) fn scan(buf: &[u8]) -> Result<RawLog, String> {
 }
 
 impl Scan<'_> {
+    /// Files one record through the channel table: a message is kept (`true`), a schema or
+    /// channel is learnt, a message on a channel never seen is counted as such.
+    fn keep(&mut self, record: Record<'_>) -> bool {
+        match self.channels.record(record) {
+            Ok(Some(m)) => {
+                self.out.messages.push(m);
+                true
+            }
+            Ok(None) => false,
+            Err(channel) => {
+                *self
+                    .out
+                    .unknown_channel_messages
+                    .entry(channel)
+                    .or_insert(0) += 1;
+                false
+            }
+        }
+    }
+
     /// Reads records from the start of the file to its footer or end.
     fn records(&mut self, finished: bool) {
         let buf = self.buf;
@@ -278,17 +298,7 @@ impl Scan<'_> {
                     .or_default()
                     .push((header.log_time, offset));
             }
-            match self.channels.record(record) {
-                Ok(Some(m)) => self.out.messages.push(m),
-                Ok(None) => {}
-                Err(channel) => {
-                    *self
-                        .out
-                        .unknown_channel_messages
-                        .entry(channel)
-                        .or_insert(0) += 1
-                }
-            }
+            self.keep(record);
         }
         self.out.chunks += 1;
         self.read_chunks.push(pos as u64);
@@ -362,19 +372,8 @@ impl Scan<'_> {
                     Record::Message { header, .. } => header.channel_id,
                     _ => 0,
                 };
-                match self.channels.record(other.into_owned()) {
-                    Ok(Some(m)) => {
-                        self.out.messages.push(m);
-                        self.loose_messages.push((pos as u64, channel));
-                    }
-                    Ok(None) => {}
-                    Err(channel) => {
-                        *self
-                            .out
-                            .unknown_channel_messages
-                            .entry(channel)
-                            .or_insert(0) += 1
-                    }
+                if self.keep(other) {
+                    self.loose_messages.push((pos as u64, channel));
                 }
             }
         }

@@ -5,28 +5,8 @@
 
 use std::path::Path;
 
-use nalgebra::Matrix3;
-
+use super::recover::tests::odo;
 use super::{RunLog, RunLogError, RunLogOptions, RunMetadata, parse_raw, read_raw, recover_log};
-use crate::geometry::pose;
-use crate::sensors::{BodyTwist, OdometryReading};
-use crate::types::{OdometrySample, Stamp};
-
-fn odo(i: i64) -> OdometryReading {
-    OdometryReading {
-        sample: OdometrySample {
-            stamp: Stamp {
-                nanos: 1_000_000 * i,
-            },
-            odom_from_robot: pose(i as f64 * 0.01, -0.5, 0.001 * i as f64),
-        },
-        covariance_body: Matrix3::identity() * 0.01,
-        twist: Some(BodyTwist {
-            linear_mps: 0.25,
-            angular_radps: -0.1,
-        }),
-    }
-}
 
 /// A finished, zstd-compressed log of `n` odometry messages, a chunk flushed every `per_chunk`.
 fn finished_log(path: &Path, n: i64, per_chunk: i64) -> Vec<u8> {
