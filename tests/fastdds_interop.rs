@@ -193,34 +193,40 @@ impl TestNode {
         // The rmw default for services: reliable, volatile, keep-last 10.
         let qos = QosProfile::publisher_default()
             .history(ros2_client::qos::History::KeepLast { depth: 10 });
-        let client = self
-            .node
-            .create_client::<TriggerRequest, TriggerResponse>(
-                ServiceMapping::Enhanced,
-                &Name::new(NS, name).unwrap(),
-                &ServiceTypeName::new("std_srvs", "Trigger"),
-                qos.clone(),
-                qos,
-            )
-            .expect("service client");
         let started = Instant::now();
-        let _ = tokio::time::timeout(deadline, client.wait_for_service(&self.node)).await;
         loop {
-            let call = client.async_call_service(TriggerRequest {
-                structure_needs_at_least_one_member: 0,
-            });
-            match tokio::time::timeout(Duration::from_secs(2), call).await {
-                Ok(Ok(r)) => return r,
-                Ok(Err(e)) => {
-                    eprintln!("{NS}/{name}: call failed: {e:?}, retrying");
-                    tokio::time::sleep(Duration::from_millis(200)).await;
+            // A fresh client on every try: if the peer never matched this client's reply
+            // reader (its discovery of our new endpoints lost), retrying on the same one
+            // would wait for that forever.
+            let client = self
+                .node
+                .create_client::<TriggerRequest, TriggerResponse>(
+                    ServiceMapping::Enhanced,
+                    &Name::new(NS, name).unwrap(),
+                    &ServiceTypeName::new("std_srvs", "Trigger"),
+                    qos.clone(),
+                    qos.clone(),
+                )
+                .expect("service client");
+            let left = deadline.saturating_sub(started.elapsed());
+            let _ = tokio::time::timeout(left, client.wait_for_service(&self.node)).await;
+            for _ in 0..2 {
+                let call = client.async_call_service(TriggerRequest {
+                    structure_needs_at_least_one_member: 0,
+                });
+                match tokio::time::timeout(Duration::from_secs(2), call).await {
+                    Ok(Ok(r)) => return r,
+                    Ok(Err(e)) => {
+                        eprintln!("{NS}/{name}: call failed: {e:?}, retrying");
+                        tokio::time::sleep(Duration::from_millis(200)).await;
+                    }
+                    Err(_) => eprintln!("{NS}/{name}: no reply within 2 s, retrying"),
                 }
-                Err(_) => eprintln!("{NS}/{name}: no reply within 2 s, retrying"),
+                assert!(
+                    started.elapsed() < deadline,
+                    "no reply from {NS}/{name} within {deadline:?}"
+                );
             }
-            assert!(
-                started.elapsed() < deadline,
-                "no reply from {NS}/{name} within {deadline:?}"
-            );
         }
     }
 }
