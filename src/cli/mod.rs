@@ -146,12 +146,9 @@ mod tests {
             assert_eq!(k.name().parse::<PlannerKind>(), Ok(k));
             assert_eq!(k.to_string(), k.name());
         }
-        assert!(
-            "brule_e"
-                .parse::<PlannerKind>()
-                .unwrap_err()
-                .contains("brule-e")
-        );
+        let e = "brule_e".parse::<PlannerKind>().unwrap_err();
+        assert_eq!(e.0, "brule_e");
+        assert!(e.to_string().contains("brule-e"), "{e}");
     }
 
     #[test]

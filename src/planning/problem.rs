@@ -240,12 +240,15 @@ impl std::fmt::Display for PlannerKind {
     }
 }
 
+/// A planner name that is none of [`PlannerKind`]'s.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown planner `{0}` (expected brule, brule-e or brm-optimistic)")]
+pub struct UnknownPlanner(pub String);
+
 impl std::str::FromStr for PlannerKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        <Self as clap::ValueEnum>::from_str(s, false).map_err(|_| {
-            format!("unknown planner `{s}` (expected brule, brule-e or brm-optimistic)")
-        })
+    type Err = UnknownPlanner;
+    fn from_str(s: &str) -> Result<Self, UnknownPlanner> {
+        <Self as clap::ValueEnum>::from_str(s, false).map_err(|_| UnknownPlanner(s.to_string()))
     }
 }
 
