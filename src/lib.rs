@@ -30,6 +30,7 @@ pub mod ros;
 pub mod runlog;
 pub mod runtime;
 pub mod sensors;
+pub mod soak;
 pub mod stats;
 pub mod trial;
 pub mod types;

@@ -26,6 +26,8 @@ enum Command {
     Trial(brule::cli::trial::Args),
     /// The simulated robot of a launch config as a ROS 2 node (hardware-in-the-loop).
     Simulate(brule::cli::simulate::Args),
+    /// An hour (or --duration-s) of patrolling over DDS, sampling the robot process's vitals.
+    Soak(brule::cli::soak::Args),
     /// Analyse run logs: offline re-estimate, cross-track error, goal error, plots.
     Analyze(brule::cli::analyze::Args),
     /// Fit the robot model's noise (odometry, range/bearing) to run logs by maximum likelihood.
@@ -49,6 +51,7 @@ fn main() -> std::process::ExitCode {
         Command::Run(a) => brule::cli::run::run(a),
         Command::Trial(a) => brule::cli::trial::run(a),
         Command::Simulate(a) => brule::cli::simulate::run(a),
+        Command::Soak(a) => brule::cli::soak::run(a),
         Command::Analyze(a) => brule::cli::analyze::run(a),
         Command::Calibrate(a) => brule::cli::calibrate::run(a),
         Command::Experiment(c) => brule::cli::experiment::run(c),

@@ -379,6 +379,8 @@ pub async fn run_trial(
                         present_ids: Some(present_ids),
                         masked_ids: Some(masked_ids),
                         run_id: Some(run_id),
+                        patrol_until_s: None,
+                        vitals_csv: None,
                     };
                     run_launch(launch.clone(), options, cancel.clone(), false).await?
                 }

@@ -481,6 +481,91 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
     check_documented_topics(&d.join("hil/logs/brule-draw1-r1"));
 }
 
+/// `brule soak` on the test map for 20 s: the robot patrols between the start and the goal
+/// over DDS (at least two legs, so it turned back at the goal), the vitals CSV has a row per
+/// half second with the DDS gauges, and the verdict, the plot and the run log are written.
+/// Whether every target is met depends on the machine's load (the control-lateness target on
+/// a busy CI machine), so the test holds the exit status to the verdict it wrote, not to a
+/// pass. The hour-long soak is in EXPERIMENTS.md.
+#[test]
+fn a_short_soak_patrols_over_dds_and_writes_its_vitals_verdict_and_plot() {
+    if !brule::ros::peers::in_private_netns(
+        "a_short_soak_patrols_over_dds_and_writes_its_vitals_verdict_and_plot",
+    ) {
+        return;
+    }
+    let _one = one_at_a_time();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let d = dir.path();
+    let domain = (DOMAIN + 3).to_string();
+    for (name, text) in [
+        ("map.yaml", MAP.to_string()),
+        ("cam.yaml", CALIBRATION.to_string()),
+        (
+            "sim.yaml",
+            format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
+        ),
+        (
+            "robot.yaml",
+            format!("{}{SHARED}", ROBOT.replace("DOMAIN", &domain)),
+        ),
+    ] {
+        std::fs::write(d.join(name), text).expect("write test file");
+    }
+    let args = [
+        "soak",
+        "sim.yaml",
+        "--robot",
+        "robot.yaml",
+        "--duration-s",
+        "20",
+        "--sample-s",
+        "0.5",
+        "--out",
+        "soak",
+    ];
+    let (ok, out, err) = brule(&args, d, "soak");
+    println!("{out}");
+    let md = std::fs::read_to_string(d.join("soak/soak.md"))
+        .unwrap_or_else(|e| panic!("no soak.md ({e}):\n{out}\n{err}"));
+    let legs = number_after(&out, "patrol: ");
+    assert!(legs >= 2.0, "it never turned back:\n{out}");
+    assert!(out.contains("result: goal reached"), "{out}\n{err}");
+    assert_eq!(
+        ok,
+        md.contains("every target met"),
+        "exit status against the verdict:\n{md}\n{err}"
+    );
+    assert_eq!(
+        md.matches("| yes |").count() + md.matches("| **no** |").count(),
+        5,
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(d.join("soak/vitals.csv")).expect("vitals.csv");
+    let header = csv.lines().next().expect("header");
+    for column in [
+        "rss_kib",
+        "control_max_gap_s",
+        "estimation_queue",
+        "odometry_dds_lost",
+        "camera_dds_lost_0",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == column),
+            "{column} in {header}"
+        );
+    }
+    let rows = csv.lines().count() - 1;
+    // 20 s of patrol and the last leg at 2 rows a second (a stalled sampler writes fewer).
+    assert!(
+        (30..=400).contains(&rows),
+        "{rows} rows for 20 s or more at 0.5 s:\n{csv}"
+    );
+    let png = std::fs::read(d.join("soak/soak.png")).expect("soak.png");
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(out.contains("run log: "), "a run log:\n{out}");
+}
+
 /// Replanning over ROS 2 (issue 13): a small two-route map (maps/two-routes.yaml, scaled
 /// down) with mutex tags 301 (north) and 302 (south); the simulator has only 302 on the wall.
 /// The leg from node 1 to node 2 looks straight at 301's face, so the one forward camera

@@ -6,10 +6,12 @@ pub mod calibrate;
 pub mod detect;
 pub mod experiment;
 pub mod log;
+pub mod netns;
 pub mod plan;
 pub mod run;
 pub mod self_exe;
 pub mod simulate;
+pub mod soak;
 pub mod trial;
 
 /// Logs to stderr through `tracing`; `RUST_LOG` overrides the default level (info, with the

@@ -1,7 +1,9 @@
 //! `brule run CONFIG [--planner ...] [--seed ...] [--log PATH] [--realtime true|false]`: runs
 //! the robot stack from a launch config, prints progress (plan, nodes reached with pose and
 //! uncertainty, watchdog holds) and a final summary, and exits non-zero unless the goal was
-//! reached. Ctrl-C, SIGTERM and SIGHUP command the robot to stop, close the log and exit with
+//! reached. `--patrol-until-s S` drives back and forth between the start and the goal until S
+//! seconds have passed; `--vitals CSV` samples the process's vitals (a soak, `brule soak`).
+//! Ctrl-C, SIGTERM and SIGHUP command the robot to stop, close the log and exit with
 //! 128 + the signal's number (130, 143, 129). An existing run log is not replaced unless
 //! `--overwrite` is given.
 use std::path::PathBuf;
@@ -44,6 +46,15 @@ pub struct Args {
     /// Use this map instead of the config's (the same robot at another site).
     #[arg(long)]
     pub map: Option<PathBuf>,
+    /// Patrol: once at the goal, drive back to the start, then to the goal again, and so on,
+    /// until this many seconds of run time have passed (the leg under way is finished; 0 < S
+    /// <= 86400; default: the config's run.patrol_until_s, else one leg).
+    #[arg(long, value_name = "S")]
+    pub patrol_until_s: Option<f64>,
+    /// Sample this process's memory, descriptors, threads, control-period jitter and queue
+    /// depths into this CSV every run.vitals_interval_s (10 s) of wall time.
+    #[arg(long, value_name = "CSV")]
+    pub vitals: Option<PathBuf>,
 }
 
 /// The number of the stop signal received, once one is (0 before).
@@ -105,6 +116,8 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         seed: args.seed,
         log: args.log,
         realtime: args.realtime,
+        patrol_until_s: args.patrol_until_s,
+        vitals_csv: args.vitals,
         ..RunOptions::default()
     };
     let launch =

@@ -283,6 +283,8 @@ pub fn run_experiment(
                     present_ids: Some(conf.present_ids.clone()),
                     masked_ids: Some(Vec::new()),
                     run_id: None,
+                    patrol_until_s: None,
+                    vitals_csv: None,
                 };
                 let cancel = cancel.clone();
                 set.spawn(async move {

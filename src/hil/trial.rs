@@ -343,6 +343,8 @@ pub async fn run_hil(
         present_ids: Some(run.present_ids.clone()),
         masked_ids: Some(run.masked_ids.clone()),
         run_id: Some(run.run_id.to_string()),
+        patrol_until_s: None,
+        vitals_csv: None,
     };
     let robot_run = run_launch(robot, options, stop_rx, false);
     tokio::pin!(robot_run);

@@ -395,6 +395,15 @@ pub struct RunSection {
     /// Also log every raw camera frame (`sensor_msgs/Image`, mono8). Large; the analysis
     /// does not need them.
     pub log_images: bool,
+    /// Patrol (`--patrol-until-s`): once the goal is reached, plan back to the start, then to
+    /// the goal again, and so on, until this many seconds of run time have passed since the
+    /// start; the leg under way then is finished. Null: one leg, start to goal.
+    pub patrol_until_s: Option<f64>,
+    /// Write the process's vitals (memory, descriptors, threads, control-period jitter, queue
+    /// depths; see [`crate::runtime::vitals`]) to this CSV file (`--vitals`). Null: none.
+    pub vitals_csv: Option<PathBuf>,
+    /// Wall time between two rows of `vitals_csv`, s.
+    pub vitals_interval_s: f64,
 }
 
 impl Default for RunSection {
@@ -405,6 +414,9 @@ impl Default for RunSection {
             log: None,
             progress_interval_s: 5.0,
             log_images: false,
+            patrol_until_s: None,
+            vitals_csv: None,
+            vitals_interval_s: DEFAULT_VITALS_INTERVAL_S,
         }
     }
 }
@@ -637,6 +649,16 @@ impl Launch {
         }
         if let Some(ids) = &o.masked_ids {
             c.estimation.masked_ids = ids.clone();
+        }
+        if let Some(t) = o.patrol_until_s {
+            c.run.patrol_until_s = Some(t);
+        }
+        if let Some(csv) = &o.vitals_csv {
+            c.run.vitals_csv = Some(csv.clone());
+        }
+        // The command line's values meet the file's rule.
+        if o.patrol_until_s.is_some() || o.vitals_csv.is_some() {
+            c.run.validate(&self.file)?;
         }
         Ok(self)
     }
@@ -1085,8 +1107,11 @@ impl SimSection {
     }
 }
 
+/// Default of `run.vitals_interval_s`, s: what the soak samples at.
+pub const DEFAULT_VITALS_INTERVAL_S: f64 = 10.0;
+
 impl RunSection {
-    /// The progress interval, in (0, a day] s.
+    /// The progress and vitals intervals and the patrol's duration, each in (0, a day] s.
     pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
         check_range_above(
             file,
@@ -1094,6 +1119,15 @@ impl RunSection {
             self.progress_interval_s,
             DURATION_RANGE_S,
         )?;
+        check_range_above(
+            file,
+            "run.vitals_interval_s",
+            self.vitals_interval_s,
+            DURATION_RANGE_S,
+        )?;
+        if let Some(t) = self.patrol_until_s {
+            check_range_above(file, "run.patrol_until_s", t, DURATION_RANGE_S)?;
+        }
         Ok(())
     }
 }
@@ -1592,6 +1626,8 @@ mod tests {
             present_ids: Some(vec![1, 2]),
             masked_ids: Some(vec![209]),
             run_id: None,
+            patrol_until_s: None,
+            vitals_csv: None,
         };
         let c = l.clone().with_overrides(&o).unwrap().config;
         assert_eq!(c.planner.kind, PlannerKind::BruleE);

@@ -13,6 +13,7 @@ pub mod observer;
 pub mod robot_calibration;
 pub mod ros_run;
 pub mod stages;
+pub mod vitals;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -132,6 +133,10 @@ pub struct RunOptions {
     pub masked_ids: Option<Vec<u32>>,
     /// A name for the run in its log (default: the launch name, planner and seed).
     pub run_id: Option<String>,
+    /// `--patrol-until-s` (overrides `run.patrol_until_s`).
+    pub patrol_until_s: Option<f64>,
+    /// `--vitals` (overrides `run.vitals_csv`).
+    pub vitals_csv: Option<PathBuf>,
 }
 
 /// What happened, for the final summary and for tests.
@@ -155,7 +160,14 @@ pub struct RunSummary {
     pub replan_nodes: Vec<Vec<usize>>,
     /// Plan nodes reached in order.
     pub nodes_reached: Vec<usize>,
-    /// Goal position, map frame.
+    /// On patrol (`run.patrol_until_s`): the legs driven to their end (the run ends where its
+    /// last leg did: the goal after an odd number, the start after an even one). `None`: one
+    /// leg, start to goal.
+    pub patrol_legs: Option<u64>,
+    /// The control loop's wall-clock timing (meaningful on the wall clock only).
+    pub control_timing: vitals::TimingTotals,
+    /// Where the run was to end, map frame: the goal, or the start after an even number of
+    /// patrol legs.
     pub goal: Point2<f64>,
     /// Estimated distance to the goal at the end, m.
     pub final_error_estimated_m: Option<f64>,
@@ -227,6 +239,17 @@ impl std::fmt::Display for RunSummary {
             x.map(|v| format!("{v:.3} m"))
                 .unwrap_or_else(|| "n/a".into())
         };
+        if let Some(legs) = self.patrol_legs {
+            writeln!(
+                f,
+                "patrol: {legs} legs driven to their end, ending at the {}",
+                if legs % 2 == 0 && legs > 0 {
+                    "start"
+                } else {
+                    "goal"
+                }
+            )?;
+        }
         if self.replanning {
             writeln!(
                 f,
@@ -272,6 +295,14 @@ impl std::fmt::Display for RunSummary {
             "time: {:.1} s run clock, {:.2} s wall ({speed:.1}x real time)",
             self.run_time_s, self.wall_time_s
         )?;
+        let t = &self.control_timing;
+        if (0.5..=2.0).contains(&speed) && t.ticks > 0 {
+            writeln!(
+                f,
+                "control loop: {} ticks, {} more than one period late, longest gap {:.3} s",
+                t.ticks, t.late, t.worst_gap_s
+            )?;
+        }
         let sum = |v: &[u64]| v.iter().sum::<u64>();
         writeln!(
             f,
@@ -509,6 +540,11 @@ pub fn pipeline_params(launch: &Launch) -> PipelineParams {
                 .map_or(DEFAULT_PLAN_BUDGET_S, |t| t + PLAN_BUDGET_GRACE_S),
         ),
         record_frames: c.run.log_images,
+        patrol_until_s: c.run.patrol_until_s,
+        vitals: c.run.vitals_csv.as_ref().map(|csv| stages::VitalsParams {
+            csv: csv.clone(),
+            interval_s: c.run.vitals_interval_s,
+        }),
     }
 }
 
@@ -595,6 +631,7 @@ pub async fn run_sim(
         odometry: Box::new(odometry),
         sink: Box::new(base),
         telemetry: Box::new(NoTelemetry),
+        gauges: Vec::new(),
     };
     let params = pipeline_params(&launch);
     let masked_tags = params.masked_ids.clone();
@@ -649,6 +686,7 @@ pub async fn run_sim(
         ));
     }
     let wall_time_s = wall.elapsed().as_secs_f64();
+    let goal = run_end_point(&launch, &map, goal, &outcome)?;
     let true_err = (Point2::from(final_truth.world_from_robot.translation.vector) - goal).norm();
     let mut summary = summarise(
         &launch,
@@ -676,6 +714,7 @@ fn summarise(
     wall_time_s: f64,
     present_tags: Vec<u32>,
 ) -> RunSummary {
+    let patrol_legs = launch.config.run.patrol_until_s.map(|_| o.legs_completed);
     let est_err = o
         .final_estimate
         .as_ref()
@@ -700,6 +739,8 @@ fn summarise(
         replanning: launch.config.planner.replan_on_observation,
         replan_nodes: o.replans.iter().map(|p| p.node_ids.clone()).collect(),
         nodes_reached: o.nodes_reached,
+        patrol_legs,
+        control_timing: o.control_timing,
         goal,
         final_error_estimated_m: est_err,
         final_error_true_m,
@@ -721,6 +762,24 @@ fn summarise(
         log: None,
         log_error: None,
     }
+}
+
+/// Where a run was to end, map frame: `goal`, or the start position for a patrol that ended
+/// after an even number of legs (back where it started).
+pub fn run_end_point(
+    launch: &Launch,
+    map: &Map,
+    goal: Point2<f64>,
+    outcome: &PipelineOutcome,
+) -> Result<Point2<f64>, ConfigError> {
+    let back_at_start = launch.config.run.patrol_until_s.is_some()
+        && outcome.legs_completed > 0
+        && outcome.legs_completed.is_multiple_of(2);
+    Ok(if back_at_start {
+        Point2::from(start_pose(launch, map)?.translation.vector)
+    } else {
+        goal
+    })
 }
 
 /// A plan through fixed roadmap nodes (start -> nodes -> goal): for tests and for replaying a
@@ -826,7 +885,9 @@ pub fn draw_presence(map: &Map, rng: &mut dyn rand::Rng) -> (Vec<u32>, Vec<u32>)
 /// Its start, the robot's current position, joins the roadmap like the map's start (every
 /// node strictly closer than the connection radius); when the robot is between nodes farther
 /// apart than that, the radius is widened for this plan just enough to reach the nearest node
-/// (the goal's connections are then those of the widened radius too).
+/// (the goal's connections are then those of the widened radius too). A patrol's later legs
+/// ([`PlanRequest::leg`]) start from the robot's position the same way and end at the start
+/// position (odd legs) or the goal (even legs).
 pub fn planner_fn(
     launch: &Launch,
     map: &Map,
@@ -834,6 +895,7 @@ pub fn planner_fn(
 ) -> Result<PlanFn, RuntimeError> {
     use crate::planning::{PlanNode, PlanProblem};
     let goal = goal_point(launch, map)?;
+    let start = Point2::from(start_pose(launch, map)?.translation.vector);
     let map = map.clone();
     let p = launch.config.planner.clone();
     let kind = planner.config(Some(p.max_components), p.seed);
@@ -846,14 +908,19 @@ pub fn planner_fn(
     Ok(Box::new(
         move |request: &PlanRequest| -> Result<PlanReport, PlanError> {
             let est = &request.estimate;
+            let target = if request.returns_to_start() {
+                start
+            } else {
+                goal
+            };
             let mut problem =
-                PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, goal)
+                PlanProblem::on_map(&map, est.map_from_robot, est.covariance_body, target)
                     .with_models(models.clone())
                     .with_timeout(p.timeout());
-            if request.is_replan() {
-                if let Some(lepd) = &request.lepd {
-                    problem.lepd = Arc::clone(lepd);
-                }
+            if let Some(lepd) = &request.lepd {
+                problem.lepd = Arc::clone(lepd);
+            }
+            if request.is_replan() || request.leg > 0 {
                 let here = Point2::from(est.map_from_robot.translation.vector);
                 let nearest = map
                     .roadmap()

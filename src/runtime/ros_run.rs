@@ -44,6 +44,7 @@ use tokio::sync::watch;
 
 use super::config::{DetectorKind, ExtrinsicsSource};
 use super::robot_calibration::{read_from_robot, rig_on_robot, with_robot_mounts};
+use super::vitals::Gauge;
 use super::{
     FrameDetector, Launch, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver, RunOptions,
     RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params, run_pipeline, summarise,
@@ -414,6 +415,28 @@ fn input_counts_line(odometry: &InputCounters, cameras: &[CameraCounts]) -> (Str
     (line, any_refused)
 }
 
+/// The DDS inputs' counters as vitals gauges: odometry samples received and lost (gaps in the
+/// publisher's sequence numbers: overwritten in the reader's bounded history or lost in
+/// transport), and each camera's lost images, by camera index.
+fn dds_gauges(
+    odometry: &Arc<InputCounters>,
+    cameras: &[(String, Arc<InputCounters>, Arc<AtomicU64>)],
+) -> Vec<Gauge> {
+    let c = odometry.clone();
+    let mut gauges = vec![Gauge::new("odometry_dds_received", move || {
+        c.snapshot().received
+    })];
+    let c = odometry.clone();
+    gauges.push(Gauge::new("odometry_dds_lost", move || c.snapshot().lost));
+    for (i, (_, counts, _)) in cameras.iter().enumerate() {
+        let c = counts.clone();
+        gauges.push(Gauge::new(format!("camera_dds_lost_{i}"), move || {
+            c.snapshot().lost
+        }));
+    }
+    gauges
+}
+
 /// Runs a launch on a ROS 2 robot until the executor finishes (or `cancel`). Must be called
 /// inside a multi-threaded tokio runtime (the node's spinner and the detectors need it).
 pub async fn run_ros(
@@ -551,6 +574,7 @@ pub async fn run_ros(
         cam_counts.push((section.name.clone(), cam.counters(), cam.refused()));
         cams.push(Box::new(cam));
     }
+    let gauges = dds_gauges(&odom_counts, &cam_counts);
     let telemetry: Arc<Mutex<Box<dyn Telemetry>>> = Arc::new(Mutex::new(Box::new(telemetry)));
     let health_task = tokio::spawn(report_input_health(
         SharedTelemetry(telemetry.clone()),
@@ -572,6 +596,7 @@ pub async fn run_ros(
             inner: sink,
         }),
         telemetry: Box::new(SharedTelemetry(telemetry)),
+        gauges,
     };
     let params = pipeline_params(&launch);
     let masked_tags = params.masked_ids.clone();
@@ -627,6 +652,7 @@ pub async fn run_ros(
     let wall_time_s = wall.elapsed().as_secs_f64();
     let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
     tracing::info!("{line}");
+    let goal = super::run_end_point(&launch, &map, goal, &outcome)?;
     let mut summary = summarise(
         &launch,
         c.planner.kind,

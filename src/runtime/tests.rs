@@ -604,3 +604,65 @@ fn a_replan_is_adopted_only_when_better_than_carrying_on_and_both_figures_are_lo
             .any(|e| e.message.contains("declined"))
     );
 }
+
+/// `run.patrol_until_s`: with patrol time left when the goal is reached the robot plans back
+/// to the start and drives there (leg 2), then stops because the time is up; the summary's
+/// goal is then the start, and the true error is measured there. The vitals sampler writes
+/// its CSV alongside (a header with the pipeline's queues, a baseline and a last row).
+#[test]
+fn a_patrol_drives_back_to_the_start_when_time_is_left_and_samples_its_vitals() {
+    let one_leg = launch_blocking(
+        killian(),
+        RunOptions {
+            realtime: Some(false),
+            ..Default::default()
+        },
+    );
+    assert!(one_leg.reached, "{one_leg}");
+    assert_eq!(one_leg.patrol_legs, None);
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("vitals.csv");
+    let s = launch_blocking(
+        killian(),
+        RunOptions {
+            realtime: Some(false),
+            // Time left when the first leg ends, none when the second does.
+            patrol_until_s: Some(one_leg.run_time_s + 0.5),
+            vitals_csv: Some(csv.clone()),
+            ..Default::default()
+        },
+    );
+    println!("{s}");
+    assert!(s.reached, "{s}");
+    assert_eq!(s.patrol_legs, Some(2), "{s}");
+    let map = Map::load(&killian().config.map).unwrap();
+    let start = start_pose(&killian(), &map).unwrap();
+    assert!((s.goal - Point2::from(start.translation.vector)).norm() < 1e-12);
+    assert!(s.final_error_true_m.unwrap() < 1.0, "{s}");
+    assert!(s.run_time_s > 1.5 * one_leg.run_time_s, "{s}");
+    // Leg 1 is exactly the one-leg run (same seed, same plan).
+    assert_eq!(s.plan_nodes, one_leg.plan_nodes);
+    let said = |text: &str| s.events.iter().any(|e| e.message.contains(text));
+    assert!(
+        said("patrol: leg 1 done; planning leg 2 back to the start"),
+        "{s}"
+    );
+    assert!(said("adopted: nodes") && said("starts patrol leg 2"), "{s}");
+    assert!(!said("planning leg 3"), "{s}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let header = text.lines().next().unwrap();
+    assert!(
+        header.starts_with("wall_s,rss_kib,fds,threads,control_ticks,")
+            && header.contains(",record_queue,estimation_queue,")
+            && header.ends_with(",records_dropped,events_kept"),
+        "{header}"
+    );
+    let table = crate::soak::VitalsTable::parse(&text, &csv).unwrap();
+    assert!(table.rows.len() >= 2, "{text}");
+    let ticks: f64 = table.column("control_ticks").iter().sum();
+    assert!(ticks > 100.0, "{text}");
+    assert!(
+        table.column("rss_kib").iter().all(|&k| k > 1000.0),
+        "{text}"
+    );
+}

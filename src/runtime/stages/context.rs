@@ -185,6 +185,11 @@ impl ContextView {
         self.events.lock().clone()
     }
 
+    /// How many events were kept so far.
+    pub fn event_count(&self) -> usize {
+        self.events.lock().len()
+    }
+
     /// Telemetry publications that failed.
     pub fn telemetry_errors(&self) -> u64 {
         self.counts.telemetry_errors.load(Ordering::Relaxed)

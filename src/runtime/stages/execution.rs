@@ -14,6 +14,15 @@
 //! ([`Executor::replace_path`]): without a stop when its first leg goes to the node the robot
 //! is driving to, otherwise turning toward it at once; a route equal to the rest of the current
 //! one changes nothing, and a failed replan leaves the current plan in force.
+//!
+//! Patrol (`run.patrol_until_s`): a leg that reaches its end is not the end of the run while
+//! patrol time is left: the stage asks for the next leg's plan (back to the start, then to the
+//! goal again; [`PlanRequest::leg`]) from the current estimate and what is known of presence,
+//! holds still until it comes, and follows it; the leg under way when the time is up is
+//! finished. Each leg's plan is logged as an adopted switch (`/brule/replan`), so the analysis
+//! follows the whole patrol.
+
+use std::sync::Arc;
 
 use nalgebra::Point2;
 use tokio::sync::{mpsc, watch};
@@ -27,6 +36,7 @@ use crate::execution::{
     WatchdogEvent,
 };
 use crate::runtime::RunEventKind;
+use crate::runtime::vitals::ControlTiming;
 use crate::sensors::{
     CommandSink, EstimateReport, HealthLevel, HealthReport, PlanReport, Ticker, VelocityCommand,
 };
@@ -40,6 +50,8 @@ pub struct Execution {
     started: Stamp,
     startup_timeout_s: f64,
     progress_interval_s: f64,
+    patrol_until_s: Option<f64>,
+    timing: Option<Arc<ControlTiming>>,
 }
 
 /// What the execution stage reads.
@@ -83,6 +95,8 @@ pub struct ExecutionReport {
     pub watchdog_trips: u64,
     /// Commands the sink refused.
     pub sink_errors: u64,
+    /// Legs driven to their end: 1 for a run that reached its goal, more on patrol.
+    pub legs_completed: u64,
 }
 
 /// The execution stage's side of replanning.
@@ -94,6 +108,8 @@ struct Replanning {
     in_flight: Option<u64>,
     /// Declarations the last request knew of.
     declared: usize,
+    /// The leg being driven (0: start to goal; see [`PlanRequest::leg`]).
+    leg: u64,
 }
 
 enum Phase {
@@ -126,7 +142,21 @@ impl Execution {
             started,
             startup_timeout_s,
             progress_interval_s,
+            patrol_until_s: None,
+            timing: None,
         }
+    }
+
+    /// Patrols until `until_s` of run time have passed since the start (see the module doc).
+    pub fn with_patrol(mut self, until_s: Option<f64>) -> Self {
+        self.patrol_until_s = until_s;
+        self
+    }
+
+    /// Tells `timing` of every control tick (wall time).
+    pub fn with_timing(mut self, timing: Arc<ControlTiming>) -> Self {
+        self.timing = Some(timing);
+        self
     }
 
     /// Runs until a terminal state; the robot is sent a stop before this returns.
@@ -157,6 +187,7 @@ impl Execution {
             held_commands: 0,
             watchdog_trips: 0,
             sink_errors: 0,
+            legs_completed: 0,
         };
         let mut phase = Phase::Starting;
         loop {
@@ -165,6 +196,9 @@ impl Execution {
                 now = self.ticker.tick() => now,
                 () = cancel_requested(&mut cancel) => ctx.now(),
             };
+            if let Some(t) = &self.timing {
+                t.tick();
+            }
             let cancelled = *cancel.borrow();
             if let Phase::Starting | Phase::Planning { .. } = phase
                 && cancelled
@@ -210,7 +244,12 @@ impl Execution {
                     }
                 }
                 Phase::Planning { requested_at } => {
-                    let update = plans.borrow().clone();
+                    // The answer to the last request (an earlier leg's plan is still on the
+                    // channel until it comes).
+                    let update = plans
+                        .borrow()
+                        .clone()
+                        .filter(|u| u.sequence >= replanning.sent);
                     let Some(update) = update else {
                         // The robot stands still while the planner works.
                         let stop = VelocityCommand::zero(
@@ -233,7 +272,22 @@ impl Execution {
                             break;
                         }
                         Ok(path) => {
-                            report.plan = Some(plan);
+                            if replanning.leg == 0 {
+                                report.plan = Some(plan);
+                            } else {
+                                // Logged as a switch, so the analysis follows the patrol.
+                                ctx.event(
+                                    now,
+                                    RunEventKind::Replan,
+                                    adopted_note(
+                                        replanning.sent.saturating_sub(1),
+                                        &plan.node_ids,
+                                        &format!("starts patrol leg {}", replanning.leg + 1),
+                                    ),
+                                    None,
+                                    Vec::new(),
+                                );
+                            }
                             let requested_at = *requested_at;
                             phase = Phase::Following {
                                 executor: Box::new(Executor::new(self.params, path)),
@@ -272,7 +326,48 @@ impl Execution {
                     &ctx,
                 );
                 if done {
-                    break;
+                    if report.state == ExecState::Succeeded {
+                        report.legs_completed += 1;
+                    }
+                    match self.next_leg(
+                        now,
+                        cancelled,
+                        &report,
+                        &mut replanning,
+                        &estimates,
+                        &presence,
+                    ) {
+                        None => break,
+                        Some(request) => {
+                            let to = if request.returns_to_start() {
+                                "back to the start"
+                            } else {
+                                "to the goal"
+                            };
+                            ctx.event(
+                                now,
+                                RunEventKind::Plan,
+                                format!(
+                                    "patrol: leg {} done; planning leg {} {to}",
+                                    request.leg,
+                                    request.leg + 1
+                                ),
+                                None,
+                                Vec::new(),
+                            );
+                            // The planning stage has taken every earlier request, or is about to.
+                            if plan_requests
+                                .send(Held::new(request, &**ctx.clock()))
+                                .await
+                                .is_err()
+                            {
+                                report.failure = Some("the planning stage is gone".into());
+                                break;
+                            }
+                            replanning.sent += 1;
+                            phase = Phase::Planning { requested_at: now };
+                        }
+                    }
                 }
             }
         }
@@ -286,6 +381,43 @@ impl Execution {
         ctx.record(Record::Command(stop, report.state));
         self.ticker.release();
         report
+    }
+
+    /// After a leg ended: the next leg's plan request, if the run patrols, the leg reached
+    /// its end, the operator did not stop the run, and patrol time is left.
+    fn next_leg(
+        &self,
+        now: Stamp,
+        cancelled: bool,
+        report: &ExecutionReport,
+        r: &mut Replanning,
+        estimates: &watch::Receiver<Option<EstimateReport>>,
+        presence: &watch::Receiver<Option<PresenceFacts>>,
+    ) -> Option<PlanRequest> {
+        let until = self.patrol_until_s?;
+        if cancelled
+            || report.state != ExecState::Succeeded
+            || now.seconds_since(self.started) >= until
+        {
+            return None;
+        }
+        let estimate = estimates.borrow().clone()?;
+        let facts = presence.borrow().clone();
+        r.leg += 1;
+        // A replan still being made belongs to the leg just ended: its answer is not waited for.
+        r.in_flight = None;
+        r.declared = facts.as_ref().map_or(0, |f| f.declarations.len());
+        Some(PlanRequest {
+            estimate,
+            presence: facts
+                .as_ref()
+                .map(|f| f.declarations.clone())
+                .unwrap_or_default(),
+            lepd: facts.map(|f| f.lepd),
+            continuation: Vec::new(),
+            leg: r.leg,
+            new_leg: true,
+        })
     }
 
     /// One control period of following; true once the executor is in a terminal state.
@@ -427,6 +559,8 @@ fn replan_tick(
         presence: facts.declarations,
         lepd: Some(facts.lepd),
         continuation,
+        leg: r.leg,
+        new_leg: false,
     };
     // The planning stage has taken every earlier request (one at a time), so there is room;
     // if not, the next tick tries again.

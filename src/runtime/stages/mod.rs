@@ -47,6 +47,7 @@ pub use recorder::{RECORD_QUEUE_DEPTH, Record, Recorder, RecorderReport};
 
 use crate::estimation::{EstimatorCounts, PresenceTracker, StateEstimator};
 use crate::execution::{ExecState, ExecutorParams};
+use crate::runtime::vitals::{ControlTiming, Gauge, TimingTotals, VitalsSampler};
 use crate::runtime::{RunEvent, RunEventKind, RunObserver};
 use crate::sensors::{
     Camera, Clock, CommandSink, EstimateReport, Odometry, PlanReport, Telemetry, Ticker,
@@ -76,6 +77,20 @@ pub struct PipelineParams {
     pub plan_budget_s: Option<f64>,
     /// Hand every raw frame to the observer (the run log keeps images only when asked).
     pub record_frames: bool,
+    /// Patrol until this much run time has passed since the start, s (`run.patrol_until_s`;
+    /// `None`: one leg, start to goal).
+    pub patrol_until_s: Option<f64>,
+    /// Sample the process's vitals into a CSV file (`run.vitals_csv`).
+    pub vitals: Option<VitalsParams>,
+}
+
+/// Where and how often the vitals are sampled ([`crate::runtime::vitals`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct VitalsParams {
+    /// The CSV file.
+    pub csv: std::path::PathBuf,
+    /// Wall time between rows, s.
+    pub interval_s: f64,
 }
 
 /// Counters of the pipeline (all inputs that were dropped or failed outside the estimator).
@@ -133,6 +148,8 @@ pub struct RobotIo {
     pub sink: Box<dyn CommandSink>,
     /// Telemetry sink.
     pub telemetry: Box<dyn Telemetry>,
+    /// The transport's own counters (DDS samples lost...), sampled with the vitals.
+    pub gauges: Vec<Gauge>,
 }
 
 /// How the pipeline ended.
@@ -164,6 +181,10 @@ pub struct PipelineOutcome {
     pub nodes_reached: Vec<usize>,
     /// Why it failed, if it did.
     pub failure: Option<String>,
+    /// Legs driven to their end (1 for a run that reached its goal; more on patrol).
+    pub legs_completed: u64,
+    /// The control loop's wall-clock timing over the run.
+    pub control_timing: TimingTotals,
 }
 
 /// Runs the pipeline until the execution stage reaches a terminal state (goal, abort,
@@ -187,11 +208,15 @@ pub async fn run_pipeline(
         odometry,
         sink,
         telemetry,
+        gauges: transport_gauges,
     } = io;
     let n_cam = cameras.len();
     let started = clock.now();
     let (shutdown_tx, shutdown_rx) = watch::channel(false);
     let (record_tx, record_rx) = mpsc::channel(RECORD_QUEUE_DEPTH);
+    let mut gauges = vec![Gauge::queue("record_queue", record_tx.downgrade())];
+    let timing = Arc::new(ControlTiming::new(1.0 / params.executor.control_rate_hz));
+    let vitals_shutdown = shutdown_rx.clone();
     let ctx = StageContext::new(clock.clone(), shutdown_rx, record_tx, telemetry, n_cam);
     let view = ctx.view();
     estimator.set_masked(&params.masked_ids);
@@ -211,6 +236,7 @@ pub async fn run_pipeline(
     let recorder = tokio::spawn(Recorder::new(observer).run(record_rx));
 
     let (est_tx, est_rx) = mpsc::channel(ESTIMATION_QUEUE_DEPTH);
+    gauges.push(Gauge::queue("estimation_queue", est_tx.downgrade()));
     let odometry_task =
         tokio::spawn(OdometryIntake::new(odometry).run(est_tx.clone(), ctx.clone()));
     let mut camera_tasks = Vec::with_capacity(n_cam);
@@ -218,6 +244,10 @@ pub async fn run_pipeline(
     for (camera, detector) in cameras.into_iter().zip(detectors) {
         let index = camera.index();
         let (frame_tx, frame_rx) = mpsc::channel(params.queue_depth.max(1));
+        gauges.push(Gauge::queue(
+            format!("frame_queue_{index}"),
+            frame_tx.downgrade(),
+        ));
         camera_tasks.push(tokio::spawn(
             CameraIntake::new(camera, params.record_frames).run(frame_tx, ctx.clone()),
         ));
@@ -245,6 +275,19 @@ pub async fn run_pipeline(
         .and_then(|b| Duration::try_from_secs_f64(b).ok());
     let planning_task =
         tokio::spawn(Planning::new(plan, budget).run(request_rx, plan_tx, ctx.clone()));
+    let vitals_task = params.vitals.as_ref().map(|v| {
+        let counts = ctx.view();
+        gauges.push(Gauge::new("records_dropped", move || {
+            counts.records_dropped()
+        }));
+        let counts = ctx.view();
+        gauges.push(Gauge::new("events_kept", move || {
+            counts.event_count() as u64
+        }));
+        gauges.extend(transport_gauges);
+        let sampler = VitalsSampler::new(&v.csv, v.interval_s, timing.clone(), gauges);
+        tokio::spawn(sampler.run(vitals_shutdown))
+    });
 
     let execution = Execution::new(
         sink,
@@ -254,6 +297,8 @@ pub async fn run_pipeline(
         params.startup_timeout_s,
         params.progress_interval_s,
     )
+    .with_patrol(params.patrol_until_s)
+    .with_timing(timing.clone())
     .run(
         ExecutionInputs {
             estimates: estimate_rx.clone(),
@@ -268,6 +313,13 @@ pub async fn run_pipeline(
 
     // Stop the intake stages; the others end as their inputs close.
     let _ = shutdown_tx.send(true);
+    if let Some(task) = vitals_task {
+        match task.await {
+            Ok(Ok(rows)) => tracing::info!("vitals: {rows} rows written"),
+            Ok(Err(e)) => tracing::error!("vitals: {e}"),
+            Err(e) => tracing::error!("vitals sampler: {e}"),
+        }
+    }
     let mut counts = PipelineCounts {
         commands_sent: execution.commands_sent,
         held_commands: execution.held_commands,
@@ -343,5 +395,7 @@ pub async fn run_pipeline(
         ended: execution.ended,
         nodes_reached: execution.nodes_reached,
         failure: execution.failure,
+        legs_completed: execution.legs_completed,
+        control_timing: timing.totals(),
     }
 }

@@ -67,6 +67,11 @@ pub struct PlanRequest {
     /// For a replan: the roadmap node ids the current plan still has to visit (the one being
     /// driven to first, the goal `n + 1` last), to compare the new plan with carrying on.
     pub continuation: Vec<usize>,
+    /// The leg it is for: 0 from the start to the goal; on patrol (`run.patrol_until_s`) odd
+    /// legs go back to the start and even legs to the goal again.
+    pub leg: u64,
+    /// True for a leg's first plan, false for a replan within the leg.
+    pub new_leg: bool,
 }
 
 impl PlanRequest {
@@ -77,12 +82,19 @@ impl PlanRequest {
             presence: Vec::new(),
             lepd: None,
             continuation: Vec::new(),
+            leg: 0,
+            new_leg: true,
         }
     }
 
-    /// True for a request made after a presence declaration (a replan).
+    /// True for a request made after a presence declaration within a leg (a replan).
     pub fn is_replan(&self) -> bool {
-        !self.presence.is_empty()
+        !self.new_leg
+    }
+
+    /// True when the robot is driving back to the start (an odd patrol leg).
+    pub fn returns_to_start(&self) -> bool {
+        self.leg % 2 == 1
     }
 }
 
@@ -187,6 +199,19 @@ impl Planning {
                         report.replan_requests,
                         request.presence.len(),
                         last.unwrap_or_default()
+                    ),
+                )
+            } else if request.leg > 0 {
+                (
+                    RunEventKind::Plan,
+                    format!(
+                        "patrol leg {} plan ({})",
+                        request.leg + 1,
+                        if request.returns_to_start() {
+                            "back to the start"
+                        } else {
+                            "to the goal"
+                        }
                     ),
                 )
             } else {
