@@ -12,6 +12,10 @@ list=$1 skipfile=$2 out=$3
 # instead of printing SKIPPED and passing (brule::ros::peers::skip_test): a pass is a real one.
 # Those that cannot run under qemu are in SKIP_FILE, with the reason.
 export CI=true
+# Tests of two real-time processes over DDS (tests/hil.rs) scale their wall-clock deadlines by
+# this: under qemu-user both processes are emulated, and odometry arrived 0.5-1.1 s old at the
+# robot side where the robot's config allows 0.5 s (measured on the 2-core VM, idle).
+export BRULE_TEST_SLOWDOWN=${BRULE_TEST_SLOWDOWN:-4}
 mkdir -p "$out"
 passed=0 failed=0 notrun=0
 : >"$out/failures"

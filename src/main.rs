@@ -60,7 +60,7 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", brule::cli::error_text(&e));
             std::process::ExitCode::FAILURE
         }
     }

@@ -23,7 +23,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{Proc, number_after, stderr_files, stderr_of, wait};
+use common::{Proc, number_after, slowdown, stderr_files, stderr_of, wait};
 
 const DOMAIN: u16 = 219;
 
@@ -91,12 +91,31 @@ execution:
   turn_then_drive: {drive_speed_mps: 0.4}
   goal: {goal_tolerance_m: 0.15, goal_exit_tolerance_m: 0.25, settle_time_s: 0.2}
   limits: {max_linear_mps: 0.4, max_linear_accel_mps2: 1.0}
-  watchdog: {max_odometry_age_s: 0.5, max_camera_age_s: 2.0, abort_after_s: 20.0}
-ros: {domain_id: DOMAIN, startup_timeout_s: 30, odom_topic: /hil/odom, cmd_vel_topic: /hil/cmd_vel}
+  watchdog: {max_odometry_age_s: ODOMETRY_AGE, max_estimate_age_s: ODOMETRY_AGE, max_camera_age_s: CAMERA_AGE,
+             abort_after_s: ABORT_AFTER}
+  progress: {movement_time_allowance_s: PROGRESS}
+ros: {domain_id: DOMAIN, startup_timeout_s: STARTUP, odom_topic: /hil/odom, cmd_vel_topic: /hil/cmd_vel}
 "#;
 
-/// Safety net only: a healthy run takes ~10 s (start-up, 1.2 m at 0.4 m/s, settling).
-const OVERALL_LIMIT: Duration = Duration::from_secs(180);
+/// [`ROBOT`] on DDS domain `domain`, its wall-clock deadlines (input ages, start-up, progress,
+/// abort) multiplied by [`slowdown`]: under qemu-user the two emulated processes run 10-30
+/// times slower than native, and a deadline of the robot's config would measure the emulator.
+fn robot_yaml(domain: &str) -> String {
+    let k = slowdown();
+    ROBOT
+        .replace("DOMAIN", domain)
+        .replace("ODOMETRY_AGE", &(0.5 * k).to_string())
+        .replace("CAMERA_AGE", &(2.0 * k).to_string())
+        .replace("ABORT_AFTER", &(20.0 * k).to_string())
+        .replace("PROGRESS", &(10.0 * k).to_string())
+        .replace("STARTUP", &(30.0 * k).to_string())
+}
+
+/// Safety net only: a healthy run takes ~10 s (start-up, 1.2 m at 0.4 m/s, settling), times
+/// [`slowdown`].
+fn overall_limit() -> Duration {
+    Duration::from_secs_f64(180.0 * slowdown())
+}
 
 fn spawn(args: &[&str], dir: &Path, name: &str) -> Proc {
     spawn_command(Command::new(env!("CARGO_BIN_EXE_brule")), args, dir, name)
@@ -158,14 +177,11 @@ fn drive_pair(domain: u16, d: &Path) -> (String, String) {
             "sim.yaml",
             format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
         ),
-        (
-            "robot.yaml",
-            format!("{}{SHARED}", ROBOT.replace("DOMAIN", &domain)),
-        ),
+        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
     ] {
         std::fs::write(d.join(name), text).expect("write test file");
     }
-    let deadline = Instant::now() + OVERALL_LIMIT;
+    let deadline = Instant::now() + overall_limit();
     let mut sim = spawn(
         &["simulate", "sim.yaml", "--actuation-lag-s", "0.05"],
         d,
@@ -257,7 +273,7 @@ fn under_cpu_overload_the_control_path_stays_fresh() {
     assert!(detections >= 1.0, "{detections} detections\n{robot_out}");
 }
 
-/// Runs `brule` with `args` in `dir` to the end (bounded by [`OVERALL_LIMIT`]); its status,
+/// Runs `brule` with `args` in `dir` to the end (bounded by [`overall_limit`]); its status,
 /// stdout and stderr.
 fn brule(args: &[&str], dir: &Path, name: &str) -> (bool, String, String) {
     finish(spawn(args, dir, name), dir, name)
@@ -265,7 +281,7 @@ fn brule(args: &[&str], dir: &Path, name: &str) -> (bool, String, String) {
 
 /// Waits for `p` (stdout and stderr as in [`spawn`]) and returns what [`brule`] returns.
 fn finish(mut p: Proc, dir: &Path, name: &str) -> (bool, String, String) {
-    let (ok, out) = wait(&mut p, Instant::now() + OVERALL_LIMIT, name, dir);
+    let (ok, out) = wait(&mut p, Instant::now() + overall_limit(), name, dir);
     let err = stderr_of(dir, name);
     (ok, out, err)
 }
@@ -394,10 +410,7 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
             "sim.yaml",
             format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
         ),
-        (
-            "robot.yaml",
-            format!("{}{SHARED}", ROBOT.replace("DOMAIN", &domain)),
-        ),
+        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
     ] {
         std::fs::write(d.join(name), text).expect("write test file");
     }
@@ -505,10 +518,7 @@ fn a_short_soak_patrols_over_dds_and_writes_its_vitals_verdict_and_plot() {
             "sim.yaml",
             format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
         ),
-        (
-            "robot.yaml",
-            format!("{}{SHARED}", ROBOT.replace("DOMAIN", &domain)),
-        ),
+        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
     ] {
         std::fs::write(d.join(name), text).expect("write test file");
     }
@@ -617,7 +627,7 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
         .replace("{kind: all_present}", "{kind: given, present_ids: [302]}");
     let robot = format!(
         "{}planner: {{replan_on_observation: true}}\n",
-        ROBOT.replace("DOMAIN", &domain)
+        robot_yaml(&domain)
     );
     for (name, text) in [
         ("map.yaml", REPLAN_MAP.to_string()),
@@ -627,7 +637,7 @@ fn over_dds_the_robot_finds_the_north_tag_absent_and_replans() {
     ] {
         std::fs::write(d.join(name), text).expect("write test file");
     }
-    let deadline = Instant::now() + OVERALL_LIMIT;
+    let deadline = Instant::now() + overall_limit();
     let mut sim = spawn(
         &["simulate", "sim.yaml", "--actuation-lag-s", "0.05"],
         d,

@@ -22,15 +22,17 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{Proc, number_after, stderr_files, stderr_of, wait};
+use common::{Proc, number_after, slowdown, stderr_files, stderr_of, wait};
 
 /// A short site for the Spot: two nodes in a row, the goal beyond, tags beside the path
 /// (seen by the side cameras and the rolled front pair) and one ahead.
 const SITE: &str = include_str!("interop/spot-site.yaml");
 
 /// Safety net only: a healthy run takes about 30 s (discovery, calibration, stand, 2.6 m at
-/// 0.25 m/s, sit).
-const OVERALL_LIMIT: Duration = Duration::from_secs(240);
+/// 0.25 m/s, sit), times [`slowdown`].
+fn overall_limit() -> Duration {
+    Duration::from_secs_f64(240.0 * slowdown())
+}
 
 fn config() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("launch-configs/spot-ros2.yaml")
@@ -64,7 +66,7 @@ fn drive(robot_config: &Path, dir: &Path, domain: u16) -> (bool, String, String)
     let _one = ONE_PAIR_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    let deadline = Instant::now() + OVERALL_LIMIT;
+    let deadline = Instant::now() + overall_limit();
     let sim_config = config();
     let mut sim = spawn(
         &[
@@ -279,7 +281,7 @@ fn a_hil_trial_plays_the_spot_driver_with_the_shipped_launch_on_both_sides() {
         "trial",
         223,
     );
-    let (ok, out) = wait(&mut trial, Instant::now() + OVERALL_LIMIT, "trial", d);
+    let (ok, out) = wait(&mut trial, Instant::now() + overall_limit(), "trial", d);
     let sim_err = stderr_files(&d.join("t/hil"));
     assert!(
         ok,

@@ -60,6 +60,21 @@ pub fn write_stdout(text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// An error and its causes on one line, each cause once: most of the crate's errors already
+/// say their cause (`file: cannot read file: No such file or directory`), and anyhow's `{:#}`
+/// would repeat it; a cause the message does not contain is appended after `: `.
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
+}
+
 /// Refuses to replace an existing output file unless `overwrite` is set (`--overwrite`):
 /// a run log or a trial's output is results, and is not lost to a repeated command line.
 pub fn check_overwrite(path: &std::path::Path, overwrite: bool) -> anyhow::Result<()> {
@@ -74,6 +89,24 @@ pub fn check_overwrite(path: &std::path::Path, overwrite: bool) -> anyhow::Resul
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn an_error_says_each_cause_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file or directory");
+        let e = anyhow::Error::new(crate::config::ConfigError::Io {
+            file: "x.yaml".into(),
+            source: io,
+        });
+        assert_eq!(
+            super::error_text(&e),
+            "x.yaml: cannot read file: No such file or directory"
+        );
+        let wrapped = e.context("loading the launch");
+        assert_eq!(
+            super::error_text(&wrapped),
+            "loading the launch: x.yaml: cannot read file: No such file or directory"
+        );
+    }
+
     use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
     #[derive(Parser)]

@@ -64,3 +64,14 @@ pub fn number_after(text: &str, key: &str) -> f64 {
         .and_then(|w| w.trim_end_matches([',', ';']).parse().ok())
         .unwrap_or_else(|| panic!("no number after `{key}` in:\n{text}"))
 }
+
+/// How many times slower than native this machine runs the test binaries: the environment's
+/// `BRULE_TEST_SLOWDOWN` (`.ci/aarch64-tests.sh` sets it under qemu-user), else 1. Tests of
+/// real-time processes multiply their wall-clock deadlines by it; nothing else changes.
+pub fn slowdown() -> f64 {
+    std::env::var("BRULE_TEST_SLOWDOWN")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|k| k.is_finite() && *k >= 1.0)
+        .unwrap_or(1.0)
+}
