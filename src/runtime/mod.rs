@@ -160,14 +160,14 @@ pub struct RunSummary {
     pub replan_nodes: Vec<Vec<usize>>,
     /// Plan nodes reached in order.
     pub nodes_reached: Vec<usize>,
-    /// On patrol (`run.patrol_until_s`): the legs driven to their end (the run ends where its
-    /// last leg did: the goal after an odd number, the start after an even one). `None`: one
-    /// leg, start to goal.
+    /// On patrol (`run.patrol_until_s`): the legs driven to their end (the last leg, ended or
+    /// not, went to the start or the goal: [`last_leg_returns_to_start`]). `None`: one leg,
+    /// start to goal.
     pub patrol_legs: Option<u64>,
     /// The control loop's wall-clock timing (meaningful on the wall clock only).
     pub control_timing: vitals::TimingTotals,
-    /// Where the run was to end, map frame: the goal, or the start after an even number of
-    /// patrol legs.
+    /// Where the run was to end, map frame: the goal, or the start when a patrol's last leg went
+    /// back there.
     pub goal: Point2<f64>,
     /// Estimated distance to the goal at the end, m.
     pub final_error_estimated_m: Option<f64>,
@@ -242,8 +242,8 @@ impl std::fmt::Display for RunSummary {
         if let Some(legs) = self.patrol_legs {
             writeln!(
                 f,
-                "patrol: {legs} legs driven to their end, ending at the {}",
-                if legs % 2 == 0 && legs > 0 {
+                "patrol: {legs} legs driven to their end; the last leg went to the {}",
+                if last_leg_returns_to_start(legs, self.reached) {
                     "start"
                 } else {
                     "goal"
@@ -586,6 +586,20 @@ pub async fn run_sim(
     let Some(sim) = &c.sim else {
         return Err(ConfigError::invalid(&launch.file, "sim", "missing").into());
     };
+    if let Some(t) = c.run.patrol_until_s
+        && t >= sim.physics.max_duration_s
+    {
+        return Err(ConfigError::invalid(
+            &launch.file,
+            "run.patrol_until_s",
+            format!(
+                "{t} s is not shorter than sim.physics.max_duration_s ({} s), which ends the \
+                 simulation: raise that, or patrol for less",
+                sim.physics.max_duration_s
+            ),
+        )
+        .into());
+    }
     let start = start_pose(&launch, &map)?;
     let goal = goal_point(&launch, &map)?;
     let world = build_world(&launch, &map, &|id| present.contains(&id));
@@ -764,18 +778,31 @@ fn summarise(
     }
 }
 
-/// Where a run was to end, map frame: `goal`, or the start position for a patrol that ended
-/// after an even number of legs (back where it started).
+/// Whether the last leg of a patrol went back to the start: legs alternate goal, start, goal...;
+/// the last is the one after the `legs` completed, unless the run ended by completing it.
+pub fn last_leg_returns_to_start(legs_completed: u64, reached: bool) -> bool {
+    let last = if reached {
+        legs_completed.saturating_sub(1)
+    } else {
+        legs_completed
+    };
+    last % 2 == 1
+}
+
+/// Where a run was to end, map frame: the goal, or for a patrol whose last leg went back to the
+/// start ([`last_leg_returns_to_start`]), the start position.
 pub fn run_end_point(
     launch: &Launch,
     map: &Map,
     goal: Point2<f64>,
     outcome: &PipelineOutcome,
 ) -> Result<Point2<f64>, ConfigError> {
-    let back_at_start = launch.config.run.patrol_until_s.is_some()
-        && outcome.legs_completed > 0
-        && outcome.legs_completed.is_multiple_of(2);
-    Ok(if back_at_start {
+    let back_to_start = launch.config.run.patrol_until_s.is_some()
+        && last_leg_returns_to_start(
+            outcome.legs_completed,
+            outcome.state == ExecState::Succeeded,
+        );
+    Ok(if back_to_start {
         Point2::from(start_pose(launch, map)?.translation.vector)
     } else {
         goal

@@ -666,3 +666,43 @@ fn a_patrol_drives_back_to_the_start_when_time_is_left_and_samples_its_vitals() 
         "{text}"
     );
 }
+
+/// A patrol longer than the simulation's time limit is refused before the run, naming both keys;
+/// the last leg's end is the start after an even number of legs driven to their end, the goal
+/// while an odd-numbered leg is under way.
+#[test]
+fn a_patrol_outliving_the_simulation_is_refused_and_the_last_leg_says_where_it_went() {
+    let (_cancel_tx, cancel_rx) = watch::channel(false);
+    let e = two_worker_runtime()
+        .block_on(run_launch(
+            killian(),
+            RunOptions {
+                realtime: Some(false),
+                patrol_until_s: Some(600.0),
+                ..Default::default()
+            },
+            cancel_rx,
+            false,
+        ))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("run.patrol_until_s") && e.contains("sim.physics.max_duration_s (600 s)"),
+        "{e}"
+    );
+    // (legs driven to their end, reached) -> the last leg went back to the start?
+    for (legs, reached, to_start) in [
+        (1, true, false),
+        (2, true, true),
+        (3, true, false),
+        (0, false, false),
+        (1, false, true),
+        (4, false, false),
+    ] {
+        assert_eq!(
+            last_leg_returns_to_start(legs, reached),
+            to_start,
+            "{legs} {reached}"
+        );
+    }
+}
