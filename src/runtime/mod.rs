@@ -230,11 +230,18 @@ impl std::fmt::Display for RunSummary {
                 .map(|r| format!(": {r}"))
                 .unwrap_or_default()
         )?;
-        writeln!(
-            f,
-            "plan: {:?}; reached: {:?}",
-            self.plan_nodes, self.nodes_reached
-        )?;
+        // A patrol reaches hundreds of nodes: the last ones say where it ended.
+        const SHOWN: usize = 24;
+        let n = self.nodes_reached.len();
+        let reached = if n > SHOWN {
+            format!(
+                "{n} nodes, the last {SHOWN} {:?}",
+                &self.nodes_reached[n - SHOWN..]
+            )
+        } else {
+            format!("{:?}", self.nodes_reached)
+        };
+        writeln!(f, "plan: {:?}; reached: {reached}", self.plan_nodes)?;
         let fmt_err = |x: Option<f64>| {
             x.map(|v| format!("{v:.3} m"))
                 .unwrap_or_else(|| "n/a".into())
