@@ -444,6 +444,15 @@ mod tests {
         assert!((v.rss_slope_kib_per_h - 5_000.0).abs() < 1.0, "{v:?}");
     }
 
+    /// The targets `v` missed.
+    fn missed(v: &SoakVerdict) -> Vec<&str> {
+        v.checks
+            .iter()
+            .filter(|c| !c.ok)
+            .map(|c| c.what.as_str())
+            .collect()
+    }
+
     #[test]
     fn a_growing_descriptor_count_a_late_tick_or_a_stalled_patrol_fails_its_own_check() {
         let mut rows: Vec<_> = (0..100)
@@ -451,22 +460,12 @@ mod tests {
             .collect();
         rows[99].2 = 41.0;
         let v = judge(&table(&rows), 0.05, 10, Path::new("v.csv")).expect("judged");
-        let failed: Vec<&str> = v
-            .checks
-            .iter()
-            .filter(|c| !c.ok)
-            .map(|c| c.what.as_str())
-            .collect();
+        let failed = missed(&v);
         assert_eq!(failed, ["open file descriptors do not grow"]);
         rows[99].2 = 40.0;
         rows[60].4 = 1.0;
         let v = judge(&table(&rows), 0.05, 1, Path::new("v.csv")).expect("judged");
-        let failed: Vec<&str> = v
-            .checks
-            .iter()
-            .filter(|c| !c.ok)
-            .map(|c| c.what.as_str())
-            .collect();
+        let failed = missed(&v);
         assert_eq!(failed.len(), 2, "{failed:?}");
         assert!(failed[0].starts_with("no control period missed"));
         assert!(failed[1].starts_with("the robot kept patrolling"));

@@ -166,21 +166,27 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// `brule simulate` and `brule run` on the test map over DDS domain `domain`; checks that the
-/// robot reached the goal and the simulator agrees, returns (robot stdout, simulator stdout).
-fn drive_pair(domain: u16, d: &Path) -> (String, String) {
-    let domain = domain.to_string();
+/// Writes the test map, the camera calibration and the simulator's and the robot's configs on
+/// DDS domain `domain` into `d` (`sim.yaml`, `robot.yaml`).
+fn write_pair(d: &Path, domain: &str) {
     for (name, text) in [
         ("map.yaml", MAP.to_string()),
         ("cam.yaml", CALIBRATION.to_string()),
         (
             "sim.yaml",
-            format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
+            format!("{}{SHARED}", SIM.replace("DOMAIN", domain)),
         ),
-        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
+        ("robot.yaml", format!("{}{SHARED}", robot_yaml(domain))),
     ] {
         std::fs::write(d.join(name), text).expect("write test file");
     }
+}
+
+/// `brule simulate` and `brule run` on the test map over DDS domain `domain`; checks that the
+/// robot reached the goal and the simulator agrees, returns (robot stdout, simulator stdout).
+fn drive_pair(domain: u16, d: &Path) -> (String, String) {
+    let domain = domain.to_string();
+    write_pair(d, &domain);
     let deadline = Instant::now() + overall_limit();
     let mut sim = spawn(
         &["simulate", "sim.yaml", "--actuation-lag-s", "0.05"],
@@ -403,17 +409,7 @@ fn hil_trial_writes_the_in_process_trials_tables_with_the_true_goal_error() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     let domain = (DOMAIN + 1).to_string();
-    for (name, text) in [
-        ("map.yaml", MAP.to_string()),
-        ("cam.yaml", CALIBRATION.to_string()),
-        (
-            "sim.yaml",
-            format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
-        ),
-        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
-    ] {
-        std::fs::write(d.join(name), text).expect("write test file");
-    }
+    write_pair(d, &domain);
     let started = Instant::now();
     let (ok, out, err) = brule(
         &[
@@ -511,17 +507,7 @@ fn a_short_soak_patrols_over_dds_and_writes_its_vitals_verdict_and_plot() {
     let dir = tempfile::tempdir().expect("tempdir");
     let d = dir.path();
     let domain = (DOMAIN + 3).to_string();
-    for (name, text) in [
-        ("map.yaml", MAP.to_string()),
-        ("cam.yaml", CALIBRATION.to_string()),
-        (
-            "sim.yaml",
-            format!("{}{SHARED}", SIM.replace("DOMAIN", &domain)),
-        ),
-        ("robot.yaml", format!("{}{SHARED}", robot_yaml(&domain))),
-    ] {
-        std::fs::write(d.join(name), text).expect("write test file");
-    }
+    write_pair(d, &domain);
     let args = [
         "soak",
         "sim.yaml",
