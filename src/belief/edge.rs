@@ -192,6 +192,20 @@ fn canonical_start(p: &Pose2, key: i64) -> Pose2 {
     pose(t.x, t.y, key as f64 * HEADING_QUANTUM_RAD)
 }
 
+/// One edge as [`EdgeCache::get`] keys it: the search graph's node ids `from -> to`, the mean
+/// pose the robot starts from and the position it drives to (map frame, metres, radians).
+#[derive(Clone, Copy, Debug)]
+pub struct EdgeQuery<'a> {
+    /// The search graph's node the edge leaves.
+    pub from: usize,
+    /// The search graph's node the edge reaches.
+    pub to: usize,
+    /// The belief's mean pose at `from` (its heading is quantised for the key).
+    pub start: &'a Pose2,
+    /// The position of `to`.
+    pub target: &'a Point2<f64>,
+}
+
 /// Edge transforms cached per (from node, to node, quantised start heading) and then per set
 /// of present landmarks near the edge. Node ids are whatever the caller uses (the search
 /// graph's indices). One cache serves every belief and every configuration of a plan call.
@@ -211,20 +225,21 @@ impl EdgeCache {
         Self::default()
     }
 
-    /// The edge `from -> to` (positions: `start` mean pose, `target`) with exactly the
-    /// landmarks `present_near` present (only landmarks near the edge should be included, so
-    /// that equal keys mean equal transforms).
-    #[allow(clippy::too_many_arguments)]
+    /// The edge with exactly the landmarks `present_near` present (only landmarks near the
+    /// edge should be included, so that equal keys mean equal transforms).
     pub fn get(
         &mut self,
         models: &PlanningModels,
         landmarks_in_world: &[Point2<f64>],
-        from: usize,
-        to: usize,
-        start: &Pose2,
-        target: &Point2<f64>,
+        edge: EdgeQuery<'_>,
         present_near: &LandmarkSet,
     ) -> EdgeSimulation {
+        let EdgeQuery {
+            from,
+            to,
+            start,
+            target,
+        } = edge;
         let key = heading_key(start);
         let inner = self.map.entry((from, to, key)).or_default();
         if let Some(sim) = inner.get(present_near) {
@@ -392,12 +407,19 @@ mod tests {
         let t = Point2::new(3.0, 0.0);
         let all: LandmarkSet = [0, 1].into_iter().collect();
         let one: LandmarkSet = [1].into_iter().collect();
-        let a = c.get(&m, &lms, 0, 1, &s, &t, &all);
-        let b = c.get(&m, &lms, 0, 1, &s, &t, &all);
+        let edge = |start| EdgeQuery {
+            from: 0,
+            to: 1,
+            start,
+            target: &t,
+        };
+        let turned = pose(0.0, 0.0, 1.0);
+        let a = c.get(&m, &lms, edge(&s), &all);
+        let b = c.get(&m, &lms, edge(&s), &all);
         assert_eq!(a, b);
-        let d = c.get(&m, &lms, 0, 1, &s, &t, &one);
+        let d = c.get(&m, &lms, edge(&s), &one);
         assert_ne!(a.transform, d.transform);
-        let e = c.get(&m, &lms, 0, 1, &pose(0.0, 0.0, 1.0), &t, &all);
+        let e = c.get(&m, &lms, edge(&turned), &all);
         assert_ne!(a.transform, e.transform);
         assert_eq!(c.stats(), (1, 3));
         let direct = simulate_edge(&m, &lms, &[0, 1], &s, &t);
@@ -416,15 +438,68 @@ mod tests {
         let a = pose(0.0, 0.0, h);
         let b = pose(0.0, 0.0, h + 3e-16);
         let mut first_a = EdgeCache::new();
-        let x1 = first_a.get(&m, &lms, 0, 1, &a, &t, &all);
-        let x2 = first_a.get(&m, &lms, 0, 1, &b, &t, &all);
+        let x1 = first_a.get(
+            &m,
+            &lms,
+            EdgeQuery {
+                from: 0,
+                to: 1,
+                start: &a,
+                target: &t,
+            },
+            &all,
+        );
+        let x2 = first_a.get(
+            &m,
+            &lms,
+            EdgeQuery {
+                from: 0,
+                to: 1,
+                start: &b,
+                target: &t,
+            },
+            &all,
+        );
         let mut first_b = EdgeCache::new();
-        let y2 = first_b.get(&m, &lms, 0, 1, &b, &t, &all);
-        let y1 = first_b.get(&m, &lms, 0, 1, &a, &t, &all);
+        let y2 = first_b.get(
+            &m,
+            &lms,
+            EdgeQuery {
+                from: 0,
+                to: 1,
+                start: &b,
+                target: &t,
+            },
+            &all,
+        );
+        let y1 = first_b.get(
+            &m,
+            &lms,
+            EdgeQuery {
+                from: 0,
+                to: 1,
+                start: &a,
+                target: &t,
+            },
+            &all,
+        );
         assert_eq!((x1, x2), (y1, y2));
         assert_eq!(x1, x2);
         let mut fresh = EdgeCache::new();
-        assert_eq!(fresh.get(&m, &lms, 0, 1, &b, &t, &all), x1);
+        assert_eq!(
+            fresh.get(
+                &m,
+                &lms,
+                EdgeQuery {
+                    from: 0,
+                    to: 1,
+                    start: &b,
+                    target: &t
+                },
+                &all
+            ),
+            x1
+        );
         // Not vacuous: simulated from the two poses themselves, the transforms differ in
         // their last bits, so a cache keeping the first pose it saw would depend on order.
         let present: Vec<usize> = vec![0, 1];

@@ -75,6 +75,16 @@ pub struct Component {
     pub cov_in_robot: Matrix3<f64>,
 }
 
+/// The size a successor must stay below to be worth building ([`MixtureBelief::propagate_below`]):
+/// `bound` in the units of `metric`'s size.
+#[derive(Clone, Copy, Debug)]
+pub struct SizeBelow<'a> {
+    /// The uncertainty metric that sizes the belief.
+    pub metric: &'a UncertaintyMetric,
+    /// The size the successor must stay below (`f64::INFINITY`: any size).
+    pub bound: f64,
+}
+
 /// The landmarks near one edge, split by role.
 #[derive(Clone, Copy, Debug)]
 pub struct EdgeLandmarks<'a> {
@@ -258,17 +268,16 @@ impl MixtureBelief {
     /// building the children's assignments when the size is not below `bound` (the common
     /// case in the search, where most successors are dominated). Same random draws, same
     /// components in the same order, bit for bit the same size as the two calls.
-    #[allow(clippy::too_many_arguments)]
     pub fn propagate_below(
         &self,
         lepd: &dyn Lepd,
         edge: EdgeLandmarks<'_>,
         max_components: Option<usize>,
         rng: &mut dyn rand::Rng,
-        metric: &UncertaintyMetric,
-        bound: f64,
+        below: SizeBelow<'_>,
         transform: &mut dyn FnMut(&LandmarkSet) -> EdgeSimulation,
     ) -> Result<Option<(Self, f64)>, MixtureError> {
+        let SizeBelow { metric, bound } = below;
         let (children, undecided) = self.select_children(lepd, edge, max_components, rng)?;
         let log_mass_tracked = log_sum_exp(children.iter().map(|c| c.log_prob));
         let weights: Vec<f64> = children

@@ -12,10 +12,10 @@ pub mod models;
 pub mod scattering;
 
 pub use edge::{
-    EdgeCache, EdgeSimulation, iterative_ekf_edge, landmarks_near_segment, simulate_edge,
+    EdgeCache, EdgeQuery, EdgeSimulation, iterative_ekf_edge, landmarks_near_segment, simulate_edge,
 };
 pub use metric::{MetricError, SizeLowerBound, UncertaintyMetric};
-pub use mixture::{Component, EdgeLandmarks, MixtureBelief, MixtureError};
+pub use mixture::{Component, EdgeLandmarks, MixtureBelief, MixtureError, SizeBelow};
 pub use models::{FieldOfView, ModelError, PlanningModels};
 pub use scattering::Scattering;
 

@@ -730,17 +730,19 @@ fn count_error(errors: &AtomicU64, topic: &str, message: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::perception::camera::Distortion;
+    use crate::perception::camera::{Distortion, Pinhole};
 
     fn model() -> CameraModel {
         CameraModel::new(
             "c",
             64,
             48,
-            50.0,
-            51.0,
-            32.0,
-            24.0,
+            Pinhole {
+                fx: 50.0,
+                fy: 51.0,
+                cx: 32.0,
+                cy: 24.0,
+            },
             Distortion::PlumbBob([0.1, -0.01, 0.0, 0.0, 0.0]),
         )
         .unwrap()

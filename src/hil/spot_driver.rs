@@ -21,7 +21,7 @@ use nalgebra::Isometry3;
 use parking_lot::Mutex;
 
 use crate::msgs::std_srvs::TriggerResponse;
-use crate::perception::camera::{CameraModel, Distortion};
+use crate::perception::camera::{CameraModel, Distortion, Pinhole};
 use crate::perception::rig::mount_from_xyz_rpy;
 
 /// How long spot_ros2 holds each `cmd_vel` (`cmd_duration`), s.
@@ -132,12 +132,12 @@ pub fn spot_camera(name: &str) -> Result<&'static SpotCamera, SpotCameraError> {
 /// The rectified model the driver publishes for a camera.
 pub fn spot_model(name: &str) -> Result<CameraModel, SpotCameraError> {
     let (w, h, fx, fy, cx, cy) = SPOT_RECTIFIED;
-    CameraModel::try_new(name, w, h, fx, fy, cx, cy, Distortion::None).map_err(|source| {
-        SpotCameraError::Model {
+    CameraModel::try_new(name, w, h, Pinhole { fx, fy, cx, cy }, Distortion::None).map_err(
+        |source| SpotCameraError::Model {
             name: name.to_string(),
             source,
-        }
-    })
+        },
+    )
 }
 
 /// `body_from_camera_link` of a camera ([`crate::perception::RigCamera::new`] adds the

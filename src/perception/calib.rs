@@ -23,7 +23,7 @@ use opencv::core::{
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::camera::{CameraModel, Distortion, ModelError};
+use super::camera::{CameraModel, Distortion, ModelError, Pinhole};
 use super::pose::MeasurementNoise;
 use super::rig::{CameraRig, RigCamera, mount_from_xyz_rpy};
 use super::tags::TagSizes;
@@ -143,19 +143,26 @@ fn distortion_from(
     }
 }
 
-/// Checks K and builds the model, naming `k_key` (or `d_key` for a distortion that cannot be
-/// inverted or folds back) on error.
-#[allow(clippy::too_many_arguments)]
+/// Where a calibration's camera matrix and distortion were read: the file and their keys, so
+/// that an error names the one that is wrong.
+#[derive(Clone, Copy)]
+struct CalibKeys<'a> {
+    file: &'a Path,
+    k_key: &'a str,
+    d_key: &'a str,
+}
+
+/// Checks K and builds the model, naming the camera matrix's key (or the distortion's, for a
+/// distortion that cannot be inverted or folds back) on error.
 fn model_from(
-    file: &Path,
-    k_key: &str,
-    d_key: &str,
+    keys: CalibKeys<'_>,
     name: String,
     width: u32,
     height: u32,
     k: &[f64],
     distortion: Distortion,
 ) -> Result<CameraModel, ConfigError> {
+    let CalibKeys { file, k_key, d_key } = keys;
     let [fx, skew, cx, z1, fy, cy, z2, z3, one] = k else {
         return Err(ConfigError::invalid(file, k_key, "expected 9 values"));
     };
@@ -195,14 +202,25 @@ fn model_from(
         width,
         height,
     )?;
-    let mut model = CameraModel::try_new(name, width, height, *fx, *fy, *cx, *cy, distortion)
-        .map_err(|e| {
-            let key = match e {
-                ModelError::NotInvertible { .. } | ModelError::FoldsBack { .. } => d_key,
-                _ => k_key,
-            };
-            ConfigError::invalid(file, key, format!("camera model not usable: {e}"))
-        })?;
+    let mut model = CameraModel::try_new(
+        name,
+        width,
+        height,
+        Pinhole {
+            fx: *fx,
+            fy: *fy,
+            cx: *cx,
+            cy: *cy,
+        },
+        distortion,
+    )
+    .map_err(|e| {
+        let key = match e {
+            ModelError::NotInvertible { .. } | ModelError::FoldsBack { .. } => d_key,
+            _ => k_key,
+        };
+        ConfigError::invalid(file, key, format!("camera model not usable: {e}"))
+    })?;
     model.skew = *skew;
     Ok(model)
 }
@@ -366,10 +384,13 @@ impl RosCalibration {
             .camera_name
             .clone()
             .unwrap_or_else(|| default_name(file));
-        model_from(
+        let keys = CalibKeys {
             file,
-            "camera_matrix",
-            "distortion_coefficients.data",
+            k_key: "camera_matrix",
+            d_key: "distortion_coefficients.data",
+        };
+        model_from(
+            keys,
             name,
             self.image_width,
             self.image_height,
@@ -942,16 +963,12 @@ pub fn parse_opencv_calibration(text: &str, path: &Path) -> Result<CameraModel, 
         "distortion_coefficients",
         &d,
     )?;
-    model_from(
-        path,
-        "camera_matrix",
-        "distortion_coefficients",
-        default_name(path),
-        width,
-        height,
-        &k,
-        distortion,
-    )
+    let keys = CalibKeys {
+        file: path,
+        k_key: "camera_matrix",
+        d_key: "distortion_coefficients",
+    };
+    model_from(keys, default_name(path), width, height, &k, distortion)
 }
 
 /// A camera's mounting in a rig file: `base_link_from_camera_link` (camera_link: x forward,
@@ -1460,10 +1477,12 @@ distortion_coefficients: !!opencv-matrix
             "fe",
             640,
             480,
-            230.0,
-            231.0,
-            320.5,
-            240.5,
+            Pinhole {
+                fx: 230.0,
+                fy: 231.0,
+                cx: 320.5,
+                cy: 240.5,
+            },
             Distortion::Equidistant([-0.02, 0.004, -0.001, 0.0002]),
         )
         .unwrap();

@@ -125,21 +125,31 @@ pub enum ModelError {
 /// Samples of the radial profile checked for monotonicity over the model's trusted region.
 const MONOTONIC_SAMPLES: usize = 4096;
 
+/// The pinhole part of a camera matrix K = [fx s cx; 0 fy cy; 0 0 1], pixels (OpenCV
+/// convention: the centre of the top-left pixel is (0, 0)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pinhole {
+    /// Focal length along u, pixels.
+    pub fx: f64,
+    /// Focal length along v, pixels.
+    pub fy: f64,
+    /// Principal point u, pixels.
+    pub cx: f64,
+    /// Principal point v, pixels.
+    pub cy: f64,
+}
+
 impl CameraModel {
     /// Builds a model and computes its valid region. `None` if the parameters are not usable;
     /// [`Self::try_new`] says why.
-    #[allow(clippy::too_many_arguments)]
     pub fn new(
         name: impl Into<String>,
         width: u32,
         height: u32,
-        fx: f64,
-        fy: f64,
-        cx: f64,
-        cy: f64,
+        pinhole: Pinhole,
         distortion: Distortion,
     ) -> Option<Self> {
-        Self::try_new(name, width, height, fx, fy, cx, cy, distortion).ok()
+        Self::try_new(name, width, height, pinhole, distortion).ok()
     }
 
     /// Builds a model and computes its valid region: refused if the parameters are not finite,
@@ -149,17 +159,14 @@ impl CameraModel {
     /// inside the image). The trusted region ends 25 % beyond the farthest corner, or earlier
     /// where the profile stops increasing. Tangential terms are small and not part of the
     /// monotonicity check.
-    #[allow(clippy::too_many_arguments)]
     pub fn try_new(
         name: impl Into<String>,
         width: u32,
         height: u32,
-        fx: f64,
-        fy: f64,
-        cx: f64,
-        cy: f64,
+        pinhole: Pinhole,
         distortion: Distortion,
     ) -> Result<Self, ModelError> {
+        let Pinhole { fx, fy, cx, cy } = pinhole;
         let finite = [fx, fy, cx, cy].iter().all(|v| v.is_finite())
             && distortion.coefficients().iter().all(|v| v.is_finite());
         if !finite {
@@ -270,7 +277,13 @@ impl CameraModel {
         cx: f64,
         cy: f64,
     ) -> Option<Self> {
-        CameraModel::new(name, width, height, fx, fy, cx, cy, Distortion::None)
+        CameraModel::new(
+            name,
+            width,
+            height,
+            Pinhole { fx, fy, cx, cy },
+            Distortion::None,
+        )
     }
 
     /// The intrinsic matrix K.
@@ -492,10 +505,12 @@ mod tests {
             "p",
             640,
             480,
-            500.0,
-            505.0,
-            319.5,
-            239.5,
+            Pinhole {
+                fx: 500.0,
+                fy: 505.0,
+                cx: 319.5,
+                cy: 239.5,
+            },
             Distortion::PlumbBob([-0.28, 0.09, 0.001, -0.0005, 0.0]),
         )
         .unwrap()
@@ -506,10 +521,12 @@ mod tests {
             "r",
             1280,
             720,
-            900.0,
-            900.0,
-            640.0,
-            360.0,
+            Pinhole {
+                fx: 900.0,
+                fy: 900.0,
+                cx: 640.0,
+                cy: 360.0,
+            },
             Distortion::RationalPolynomial([0.3, -0.05, 0.0005, 0.0002, 0.01, 0.6, -0.02, 0.02]),
         )
         .unwrap()
@@ -520,10 +537,12 @@ mod tests {
             "f",
             640,
             480,
-            230.0,
-            230.0,
-            320.0,
-            240.0,
+            Pinhole {
+                fx: 230.0,
+                fy: 230.0,
+                cx: 320.0,
+                cy: 240.0,
+            },
             Distortion::Equidistant([-0.02, 0.004, -0.001, 0.0002]),
         )
         .unwrap()
@@ -647,7 +666,19 @@ mod tests {
         // was accepted before the monotonicity check), and rays 1.21..1.66 rad off axis land
         // at the same radii as rays nearer the axis.
         let fish = Distortion::Equidistant([-0.35, 0.05, 0.0, 0.0]);
-        let e = CameraModel::try_new("f", 640, 480, 400.0, 400.0, 319.5, 239.5, fish).unwrap_err();
+        let e = CameraModel::try_new(
+            "f",
+            640,
+            480,
+            Pinhole {
+                fx: 400.0,
+                fy: 400.0,
+                cx: 319.5,
+                cy: 239.5,
+            },
+            fish,
+        )
+        .unwrap_err();
         match e {
             ModelError::FoldsBack {
                 fold_radius,
@@ -666,10 +697,12 @@ mod tests {
             "e",
             640,
             480,
-            500.0,
-            500.0,
-            319.5,
-            239.5,
+            Pinhole {
+                fx: 500.0,
+                fy: 500.0,
+                cx: 319.5,
+                cy: 239.5,
+            },
             Distortion::PlumbBob([-0.22, 0.0, 0.0, 0.0, 0.0]),
         )
         .unwrap();

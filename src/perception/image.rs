@@ -244,10 +244,9 @@ impl GrayImage {
                 path: path.to_path_buf(),
             });
         }
-        check_encoded_image(&bytes).map_err(|(format, why)| ImageFileError::Damaged {
+        check_encoded_image(&bytes).map_err(|damage| ImageFileError::Damaged {
             path: path.to_path_buf(),
-            format,
-            why,
+            damage,
         })?;
         let decode_err = |why: String| ImageFileError::Decode {
             path: path.to_path_buf(),
@@ -300,11 +299,10 @@ pub enum ImageFileError {
     #[error("{}: larger than {MAX_IMAGE_FILE_BYTES} bytes", path.display())]
     TooLarge { path: std::path::PathBuf },
     /// A PNG or JPEG that is cut off or fails its checksums.
-    #[error("{}: damaged {format} file: {why}", path.display())]
+    #[error("{}: {damage}", path.display())]
     Damaged {
         path: std::path::PathBuf,
-        format: &'static str,
-        why: String,
+        damage: DamagedImage,
     },
     /// OpenCV could not decode the bytes.
     #[error("{}: cannot decode the image: {why}", path.display())]
@@ -319,17 +317,31 @@ const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
 /// Checks that PNG and JPEG bytes are complete before a decoder sees them (other formats pass
 /// through): a PNG must be a sequence of chunks with matching CRCs ending in `IEND`; a JPEG
 /// must be a sequence of well-formed segments, its entropy-coded data ending in a marker, up
-/// to the end-of-image marker. `Err((format, why))` otherwise.
-pub fn check_encoded_image(bytes: &[u8]) -> Result<(), (&'static str, String)> {
+/// to the end-of-image marker.
+pub fn check_encoded_image(bytes: &[u8]) -> Result<(), DamagedImage> {
     if bytes.starts_with(PNG_SIGNATURE) {
-        check_png(bytes).map_err(|why| ("PNG", why))
+        check_png(bytes).map_err(|why| DamagedImage { format: "PNG", why })
     } else if bytes.starts_with(&[0xFF, 0xD8]) {
-        check_jpeg(bytes).map_err(|why| ("JPEG", why))
+        check_jpeg(bytes).map_err(|why| DamagedImage {
+            format: "JPEG",
+            why,
+        })
     } else {
         Ok(())
     }
 }
 
+/// Why PNG or JPEG bytes are not a complete file ([`check_encoded_image`]).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("damaged {format} file: {why}")]
+pub struct DamagedImage {
+    /// "PNG" or "JPEG".
+    pub format: &'static str,
+    /// Where the bytes go wrong, with the byte offset: "(truncated)" or "(corrupt)".
+    pub why: String,
+}
+
+/// A PNG's chunk walk: `Err(why)` with the byte offset where it goes wrong.
 fn check_png(bytes: &[u8]) -> Result<(), String> {
     let mut pos = PNG_SIGNATURE.len();
     loop {
@@ -366,6 +378,7 @@ fn check_png(bytes: &[u8]) -> Result<(), String> {
     }
 }
 
+/// A JPEG's segment walk: `Err(why)` with the byte offset where it goes wrong.
 fn check_jpeg(bytes: &[u8]) -> Result<(), String> {
     let truncated = |what: &str| format!("ends at byte {} {what} (truncated)", bytes.len());
     let mut pos = 2;

@@ -27,7 +27,7 @@ pub use calib::{
     CalibError, load_calibration, load_rig, load_rig_or_calibration, parse_calibration,
     write_ros_calibration,
 };
-pub use camera::{CameraError, CameraModel, Distortion, ModelError};
+pub use camera::{CameraError, CameraModel, Distortion, ModelError, Pinhole};
 pub use detector::{Detection, Detector, DetectorConfig, DetectorError};
 pub use family::{FamilyKind, FamilyLayout};
 pub use ffi::{FfiError, library_tag_image};

@@ -318,6 +318,7 @@ pub fn range_bearing(
 mod tests {
     use super::*;
     use crate::perception::FamilyKind;
+    use crate::perception::camera::Pinhole;
 
     fn det_from_pose(model: &CameraModel, pose: &Isometry3<f64>, size: f64) -> Detection {
         let obj = tag_object_points(size);
@@ -342,10 +343,12 @@ mod tests {
             "p",
             640,
             480,
-            500.0,
-            500.0,
-            320.0,
-            240.0,
+            Pinhole {
+                fx: 500.0,
+                fy: 500.0,
+                cx: 320.0,
+                cy: 240.0,
+            },
             super::super::Distortion::PlumbBob([-0.25, 0.08, 0.001, 0.0005, 0.0]),
         )
         .unwrap();
@@ -353,10 +356,12 @@ mod tests {
             "f",
             640,
             480,
-            230.0,
-            230.0,
-            320.0,
-            240.0,
+            Pinhole {
+                fx: 230.0,
+                fy: 230.0,
+                cx: 320.0,
+                cy: 240.0,
+            },
             super::super::Distortion::Equidistant([-0.02, 0.004, -0.001, 0.0002]),
         )
         .unwrap();

@@ -12,10 +12,12 @@ fn pinhole_rig() -> CameraRig {
         "front",
         640,
         480,
-        500.0,
-        500.0,
-        319.5,
-        239.5,
+        Pinhole {
+            fx: 500.0,
+            fy: 500.0,
+            cx: 319.5,
+            cy: 239.5,
+        },
         Distortion::PlumbBob([-0.2, 0.05, 0.0008, -0.0004, 0.0]),
     )
     .unwrap();
@@ -36,10 +38,12 @@ fn fisheye_rig() -> CameraRig {
         "fish",
         640,
         480,
-        260.0,
-        260.0,
-        320.0,
-        240.0,
+        Pinhole {
+            fx: 260.0,
+            fy: 260.0,
+            cx: 320.0,
+            cy: 240.0,
+        },
         Distortion::Equidistant([-0.015, 0.003, -0.0008, 0.0001]),
     )
     .unwrap();

@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::problem::{BeliefSummary, Context, Plan, PlanningError};
 use super::search::{BeliefModel, search};
-use crate::belief::{EdgeCache, EdgeLandmarks, MixtureBelief};
+use crate::belief::{EdgeCache, EdgeLandmarks, EdgeQuery, MixtureBelief, SizeBelow};
 
 struct BruleModel<'c, 'p, 'a> {
     ctx: &'c Context<'p, 'a>,
@@ -44,18 +44,18 @@ impl BeliefModel for BruleModel<'_, '_, '_> {
             },
             self.max_components,
             &mut self.rng,
-            &problem.metric,
-            bound,
+            SizeBelow {
+                metric: &problem.metric,
+                bound,
+            },
             &mut |present| {
-                cache.get(
-                    &problem.models,
-                    problem.landmarks,
+                let edge = EdgeQuery {
                     from,
                     to,
-                    &start,
-                    &target,
-                    present,
-                )
+                    start: &start,
+                    target: &target,
+                };
+                cache.get(&problem.models, problem.landmarks, edge, present)
             },
         )?)
     }

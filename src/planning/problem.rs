@@ -13,7 +13,7 @@ use super::roadmap::Roadmap;
 use super::search::{PlanNode, SearchGraph, SearchStats};
 use crate::belief::edge::{MAX_EDGE_STEPS, edge_step_count};
 use crate::belief::{
-    EdgeCache, GaussianBelief, MixtureError, PlanningModels, UncertaintyMetric,
+    EdgeCache, EdgeQuery, GaussianBelief, MixtureError, PlanningModels, UncertaintyMetric,
     landmarks_near_segment,
 };
 use crate::geometry::{Pose2, position};
@@ -490,15 +490,13 @@ impl<'p, 'a> Context<'p, 'a> {
                     .collect()
             })
             .unwrap_or_default();
-        let sim = cache.get(
-            &self.problem.models,
-            self.problem.landmarks,
+        let edge = EdgeQuery {
             from,
             to,
-            &belief.world_from_robot,
-            &self.graph.position(to),
-            &near,
-        );
+            start: &belief.world_from_robot,
+            target: &self.graph.position(to),
+        };
+        let sim = cache.get(&self.problem.models, self.problem.landmarks, edge, &near);
         GaussianBelief {
             world_from_robot: sim.end_world_from_robot,
             cov_in_robot: sim.transform.apply(&belief.cov_in_robot),

@@ -10,7 +10,9 @@ use rand_chacha::ChaCha8Rng;
 
 use super::problem::Context;
 use super::*;
-use crate::belief::{EdgeCache, EdgeLandmarks, MixtureBelief, PlanningModels, UncertaintyMetric};
+use crate::belief::{
+    EdgeCache, EdgeLandmarks, MixtureBelief, PlanningModels, SizeBelow, UncertaintyMetric,
+};
 use crate::geometry::pose;
 use crate::lepd::{
     Assignment, Conditioned, Independent, LandmarkSet, Latent, Lepd, Mutex, Product, Table,
@@ -790,8 +792,10 @@ fn propagate_below_equals_propagate_then_size_below_bit_for_bit() {
                             edge,
                             k,
                             &mut r3,
-                            &p.metric,
-                            bound,
+                            SizeBelow {
+                                metric: &p.metric,
+                                bound,
+                            },
                             &mut sim,
                         )
                         .unwrap();
@@ -807,8 +811,12 @@ fn propagate_below_equals_propagate_then_size_below_bit_for_bit() {
                     compared += 1;
                 }
                 // the same random draws: both generators are in the same state afterwards
+                let zero_bound = SizeBelow {
+                    metric: &p.metric,
+                    bound: 0.0,
+                };
                 let _ = belief
-                    .propagate_below(p.lepd.as_ref(), edge, k, &mut r2, &p.metric, 0.0, &mut sim)
+                    .propagate_below(p.lepd.as_ref(), edge, k, &mut r2, zero_bound, &mut sim)
                     .unwrap();
                 assert_eq!(r1.random::<u64>(), r2.random::<u64>());
                 belief = full;

@@ -8,7 +8,7 @@
 //! out: a [`CameraModel`], or the list of differences, each naming the entry and both values.
 
 use crate::msgs::sensor_msgs::CameraInfo;
-use crate::perception::camera::{CameraModel, Distortion};
+use crate::perception::camera::{CameraModel, Distortion, Pinhole};
 
 /// Largest relative disagreement of focal lengths (relative to themselves) and of the
 /// principal point and skew (relative to the image size, resp. the focal length) between a
@@ -61,8 +61,13 @@ pub fn camera_model_from_info(
         }
     };
     let [fx, skew, cx, _, fy, cy, ..] = info.k;
-    let mut model =
-        CameraModel::try_new(name, info.width, info.height, fx, fy, cx, cy, distortion)?;
+    let mut model = CameraModel::try_new(
+        name,
+        info.width,
+        info.height,
+        Pinhole { fx, fy, cx, cy },
+        distortion,
+    )?;
     model.skew = skew;
     Ok(model)
 }

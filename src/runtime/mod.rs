@@ -38,8 +38,8 @@ pub use config::{Launch, LaunchConfig, PlannerKind, RobotKind};
 pub use observer::{NoObserver, PrintObserver, RunEvent, RunEventKind, RunObserver};
 pub use ros_run::{RosRun, run_ros};
 pub use stages::{
-    DetectError, DetectorCounts, FrameDetector, PipelineCounts, PipelineOutcome, PipelineParams,
-    PlanError, PlanFn, PlanRequest, RobotIo, run_pipeline,
+    DetectError, DetectorCounts, FrameDetector, Pipeline, PipelineCounts, PipelineOutcome,
+    PipelineParams, PlanError, PlanFn, PlanRequest, RobotIo, run_pipeline,
 };
 
 /// Wall time the planner may take beyond `planner.timeout_s` before the run fails, s.
@@ -680,16 +680,16 @@ pub async fn run_sim(
         let _ = run_cancel_tx.send(true);
         t
     });
-    let mut outcome = run_pipeline(
+    let mut outcome = run_pipeline(Pipeline {
         io,
         detectors,
         estimator,
-        presence_tracker,
+        presence: presence_tracker,
         plan,
         params,
-        run_cancel_rx,
+        cancel: run_cancel_rx,
         observer,
-    )
+    })
     .await;
     let _ = stop_tx.send(true);
     forward.abort();
@@ -708,33 +708,47 @@ pub async fn run_sim(
     }
     let wall_time_s = wall.elapsed().as_secs_f64();
     let goal = run_end_point(&launch, &map, goal, &outcome)?;
-    let true_err = (Point2::from(final_truth.world_from_robot.translation.vector) - goal).norm();
+    let sim = SimulatedTruth {
+        final_pose: final_truth,
+        present_tags: present,
+    };
     let mut summary = summarise(
         &launch,
         c.planner.kind,
         outcome,
         goal,
-        Some(true_err),
-        Some(final_truth),
         wall_time_s,
-        present,
+        Some(sim),
     );
     summary.commands = base_view.snapshot().history;
     summary.masked_tags = masked_tags;
     Ok(summary)
 }
 
-#[allow(clippy::too_many_arguments)]
+/// What only a simulated run knows: the robot's true pose at the end, and the tags present in
+/// its world.
+struct SimulatedTruth {
+    final_pose: Truth,
+    present_tags: Vec<u32>,
+}
+
+/// The run's summary from the pipeline's outcome; `goal` is where the run was to end (map
+/// frame, metres: [`run_end_point`]).
 fn summarise(
     launch: &Launch,
     planner: PlannerKind,
     o: PipelineOutcome,
     goal: Point2<f64>,
-    final_error_true_m: Option<f64>,
-    truth: Option<Truth>,
     wall_time_s: f64,
-    present_tags: Vec<u32>,
+    sim: Option<SimulatedTruth>,
 ) -> RunSummary {
+    let (truth, present_tags) = match sim {
+        Some(s) => (Some(s.final_pose), s.present_tags),
+        None => (None, Vec::new()),
+    };
+    let final_error_true_m = truth
+        .as_ref()
+        .map(|t| (Point2::from(t.world_from_robot.translation.vector) - goal).norm());
     let patrol_legs = launch.config.run.patrol_until_s.map(|_| o.legs_completed);
     let est_err = o
         .final_estimate

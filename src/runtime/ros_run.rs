@@ -46,8 +46,9 @@ use super::config::{DetectorKind, ExtrinsicsSource};
 use super::robot_calibration::{read_from_robot, rig_on_robot, with_robot_mounts};
 use super::vitals::Gauge;
 use super::{
-    FrameDetector, Launch, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver, RunOptions,
-    RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params, run_pipeline, summarise,
+    FrameDetector, Launch, Pipeline, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver,
+    RunOptions, RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params,
+    run_pipeline, summarise,
 };
 use crate::config::ConfigError;
 use crate::map::Map;
@@ -614,7 +615,7 @@ pub async fn run_ros(
             }
         })
     });
-    let outcome = run_pipeline(
+    let outcome = run_pipeline(Pipeline {
         io,
         detectors,
         estimator,
@@ -622,8 +623,8 @@ pub async fn run_ros(
         plan,
         params,
         cancel,
-        Box::new(observer),
-    )
+        observer: Box::new(observer),
+    })
     .await;
     health_task.abort();
     if let Some(t) = truth_task {
@@ -653,16 +654,7 @@ pub async fn run_ros(
     let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
     tracing::info!("{line}");
     let goal = super::run_end_point(&launch, &map, goal, &outcome)?;
-    let mut summary = summarise(
-        &launch,
-        c.planner.kind,
-        outcome,
-        goal,
-        None,
-        None,
-        wall_time_s,
-        Vec::new(),
-    );
+    let mut summary = summarise(&launch, c.planner.kind, outcome, goal, wall_time_s, None);
     summary.events.push(RunEvent {
         stamp: clock.now(),
         kind: if any_refused {

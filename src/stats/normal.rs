@@ -330,11 +330,23 @@ fn plackett_integral(f: &mut impl FnMut(f64) -> f64, tol: f64) -> f64 {
     adaptive(&mut g, 0.0, 1.0, tol, MAX_INTERVALS)
 }
 
-/// Conditional standardised distribution of the third variable C given A = ha, B = hb, where
-/// corr(A, B) = sin(theta) (cos^2 theta = `rr`), corr(A, C) = ra, corr(B, C) = rb.
+/// The correlations of three standardised variables at one point of the Plackett path, seen
+/// from the pair (A, B) whose correlation the path moves: corr(A, B) = `r` = sin(theta), with
+/// `rr` = cos^2(theta) computed from the path angle (not as 1 - r^2, which loses digits near
+/// |r| = 1); corr(A, C) = `ra`, corr(B, C) = `rb`.
+#[derive(Clone, Copy)]
+struct PairWithThird {
+    r: f64,
+    rr: f64,
+    ra: f64,
+    rb: f64,
+}
+
+/// Conditional standardised distribution of the third variable C given A = ha, B = hb.
 /// Returns (mean, sd); sd may be 0 for a singular matrix.
 #[inline]
-fn conditional_third(ha: f64, hb: f64, r: f64, rr: f64, ra: f64, rb: f64) -> (f64, f64) {
+fn conditional_third(ha: f64, hb: f64, c: PairWithThird) -> (f64, f64) {
+    let PairWithThird { r, rr, ra, rb } = c;
     let mean = ((ra - r * rb) * ha + (rb - r * ra) * hb) / rr;
     let det = rr - ra * ra + 2.0 * r * ra * rb - rb * rb;
     (mean, (det.max(0.0) / rr).sqrt())
@@ -389,7 +401,13 @@ fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
             let rr = c12 * c12;
             let q = (h1 * h1 - 2.0 * s12 * h1 * h2 + h2 * h2) / (2.0 * rr);
             if q < NEGLIGIBLE_EXPONENT {
-                let (m, sd) = conditional_third(h1, h2, s12, rr, s13, r23);
+                let c = PairWithThird {
+                    r: s12,
+                    rr,
+                    ra: s13,
+                    rb: r23,
+                };
+                let (m, sd) = conditional_third(h1, h2, c);
                 v += a12 * (-q).exp() * cond_cdf(h3, m, sd);
             }
         }
@@ -397,7 +415,13 @@ fn orthant3(h: [f64; 3], r: [f64; 3]) -> f64 {
             let rr = c13 * c13;
             let q = (h1 * h1 - 2.0 * s13 * h1 * h3 + h3 * h3) / (2.0 * rr);
             if q < NEGLIGIBLE_EXPONENT {
-                let (m, sd) = conditional_third(h1, h3, s13, rr, s12, r23);
+                let c = PairWithThird {
+                    r: s13,
+                    rr,
+                    ra: s12,
+                    rb: r23,
+                };
+                let (m, sd) = conditional_third(h1, h3, c);
                 v += a13 * (-q).exp() * cond_cdf(h2, m, sd);
             }
         }
@@ -469,10 +493,22 @@ fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
         let (s13, c13) = (t * a13).sin_cos();
         let mut v = 0.0;
         if a12 != 0.0 {
-            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23, NEGLIGIBLE_EXPONENT);
+            let c = PairWithThird {
+                r: s12,
+                rr: c12 * c12,
+                ra: s13,
+                rb: r23,
+            };
+            v += a12 * face_pair(h1, h2, h3, c, NEGLIGIBLE_EXPONENT);
         }
         if a13 != 0.0 {
-            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23, NEGLIGIBLE_EXPONENT);
+            let c = PairWithThird {
+                r: s13,
+                rr: c13 * c13,
+                ra: s12,
+                rb: r23,
+            };
+            v += a13 * face_pair(h1, h3, h2, c, NEGLIGIBLE_EXPONENT);
         }
         v
     };
@@ -483,20 +519,19 @@ fn box3(h: [f64; 3], r: [f64; 3]) -> f64 {
 /// Half the corner sum for the pair (A, B) with third variable C: exp-part of phi2 (without
 /// 1/(2 pi cos theta)) at (+,+) times P(|C|<hc | +,+) minus the same at (+,-). Terms
 /// `exp(-q)` with `q >= cut` are dropped.
-#[allow(clippy::too_many_arguments)]
 #[inline]
-fn face_pair(ha: f64, hb: f64, hc: f64, r: f64, rr: f64, ra: f64, rb: f64, cut: f64) -> f64 {
-    let base = (ha * ha + hb * hb) / (2.0 * rr);
-    let cross = r * ha * hb / rr;
+fn face_pair(ha: f64, hb: f64, hc: f64, c: PairWithThird, cut: f64) -> f64 {
+    let base = (ha * ha + hb * hb) / (2.0 * c.rr);
+    let cross = c.r * ha * hb / c.rr;
     let mut v = 0.0;
     let q_pp = base - cross;
     if q_pp < cut {
-        let (m, sd) = conditional_third(ha, hb, r, rr, ra, rb);
+        let (m, sd) = conditional_third(ha, hb, c);
         v += (-q_pp).exp() * cond_box(hc, m, sd);
     }
     let q_pm = base + cross;
     if q_pm < cut {
-        let (m, sd) = conditional_third(ha, -hb, r, rr, ra, rb);
+        let (m, sd) = conditional_third(ha, -hb, c);
         v -= (-q_pm).exp() * cond_box(hc, m, sd);
     }
     v
@@ -688,10 +723,22 @@ fn outside3(h: [f64; 3], tails: [f64; 3], r: [f64; 3]) -> f64 {
         let (s13, c13) = (t * a13).sin_cos();
         let mut v = 0.0;
         if a12 != 0.0 {
-            v += a12 * face_pair(h1, h2, h3, s12, c12 * c12, s13, r23, cut);
+            let c = PairWithThird {
+                r: s12,
+                rr: c12 * c12,
+                ra: s13,
+                rb: r23,
+            };
+            v += a12 * face_pair(h1, h2, h3, c, cut);
         }
         if a13 != 0.0 {
-            v += a13 * face_pair(h1, h3, h2, s13, c13 * c13, s12, r23, cut);
+            let c = PairWithThird {
+                r: s13,
+                rr: c13 * c13,
+                ra: s12,
+                rb: r23,
+            };
+            v += a13 * face_pair(h1, h3, h2, c, cut);
         }
         v
     };

@@ -118,10 +118,13 @@ enum Phase {
     /// Waiting for the planning stage (zero commands meanwhile).
     Planning { requested_at: Stamp },
     /// Following the plan.
-    Following {
-        executor: Box<Executor>,
-        last_progress: Stamp,
-    },
+    Following(Following),
+}
+
+/// A plan being followed: its executor, and when the last progress line was written.
+struct Following {
+    executor: Box<Executor>,
+    last_progress: Stamp,
 }
 
 impl Execution {
@@ -289,23 +292,19 @@ impl Execution {
                                 );
                             }
                             let requested_at = *requested_at;
-                            phase = Phase::Following {
+                            phase = Phase::Following(Following {
                                 executor: Box::new(Executor::new(self.params, path)),
                                 last_progress: requested_at,
-                            };
+                            });
                         }
                     }
                 }
-                Phase::Following { .. } => {}
+                Phase::Following(_) => {}
             }
-            if let Phase::Following {
-                executor,
-                last_progress,
-            } = &mut phase
-            {
+            if let Phase::Following(following) = &mut phase {
                 replan_tick(
                     now,
-                    executor,
+                    &mut following.executor,
                     &mut replanning,
                     ReplanInputs {
                         plans: &plans,
@@ -316,15 +315,7 @@ impl Execution {
                     &mut report,
                     &ctx,
                 );
-                let done = self.follow(
-                    now,
-                    cancelled,
-                    executor,
-                    last_progress,
-                    &estimates,
-                    &mut report,
-                    &ctx,
-                );
+                let done = self.follow(now, cancelled, following, &estimates, &mut report, &ctx);
                 if done {
                     if report.state == ExecState::Succeeded {
                         report.legs_completed += 1;
@@ -421,17 +412,19 @@ impl Execution {
     }
 
     /// One control period of following; true once the executor is in a terminal state.
-    #[allow(clippy::too_many_arguments)]
     fn follow(
         &mut self,
         now: Stamp,
         cancelled: bool,
-        ex: &mut Executor,
-        last_progress: &mut Stamp,
+        following: &mut Following,
         estimates: &watch::Receiver<Option<EstimateReport>>,
         report: &mut ExecutionReport,
         ctx: &StageContext,
     ) -> bool {
+        let Following {
+            executor: ex,
+            last_progress,
+        } = following;
         let est = estimates.borrow().clone();
         let stamps = ctx.stamps();
         let tick = ex.tick(

@@ -187,21 +187,40 @@ pub struct PipelineOutcome {
     pub control_timing: TimingTotals,
 }
 
+/// Everything one run of the pipeline is made of: the robot's inputs and outputs, one detector
+/// per camera (in the cameras' order), the estimator, the planner, and who hears the run.
+pub struct Pipeline {
+    /// The robot's clock, sensors, command sink and telemetry.
+    pub io: RobotIo,
+    /// One detector per camera of `io`, in the same order.
+    pub detectors: Vec<Box<dyn FrameDetector>>,
+    /// The state estimator the estimation stage runs.
+    pub estimator: Box<dyn StateEstimator>,
+    /// With a tracker the run replans on observed presence (`planner.replan_on_observation`).
+    pub presence: Option<PresenceTracker>,
+    /// The planner the planning stage calls.
+    pub plan: PlanFn,
+    /// Rates, queue depths, limits.
+    pub params: PipelineParams,
+    /// The e-stop: true stops the robot and ends the run.
+    pub cancel: watch::Receiver<bool>,
+    /// Gets every record through the recorder stage; dropped once the run has ended.
+    pub observer: Box<dyn RunObserver>,
+}
+
 /// Runs the pipeline until the execution stage reaches a terminal state (goal, abort,
-/// cancel). `cancel` is the e-stop: true stops the robot and ends the run. The observer gets
-/// every record through the recorder stage, and is dropped once the run has ended. With a
-/// `presence` tracker the run replans on observed presence (`planner.replan_on_observation`).
-#[allow(clippy::too_many_arguments)]
-pub async fn run_pipeline(
-    io: RobotIo,
-    detectors: Vec<Box<dyn FrameDetector>>,
-    mut estimator: Box<dyn StateEstimator>,
-    presence: Option<PresenceTracker>,
-    plan: PlanFn,
-    params: PipelineParams,
-    cancel: watch::Receiver<bool>,
-    observer: Box<dyn RunObserver>,
-) -> PipelineOutcome {
+/// cancel).
+pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
+    let Pipeline {
+        io,
+        detectors,
+        mut estimator,
+        presence,
+        plan,
+        params,
+        cancel,
+        observer,
+    } = pipeline;
     let RobotIo {
         clock,
         cameras,
