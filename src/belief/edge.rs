@@ -437,69 +437,22 @@ mod tests {
         let h = 0.3;
         let a = pose(0.0, 0.0, h);
         let b = pose(0.0, 0.0, h + 3e-16);
+        let edge = |start| EdgeQuery {
+            from: 0,
+            to: 1,
+            start,
+            target: &t,
+        };
         let mut first_a = EdgeCache::new();
-        let x1 = first_a.get(
-            &m,
-            &lms,
-            EdgeQuery {
-                from: 0,
-                to: 1,
-                start: &a,
-                target: &t,
-            },
-            &all,
-        );
-        let x2 = first_a.get(
-            &m,
-            &lms,
-            EdgeQuery {
-                from: 0,
-                to: 1,
-                start: &b,
-                target: &t,
-            },
-            &all,
-        );
+        let x1 = first_a.get(&m, &lms, edge(&a), &all);
+        let x2 = first_a.get(&m, &lms, edge(&b), &all);
         let mut first_b = EdgeCache::new();
-        let y2 = first_b.get(
-            &m,
-            &lms,
-            EdgeQuery {
-                from: 0,
-                to: 1,
-                start: &b,
-                target: &t,
-            },
-            &all,
-        );
-        let y1 = first_b.get(
-            &m,
-            &lms,
-            EdgeQuery {
-                from: 0,
-                to: 1,
-                start: &a,
-                target: &t,
-            },
-            &all,
-        );
+        let y2 = first_b.get(&m, &lms, edge(&b), &all);
+        let y1 = first_b.get(&m, &lms, edge(&a), &all);
         assert_eq!((x1, x2), (y1, y2));
         assert_eq!(x1, x2);
         let mut fresh = EdgeCache::new();
-        assert_eq!(
-            fresh.get(
-                &m,
-                &lms,
-                EdgeQuery {
-                    from: 0,
-                    to: 1,
-                    start: &b,
-                    target: &t
-                },
-                &all
-            ),
-            x1
-        );
+        assert_eq!(fresh.get(&m, &lms, edge(&b), &all), x1);
         // Not vacuous: simulated from the two poses themselves, the transforms differ in
         // their last bits, so a cache keeping the first pose it saw would depend on order.
         let present: Vec<usize> = vec![0, 1];
