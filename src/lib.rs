@@ -18,6 +18,7 @@ pub mod config;
 pub mod estimation;
 pub mod execution;
 pub mod experiments;
+pub mod fonts;
 pub mod geometry;
 pub mod hil;
 pub mod lepd;

@@ -320,7 +320,7 @@ type Line<'a> = (&'a str, Vec<f64>, plotters::style::RGBColor);
 /// per sample against the one-period-late line, over wall time in minutes.
 pub fn plot(table: &VitalsTable, period_s: f64, path: &Path) -> Result<(), SoakError> {
     use plotters::prelude::*;
-    crate::analysis::plots::register_font();
+    crate::fonts::register_plot_font();
     let err = |e: &dyn std::fmt::Display| SoakError::Plot {
         path: path.to_path_buf(),
         message: e.to_string(),

@@ -21,8 +21,7 @@
 use nalgebra::Point2;
 use serde::{Deserialize, Serialize};
 
-use crate::runlog::{LoggedPlan, RunLogData};
-use crate::runtime::stages::execution::parse_adopted_note;
+use crate::runlog::{LoggedPlan, RunLogData, parse_adopted_note};
 use crate::types::Stamp;
 
 /// One plan a run followed.
@@ -121,7 +120,7 @@ fn closest_on_segment(a: &Point2<f64>, b: &Point2<f64>, p: &Point2<f64>) -> Poin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runtime::stages::execution::adopted_note;
+    use crate::runlog::adopted_note;
 
     fn pts(v: &[(f64, f64)]) -> Vec<Point2<f64>> {
         v.iter().map(|&(x, y)| Point2::new(x, y)).collect()

@@ -18,28 +18,12 @@
 //! caller adds, e.g. the trial's drift scale).
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
 use plotters::prelude::*;
-use plotters::style::FontStyle;
 
 use super::stats::percentile_sorted;
 use super::{AnalysisError, PlannerSummary, RunAnalysis};
 use crate::runlog::LandmarkInfo;
-
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-static REGISTER: Once = Once::new();
-
-/// Registers the embedded font as `sans-serif` (once per process).
-pub fn register_font() {
-    REGISTER.call_once(|| {
-        // The font is a known-good file embedded at compile time; a failure would only lose
-        // text, so it is logged rather than propagated.
-        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
-            tracing::error!("embedded DejaVuSans.ttf was rejected by plotters: plots lack text");
-        }
-    });
-}
 
 const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
@@ -102,7 +86,7 @@ pub fn write_plots(
     landmarks: &[LandmarkInfo],
     condition: &str,
 ) -> Result<Vec<PathBuf>, AnalysisError> {
-    register_font();
+    crate::fonts::register_plot_font();
     let mut out = Vec::new();
     let (tsize, bounds) = trajectories_size(runs, landmarks);
     let csize = (1000, 320 * planners.len().max(1) as u32);

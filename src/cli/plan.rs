@@ -69,20 +69,34 @@ pub struct Args {
     pub svg: Option<PathBuf>,
 }
 
-/// Parses `X,Y` (metres) into a point.
-fn parse_point(text: &str) -> Result<Point2<f64>, String> {
+/// Why a `--start`/`--goal` value is not a point (clap prints it after the option's name).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PointError {
+    /// No comma.
+    #[error("expected X,Y in metres, got `{0}`")]
+    NotAPair(String),
+    /// A coordinate that does not parse.
+    #[error("`{0}` is not a number")]
+    NotANumber(String),
+    /// NaN or infinite.
+    #[error("`{0}` is not finite")]
+    NotFinite(String),
+}
+
+/// Parses `X,Y` (metres, map frame) into a point.
+fn parse_point(text: &str) -> Result<Point2<f64>, PointError> {
     let (x, y) = text
         .split_once(',')
-        .ok_or_else(|| format!("expected X,Y in metres, got `{text}`"))?;
-    let parse = |s: &str| -> Result<f64, String> {
+        .ok_or_else(|| PointError::NotAPair(text.to_string()))?;
+    let parse = |s: &str| -> Result<f64, PointError> {
         let v: f64 = s
             .trim()
             .parse()
-            .map_err(|_| format!("`{s}` is not a number"))?;
+            .map_err(|_| PointError::NotANumber(s.to_string()))?;
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(format!("`{s}` is not finite"))
+            Err(PointError::NotFinite(s.to_string()))
         }
     };
     Ok(Point2::new(parse(x)?, parse(y)?))
@@ -413,8 +427,20 @@ mod tests {
     fn points_parse_and_bad_ones_are_explained() {
         assert_eq!(parse_point("1.5,-2").unwrap(), Point2::new(1.5, -2.0));
         assert_eq!(parse_point(" 3 , 4 ").unwrap(), Point2::new(3.0, 4.0));
-        assert!(parse_point("1.5").unwrap_err().contains("X,Y"));
-        assert!(parse_point("a,2").unwrap_err().contains("not a number"));
-        assert!(parse_point("inf,2").unwrap_err().contains("not finite"));
+        assert_eq!(
+            parse_point("1.5").unwrap_err(),
+            PointError::NotAPair("1.5".into())
+        );
+        assert!(parse_point("1.5").unwrap_err().to_string().contains("X,Y"));
+        assert_eq!(
+            parse_point("a,2").unwrap_err(),
+            PointError::NotANumber("a".into())
+        );
+        assert!(
+            parse_point("inf,2")
+                .unwrap_err()
+                .to_string()
+                .contains("not finite")
+        );
     }
 }

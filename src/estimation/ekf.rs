@@ -18,7 +18,7 @@ use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Matrix3, Point2, SMatrix, V
 use serde::{Deserialize, Serialize};
 
 use super::config::{EkfConfig, UnmappedLandmarks};
-use super::validate::{RejectReason, check_covariance, check_covariance2};
+use super::validate::{RejectReason, check_covariance, check_covariance2, pose_is_finite};
 use crate::geometry::{Pose2, adjoint, arclength, exp, wrap_angle};
 use crate::types::RangeBearing;
 
@@ -565,13 +565,6 @@ fn symmetrize(m: &mut DMatrix<f64>) {
 
 fn renormalize(p: &mut Pose2) {
     p.rotation.renormalize();
-}
-
-/// True if the pose's translation and rotation are finite.
-pub(crate) fn pose_is_finite(p: &Pose2) -> bool {
-    p.translation.vector.iter().all(|v| v.is_finite())
-        && p.rotation.re.is_finite()
-        && p.rotation.im.is_finite()
 }
 
 #[cfg(test)]

@@ -49,11 +49,13 @@
 //! fiat) are treated as the estimator treats them: their detections do not count, so they
 //! are never declared present (and can be declared absent).
 
+use std::path::Path;
 use std::sync::Arc;
 
 use nalgebra::{Matrix2, Matrix3, Point2, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::config::{ConfigError, check_range, check_range_above};
 use crate::geometry::{Pose2, exp, wrap_angle};
 use crate::lepd::{Assignment, LandmarkIndex, LandmarkSet, Lepd};
 use crate::sensors::sim::ViewCone;
@@ -94,6 +96,71 @@ pub struct PresenceParams {
     /// Declare nothing while the noise-model check says the model does not fit (see the
     /// module doc).
     pub pause_when_model_misfits: bool,
+}
+
+impl PresenceParams {
+    /// The `presence:` section: a detection probability in (0, 0.999999] (below 1, so that one
+    /// missed frame is not proof of absence), a false-positive rate in (0, detection_probability),
+    /// thresholds `declare_present_at` in [0.5, 0.999999] and `declare_absent_at` in
+    /// [0.000001, 0.5].
+    pub fn validate(&self, file: &Path) -> Result<(), ConfigError> {
+        let p = self;
+        const NEAR_ONE: f64 = 0.999_999;
+        check_range_above(
+            file,
+            "presence.detection_probability",
+            p.detection_probability,
+            0.0..=NEAR_ONE,
+        )?;
+        check_range_above(
+            file,
+            "presence.false_positive_rate",
+            p.false_positive_rate,
+            0.0..=NEAR_ONE,
+        )?;
+        if p.false_positive_rate >= p.detection_probability {
+            return Err(ConfigError::invalid(
+                file,
+                "presence.false_positive_rate",
+                format!(
+                    "must be below presence.detection_probability ({}): otherwise a detection is \
+                     no evidence of presence",
+                    p.detection_probability
+                ),
+            ));
+        }
+        check_range(
+            file,
+            "presence.declare_present_at",
+            p.declare_present_at,
+            0.5..=NEAR_ONE,
+        )?;
+        check_range(
+            file,
+            "presence.declare_absent_at",
+            p.declare_absent_at,
+            (1.0 - NEAR_ONE)..=0.5,
+        )?;
+        check_range(
+            file,
+            "presence.look_distance_m",
+            p.look_distance_m,
+            crate::config::DISTANCE_RANGE_M,
+        )?;
+        check_range(
+            file,
+            "presence.look_angle_rad",
+            p.look_angle_rad,
+            0.0..=std::f64::consts::PI,
+        )?;
+        check_range_above(
+            file,
+            "presence.detection_gate_chi2",
+            p.detection_gate_chi2,
+            0.0..=1e6,
+        )?;
+        Ok(())
+    }
 }
 
 impl Default for PresenceParams {

@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, Matrix2};
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::Pose2;
 use crate::sensors::OdometryReading;
 use crate::types::{OdometrySample, Stamp};
 
@@ -164,7 +165,7 @@ pub fn check_odometry_sample(
     sample: &OdometrySample,
     last: Option<Stamp>,
 ) -> Result<(), RejectReason> {
-    if !super::ekf::pose_is_finite(&sample.odom_from_robot) {
+    if !pose_is_finite(&sample.odom_from_robot) {
         return Err(RejectReason::NonFinite);
     }
     if last.is_some_and(|t| sample.stamp <= t) {
@@ -230,6 +231,13 @@ pub fn check_covariance(c: &DMatrix<f64>, psd_tol: f64) -> Result<(), RejectReas
         return Err(RejectReason::BadCovariance);
     }
     Ok(())
+}
+
+/// True if the pose's translation and rotation are finite.
+pub(crate) fn pose_is_finite(p: &Pose2) -> bool {
+    p.translation.vector.iter().all(|v| v.is_finite())
+        && p.rotation.re.is_finite()
+        && p.rotation.im.is_finite()
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@
 //! ROS, images or the robot stack, except [`replan`], the replanning experiment, which runs
 //! the simulated robot (`runtime`) with replanning off and on.
 
+pub mod error;
 pub mod generate;
 pub mod merge;
 pub mod replan;

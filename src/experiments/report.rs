@@ -165,10 +165,10 @@ fn group(rows: &[Row], family: Option<&str>, m: Measure) -> Groups {
 const BOX_PLOT_PX: (u32, u32) = (760, 420);
 
 /// A box plot as SVG text, drawn with plotters (text in the embedded DejaVu Sans registered
-/// by [`crate::analysis::plots::register_font`]). A drawing failure (none is expected for an
+/// by [`crate::fonts::register_plot_font`]). A drawing failure (none is expected for an
 /// in-memory SVG) is logged and leaves the figure incomplete rather than failing the report.
 pub fn box_plot(title: &str, rows: &[Row], family: Option<&str>, m: Measure) -> String {
-    crate::analysis::plots::register_font();
+    crate::fonts::register_plot_font();
     let mut out = String::new();
     {
         let root = SVGBackend::with_string(&mut out, BOX_PLOT_PX).into_drawing_area();

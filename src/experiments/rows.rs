@@ -7,7 +7,78 @@ use std::collections::BTreeMap;
 use std::fs::OpenOptions;
 use std::path::{Path, PathBuf};
 
-use super::run::{Row, RunError};
+use serde::{Deserialize, Serialize};
+
+use super::error::RunError;
+
+/// One CSV row: one planner on one trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Row {
+    /// Environment name.
+    pub env: String,
+    /// Its family.
+    pub family: String,
+    /// Trial index within the environment.
+    pub trial: usize,
+    /// Planner name.
+    pub planner: String,
+    /// K, N (1: optimistic, 0: privileged).
+    pub size: usize,
+    /// "ok", or why there is no plan ("timeout", "unreachable", ...).
+    pub status: String,
+    /// The timeout stopped the search; the plan is the best goal arrival found by then
+    /// (privileged: any of its searches).
+    #[serde(default)]
+    pub timed_out: bool,
+    /// Wall time of the planner call, seconds (privileged: mean per configuration).
+    pub plan_time_s: f64,
+    /// Mean over the configurations of the plan's size (1 - mass) at the goal: the
+    /// unbiased Monte Carlo evaluation the planners are compared by.
+    pub expected_size: f64,
+    /// Standard error of `expected_size` (sample standard deviation over the configurations
+    /// / sqrt(n)).
+    #[serde(default = "nan")]
+    pub expected_size_se: f64,
+    /// The plan's exact expected size, by enumerating every presence pattern of the LEPD
+    /// members near the plan (`planning::evaluate_plan_unbiased`) when there are at most
+    /// [`EXACT_PATTERN_LIMIT`]; NaN otherwise and for the privileged row.
+    #[serde(default = "nan")]
+    pub exact_size: f64,
+    /// The planner's own figure for its plan (`Plan::final_size`; bounded BRULE's is biased
+    /// low); NaN for the privileged row.
+    #[serde(default = "nan")]
+    pub planner_size: f64,
+    /// Mean over the configurations of (plan mass - privileged mass).
+    pub regret: f64,
+    /// Configurations evaluated (those where the privileged BRM found a plan).
+    pub eval_samples: usize,
+    /// The plan: `S`, roadmap node ids, `G`, separated by spaces.
+    pub plan: String,
+    /// Start, map frame, m.
+    pub start_x_m: f64,
+    /// Start, map frame, m.
+    pub start_y_m: f64,
+    /// Goal, map frame, m.
+    pub goal_x_m: f64,
+    /// Goal, map frame, m.
+    pub goal_y_m: f64,
+}
+
+impl Row {
+    /// The identity of a row: (environment, trial, planner, size).
+    pub fn key(&self) -> (String, usize, String, usize) {
+        (
+            self.env.clone(),
+            self.trial,
+            self.planner.clone(),
+            self.size,
+        )
+    }
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
 
 /// The identity of a row: (environment, trial, planner, size).
 pub type RowKey = (String, usize, String, usize);

@@ -26,7 +26,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+pub use super::error::RunError;
 use super::generate::{MANIFEST_FILE, Manifest, ManifestEntry};
+pub use super::rows::{Row, read_rows};
 use crate::belief::PlanningModels;
 use crate::geometry;
 use crate::lepd::LandmarkSet;
@@ -174,44 +176,6 @@ impl RunConfig {
     }
 }
 
-/// Errors of the runner.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// Reading or writing a file.
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    /// A manifest or map did not load.
-    #[error(transparent)]
-    Config(#[from] crate::config::ConfigError),
-    /// The output directory holds results of a different configuration.
-    #[error("{}: holds a run with a different configuration; use another --out (existing: {existing}, new: {new})", path.display())]
-    ConfigMismatch {
-        path: PathBuf,
-        existing: String,
-        new: String,
-    },
-    /// A CSV could not be parsed or written.
-    #[error("{}: {message}", path.display())]
-    Csv { path: PathBuf, message: String },
-    /// Bad shard specification.
-    #[error("bad shard `{0}`: expected I/N with 0 <= I < N")]
-    BadShard(String),
-    /// `merge` found fewer rows than the run has units.
-    #[error("incomplete run: {found} of {expected} rows; missing {missing}")]
-    Incomplete {
-        found: usize,
-        expected: usize,
-        missing: String,
-    },
-    /// No environment matched.
-    #[error("no environment selected (filter {0:?})")]
-    NoEnvironments(Vec<String>),
-}
-
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     move |source| RunError::Io {
         path: path.to_path_buf(),
@@ -252,75 +216,6 @@ impl Shard {
             format!("results-shard-{}-of-{}.csv", self.index, self.count)
         }
     }
-}
-
-/// One CSV row: one planner on one trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Row {
-    /// Environment name.
-    pub env: String,
-    /// Its family.
-    pub family: String,
-    /// Trial index within the environment.
-    pub trial: usize,
-    /// Planner name.
-    pub planner: String,
-    /// K, N (1: optimistic, 0: privileged).
-    pub size: usize,
-    /// "ok", or why there is no plan ("timeout", "unreachable", ...).
-    pub status: String,
-    /// The timeout stopped the search; the plan is the best goal arrival found by then
-    /// (privileged: any of its searches).
-    #[serde(default)]
-    pub timed_out: bool,
-    /// Wall time of the planner call, seconds (privileged: mean per configuration).
-    pub plan_time_s: f64,
-    /// Mean over the configurations of the plan's size (1 - mass) at the goal: the
-    /// unbiased Monte Carlo evaluation the planners are compared by.
-    pub expected_size: f64,
-    /// Standard error of `expected_size` (sample standard deviation over the configurations
-    /// / sqrt(n)).
-    #[serde(default = "nan")]
-    pub expected_size_se: f64,
-    /// The plan's exact expected size, by enumerating every presence pattern of the LEPD
-    /// members near the plan (`planning::evaluate_plan_unbiased`) when there are at most
-    /// [`EXACT_PATTERN_LIMIT`]; NaN otherwise and for the privileged row.
-    #[serde(default = "nan")]
-    pub exact_size: f64,
-    /// The planner's own figure for its plan (`Plan::final_size`; bounded BRULE's is biased
-    /// low); NaN for the privileged row.
-    #[serde(default = "nan")]
-    pub planner_size: f64,
-    /// Mean over the configurations of (plan mass - privileged mass).
-    pub regret: f64,
-    /// Configurations evaluated (those where the privileged BRM found a plan).
-    pub eval_samples: usize,
-    /// The plan: `S`, roadmap node ids, `G`, separated by spaces.
-    pub plan: String,
-    /// Start, map frame, m.
-    pub start_x_m: f64,
-    /// Start, map frame, m.
-    pub start_y_m: f64,
-    /// Goal, map frame, m.
-    pub goal_x_m: f64,
-    /// Goal, map frame, m.
-    pub goal_y_m: f64,
-}
-
-impl Row {
-    /// The identity of a row: (environment, trial, planner, size).
-    pub fn key(&self) -> (String, usize, String, usize) {
-        (
-            self.env.clone(),
-            self.trial,
-            self.planner.clone(),
-            self.size,
-        )
-    }
-}
-
-fn nan() -> f64 {
-    f64::NAN
 }
 
 /// At most this many presence patterns are enumerated for a row's `exact_size`.
@@ -629,13 +524,6 @@ pub fn run_trial(
         }
     }
     Ok(())
-}
-
-/// Reads the rows of a results CSV (missing file: none), refusing repeated rows with the
-/// file and line (the shared loader, [`super::rows`]). A torn last line is removed from the
-/// file first when `repair` is set.
-pub fn read_rows(path: &Path, repair: bool) -> Result<Vec<Row>, RunError> {
-    super::rows::read_rows(path, repair)
 }
 
 /// The run's configuration file.

@@ -11,6 +11,7 @@
 //! Every validation error names the file and the field, e.g.
 //! `maps/x.yaml: field `lepd.groups[2].members[1]`: unknown landmark id 17`.
 
+pub mod roadmap;
 pub mod spec;
 pub mod svg;
 
@@ -20,6 +21,7 @@ use std::sync::Arc;
 
 use nalgebra::Point2;
 
+pub use roadmap::{MAX_ROADMAP_NODES, Roadmap, RoadmapError};
 pub use spec::{
     GridSpec, GroupKindSpec, GroupSpec, LandmarkSpec, LepdSpec, MapSpec, PointSpec, RoadmapSpec,
     ScenarioSpec, TableRowSpec,
@@ -27,8 +29,6 @@ pub use spec::{
 
 use crate::config::{self, ConfigError};
 use crate::lepd::{LandmarkIndex, LandmarkSet, Lepd};
-use crate::planning::roadmap::MAX_ROADMAP_NODES;
-use crate::planning::{Roadmap, RoadmapError};
 
 /// Rows of a table group must sum to 1 within this tolerance (rounding in hand-written files).
 pub const TABLE_SUM_TOLERANCE: f64 = 1e-9;

@@ -44,10 +44,10 @@ pub struct Overlay {
 
 /// Renders `map` with `overlay` as a standalone SVG document, drawn with plotters' SVG
 /// backend (text in the embedded DejaVu Sans registered by
-/// [`crate::analysis::plots::register_font`]). A drawing failure (none is expected for an
+/// [`crate::fonts::register_plot_font`]). A drawing failure (none is expected for an
 /// in-memory SVG) is logged and leaves the picture incomplete.
 pub fn render(map: &Map, overlay: &Overlay) -> String {
-    crate::analysis::plots::register_font();
+    crate::fonts::register_plot_font();
     let layout = Layout::of(map, overlay);
     let mut out = String::new();
     {

@@ -167,11 +167,6 @@ pub struct FamilyLayout {
 }
 
 impl FamilyLayout {
-    /// Reads the layout of `kind` from libapriltag.
-    pub fn load(kind: FamilyKind) -> Result<Self, super::ffi::FfiError> {
-        super::ffi::family_layout(kind)
-    }
-
     /// Number of tag ids in the family.
     pub fn len(&self) -> usize {
         self.codes.len()

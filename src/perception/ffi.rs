@@ -173,6 +173,14 @@ impl Drop for RawFamily {
     }
 }
 
+impl FamilyLayout {
+    /// Reads the layout of `kind` from libapriltag (here, beside the binding, so that the
+    /// family types know nothing of the FFI).
+    pub fn load(kind: FamilyKind) -> Result<Self, FfiError> {
+        family_layout(kind)
+    }
+}
+
 /// Reads a family's layout (code book and bit positions) from libapriltag.
 pub(crate) fn family_layout(kind: FamilyKind) -> Result<FamilyLayout, FfiError> {
     Ok(RawFamily::create(kind)?.layout())

@@ -320,12 +320,9 @@ const PNG_SIGNATURE: &[u8] = b"\x89PNG\r\n\x1a\n";
 /// to the end-of-image marker.
 pub fn check_encoded_image(bytes: &[u8]) -> Result<(), DamagedImage> {
     if bytes.starts_with(PNG_SIGNATURE) {
-        check_png(bytes).map_err(|why| DamagedImage { format: "PNG", why })
+        check_png(bytes)
     } else if bytes.starts_with(&[0xFF, 0xD8]) {
-        check_jpeg(bytes).map_err(|why| DamagedImage {
-            format: "JPEG",
-            why,
-        })
+        check_jpeg(bytes)
     } else {
         Ok(())
     }
@@ -341,15 +338,16 @@ pub struct DamagedImage {
     pub why: String,
 }
 
-/// A PNG's chunk walk: `Err(why)` with the byte offset where it goes wrong.
-fn check_png(bytes: &[u8]) -> Result<(), String> {
+/// A PNG's chunk walk: the damage names the byte offset where it goes wrong.
+fn check_png(bytes: &[u8]) -> Result<(), DamagedImage> {
+    let damaged = |why: String| DamagedImage { format: "PNG", why };
     let mut pos = PNG_SIGNATURE.len();
     loop {
         let Some(head) = bytes.get(pos..pos + 8) else {
-            return Err(format!(
+            return Err(damaged(format!(
                 "ends at byte {} before the IEND chunk (truncated)",
                 bytes.len()
-            ));
+            )));
         };
         let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
         let kind = &head[4..8];
@@ -357,19 +355,23 @@ fn check_png(bytes: &[u8]) -> Result<(), String> {
         let end = pos
             .checked_add(12)
             .and_then(|p| p.checked_add(len))
-            .ok_or_else(|| format!("chunk `{name}` at byte {pos} has an impossible length"))?;
+            .ok_or_else(|| {
+                damaged(format!(
+                    "chunk `{name}` at byte {pos} has an impossible length"
+                ))
+            })?;
         let Some(chunk) = bytes.get(pos + 4..end) else {
-            return Err(format!(
+            return Err(damaged(format!(
                 "chunk `{name}` at byte {pos} needs {len} bytes of data but the file ends at byte {} (truncated)",
                 bytes.len()
-            ));
+            )));
         };
         let (body, crc) = chunk.split_at(chunk.len() - 4);
         let stored = u32::from_be_bytes([crc[0], crc[1], crc[2], crc[3]]);
         if crc32(body) != stored {
-            return Err(format!(
+            return Err(damaged(format!(
                 "chunk `{name}` at byte {pos} fails its CRC (corrupt)"
-            ));
+            )));
         }
         if kind == b"IEND" {
             return Ok(());
@@ -378,9 +380,14 @@ fn check_png(bytes: &[u8]) -> Result<(), String> {
     }
 }
 
-/// A JPEG's segment walk: `Err(why)` with the byte offset where it goes wrong.
-fn check_jpeg(bytes: &[u8]) -> Result<(), String> {
-    let truncated = |what: &str| format!("ends at byte {} {what} (truncated)", bytes.len());
+/// A JPEG's segment walk: the damage names the byte offset where it goes wrong.
+fn check_jpeg(bytes: &[u8]) -> Result<(), DamagedImage> {
+    let damaged = |why: String| DamagedImage {
+        format: "JPEG",
+        why,
+    };
+    let truncated =
+        |what: &str| damaged(format!("ends at byte {} {what} (truncated)", bytes.len()));
     let mut pos = 2;
     loop {
         // Markers may be preceded by fill bytes 0xFF.
@@ -391,9 +398,9 @@ fn check_jpeg(bytes: &[u8]) -> Result<(), String> {
             return Err(truncated("before the end-of-image marker"));
         };
         if ff != 0xFF {
-            return Err(format!(
+            return Err(damaged(format!(
                 "expected a marker at byte {pos}, found 0x{ff:02x} (corrupt)"
-            ));
+            )));
         }
         match marker {
             0xD9 => return Ok(()),
@@ -404,9 +411,9 @@ fn check_jpeg(bytes: &[u8]) -> Result<(), String> {
                 };
                 let len = usize::from(u16::from_be_bytes([len[0], len[1]]));
                 if len < 2 {
-                    return Err(format!(
+                    return Err(damaged(format!(
                         "segment 0x{marker:02x} at byte {pos} has length {len} (corrupt)"
-                    ));
+                    )));
                 }
                 pos += 2 + len;
                 if pos > bytes.len() {

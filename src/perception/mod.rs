@@ -17,6 +17,7 @@ pub mod detector;
 pub mod family;
 mod ffi;
 pub mod image;
+pub mod noise;
 pub mod observe;
 pub mod pose;
 pub mod render;

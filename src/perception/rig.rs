@@ -9,7 +9,7 @@
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use super::camera::CameraModel;
-use super::pose::MeasurementNoise;
+use super::noise::MeasurementNoise;
 use super::tags::TagSizes;
 
 /// Rotation from a camera's optical frame to its `camera_link` frame (REP-103): optical x

@@ -2,7 +2,8 @@
 //! moved by cached one-step edge transforms. Serves the optimistic BRM (everything present),
 //! the privileged BRM (the true configuration) and BRULE-E's inner searches.
 
-use super::problem::{BeliefSummary, Context, Plan, PlanningError};
+use super::error::PlanningError;
+use super::problem::{BeliefSummary, Context, Plan};
 use super::search::{BeliefModel, SearchOutcome, search};
 use crate::belief::{EdgeCache, GaussianBelief};
 use crate::lepd::LandmarkSet;

@@ -6,7 +6,8 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use super::problem::{BeliefSummary, Context, Plan, PlanningError};
+use super::error::PlanningError;
+use super::problem::{BeliefSummary, Context, Plan};
 use super::search::{BeliefModel, search};
 use crate::belief::{EdgeCache, EdgeLandmarks, EdgeQuery, MixtureBelief, SizeBelow};
 

@@ -27,7 +27,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::brm::search_brm;
-use super::problem::{BeliefSummary, Context, Plan, PlanningError};
+use super::error::PlanningError;
+use super::problem::{BeliefSummary, Context, Plan};
 use super::search::SearchStats;
 use crate::belief::{EdgeCache, GaussianBelief};
 use crate::lepd::{LandmarkIndex, LandmarkSet};

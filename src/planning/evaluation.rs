@@ -9,15 +9,18 @@
 //! marginal probabilities, when there are few enough patterns; otherwise by Monte Carlo over
 //! configurations drawn from the LEPD, with its standard error.
 //!
-//! In: a [`PlanProblem`] and a plan's node sequence. Out: a [`PlanEvaluation`].
+//! In: a [`PlanProblem`] and a plan's node sequence. Out: a [`PlanEvaluation`]. Also the
+//! rollout under one configuration ([`evaluate_plan`], [`PlanEvaluator`]) that it and the
+//! experiments' regret use.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::problem::{PlanEvaluator, PlanProblem, PlanningError};
+use super::error::PlanningError;
+use super::problem::{Context, PlanProblem};
 use super::search::PlanNode;
-use crate::belief::landmarks_near_segment;
+use crate::belief::{EdgeCache, landmarks_near_segment};
 use crate::lepd::LandmarkSet;
 
 /// Margin added to the sensor range when collecting the landmarks near the plan, m: a
@@ -171,4 +174,46 @@ pub fn mean_and_standard_error(values: &[f64]) -> (f64, f64) {
     }
     let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64;
     (mean, (var / n as f64).sqrt())
+}
+
+/// The size (problem's metric) of the deterministic covariance rollout of `nodes` from the
+/// problem's start belief, with the LEPD members in `present` present (non-members are
+/// always present). For many evaluations of one problem use [`PlanEvaluator`].
+pub fn evaluate_plan(
+    problem: &PlanProblem<'_>,
+    nodes: &[PlanNode],
+    present: &LandmarkSet,
+) -> Result<f64, PlanningError> {
+    PlanEvaluator::new(problem)?.size(nodes, present)
+}
+
+/// Evaluates many plans and configurations of one problem, reusing edge transforms.
+pub struct PlanEvaluator<'p, 'a> {
+    ctx: Context<'p, 'a>,
+    cache: EdgeCache,
+}
+
+impl<'p, 'a> PlanEvaluator<'p, 'a> {
+    /// Validates the problem and builds its search graph.
+    pub fn new(problem: &'p PlanProblem<'a>) -> Result<Self, PlanningError> {
+        Ok(Self {
+            ctx: Context::new(problem)?,
+            cache: EdgeCache::new(),
+        })
+    }
+
+    /// See [`evaluate_plan`].
+    pub fn size(
+        &mut self,
+        nodes: &[PlanNode],
+        present: &LandmarkSet,
+    ) -> Result<f64, PlanningError> {
+        let steps = self.ctx.indices(nodes)?;
+        let full = self.ctx.full_present(present);
+        let beliefs = self.ctx.rollout(&mut self.cache, &steps, &full);
+        let last = beliefs
+            .last()
+            .map_or(self.ctx.problem.start_cov_in_robot, |b| b.cov_in_robot);
+        Ok(self.ctx.problem.metric.gaussian_size(&last))
+    }
 }

@@ -1,73 +1,24 @@
-//! The planner's entry point: a [`PlanProblem`] (map, LEPD, start belief, goal, models,
-//! metric) and a [`PlannerConfig`] in, a [`Plan`] out; and [`evaluate_plan`], the deterministic
-//! covariance rollout of a node sequence in one landmark configuration (docs/REFERENCE.md,
-//! Evaluation), which the experiments' regret uses.
+//! What every planner reads and returns: the [`PlanProblem`] (map, LEPD, start belief, goal,
+//! models, metric), the [`PlannerConfig`] that names a planner, the [`Plan`] out, and the
+//! validated [`Context`] (search graph and the landmarks near each edge) that the planners and
+//! the evaluator share. The planners are in `brm`, `brule` and `brule_e`; [`plan`](super::plan)
+//! (in `dispatch`) chooses one.
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nalgebra::{Matrix3, Point2};
 use serde::{Deserialize, Serialize};
 
-use super::roadmap::Roadmap;
+use super::error::{PlanningError, invalid};
 use super::search::{PlanNode, SearchGraph, SearchStats};
 use crate::belief::edge::{MAX_EDGE_STEPS, edge_step_count};
 use crate::belief::{
-    EdgeCache, EdgeQuery, GaussianBelief, MixtureError, PlanningModels, UncertaintyMetric,
-    landmarks_near_segment,
+    EdgeCache, EdgeQuery, GaussianBelief, PlanningModels, UncertaintyMetric, landmarks_near_segment,
 };
 use crate::geometry::{Pose2, position};
 use crate::lepd::{LandmarkIndex, LandmarkSet, Lepd};
-
-/// Errors from planning.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum PlanningError {
-    /// No roadmap node is strictly within the connection radius of the start.
-    #[error("no roadmap node is closer than the connection radius ({radius_m} m) to the start")]
-    NoNodeNearStart {
-        /// The connection radius, m.
-        radius_m: f64,
-    },
-    /// No roadmap node is strictly within the connection radius of the goal.
-    #[error("no roadmap node is closer than the connection radius ({radius_m} m) to the goal")]
-    NoNodeNearGoal {
-        /// The connection radius, m.
-        radius_m: f64,
-    },
-    /// The search ended without reaching the goal.
-    #[error("the goal is unreachable from the start on this roadmap")]
-    Unreachable,
-    /// The timeout passed before any goal arrival.
-    #[error("planning timed out before reaching the goal")]
-    Timeout,
-    /// A belief size came out NaN (numerical failure).
-    #[error("the belief size at {node:?} is not a number")]
-    NonFiniteSize {
-        /// Where.
-        node: PlanNode,
-    },
-    /// A problem field is invalid.
-    #[error("invalid planning problem: `{field}`: {message}")]
-    InvalidProblem {
-        /// The offending field of [`PlanProblem`] (or of a nested struct).
-        field: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// A node sequence given to [`evaluate_plan`] is not a path of the search graph.
-    #[error("not a valid plan: {0}")]
-    InvalidPlan(String),
-    /// The mixture could not be split.
-    #[error(transparent)]
-    Mixture(#[from] MixtureError),
-}
-
-fn invalid(field: impl Into<String>, message: impl Into<String>) -> PlanningError {
-    PlanningError::InvalidProblem {
-        field: field.into(),
-        message: message.into(),
-    }
-}
+use crate::map::Roadmap;
 
 /// Everything a planner needs. Borrowed map data so that many problems share one map.
 #[derive(Clone, Debug)]
@@ -574,92 +525,5 @@ impl<'p, 'a> Context<'p, 'a> {
     /// Positions of the graph indices.
     pub fn waypoints(&self, path: &[usize]) -> Vec<Point2<f64>> {
         path.iter().map(|&i| self.graph.position(i)).collect()
-    }
-}
-
-/// Plans with the chosen planner. Seeded planners are reproducible bit for bit.
-pub fn plan(problem: &PlanProblem<'_>, kind: &PlannerConfig) -> Result<Plan, PlanningError> {
-    let t0 = Instant::now();
-    let size = match kind {
-        PlannerConfig::Brule {
-            max_components: Some(n),
-            ..
-        } => Some(("max_components", *n)),
-        PlannerConfig::BruleE { samples, .. }
-        | PlannerConfig::BruleEFreshCaches { samples, .. } => Some(("samples", *samples)),
-        _ => None,
-    };
-    if let Some((field, n)) = size
-        && !(1..=MAX_PLANNER_SIZE).contains(&n)
-    {
-        return Err(invalid(
-            field,
-            format!("must be in 1..={MAX_PLANNER_SIZE}, got {n}"),
-        ));
-    }
-    let ctx = Context::new(problem)?;
-    let mut plan = match kind {
-        PlannerConfig::OptimisticBrm => {
-            let all = LandmarkSet::full(problem.landmarks.len());
-            super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &all)?
-        }
-        PlannerConfig::PrivilegedBrm { present } => {
-            let full = ctx.full_present(present);
-            super::brm::plan_brm(&ctx, &mut EdgeCache::new(), &full)?
-        }
-        PlannerConfig::Brule {
-            max_components,
-            seed,
-        } => super::brule::plan_brule(&ctx, *max_components, *seed)?,
-        PlannerConfig::BruleE { samples, seed } => {
-            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, true)?
-        }
-        PlannerConfig::BruleEFreshCaches { samples, seed } => {
-            super::brule_e::plan_brule_e(&ctx, *samples, *seed, t0, false)?
-        }
-    };
-    plan.planning_time_s = t0.elapsed().as_secs_f64();
-    Ok(plan)
-}
-
-/// The size (problem's metric) of the deterministic covariance rollout of `nodes` from the
-/// problem's start belief, with the LEPD members in `present` present (non-members are
-/// always present). For many evaluations of one problem use [`PlanEvaluator`].
-pub fn evaluate_plan(
-    problem: &PlanProblem<'_>,
-    nodes: &[PlanNode],
-    present: &LandmarkSet,
-) -> Result<f64, PlanningError> {
-    PlanEvaluator::new(problem)?.size(nodes, present)
-}
-
-/// Evaluates many plans and configurations of one problem, reusing edge transforms.
-pub struct PlanEvaluator<'p, 'a> {
-    ctx: Context<'p, 'a>,
-    cache: EdgeCache,
-}
-
-impl<'p, 'a> PlanEvaluator<'p, 'a> {
-    /// Validates the problem and builds its search graph.
-    pub fn new(problem: &'p PlanProblem<'a>) -> Result<Self, PlanningError> {
-        Ok(Self {
-            ctx: Context::new(problem)?,
-            cache: EdgeCache::new(),
-        })
-    }
-
-    /// See [`evaluate_plan`].
-    pub fn size(
-        &mut self,
-        nodes: &[PlanNode],
-        present: &LandmarkSet,
-    ) -> Result<f64, PlanningError> {
-        let steps = self.ctx.indices(nodes)?;
-        let full = self.ctx.full_present(present);
-        let beliefs = self.ctx.rollout(&mut self.cache, &steps, &full);
-        let last = beliefs
-            .last()
-            .map_or(self.ctx.problem.start_cov_in_robot, |b| b.cov_in_robot);
-        Ok(self.ctx.problem.metric.gaussian_size(&last))
     }
 }

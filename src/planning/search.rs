@@ -19,19 +19,9 @@ use std::time::{Duration, Instant};
 use nalgebra::Point2;
 use serde::Serialize;
 
-use super::problem::PlanningError;
-use super::roadmap::Roadmap;
-
-/// A node of a plan: the start, a roadmap node (its index), or the goal.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
-pub enum PlanNode {
-    /// The start position.
-    Start,
-    /// Roadmap node `i`.
-    Node(usize),
-    /// The goal position.
-    Goal,
-}
+use super::error::PlanningError;
+pub use super::node::PlanNode;
+use crate::map::Roadmap;
 
 /// The roadmap plus start and goal, each joined to every roadmap node strictly closer than
 /// the connection radius (never directly to each other). Indices: roadmap nodes `0..n`,

@@ -17,6 +17,7 @@ use crate::geometry::pose;
 use crate::lepd::{
     Assignment, Conditioned, Independent, LandmarkSet, Latent, Lepd, Mutex, Product, Table,
 };
+use crate::map::Roadmap;
 
 // ---------------------------------------------------------------- search on a toy model
 

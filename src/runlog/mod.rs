@@ -44,8 +44,10 @@
 pub mod bag;
 mod chunk;
 pub mod diagnostics;
+mod raw;
 mod reader;
 mod recover;
+mod replan_note;
 mod resync;
 mod scan;
 mod summary;
@@ -58,6 +60,7 @@ pub use reader::{
     parse_run_log, read_raw, read_run_log, topic_types,
 };
 pub use recover::{RecoverReport, recover_log};
+pub use replan_note::{adopted_note, parse_adopted_note};
 pub use writer::{ExecutorStateRecord, LogSummary, RunLog, RunLogOptions, WatchdogRecord};
 
 use std::collections::BTreeMap;
@@ -122,6 +125,59 @@ pub mod topics {
     pub fn image(index: usize) -> String {
         format!("/camera{index}/image_raw")
     }
+
+    /// A message type's ROS name (`RosMessage::type_name` of the type).
+    pub type TypeName = fn() -> &'static str;
+
+    /// The one table of this project's topics and the message type each carries, read by
+    /// both sides: the writer refuses a message of another type on one of these topics
+    /// ([`super::RunLogError::WrongMessageType`]) and [`super::topic_types`] lists it.
+    pub const TABLE: &[(&str, TypeName)] = &[
+        (ODOMETRY, <Odometry as RosMessage>::type_name),
+        (DETECTIONS, <TagDetection as RosMessage>::type_name),
+        (
+            ESTIMATE,
+            <PoseWithCovarianceStamped as RosMessage>::type_name,
+        ),
+        (TF, <TfMessage as RosMessage>::type_name),
+        (PLAN_PATH, <PathMsg as RosMessage>::type_name),
+        (PLAN_INFO, <PlanInfo as RosMessage>::type_name),
+        (COMMAND, <TwistStamped as RosMessage>::type_name),
+        (POSE_GOAL, <PoseStamped as RosMessage>::type_name),
+        (EXECUTOR, <ExecutorState as RosMessage>::type_name),
+        (WATCHDOG, <WatchdogEvent as RosMessage>::type_name),
+        (DIAGNOSTICS, <DiagnosticArray as RosMessage>::type_name),
+        (LANDMARKS, <LandmarkArray as RosMessage>::type_name),
+        (MAP_LANDMARKS, <LandmarkArray as RosMessage>::type_name),
+        (GROUND_TRUTH, <PoseStamped as RosMessage>::type_name),
+        (RUN_METADATA, <StringMsg as RosMessage>::type_name),
+        (PRESENCE, <StringMsg as RosMessage>::type_name),
+        (REPLAN, <StringMsg as RosMessage>::type_name),
+    ];
+
+    /// The message type `topic` carries in a run log: from [`TABLE`], or `sensor_msgs/msg/Image`
+    /// for a camera's image topic; `None` for a topic of the user's own.
+    pub fn message_type(topic: &str) -> Option<&'static str> {
+        if let Some((_, type_name)) = TABLE.iter().find(|(t, _)| *t == topic) {
+            return Some(type_name());
+        }
+        let index = topic.strip_prefix("/camera")?.strip_suffix("/image_raw")?;
+        index
+            .parse::<usize>()
+            .is_ok()
+            .then(<Image as RosMessage>::type_name)
+    }
+
+    use crate::msgs::RosMessage;
+    use crate::msgs::brule_msgs::{
+        ExecutorState, LandmarkArray, PlanInfo, TagDetection, WatchdogEvent,
+    };
+    use crate::msgs::diagnostic_msgs::DiagnosticArray;
+    use crate::msgs::geometry_msgs::{PoseStamped, PoseWithCovarianceStamped, TwistStamped};
+    use crate::msgs::nav_msgs::{Odometry, Path as PathMsg};
+    use crate::msgs::sensor_msgs::Image;
+    use crate::msgs::std_msgs::StringMsg;
+    use crate::msgs::tf2_msgs::TfMessage;
 }
 
 /// A landmark of the run's map and whether it was physically present in this run.
@@ -302,6 +358,14 @@ pub enum RunLogError {
         path: PathBuf,
         topic: String,
         nanos: i64,
+    },
+    /// A message of another type than [`topics::TABLE`] gives for its topic.
+    #[error("{}: {topic} carries {expected}, not {got}", path.display())]
+    WrongMessageType {
+        path: PathBuf,
+        topic: String,
+        expected: &'static str,
+        got: &'static str,
     },
     /// A message could not be encoded.
     #[error("{}: encoding a message for {topic}: {source}", path.display())]

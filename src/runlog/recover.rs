@@ -246,22 +246,28 @@ pub(super) mod tests {
         }
     }
 
+    /// Why the mcap crate's indexed reader found nothing.
+    #[derive(Debug, thiserror::Error)]
+    enum IndexedReadError {
+        #[error(transparent)]
+        Mcap(#[from] mcap::McapError),
+        #[error("no summary section")]
+        NoSummary,
+        #[error("no chunk index")]
+        NoChunkIndex,
+    }
+
     /// The (log time, payload) of every message the mcap crate's *indexed* reader finds in
     /// `buf` (summary section, chunk indexes), in log-time order; `Err` if it finds no index.
-    fn indexed_messages(buf: &[u8]) -> Result<Vec<(u64, Vec<u8>)>, String> {
-        let summary = mcap::Summary::read(buf)
-            .map_err(|e| e.to_string())?
-            .ok_or("no summary section")?;
+    fn indexed_messages(buf: &[u8]) -> Result<Vec<(u64, Vec<u8>)>, IndexedReadError> {
+        let summary = mcap::Summary::read(buf)?.ok_or(IndexedReadError::NoSummary)?;
         if summary.chunk_indexes.is_empty() {
-            return Err("no chunk index".into());
+            return Err(IndexedReadError::NoChunkIndex);
         }
         let mut out = Vec::new();
         for index in &summary.chunk_indexes {
-            for m in summary
-                .stream_chunk(buf, index)
-                .map_err(|e| e.to_string())?
-            {
-                let m = m.map_err(|e| e.to_string())?;
+            for m in summary.stream_chunk(buf, index)? {
+                let m = m?;
                 out.push((m.log_time, m.data.into_owned()));
             }
         }

@@ -23,9 +23,7 @@ use std::collections::BTreeMap;
 use mcap::records::{Record, op};
 
 use super::chunk::{ChunkRecord, chunk_records, parse_used, unfinished_chunk_body};
-use super::reader::{
-    DamagedRegion, LoggedChannel, LoggedMessage, LoggedSchema, RawLog, SalvagedTail,
-};
+use super::raw::{DamagedRegion, LoggedChannel, LoggedMessage, LoggedSchema, RawLog, SalvagedTail};
 use super::resync::next_record;
 use super::summary::{Summary, SummaryState, indexed_loss, read_summary};
 use super::wire::{RECORD_PREFIX_BYTES, chunk_head, message_index_entries, prefix_at, well_formed};
@@ -122,8 +120,20 @@ struct Scan<'a> {
     footer: bool,
 }
 
+/// Why a scan recovered nothing.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub(super) enum Unrecoverable {
+    /// Not one complete message or metadata record: the first damage the scan met, or why
+    /// the file ends early.
+    #[error("{0}")]
+    Damaged(String),
+    /// Neither a header record nor any message.
+    #[error("no header record")]
+    NoHeader,
+}
+
 /// Scans a buffer that starts with the MCAP magic. `Err` only if nothing was recoverable.
-pub(super) fn scan(buf: &[u8]) -> Result<RawLog, String> {
+pub(super) fn scan(buf: &[u8]) -> Result<RawLog, Unrecoverable> {
     let summary = read_summary(buf);
     let mut s = Scan {
         buf,
@@ -405,7 +415,7 @@ impl Scan<'_> {
 
     /// The damaged regions with what they held, the summary's damage when the scan did not
     /// meet it itself, and the verdict.
-    fn finish(mut self, summary: &SummaryState, finished: bool) -> Result<RawLog, String> {
+    fn finish(mut self, summary: &SummaryState, finished: bool) -> Result<RawLog, Unrecoverable> {
         if let SummaryState::Damaged { start, end, why } = summary {
             // A summary start that points into the data section is itself the damage (in
             // the footer): report only the footer's bytes.
@@ -444,11 +454,11 @@ impl Scan<'_> {
                 .clone()
                 .or_else(|| out.damaged.first().map(|d| d.to_string()));
             if let Some(why) = why {
-                return Err(why);
+                return Err(Unrecoverable::Damaged(why));
             }
         }
         if !self.header && out.messages.is_empty() {
-            return Err("no header record".into());
+            return Err(Unrecoverable::NoHeader);
         }
         Ok(out)
     }

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 use mcap::records::{ChunkIndex, Record, op};
 
-use super::reader::{LoggedChannel, LoggedSchema};
+use super::raw::{LoggedChannel, LoggedSchema};
 use super::wire::{
     FOOTER_BODY_BYTES, Le, RECORD_PREFIX_BYTES, body_at, message_index_count, well_formed,
 };

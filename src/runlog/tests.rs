@@ -662,3 +662,59 @@ fn rosbags_decodes_every_topic_from_the_embedded_schemas() {
         lines.iter().map(|l| l["type"].as_str().unwrap()).collect();
     assert!(types.contains("brule_msgs/msg/TagDetection"), "{types:?}");
 }
+
+#[test]
+fn a_message_of_another_type_on_one_of_our_topics_is_refused() {
+    use crate::msgs::std_msgs::StringMsg;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let mut log = RunLog::create(&path, &metadata()).unwrap();
+    let text = StringMsg { data: "x".into() };
+    let err = log.write(topics::ODOMETRY, ms(1), &text).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            RunLogError::WrongMessageType {
+                expected: "nav_msgs/msg/Odometry",
+                got: "std_msgs/msg/String",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(
+        err.to_string()
+            .contains("/odom carries nav_msgs/msg/Odometry"),
+        "{err}"
+    );
+    let err = log.write(&topics::image(3), ms(1), &text).unwrap_err();
+    assert!(err.to_string().contains("sensor_msgs/msg/Image"), "{err}");
+    // A topic of the user's own takes any type, and the log stays usable.
+    log.write("/my/notes", ms(2), &text).unwrap();
+    log.write(topics::REPLAN, ms(3), &text).unwrap();
+    log.close().unwrap();
+    let data = read_run_log(&path).unwrap();
+    assert_eq!(data.replan_notes.len(), 1);
+    assert_eq!(data.other_topics.get("/my/notes"), Some(&1));
+}
+
+#[test]
+fn every_topic_of_the_table_is_listed_once_with_a_ros_type_name() {
+    let listed = topic_types();
+    assert_eq!(listed.len(), topics::TABLE.len());
+    let mut names: Vec<&str> = listed.iter().map(|(t, _)| *t).collect();
+    names.sort_unstable();
+    names.dedup();
+    assert_eq!(names.len(), listed.len(), "a topic listed twice");
+    for (topic, ty) in listed {
+        assert!(topic.starts_with('/'), "{topic}");
+        assert_eq!(ty.split('/').nth(1), Some("msg"), "{topic}: {ty}");
+        assert_eq!(topics::message_type(topic), Some(ty));
+    }
+    assert_eq!(
+        topics::message_type("/camera0/image_raw"),
+        Some("sensor_msgs/msg/Image")
+    );
+    assert_eq!(topics::message_type("/cameraX/image_raw"), None);
+    assert_eq!(topics::message_type("/my/notes"), None);
+}

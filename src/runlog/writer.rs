@@ -295,6 +295,16 @@ impl RunLog {
         if let Some(id) = self.channels.get(topic) {
             return Ok(*id);
         }
+        if let Some(expected) = topics::message_type(topic)
+            && expected != T::type_name()
+        {
+            return Err(RunLogError::WrongMessageType {
+                path: self.path.clone(),
+                topic: topic.to_string(),
+                expected,
+                got: T::type_name(),
+            });
+        }
         let schema = T::schema();
         let schema_id = self
             .writer

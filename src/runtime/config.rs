@@ -531,7 +531,7 @@ impl Launch {
         config.planner.validate(file)?;
         config.model = std::mem::take(&mut config.model).with_file(file, base)?;
         config.model.validate(file)?;
-        validate_presence(&config.presence, file)?;
+        config.presence.validate(file)?;
         config.estimation.validate(file)?;
         config.execution.validate(file, "execution")?;
         match (config.robot.kind, &config.sim) {
@@ -952,68 +952,6 @@ impl PlannerSection {
     }
 }
 
-/// The `presence:` section: a detection probability in (0, 0.999999] (below 1, so that one
-/// missed frame is not proof of absence), a false-positive rate in (0, detection_probability),
-/// thresholds `declare_present_at` in [0.5, 0.999999] and `declare_absent_at` in
-/// [0.000001, 0.5].
-fn validate_presence(p: &PresenceParams, file: &Path) -> Result<(), ConfigError> {
-    const NEAR_ONE: f64 = 0.999_999;
-    check_range_above(
-        file,
-        "presence.detection_probability",
-        p.detection_probability,
-        0.0..=NEAR_ONE,
-    )?;
-    check_range_above(
-        file,
-        "presence.false_positive_rate",
-        p.false_positive_rate,
-        0.0..=NEAR_ONE,
-    )?;
-    if p.false_positive_rate >= p.detection_probability {
-        return Err(ConfigError::invalid(
-            file,
-            "presence.false_positive_rate",
-            format!(
-                "must be below presence.detection_probability ({}): otherwise a detection is \
-                 no evidence of presence",
-                p.detection_probability
-            ),
-        ));
-    }
-    check_range(
-        file,
-        "presence.declare_present_at",
-        p.declare_present_at,
-        0.5..=NEAR_ONE,
-    )?;
-    check_range(
-        file,
-        "presence.declare_absent_at",
-        p.declare_absent_at,
-        (1.0 - NEAR_ONE)..=0.5,
-    )?;
-    check_range(
-        file,
-        "presence.look_distance_m",
-        p.look_distance_m,
-        crate::config::DISTANCE_RANGE_M,
-    )?;
-    check_range(
-        file,
-        "presence.look_angle_rad",
-        p.look_angle_rad,
-        0.0..=std::f64::consts::PI,
-    )?;
-    check_range_above(
-        file,
-        "presence.detection_gate_chi2",
-        p.detection_gate_chi2,
-        0.0..=1e6,
-    )?;
-    Ok(())
-}
-
 /// Every tag id the launch names (`estimation.masked_ids`, `sim.presence.present_ids`,
 /// `sim.tag_facings[i].id`) is a landmark of its map, checked at load so that the error names
 /// this file and the key rather than surfacing mid-run.
@@ -1072,7 +1010,7 @@ impl EstimationSection {
 }
 
 impl SimSection {
-    /// Tag height, presence and facings (each id once), and the physics ([`validate_sim`]).
+    /// Tag height, presence and facings (each id once), and the physics ([`SimParams::validate`]).
     pub fn validate(&self, file: &Path, n_cameras: usize) -> Result<(), ConfigError> {
         check_range(file, "sim.tag_height_m", self.tag_height_m, 0.0..=100.0)?;
         if let PresenceSpec::Given { present_ids } = &self.presence {
@@ -1103,7 +1041,7 @@ impl SimSection {
             self.detection.false_positive_rate,
             0.0..=1.0,
         )?;
-        validate_sim(&self.physics, n_cameras, file)
+        self.physics.validate(n_cameras, file)
     }
 }
 
@@ -1197,120 +1135,6 @@ fn ros_camera_topics(
         });
     }
     Ok(out)
-}
-
-/// The simulation's physics, noise and faults. Rates at most 10 kHz and the run at most a
-/// day, so a simulation ends; fault times within the run's day; noise by [`check_std_dev`]; the
-/// actuation lag 0 to [`crate::sensors::sim::MAX_ACTUATION_LAG_S`].
-fn validate_sim(p: &SimParams, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
-    let k = |f: &str| format!("sim.physics.{f}");
-    check_range_above(
-        file,
-        &k("physics_rate_hz"),
-        p.physics_rate_hz,
-        RATE_RANGE_HZ,
-    )?;
-    check_range_above(
-        file,
-        &k("odometry_rate_hz"),
-        p.odometry_rate_hz,
-        RATE_RANGE_HZ,
-    )?;
-    check_range_above(
-        file,
-        &k("max_duration_s"),
-        p.max_duration_s,
-        DURATION_RANGE_S,
-    )?;
-    check_range(
-        file,
-        &k("actuation_lag_s"),
-        p.actuation_lag_s,
-        0.0..=crate::sensors::sim::MAX_ACTUATION_LAG_S,
-    )?;
-    let a = &p.actuation;
-    let o = &p.odometry_noise();
-    let oracle = p.oracle_noise();
-    for (name, v) in [
-        ("actuation.linear_scale_std", a.linear_scale_std),
-        ("actuation.linear_std_mps", a.linear_std_mps),
-        ("actuation.angular_scale_std", a.angular_scale_std),
-        ("actuation.angular_std_radps", a.angular_std_radps),
-        (
-            "odometry.along_track_noise_m_per_sqrt_m",
-            o.along_track_noise_m_per_sqrt_m,
-        ),
-        (
-            "odometry.cross_track_noise_m_per_sqrt_m",
-            o.cross_track_noise_m_per_sqrt_m,
-        ),
-        (
-            "odometry.heading_noise_rad_per_sqrt_m",
-            o.heading_noise_rad_per_sqrt_m,
-        ),
-        (
-            "odometry.heading_noise_rad_per_sqrt_s",
-            o.heading_noise_rad_per_sqrt_s,
-        ),
-        (
-            "odometry.position_noise_m_per_sqrt_s",
-            o.position_noise_m_per_sqrt_s,
-        ),
-    ] {
-        check_std_dev(file, &k(name), v, ZeroStd::MeansNoiseless)?;
-    }
-    check_std_dev(
-        file,
-        &k("oracle.range_noise_std_m"),
-        oracle.range_noise_std_m,
-        ZeroStd::Refused,
-    )?;
-    check_std_dev(
-        file,
-        &k("oracle.bearing_noise_std_rad"),
-        oracle.bearing_noise_std_rad,
-        ZeroStd::Refused,
-    )?;
-    for (i, f) in p.faults.iter().enumerate() {
-        let fk = |x: &str| format!("sim.physics.faults[{i}].{x}");
-        use crate::sensors::sim::FaultSpec as F;
-        if let F::CameraBlackout {
-            camera: Some(c), ..
-        } = *f
-            && c >= n_cameras
-        {
-            return Err(ConfigError::invalid(
-                file,
-                fk("camera"),
-                format!("camera {c} does not exist ({n_cameras} cameras)"),
-            ));
-        }
-        match *f {
-            F::CameraBlackout {
-                start_s,
-                duration_s,
-                ..
-            }
-            | F::OdometryFreeze {
-                start_s,
-                duration_s,
-            }
-            | F::OdometryNan {
-                start_s,
-                duration_s,
-            } => {
-                check_range(file, &fk("start_s"), start_s, DURATION_RANGE_S)?;
-                check_range_above(file, &fk("duration_s"), duration_s, DURATION_RANGE_S)?;
-            }
-            F::ClockJump { at_s, jump_s } => {
-                check_range(file, &fk("at_s"), at_s, DURATION_RANGE_S)?;
-                // A jump of at most an hour either way: enough to test every stale-data
-                // check, short enough that a simulated clock catches up.
-                check_range(file, &fk("jump_s"), jump_s, -3600.0..=3600.0)?;
-            }
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

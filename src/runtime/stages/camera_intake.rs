@@ -4,8 +4,9 @@
 
 use tokio::sync::mpsc;
 
-use super::context::{Held, StageContext};
-use super::recorder::Record;
+use super::context::StageContext;
+use super::messages::Held;
+use super::messages::Record;
 use crate::sensors::{Camera, Frame, SensorError};
 
 /// The camera intake stage of one camera.

@@ -9,31 +9,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use parking_lot::Mutex;
 use tokio::sync::{mpsc, watch};
 
-use super::recorder::Record;
+use super::messages::{Held, Record};
 use crate::execution::{Fault, InputStamps};
 use crate::runtime::{RunEvent, RunEventKind};
-use crate::sensors::{Clock, EstimateReport, Hold, SensorError, Telemetry};
+use crate::sensors::{Clock, EstimateReport, SensorError, Telemetry};
 use crate::types::Stamp;
-
-/// A message between stages: the value and the [`Hold`] that keeps a simulated clock still
-/// until the receiving stage has dealt with it.
-#[derive(Debug)]
-pub struct Held<T> {
-    /// What is sent.
-    pub value: T,
-    /// Dropped by the receiver when done with `value`.
-    pub hold: Hold,
-}
-
-impl<T> Held<T> {
-    /// `value` with a fresh hold of `clock`.
-    pub fn new(value: T, clock: &dyn Clock) -> Self {
-        Self {
-            value,
-            hold: clock.hold(),
-        }
-    }
-}
 
 /// Counters shared by every stage (the rest each stage owns and returns in its report).
 #[derive(Debug, Default)]

@@ -5,8 +5,9 @@
 
 use tokio::sync::mpsc;
 
-use super::context::{Held, StageContext};
+use super::context::StageContext;
 use super::estimation::EstimationInput;
+use super::messages::Held;
 use crate::sensors::Frame;
 use crate::types::{RangeBearing, Stamp};
 

@@ -22,8 +22,9 @@ use std::sync::Arc;
 
 use tokio::sync::{mpsc, watch};
 
-use super::context::{Held, StageContext};
-use super::recorder::Record;
+use super::context::StageContext;
+use super::messages::Held;
+use super::messages::Record;
 use crate::estimation::consistency::DEFAULT_NIS_WINDOW;
 use crate::estimation::{
     Declaration, EstimatorCounts, NisMonitor, NisStatus, NisVerdict, PresenceTracker, RejectReason,

@@ -27,14 +27,16 @@ use std::sync::Arc;
 use nalgebra::Point2;
 use tokio::sync::{mpsc, watch};
 
-use super::context::{Held, StageContext};
+use super::context::StageContext;
 use super::estimation::PresenceFacts;
+use super::messages::Held;
+use super::messages::Record;
 use super::planning::{PlanRequest, PlanUpdate};
-use super::recorder::Record;
 use crate::execution::{
     AbortReason, ExecEvent, ExecState, Executor, ExecutorParams, FollowPath, Watchdog,
     WatchdogEvent,
 };
+use crate::runlog::adopted_note;
 use crate::runtime::RunEventKind;
 use crate::runtime::vitals::ControlTiming;
 use crate::sensors::{
@@ -653,28 +655,6 @@ fn path_of(plan: &PlanReport) -> Result<FollowPath, crate::execution::ExecutionE
         .map(|w| Point2::from(w.translation.vector))
         .collect();
     FollowPath::new(plan.node_ids.clone(), points)
-}
-
-/// The `/brule/replan` note of a switch to a new plan, stamped at the control tick the executor
-/// switched: `replan 2 adopted: nodes [20, 3, 21]; the robot turns toward node 3`. Post-run
-/// analysis reads the switch back with [`parse_adopted_note`] (the plan itself is on
-/// `/brule/plan`, stamped with the estimate it was made from), so the two live side by side.
-pub fn adopted_note(replan: u64, node_ids: &[usize], how: &str) -> String {
-    format!("replan {replan} adopted: nodes {node_ids:?}; the robot {how}")
-}
-
-/// The node ids of an [`adopted_note`]; `None` for any other `/brule/replan` note (asked,
-/// made, failed, unchanged, not followed).
-pub fn parse_adopted_note(note: &str) -> Option<Vec<usize>> {
-    let rest = note.strip_prefix("replan ")?;
-    let (number, rest) = rest.split_once(' ')?;
-    number.parse::<u64>().ok()?;
-    let list = rest.strip_prefix("adopted: nodes [")?;
-    let (list, _) = list.split_once(']')?;
-    if list.trim().is_empty() {
-        return Some(Vec::new());
-    }
-    list.split(',').map(|n| n.trim().parse().ok()).collect()
 }
 
 /// Resolves once `cancel` is true; never if its sender is gone without cancelling.

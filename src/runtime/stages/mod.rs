@@ -27,6 +27,7 @@ pub mod context;
 pub mod detection;
 pub mod estimation;
 pub mod execution;
+pub mod messages;
 pub mod odometry_intake;
 pub mod planning;
 pub mod recorder;
@@ -37,13 +38,14 @@ use std::time::Duration;
 use tokio::sync::{mpsc, watch};
 
 pub use camera_intake::{CameraIntake, CameraIntakeReport};
-pub use context::{Held, StageContext};
+pub use context::StageContext;
 pub use detection::{DetectError, Detection, DetectionStageReport, DetectorCounts, FrameDetector};
 pub use estimation::{Estimation, EstimationInput, EstimationReport, PresenceFacts};
 pub use execution::{Execution, ExecutionInputs, ExecutionReport, pose_text};
+pub use messages::{Held, Record};
 pub use odometry_intake::{OdometryIntake, OdometryIntakeReport};
 pub use planning::{PlanError, PlanFn, PlanRequest, PlanUpdate, Planning, PlanningReport};
-pub use recorder::{RECORD_QUEUE_DEPTH, Record, Recorder, RecorderReport};
+pub use recorder::{RECORD_QUEUE_DEPTH, Recorder, RecorderReport};
 
 use crate::estimation::{EstimatorCounts, PresenceTracker, StateEstimator};
 use crate::execution::{ExecState, ExecutorParams};

@@ -4,8 +4,9 @@
 
 use tokio::sync::mpsc;
 
-use super::context::{Held, StageContext};
+use super::context::StageContext;
 use super::estimation::EstimationInput;
+use super::messages::Held;
 use crate::sensors::{Odometry, SensorError};
 
 /// The odometry intake stage.

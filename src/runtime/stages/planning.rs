@@ -16,8 +16,9 @@ use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
 
-use super::context::{Held, StageContext};
-use super::recorder::Record;
+use super::context::StageContext;
+use super::messages::Held;
+use super::messages::Record;
 use crate::estimation::Declaration;
 use crate::lepd::{Lepd, LepdError};
 use crate::planning::PlanningError;

@@ -8,13 +8,8 @@
 
 use tokio::sync::mpsc;
 
-use super::context::Held;
-use crate::estimation::LandmarkEstimate;
-use crate::execution::ExecState;
-use crate::runtime::{RunEvent, RunObserver};
-use crate::sensors::{
-    DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
-};
+use super::messages::{Held, Record};
+use crate::runtime::RunObserver;
 use crate::types::Stamp;
 
 /// Records queued for the observer before new ones are dropped. A simulated instant makes a
@@ -50,27 +45,6 @@ impl Periodic {
         self.next = Some(now.plus_secs(self.period_s));
         true
     }
-}
-
-/// One thing worth recording.
-#[derive(Debug)]
-pub enum Record {
-    /// An event of the run.
-    Event(RunEvent),
-    /// An odometry reading as received, and whether the estimator took it.
-    Odometry(OdometryReading, bool),
-    /// The detections of one frame, with masked flags.
-    Detections(Vec<DetectionReport>),
-    /// A new estimate.
-    Estimate(EstimateReport),
-    /// The plan.
-    Plan(PlanReport),
-    /// A command sent, with the executor state it came from.
-    Command(VelocityCommand, ExecState),
-    /// A raw frame (only sent when the run log keeps images).
-    Frame(Frame),
-    /// The estimator's landmark estimates (map frame) at a stamp.
-    Landmarks(Stamp, Vec<LandmarkEstimate>),
 }
 
 /// The recorder stage.

@@ -20,6 +20,7 @@ pub mod sources;
 pub mod world;
 
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::Arc;
 
 use parking_lot::Mutex;
@@ -31,6 +32,11 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 use tokio::sync::{mpsc, watch};
+
+use crate::config::{
+    ConfigError, DURATION_RANGE_S, RATE_RANGE_HZ, ZeroStd, check_range, check_range_above,
+    check_std_dev,
+};
 
 use crate::geometry::Pose2;
 use crate::sensors::{BodyTwist, Clock, Frame, Hold, OdometryReading, SimClock};
@@ -136,6 +142,123 @@ impl Default for SimParams {
             max_duration_s: 600.0,
             actuation_lag_s: 0.0,
         }
+    }
+}
+
+impl SimParams {
+    /// The simulation's physics, noise and faults. Rates at most 10 kHz and the run at most a
+    /// day, so a simulation ends; fault times within the run's day; noise by [`check_std_dev`]; the
+    /// actuation lag 0 to [`crate::sensors::sim::MAX_ACTUATION_LAG_S`].
+    pub fn validate(&self, n_cameras: usize, file: &Path) -> Result<(), ConfigError> {
+        let p = self;
+        let k = |f: &str| format!("sim.physics.{f}");
+        check_range_above(
+            file,
+            &k("physics_rate_hz"),
+            p.physics_rate_hz,
+            RATE_RANGE_HZ,
+        )?;
+        check_range_above(
+            file,
+            &k("odometry_rate_hz"),
+            p.odometry_rate_hz,
+            RATE_RANGE_HZ,
+        )?;
+        check_range_above(
+            file,
+            &k("max_duration_s"),
+            p.max_duration_s,
+            DURATION_RANGE_S,
+        )?;
+        check_range(
+            file,
+            &k("actuation_lag_s"),
+            p.actuation_lag_s,
+            0.0..=MAX_ACTUATION_LAG_S,
+        )?;
+        let a = &p.actuation;
+        let o = &p.odometry_noise();
+        let oracle = p.oracle_noise();
+        for (name, v) in [
+            ("actuation.linear_scale_std", a.linear_scale_std),
+            ("actuation.linear_std_mps", a.linear_std_mps),
+            ("actuation.angular_scale_std", a.angular_scale_std),
+            ("actuation.angular_std_radps", a.angular_std_radps),
+            (
+                "odometry.along_track_noise_m_per_sqrt_m",
+                o.along_track_noise_m_per_sqrt_m,
+            ),
+            (
+                "odometry.cross_track_noise_m_per_sqrt_m",
+                o.cross_track_noise_m_per_sqrt_m,
+            ),
+            (
+                "odometry.heading_noise_rad_per_sqrt_m",
+                o.heading_noise_rad_per_sqrt_m,
+            ),
+            (
+                "odometry.heading_noise_rad_per_sqrt_s",
+                o.heading_noise_rad_per_sqrt_s,
+            ),
+            (
+                "odometry.position_noise_m_per_sqrt_s",
+                o.position_noise_m_per_sqrt_s,
+            ),
+        ] {
+            check_std_dev(file, &k(name), v, ZeroStd::MeansNoiseless)?;
+        }
+        check_std_dev(
+            file,
+            &k("oracle.range_noise_std_m"),
+            oracle.range_noise_std_m,
+            ZeroStd::Refused,
+        )?;
+        check_std_dev(
+            file,
+            &k("oracle.bearing_noise_std_rad"),
+            oracle.bearing_noise_std_rad,
+            ZeroStd::Refused,
+        )?;
+        for (i, f) in p.faults.iter().enumerate() {
+            let fk = |x: &str| format!("sim.physics.faults[{i}].{x}");
+            use FaultSpec as F;
+            if let F::CameraBlackout {
+                camera: Some(c), ..
+            } = *f
+                && c >= n_cameras
+            {
+                return Err(ConfigError::invalid(
+                    file,
+                    fk("camera"),
+                    format!("camera {c} does not exist ({n_cameras} cameras)"),
+                ));
+            }
+            match *f {
+                F::CameraBlackout {
+                    start_s,
+                    duration_s,
+                    ..
+                }
+                | F::OdometryFreeze {
+                    start_s,
+                    duration_s,
+                }
+                | F::OdometryNan {
+                    start_s,
+                    duration_s,
+                } => {
+                    check_range(file, &fk("start_s"), start_s, DURATION_RANGE_S)?;
+                    check_range_above(file, &fk("duration_s"), duration_s, DURATION_RANGE_S)?;
+                }
+                F::ClockJump { at_s, jump_s } => {
+                    check_range(file, &fk("at_s"), at_s, DURATION_RANGE_S)?;
+                    // A jump of at most an hour either way: enough to test every stale-data
+                    // check, short enough that a simulated clock catches up.
+                    check_range(file, &fk("jump_s"), jump_s, -3600.0..=3600.0)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
