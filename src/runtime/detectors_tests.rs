@@ -13,7 +13,7 @@ use crate::map::Map;
 use crate::perception::{CameraModel, write_ros_calibration};
 use crate::runtime::config::{CameraSection, MountSpec, PoseSpec};
 use crate::runtime::{
-    DeadReckoning, RunObserver, RunOptions, SimRun, fixed_plan, goal_point, run_sim,
+    DeadReckoning, Record, RunObserver, RunOptions, SimRun, fixed_plan, goal_point, run_sim,
     start_covariance, start_pose,
 };
 use crate::sensors::sim::{ActuationNoise, OdometryNoise, SimTag, ViewCone};
@@ -255,11 +255,12 @@ struct Recorder {
 }
 
 impl RunObserver for Recorder {
-    fn on_odometry(&mut self, r: &OdometryReading, _accepted: bool) {
-        self.odometry.lock().unwrap().push(r.clone());
-    }
-    fn on_detections(&mut self, d: &[DetectionReport]) {
-        self.detections.lock().unwrap().extend_from_slice(d);
+    fn record(&mut self, record: &Record) {
+        match record {
+            Record::Odometry(r, _accepted) => self.odometry.lock().unwrap().push(r.clone()),
+            Record::Detections(d) => self.detections.lock().unwrap().extend_from_slice(d),
+            _ => {}
+        }
     }
 }
 

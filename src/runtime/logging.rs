@@ -17,7 +17,6 @@ use parking_lot::Mutex;
 use crate::estimation::{EstimatorConfig, LandmarkEstimate, PriorMap};
 use crate::execution::ExecState;
 use crate::execution::watchdog::Staleness;
-use crate::geometry::Pose2;
 use crate::map::{GroupKind, Map};
 use crate::msgs::std_msgs::StringMsg;
 use crate::runlog::diagnostics::LogDiagnostics;
@@ -25,11 +24,9 @@ use crate::runlog::{
     ExecutorStateRecord, LandmarkInfo, LogSummary, RunLog, RunLogError, RunLogOptions, RunMetadata,
     WatchdogRecord, topics,
 };
-use crate::runtime::{RunEvent, RunEventKind, RunObserver};
+use crate::runtime::{Record, RunEvent, RunEventKind, RunObserver};
 use crate::sensors::sim::TruthHandle;
-use crate::sensors::{
-    DetectionReport, EstimateReport, Frame, OdometryReading, PlanReport, VelocityCommand,
-};
+use crate::sensors::{DetectionReport, OdometryReading, VelocityCommand};
 use crate::types::Stamp;
 
 /// Everything the metadata of one run is built from.
@@ -236,7 +233,31 @@ fn state_name(s: ExecState) -> (&'static str, Option<usize>) {
 }
 
 impl RunObserver for LogObserver {
-    fn on_event(&mut self, e: &RunEvent) {
+    fn record(&mut self, record: &Record) {
+        match record {
+            Record::Event(e) => self.event(e),
+            Record::Odometry(r, accepted) => self.odometry(r, *accepted),
+            Record::Detections(d) => self.detections(d),
+            Record::Estimate(e) => self.log.with(|l, p| {
+                p.diagnostics.estimate();
+                l.log_estimate(e)
+            }),
+            Record::Landmarks(stamp, landmarks) => self.landmarks(*stamp, landmarks),
+            Record::Plan(p) => self.log.with(|l, progress| {
+                progress.plan_nodes = p.node_ids.len();
+                l.log_plan(p, None)
+            }),
+            Record::Command(c, s) => self.command(c, *s),
+            Record::Frame(frame) => self.log.with(|l, _| l.log_image(frame).map(|_| ())),
+            Record::GroundTruth(stamp, map_from_robot) => self
+                .log
+                .with(|l, _| l.log_ground_truth(*stamp, map_from_robot)),
+        }
+    }
+}
+
+impl LogObserver {
+    fn event(&mut self, e: &RunEvent) {
         match e.kind {
             RunEventKind::WatchdogTripped => self.log.with(|_, p| {
                 p.diagnostics.watchdog(Some(&e.message));
@@ -290,7 +311,7 @@ impl RunObserver for LogObserver {
         };
         self.log.with(|l, _| l.log_event(&record));
     }
-    fn on_odometry(&mut self, r: &OdometryReading, accepted: bool) {
+    fn odometry(&mut self, r: &OdometryReading, accepted: bool) {
         self.log.with(|l, p| {
             l.log_odometry(r)?;
             p.diagnostics.odometry(accepted);
@@ -301,7 +322,7 @@ impl RunObserver for LogObserver {
             }
         });
     }
-    fn on_detections(&mut self, d: &[DetectionReport]) {
+    fn detections(&mut self, d: &[DetectionReport]) {
         if !d.is_empty() {
             self.log.with(|l, p| {
                 p.diagnostics.detections(d);
@@ -309,26 +330,14 @@ impl RunObserver for LogObserver {
             });
         }
     }
-    fn on_estimate(&mut self, e: &EstimateReport) {
-        self.log.with(|l, p| {
-            p.diagnostics.estimate();
-            l.log_estimate(e)
-        });
-    }
-    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
+    fn landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
         let rows: Vec<_> = landmarks
             .iter()
             .map(|l| (l.tag_id, l.position_m, l.covariance_m2))
             .collect();
         self.log.with(|l, _| l.log_landmarks(stamp, &rows));
     }
-    fn on_plan(&mut self, p: &PlanReport) {
-        self.log.with(|l, progress| {
-            progress.plan_nodes = p.node_ids.len();
-            l.log_plan(p, None)
-        });
-    }
-    fn on_command(&mut self, c: &VelocityCommand, s: ExecState) {
+    fn command(&mut self, c: &VelocityCommand, s: ExecState) {
         self.log.with(|l, progress| {
             l.log_command(c)?;
             if progress.last_state != Some(s) {
@@ -347,16 +356,9 @@ impl RunObserver for LogObserver {
             Ok(())
         });
     }
-    fn on_frame(&mut self, frame: &Frame) {
-        self.log.with(|l, _| l.log_image(frame).map(|_| ()));
-    }
-    fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
-        self.log
-            .with(|l, _| l.log_ground_truth(stamp, map_from_robot));
-    }
 }
 
-/// Passes every call on to `inner` and, after each estimate, the simulation's true pose
+/// Passes every record on to `inner` and, after each estimate, the simulation's true pose
 /// (sampled at the estimate rate, stamped with the simulation's own time).
 pub struct TruthTap {
     inner: Box<dyn RunObserver>,
@@ -376,36 +378,15 @@ impl TruthTap {
 }
 
 impl RunObserver for TruthTap {
-    fn on_event(&mut self, e: &RunEvent) {
-        self.inner.on_event(e);
-    }
-    fn on_odometry(&mut self, r: &OdometryReading, accepted: bool) {
-        self.inner.on_odometry(r, accepted);
-    }
-    fn on_detections(&mut self, d: &[DetectionReport]) {
-        self.inner.on_detections(d);
-    }
-    fn on_estimate(&mut self, e: &EstimateReport) {
-        self.inner.on_estimate(e);
-        let t = self.truth.get();
-        if self.last.is_none_or(|last| t.stamp > last) {
-            self.last = Some(t.stamp);
-            self.inner.on_ground_truth(t.stamp, &t.world_from_robot);
+    fn record(&mut self, record: &Record) {
+        self.inner.record(record);
+        if let Record::Estimate(_) = record {
+            let t = self.truth.get();
+            if self.last.is_none_or(|last| t.stamp > last) {
+                self.last = Some(t.stamp);
+                self.inner
+                    .record(&Record::GroundTruth(t.stamp, t.world_from_robot));
+            }
         }
-    }
-    fn on_plan(&mut self, p: &PlanReport) {
-        self.inner.on_plan(p);
-    }
-    fn on_command(&mut self, c: &VelocityCommand, s: ExecState) {
-        self.inner.on_command(c, s);
-    }
-    fn on_frame(&mut self, frame: &Frame) {
-        self.inner.on_frame(frame);
-    }
-    fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
-        self.inner.on_ground_truth(stamp, map_from_robot);
-    }
-    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
-        self.inner.on_landmarks(stamp, landmarks);
     }
 }

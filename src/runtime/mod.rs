@@ -35,7 +35,7 @@ use crate::types::{RangeBearing, Stamp};
 pub use crate::estimation::{DeadReckoning, EstimatorCounts, StateEstimator};
 use crate::estimation::{PresenceTag, PresenceTracker};
 pub use config::{Launch, LaunchConfig, PlannerKind, RobotKind};
-pub use observer::{NoObserver, PrintObserver, RunEvent, RunEventKind, RunObserver};
+pub use observer::{NoObserver, PrintObserver, Record, RunEvent, RunEventKind, RunObserver};
 pub use ros_run::{RosRun, run_ros};
 pub use stages::{
     DetectError, DetectorCounts, FrameDetector, Pipeline, PipelineCounts, PipelineOutcome,

@@ -12,33 +12,43 @@ use crate::sensors::{
 };
 use crate::types::Stamp;
 
-/// Receives everything worth recording (the run log, progress printing). Called from the
-/// pipeline's recorder stage only, off the control path, one call at a time.
-pub trait RunObserver: Send {
-    /// A logged event.
-    fn on_event(&mut self, _event: &RunEvent) {}
-    /// An odometry reading as received (valid or not).
-    fn on_odometry(&mut self, _reading: &OdometryReading, _accepted: bool) {}
+/// One thing worth recording: what the stages send the recorder, plus the true pose that a
+/// simulation taps in (`logging::TruthTap`, or a HIL simulator's `/brule/ground_truth`).
+#[derive(Debug)]
+pub enum Record {
+    /// An event of the run.
+    Event(RunEvent),
+    /// An odometry reading as received (valid or not), and whether the estimator took it.
+    Odometry(OdometryReading, bool),
     /// The detections of one frame, with masked flags.
-    fn on_detections(&mut self, _detections: &[DetectionReport]) {}
+    Detections(Vec<DetectionReport>),
     /// A new estimate.
-    fn on_estimate(&mut self, _estimate: &EstimateReport) {}
+    Estimate(EstimateReport),
     /// The plan.
-    fn on_plan(&mut self, _plan: &PlanReport) {}
+    Plan(PlanReport),
     /// A command sent to the robot, with the executor state it came from.
-    fn on_command(&mut self, _command: &VelocityCommand, _state: ExecState) {}
-    /// A camera frame as received, before detection (the run log keeps it if asked to).
-    fn on_frame(&mut self, _frame: &Frame) {}
-    /// The true robot pose, map frame (simulation only; see `logging::TruthTap`).
-    fn on_ground_truth(&mut self, _stamp: Stamp, _map_from_robot: &Pose2) {}
-    /// The estimator's landmark estimates, map frame (about once a second).
-    fn on_landmarks(&mut self, _stamp: Stamp, _landmarks: &[LandmarkEstimate]) {}
+    Command(VelocityCommand, ExecState),
+    /// A camera frame as received, before detection (sent only when the run log keeps images).
+    Frame(Frame),
+    /// The estimator's landmark estimates (map frame) at a stamp, about once a second.
+    Landmarks(Stamp, Vec<LandmarkEstimate>),
+    /// The true robot pose, map frame (simulation only).
+    GroundTruth(Stamp, Pose2),
+}
+
+/// Receives everything worth recording (the run log, progress printing). Called from the
+/// pipeline's recorder stage only, off the control path, one record at a time.
+pub trait RunObserver: Send {
+    /// One record; an observer matches the kinds it keeps and ignores the rest.
+    fn record(&mut self, record: &Record);
 }
 
 /// An observer that records nothing.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NoObserver;
-impl RunObserver for NoObserver {}
+impl RunObserver for NoObserver {
+    fn record(&mut self, _record: &Record) {}
+}
 
 /// What kind of event.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -88,7 +98,7 @@ pub struct RunEvent {
 }
 
 /// Prints progress lines (plan, nodes reached with pose and uncertainty, watchdog holds, goal)
-/// to stdout, and passes every call on to an inner observer (the run log).
+/// to stdout, and passes every record on to an inner observer (the run log).
 pub struct PrintObserver {
     inner: Box<dyn RunObserver>,
     started: Option<Stamp>,
@@ -109,41 +119,19 @@ impl PrintObserver {
 }
 
 impl RunObserver for PrintObserver {
-    fn on_event(&mut self, e: &RunEvent) {
-        let t0 = *self.started.get_or_insert(e.stamp);
-        if !self.stdout_failed {
-            use std::io::Write as _;
-            let line = format!("[{:8.2} s] {}\n", e.stamp.seconds_since(t0), e.message);
-            let mut out = std::io::stdout().lock();
-            if let Err(err) = out.write_all(line.as_bytes()).and_then(|()| out.flush()) {
-                tracing::warn!("progress lines are not printed from now on: stdout: {err}");
-                self.stdout_failed = true;
+    fn record(&mut self, record: &Record) {
+        if let Record::Event(e) = record {
+            let t0 = *self.started.get_or_insert(e.stamp);
+            if !self.stdout_failed {
+                use std::io::Write as _;
+                let line = format!("[{:8.2} s] {}\n", e.stamp.seconds_since(t0), e.message);
+                let mut out = std::io::stdout().lock();
+                if let Err(err) = out.write_all(line.as_bytes()).and_then(|()| out.flush()) {
+                    tracing::warn!("progress lines are not printed from now on: stdout: {err}");
+                    self.stdout_failed = true;
+                }
             }
         }
-        self.inner.on_event(e);
-    }
-    fn on_odometry(&mut self, r: &OdometryReading, accepted: bool) {
-        self.inner.on_odometry(r, accepted);
-    }
-    fn on_detections(&mut self, d: &[DetectionReport]) {
-        self.inner.on_detections(d);
-    }
-    fn on_estimate(&mut self, e: &EstimateReport) {
-        self.inner.on_estimate(e);
-    }
-    fn on_plan(&mut self, p: &PlanReport) {
-        self.inner.on_plan(p);
-    }
-    fn on_command(&mut self, c: &VelocityCommand, s: ExecState) {
-        self.inner.on_command(c, s);
-    }
-    fn on_frame(&mut self, frame: &Frame) {
-        self.inner.on_frame(frame);
-    }
-    fn on_ground_truth(&mut self, stamp: Stamp, map_from_robot: &Pose2) {
-        self.inner.on_ground_truth(stamp, map_from_robot);
-    }
-    fn on_landmarks(&mut self, stamp: Stamp, landmarks: &[LandmarkEstimate]) {
-        self.inner.on_landmarks(stamp, landmarks);
+        self.inner.record(record);
     }
 }

@@ -46,7 +46,7 @@ use super::config::{DetectorKind, ExtrinsicsSource};
 use super::robot_calibration::{read_from_robot, rig_on_robot, with_robot_mounts};
 use super::vitals::Gauge;
 use super::{
-    FrameDetector, Launch, Pipeline, PlanFn, RobotIo, RunEvent, RunEventKind, RunObserver,
+    FrameDetector, Launch, Pipeline, PlanFn, Record, RobotIo, RunEvent, RunEventKind, RunObserver,
     RunOptions, RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params,
     run_pipeline, summarise,
 };
@@ -325,32 +325,8 @@ impl SharedObserver {
 }
 
 impl RunObserver for SharedObserver {
-    fn on_event(&mut self, e: &RunEvent) {
-        self.lock().on_event(e);
-    }
-    fn on_odometry(&mut self, r: &crate::sensors::OdometryReading, accepted: bool) {
-        self.lock().on_odometry(r, accepted);
-    }
-    fn on_detections(&mut self, d: &[DetectionReport]) {
-        self.lock().on_detections(d);
-    }
-    fn on_estimate(&mut self, e: &EstimateReport) {
-        self.lock().on_estimate(e);
-    }
-    fn on_plan(&mut self, p: &PlanReport) {
-        self.lock().on_plan(p);
-    }
-    fn on_command(&mut self, c: &VelocityCommand, s: crate::execution::ExecState) {
-        self.lock().on_command(c, s);
-    }
-    fn on_frame(&mut self, f: &Frame) {
-        self.lock().on_frame(f);
-    }
-    fn on_ground_truth(&mut self, stamp: Stamp, p: &crate::geometry::Pose2) {
-        self.lock().on_ground_truth(stamp, p);
-    }
-    fn on_landmarks(&mut self, stamp: Stamp, l: &[crate::estimation::LandmarkEstimate]) {
-        self.lock().on_landmarks(stamp, l);
+    fn record(&mut self, record: &Record) {
+        self.lock().record(record);
     }
 }
 
@@ -611,7 +587,7 @@ pub async fn run_ros(
         let mut observer = observer.clone();
         tokio::spawn(async move {
             while let Some((stamp, pose)) = truth.next().await {
-                observer.on_ground_truth(stamp, &pose);
+                observer.record(&Record::GroundTruth(stamp, pose));
             }
         })
     });
@@ -635,7 +611,7 @@ pub async fn run_ros(
     let now = clock.now();
     let final_stop = VelocityCommand::zero(now, now);
     match final_sink.send_velocity(&final_stop) {
-        Ok(()) => final_observer.on_command(&final_stop, outcome.state),
+        Ok(()) => final_observer.record(&Record::Command(final_stop, outcome.state)),
         Err(e) => tracing::error!("could not send the final stop: {e}"),
     }
     tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;

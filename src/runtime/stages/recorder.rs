@@ -69,17 +69,7 @@ impl Recorder {
     pub async fn run(mut self, mut input: mpsc::Receiver<Held<Record>>) -> RecorderReport {
         let mut report = RecorderReport::default();
         while let Some(Held { value, hold }) = input.recv().await {
-            let o = &mut self.observer;
-            match &value {
-                Record::Event(e) => o.on_event(e),
-                Record::Odometry(r, accepted) => o.on_odometry(r, *accepted),
-                Record::Detections(d) => o.on_detections(d),
-                Record::Estimate(e) => o.on_estimate(e),
-                Record::Plan(p) => o.on_plan(p),
-                Record::Command(c, s) => o.on_command(c, *s),
-                Record::Frame(f) => o.on_frame(f),
-                Record::Landmarks(t, l) => o.on_landmarks(*t, l),
-            }
+            self.observer.record(&value);
             report.recorded += 1;
             drop(hold);
         }
