@@ -288,6 +288,29 @@ pub fn format_text(r: &PlanReport) -> String {
     s
 }
 
+/// Checks the planner overrides (distances, detection probability) and returns the timeout.
+fn checked_overrides(args: &Args) -> anyhow::Result<Option<std::time::Duration>> {
+    let timeout = args
+        .timeout_s
+        .map(|t| crate::config::seconds_arg("--timeout-s", t))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    for (flag, v) in [
+        ("--max-sensor-range-m", args.max_sensor_range_m),
+        ("--connection-radius-m", args.connection_radius_m),
+    ] {
+        if let Some(v) = v {
+            crate::config::distance_arg(flag, v).map_err(anyhow::Error::msg)?;
+        }
+    }
+    if let Some(p) = args.detection_probability
+        && !(p > 0.0 && p <= 1.0)
+    {
+        anyhow::bail!("--detection-probability must be in (0, 1], got {p}");
+    }
+    Ok(timeout)
+}
+
 /// Runs `brule plan`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let launch = args
@@ -328,24 +351,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     if !heading.is_finite() {
         anyhow::bail!("--start-heading-rad must be finite, got {heading}");
     }
-    let timeout = args
-        .timeout_s
-        .map(|t| crate::config::seconds_arg("--timeout-s", t))
-        .transpose()
-        .map_err(anyhow::Error::msg)?;
-    for (flag, v) in [
-        ("--max-sensor-range-m", args.max_sensor_range_m),
-        ("--connection-radius-m", args.connection_radius_m),
-    ] {
-        if let Some(v) = v {
-            crate::config::distance_arg(flag, v).map_err(anyhow::Error::msg)?;
-        }
-    }
-    if let Some(p) = args.detection_probability
-        && !(p > 0.0 && p <= 1.0)
-    {
-        anyhow::bail!("--detection-probability must be in (0, 1], got {p}");
-    }
+    let timeout = checked_overrides(&args)?;
     let (models, start_cov) = match &launch {
         Some(l) => {
             let m = l.planning_models();

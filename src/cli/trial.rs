@@ -77,6 +77,37 @@ pub struct Args {
     pub map: Option<PathBuf>,
 }
 
+/// Refuses an `out` whose `logs/` or `analysis/` already holds files, unless `overwrite`.
+fn refuse_an_earlier_trial(out: &std::path::Path, overwrite: bool) -> anyhow::Result<()> {
+    for sub in ["logs", "analysis"] {
+        let dir = out.join(sub);
+        let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
+        if used && !overwrite {
+            anyhow::bail!(
+                "{} already holds an earlier trial's files; pass --overwrite to replace them, \
+                 or choose another --out",
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The trial's progress bar over `runs` runs (hidden with `--quiet`).
+fn progress_bar(quiet: bool, runs: usize) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(runs as u64)
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, ETA {eta} {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
 /// Runs `brule trial`.
 pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let launch = Launch::load_with_map(&args.config, args.map.as_deref())?;
@@ -92,17 +123,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         }
         None => None,
     };
-    for sub in ["logs", "analysis"] {
-        let dir = args.out.join(sub);
-        let used = std::fs::read_dir(&dir).is_ok_and(|mut d| d.next().is_some());
-        if used && !args.overwrite {
-            anyhow::bail!(
-                "{} already holds an earlier trial's files; pass --overwrite to replace them, \
-                 or choose another --out",
-                dir.display()
-            );
-        }
-    }
+    refuse_an_earlier_trial(&args.out, args.overwrite)?;
     let spec = TrialSpec {
         planners: args.planners,
         runs: args.runs as usize,
@@ -119,16 +140,7 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let bar = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new((spec.planners.len() * spec.runs) as u64)
-    };
-    if let Ok(style) = ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} runs, ETA {eta} {msg}",
-    ) {
-        bar.set_style(style);
-    }
+    let bar = progress_bar(args.quiet, spec.planners.len() * spec.runs);
     let (outcome, signal) = rt.block_on(async {
         let (cancel_tx, cancel_rx) = tokio::sync::watch::channel(false);
         let signal =

@@ -192,6 +192,51 @@ impl Executor {
         }
     }
 
+    /// The follower's wish (v m/s, w rad/s) toward the current target, before the limits:
+    /// turn-then-drive toward the target node, or regulated pure pursuit toward the carrot on the
+    /// path. `goal_dist` is the distance to the last node, m.
+    fn follower_command(&mut self, x: &Pose2, robot: Point2<f64>, goal_dist: f64) -> (f64, f64) {
+        let last = self.path.len() - 1;
+        match self.params.follower {
+            FollowerKind::TurnThenDrive => {
+                let node = self.path.point(self.target);
+                let remaining = if self.target == last {
+                    goal_dist
+                } else {
+                    f64::INFINITY
+                };
+                let (cmd, phase) = turn_then_drive_command(
+                    &self.params.turn_then_drive,
+                    self.phase,
+                    x,
+                    &node,
+                    remaining,
+                );
+                self.phase = phase;
+                cmd
+            }
+            FollowerKind::RegulatedPurePursuit => {
+                let rpp = &self.params.rpp;
+                let look = lookahead_distance(rpp, self.prev.0);
+                // The carrot is never taken beyond the node after the target, so corners are
+                // cut by at most the lookahead.
+                let carrot_s = (self.s_progress + look).min(self.path.node_s(self.target + 1));
+                let mut carrot = self.path.point_at(carrot_s);
+                if self.target == last && (carrot - robot).norm() < 1e-3 {
+                    carrot = self.path.point(last);
+                }
+                let remaining = if self.target == last {
+                    goal_dist
+                } else {
+                    self.path.length() - self.s_progress
+                };
+                let (cmd, rotating) = rpp_command(rpp, x, &carrot, remaining, self.rotating);
+                self.rotating = rotating;
+                cmd
+            }
+        }
+    }
+
     /// One control period at `now`. `map_from_robot` is the latest estimate (its stamp is in
     /// `stamps.estimate`); `cancel` is the operator's stop input (latched by the caller).
     pub fn tick(
@@ -273,44 +318,7 @@ impl Executor {
             }
         }
 
-        let desired = match self.params.follower {
-            FollowerKind::TurnThenDrive => {
-                let node = self.path.point(self.target);
-                let remaining = if self.target == last {
-                    goal_dist
-                } else {
-                    f64::INFINITY
-                };
-                let (cmd, phase) = turn_then_drive_command(
-                    &self.params.turn_then_drive,
-                    self.phase,
-                    &x,
-                    &node,
-                    remaining,
-                );
-                self.phase = phase;
-                cmd
-            }
-            FollowerKind::RegulatedPurePursuit => {
-                let rpp = &self.params.rpp;
-                let look = lookahead_distance(rpp, self.prev.0);
-                // The carrot is never taken beyond the node after the target, so corners are
-                // cut by at most the lookahead.
-                let carrot_s = (self.s_progress + look).min(self.path.node_s(self.target + 1));
-                let mut carrot = self.path.point_at(carrot_s);
-                if self.target == last && (carrot - robot).norm() < 1e-3 {
-                    carrot = self.path.point(last);
-                }
-                let remaining = if self.target == last {
-                    goal_dist
-                } else {
-                    self.path.length() - self.s_progress
-                };
-                let (cmd, rotating) = rpp_command(rpp, &x, &carrot, remaining, self.rotating);
-                self.rotating = rotating;
-                cmd
-            }
-        };
+        let desired = self.follower_command(&x, robot, goal_dist);
         let dt = match self.last_tick {
             Some(t) => now
                 .seconds_since(t)

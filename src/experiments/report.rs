@@ -204,6 +204,34 @@ fn rgb(hex: &str) -> RGBColor {
     RGBColor(c(1), c(3), c(5))
 }
 
+/// A value in axis units: log10 of seconds for time (`log`), regret as is.
+fn axis_value(v: f64, log: bool) -> f64 {
+    if log { v.max(1e-9).log10() } else { v }
+}
+
+/// The y range (axis units) that holds every box's p5..p95 and mean: whole decades on a log
+/// axis, 5 % padding on a linear one, never empty.
+fn axis_range(stats: &BTreeMap<(usize, usize), BoxStats>, log: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for s in stats.values() {
+        lo = lo.min(axis_value(s.p5, log)).min(axis_value(s.mean, log));
+        hi = hi.max(axis_value(s.p95, log)).max(axis_value(s.mean, log));
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        (lo, hi) = (0.0, 1.0);
+    }
+    if log {
+        lo = lo.floor();
+        hi = hi.ceil();
+    }
+    if hi - lo < 1e-12 {
+        lo -= 0.5;
+        hi += 0.5;
+    }
+    let pad = if log { 0.0 } else { 0.05 * (hi - lo) };
+    (lo - pad, hi + pad)
+}
+
 fn draw_box_plot<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     title: &str,
@@ -218,26 +246,8 @@ fn draw_box_plot<DB: DrawingBackend>(
         s
     };
     let log = m == Measure::PlanTime;
-    // Values are drawn in axis units: log10 of seconds for time, regret as is.
-    let tf = |v: f64| if log { v.max(1e-9).log10() } else { v };
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    for s in stats.values() {
-        lo = lo.min(tf(s.p5)).min(tf(s.mean));
-        hi = hi.max(tf(s.p95)).max(tf(s.mean));
-    }
-    if !lo.is_finite() || !hi.is_finite() {
-        (lo, hi) = (0.0, 1.0);
-    }
-    if log {
-        lo = lo.floor();
-        hi = hi.ceil();
-    }
-    if hi - lo < 1e-12 {
-        lo -= 0.5;
-        hi += 0.5;
-    }
-    let pad = if log { 0.0 } else { 0.05 * (hi - lo) };
-    let (lo, hi) = (lo - pad, hi + pad);
+    let tf = |v: f64| axis_value(v, log);
+    let (lo, hi) = axis_range(&stats, log);
     let slots = sizes.len().max(1);
     let ylabel = match m {
         Measure::Regret => "regret (plan mass - privileged mass)",

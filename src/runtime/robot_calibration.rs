@@ -17,7 +17,7 @@ use nalgebra::Isometry3;
 use ros2_client::Subscription;
 
 use super::RuntimeError;
-use super::config::{ExtrinsicsSource, Launch, MountSpec};
+use super::config::{CameraSection, ExtrinsicsSource, Launch, MountSpec};
 use crate::config::ConfigError;
 use crate::msgs::sensor_msgs::CameraInfo;
 use crate::msgs::tf2_msgs::TfMessage;
@@ -40,8 +40,39 @@ pub struct CameraFromRobot {
 
 /// Whether camera `c` needs its camera info at start: for its intrinsics, or for the frame
 /// id that names its mount in TF.
-fn needs_info(c: &super::config::CameraSection) -> bool {
+fn needs_info(c: &CameraSection) -> bool {
     c.live_intrinsics || (c.extrinsics == ExtrinsicsSource::Tf && c.tf_frame.is_none())
+}
+
+/// The camera frames whose mount comes from TF (`extrinsics: tf`): `tf_frame`, else the frame of
+/// the camera's `camera_info`. A camera whose info names no frame is added to `missing`.
+fn mount_frames_wanted(
+    sections: &[CameraSection],
+    read: &[CameraFromRobot],
+    missing: &mut Vec<String>,
+) -> Vec<(usize, String)> {
+    let mut wanted = Vec::new();
+    for (i, section) in sections.iter().enumerate() {
+        if section.extrinsics != ExtrinsicsSource::Tf {
+            continue;
+        }
+        let frame = section.tf_frame.clone().or_else(|| {
+            read.get(i)?
+                .info
+                .as_ref()
+                .map(|info| info.header.frame_id.trim_start_matches('/').to_string())
+        });
+        match frame {
+            Some(f) if !f.is_empty() => wanted.push((i, f)),
+            Some(_) => missing.push(format!(
+                "cameras[{i}] `{}`: its camera_info has an empty frame_id; set \
+                 cameras[{i}].tf_frame",
+                section.name
+            )),
+            None => {} // already missing its camera info
+        }
+    }
+    wanted
 }
 
 /// Waits (within `ros.startup_timeout_s`) for every camera info and static transform the
@@ -101,27 +132,7 @@ pub async fn read_from_robot(
         }
     }
     // Static transforms until every camera's mount resolves.
-    let mut wanted: Vec<(usize, String)> = Vec::new();
-    for (i, section) in c.cameras.iter().enumerate() {
-        if section.extrinsics != ExtrinsicsSource::Tf {
-            continue;
-        }
-        let frame = section.tf_frame.clone().or_else(|| {
-            out[i]
-                .info
-                .as_ref()
-                .map(|info| info.header.frame_id.trim_start_matches('/').to_string())
-        });
-        match frame {
-            Some(f) if !f.is_empty() => wanted.push((i, f)),
-            Some(_) => missing.push(format!(
-                "cameras[{i}] `{}`: its camera_info has an empty frame_id; set \
-                 cameras[{i}].tf_frame",
-                section.name
-            )),
-            None => {} // already missing its camera info
-        }
-    }
+    let wanted = mount_frames_wanted(&c.cameras, &out, &mut missing);
     let mut tree = StaticTfTree::default();
     loop {
         let unresolved = wanted
