@@ -131,7 +131,8 @@ fn a_seeded_replanning_run_repeats_bit_for_bit() {
 fn a_failed_replan_keeps_the_current_plan() {
     use brule::map::Map;
     use brule::runtime::{
-        NoObserver, PlanError, SimRun, estimator_setup, planner_fn, run_sim, start_pose,
+        NoObserver, PlanError, RobotRun, RobotSource, estimator_setup, planner_fn, run_robot,
+        start_pose,
     };
     let launch = launch(true);
     let map = Map::load(&launch.config.map).unwrap();
@@ -140,15 +141,17 @@ fn a_failed_replan_keeps_the_current_plan() {
     let config = estimator_setup::estimator_config(&launch);
     let prior = estimator_setup::prior_map(&launch, &map, start);
     let estimator = Box::new(estimator_setup::build_estimator(&launch, config, &prior).unwrap());
-    let run = SimRun {
-        present: vec![300, 302, 303],
-        plan: Box::new(move |r| {
-            if r.is_replan() {
-                Err(PlanError::Unavailable)
-            } else {
-                plan(r)
-            }
-        }),
+    let run = RobotRun {
+        robot: RobotSource::Simulated {
+            present: vec![300, 302, 303],
+            plan: Box::new(move |r| {
+                if r.is_replan() {
+                    Err(PlanError::Unavailable)
+                } else {
+                    plan(r)
+                }
+            }),
+        },
         estimator,
         options: RunOptions {
             realtime: Some(false),
@@ -165,7 +168,7 @@ fn a_failed_replan_keeps_the_current_plan() {
         .build()
         .unwrap();
     let (_tx, cancel) = watch::channel(false);
-    let s = rt.block_on(run_sim(run, cancel)).unwrap();
+    let s = rt.block_on(run_robot(run, cancel)).unwrap();
     assert!(s.reached, "{s}");
     assert_eq!(s.counts.presence_declarations, 1);
     assert_eq!(

@@ -2,7 +2,7 @@
 //! network namespace. A launch file and a tiny map are loaded as `brule run` loads them; the
 //! robot is a kinematic base simulated by a test node (its own DDS participant) that
 //! integrates the `geometry_msgs/Twist` it receives and publishes `nav_msgs/Odometry` and
-//! `sensor_msgs/Image` + `CameraInfo`. Two runs: `run_ros` with injected parts (a fixed plan,
+//! `sensor_msgs/Image` + `CameraInfo`. Two runs: `run_robot` with injected parts (a fixed plan,
 //! a detector that records the frames it is given) and `run_launch` exactly as `brule run`
 //! calls it (the planner, libapriltag detectors, dead reckoning). Each checks that the goal is
 //! reached, that the Twists drove the simulated base there within the configured limits and
@@ -32,9 +32,9 @@ use brule::ros::outputs::{latched_qos, publisher_qos};
 use brule::ros::robot::subscription_qos;
 use brule::ros::{RosConfig, RosNode, SensorReliability};
 use brule::runtime::{
-    DeadReckoning, DetectError, FrameDetector, Launch, NoObserver, PlanError, RosRun, RunOptions,
-    RunSummary, RuntimeError, fixed_plan, goal_point, run_launch, run_ros, start_covariance,
-    start_pose,
+    DeadReckoning, DetectError, FrameDetector, Launch, NoObserver, PlanError, RobotRun,
+    RobotSource, RunOptions, RunSummary, RuntimeError, fixed_plan, goal_point, run_launch,
+    run_robot, start_covariance, start_pose,
 };
 use brule::sensors::{Clock, Frame, WallClock};
 use brule::types::{RangeBearing, Stamp};
@@ -409,22 +409,24 @@ fn run_ros_with_injected_parts_reaches_the_goal_over_loopback() {
     let goal = goal_point(&launch, &map).expect("goal");
     let plan = fixed_plan(&map, &[0, 1], Point2::new(0.0, 0.0), goal).expect("plan");
     let frames: Arc<Mutex<Vec<(u32, u32, Stamp)>>> = Arc::default();
-    let run = RosRun {
+    let run = RobotRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: Some(vec![Box::new(CountingDetector {
-            frames: frames.clone(),
-        })]),
-        plan: Some({
-            let plan = plan.clone();
-            Box::new(move |_| Ok(plan.clone()))
-        }),
+        robot: RobotSource::Ros {
+            detectors: Some(vec![Box::new(CountingDetector {
+                frames: frames.clone(),
+            })]),
+            plan: Some({
+                let plan = plan.clone();
+                Box::new(move |_| Ok(plan.clone()))
+            }),
+        },
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
         launch,
         map,
     };
     let (_cancel_tx, cancel_rx) = watch::channel(false);
-    let (summary, paths, diags, base) = drive(&ros, run_ros(run, cancel_rx));
+    let (summary, paths, diags, base) = drive(&ros, run_robot(run, cancel_rx));
     check_run(
         &summary,
         &paths,
@@ -481,7 +483,7 @@ fn brule_run_launch_on_a_ros_robot_plans_and_reaches_the_goal_over_loopback() {
 
 /// The log of a ROS run: a rosbag2 bag; presence unknown (not "every tag absent"); the
 /// metadata stamped on the wall clock, not at 0; every command the pipeline sent and then the
-/// final stop `run_ros` sends after the pipeline ends.
+/// final stop `run_robot` sends after the pipeline ends.
 fn check_ros_log(log: &FsPath, summary: &RunSummary) {
     let bag = log.with_extension("");
     assert!(bag.join("metadata.yaml").is_file(), "{}", bag.display());
@@ -500,7 +502,7 @@ fn check_ros_log(log: &FsPath, summary: &RunSummary) {
         meta.log_time > 1_600_000_000_000_000_000,
         "wall-clock stamp"
     );
-    // The pipeline's commands, its stop when it ends, and the stop `run_ros` sends once more
+    // The pipeline's commands, its stop when it ends, and the stop `run_robot` sends once more
     // after the pipeline (so a base that missed the first one still stops).
     assert_eq!(
         data.commands.len() as u64,
@@ -525,12 +527,14 @@ fn ctrl_c_stops_the_ros_robot_where_it_is() {
     let start = start_pose(&launch, &map).expect("start");
     let goal = goal_point(&launch, &map).expect("goal");
     let plan = fixed_plan(&map, &[0, 1], Point2::new(0.0, 0.0), goal).expect("plan");
-    let run = RosRun {
+    let run = RobotRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: Some(vec![Box::new(CountingDetector {
-            frames: Arc::default(),
-        })]),
-        plan: Some(Box::new(move |_| Ok(plan.clone()))),
+        robot: RobotSource::Ros {
+            detectors: Some(vec![Box::new(CountingDetector {
+                frames: Arc::default(),
+            })]),
+            plan: Some(Box::new(move |_| Ok(plan.clone()))),
+        },
         options: RunOptions::default(),
         observer: Box::new(NoObserver),
         launch,
@@ -553,7 +557,7 @@ fn ctrl_c_stops_the_ros_robot_where_it_is() {
             }
             let _ = cancel_tx.send(true);
         });
-        let r = run_ros(run, cancel_rx).await;
+        let r = run_robot(run, cancel_rx).await;
         stop.abort();
         r
     };
@@ -579,10 +583,12 @@ fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
     let launch = Launch::load(&dir.path().join("launch.yaml")).unwrap_or_else(|e| panic!("{e}"));
     let map = Map::load(&launch.config.map).unwrap_or_else(|e| panic!("{e}"));
     let start = start_pose(&launch, &map).expect("start");
-    let run = RosRun {
+    let run = RobotRun {
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
-        detectors: Some(Vec::new()),
-        plan: Some(Box::new(|_| Err(PlanError::Unavailable))),
+        robot: RobotSource::Ros {
+            detectors: Some(Vec::new()),
+            plan: Some(Box::new(|_| Err(PlanError::Unavailable))),
+        },
         options: RunOptions {
             realtime: Some(false),
             ..RunOptions::default()
@@ -597,7 +603,7 @@ fn brule_run_refuses_faster_than_real_time_on_a_ros_robot() {
         .expect("tokio runtime");
     let (_tx, rx) = watch::channel(false);
     let e = rt
-        .block_on(run_ros(run, rx))
+        .block_on(run_robot(run, rx))
         .expect_err("refused")
         .to_string();
     assert!(e.contains("real time"), "{e}");

@@ -36,7 +36,7 @@ pub use context::RosNode;
 pub use image::ImageError;
 pub use inputs::{InputCounters, InputCounts, RosCamera, RosOdometry};
 pub use outputs::{RosCommandSink, RosTelemetry};
-pub use robot::{RosRobot, connect};
+pub use robot::{DriverServices, RosRobot, connect};
 
 /// Errors of the ROS 2 interface (set-up, names, publishing).
 #[derive(Debug, thiserror::Error)]

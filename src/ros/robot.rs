@@ -122,6 +122,14 @@ impl GroundTruth {
     }
 }
 
+impl crate::sensors::GroundTruthSource for GroundTruth {
+    fn next_truth(
+        &mut self,
+    ) -> futures::future::BoxFuture<'_, Option<(crate::types::Stamp, crate::geometry::Pose2)>> {
+        Box::pin(self.next())
+    }
+}
+
 /// QoS of our subscriptions: the configured reliability, volatile, keep-last `depth`.
 pub fn subscription_qos(reliability: SensorReliability, depth: usize) -> QosProfile {
     use ros2_client::qos::{Durability, History, WhenFull};

@@ -27,7 +27,6 @@ use std::sync::Arc;
 
 use nalgebra::Point3;
 
-use super::OracleDetector;
 use super::config::{DetectorKind, Launch};
 use super::stages::{DetectError, DetectorCounts, FrameDetector};
 use crate::config::ConfigError;
@@ -530,6 +529,36 @@ pub fn sim_perception(
                 SimDetectors::Apriltag(detectors),
             ))
         }
+    }
+}
+
+/// The oracle detector: the simulation's geometric detections of each frame, cut at a range.
+#[derive(Clone, Debug)]
+pub struct OracleDetector {
+    store: OracleStore,
+    max_range_m: f64,
+}
+
+impl OracleDetector {
+    /// Reads from `store`, dropping detections beyond `max_range_m`.
+    pub fn new(store: OracleStore, max_range_m: f64) -> Self {
+        Self { store, max_range_m }
+    }
+}
+
+impl FrameDetector for OracleDetector {
+    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError> {
+        let obs =
+            self.store
+                .take(frame.camera(), frame.stamp())
+                .ok_or(DetectError::NoOracleData {
+                    camera: frame.camera(),
+                    stamp: frame.stamp(),
+                })?;
+        Ok(obs
+            .into_iter()
+            .filter(|o| o.range_m <= self.max_range_m)
+            .collect())
     }
 }
 

@@ -13,8 +13,8 @@ use crate::map::Map;
 use crate::perception::{CameraModel, write_ros_calibration};
 use crate::runtime::config::{CameraSection, MountSpec, PoseSpec};
 use crate::runtime::{
-    DeadReckoning, Record, RunObserver, RunOptions, SimRun, fixed_plan, goal_point, run_sim,
-    start_covariance, start_pose,
+    DeadReckoning, Record, RobotRun, RobotSource, RunObserver, RunOptions, fixed_plan, goal_point,
+    run_robot, start_covariance, start_pose,
 };
 use crate::sensors::sim::{ActuationNoise, OdometryNoise, SimTag, ViewCone};
 use crate::sensors::{DetectionReport, OdometryReading};
@@ -304,12 +304,14 @@ fn a_short_apriltag_run_detects_the_start_tags_from_pixels_faster_than_real_time
     let plan = fixed_plan(&map, &[0], Point2::from(start.translation.vector), goal).unwrap();
     let recorder = Recorder::default();
     let present: Vec<u32> = map.landmarks().iter().map(|l| l.id).collect();
-    let run = SimRun {
-        present: present.clone(),
+    let run = RobotRun {
+        robot: RobotSource::Simulated {
+            present: present.clone(),
+            plan: Box::new(move |_| Ok(plan.clone())),
+        },
         estimator: Box::new(DeadReckoning::new(start, start_covariance(&launch))),
         launch,
         map: map.clone(),
-        plan: Box::new(move |_| Ok(plan.clone())),
         options: RunOptions {
             realtime: Some(false),
             ..Default::default()
@@ -322,7 +324,7 @@ fn a_short_apriltag_run_detects_the_start_tags_from_pixels_faster_than_real_time
     let (_cancel_tx, cancel_rx) = watch::channel(false);
     let (s, timer_wait_s) = rt.block_on(async {
         let t0 = tokio::time::Instant::now();
-        let s = run_sim(run, cancel_rx).await.unwrap();
+        let s = run_robot(run, cancel_rx).await.unwrap();
         (s, t0.elapsed().as_secs_f64())
     });
     println!("{s}; waited {timer_wait_s} s on timers");

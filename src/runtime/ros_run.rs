@@ -1,12 +1,12 @@
-//! `brule run` on a ROS 2 robot: one node ([`crate::ros::connect`]) gives the pipeline its
-//! odometry, cameras, `cmd_vel` sink and telemetry (estimate, `nav_msgs/Path`, TF
-//! `map -> odom`, tag detections, `/diagnostics`); the run clock is the wall clock (ROS time
-//! in stamps is Unix time).
+//! The ROS 2 robot of `brule run` ([`super::robot::RobotSource::Ros`]): one node
+//! ([`crate::ros::connect`]) gives the pipeline its odometry, cameras, `cmd_vel` sink and
+//! telemetry (estimate, `nav_msgs/Path`, TF `map -> odom`, tag detections, `/diagnostics`);
+//! the run clock is the wall clock (ROS time in stamps is Unix time).
 //!
 //! In: a validated [`Launch`] with `robot.kind: ros` (its `ros:` section carries the camera
-//! topics, filled from `cameras[i]` at load), the map, one [`FrameDetector`] per camera, the
-//! estimator, the plan function and an observer ([`RosRun`]). Out: a [`RunSummary`] when the
-//! executor finishes or `cancel` fires; the base is told to stop either way.
+//! topics, filled from `cameras[i]` at load), the map, and optionally one [`FrameDetector`]
+//! per camera and the plan function. Out: a [`ConnectedRobot`] for
+//! [`super::robot::run_robot`], whose [`RosEnding`] tells the base to stop once more.
 //!
 //! Shutdown: whatever ends the run (goal, abort, Ctrl-C), the pipeline stops the robot; then
 //! one more zero command is sent and the node stays up [`FINAL_STOP_LINGER_S`] for DDS to
@@ -37,51 +37,30 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use parking_lot::Mutex;
-
 use futures::future::BoxFuture;
 use tokio::sync::watch;
 
 use super::config::{DetectorKind, ExtrinsicsSource};
-use super::robot_calibration::{read_from_robot, rig_on_robot, with_robot_mounts};
+use super::connected::ConnectedRobot;
+use super::robot_calibration::{CameraFromRobot, read_from_robot, rig_on_robot, with_robot_mounts};
+use super::stages::HandedBack;
+use super::summary::RobotFinish;
 use super::vitals::Gauge;
 use super::{
-    FrameDetector, Launch, Pipeline, PlanFn, Record, RobotIo, RunEvent, RunEventKind, RunObserver,
-    RunOptions, RunSummary, RuntimeError, StateEstimator, goal_point, pipeline_params,
-    run_pipeline, summarise,
+    FrameDetector, Launch, PipelineOutcome, PlanFn, Record, RobotIo, RunEvent, RunEventKind,
+    RunObserver, RuntimeError,
 };
 use crate::config::ConfigError;
 use crate::map::Map;
 use crate::msgs::sensor_msgs::CameraInfo;
 use crate::perception::{CameraModel, load_rig_or_calibration};
 use crate::ros::config::{SpotRelease, SpotSetup};
-use crate::ros::{InputCounters, InputCounts, RosCamera, RosRobot, connect};
+use crate::ros::{self, DriverServices, InputCounters, InputCounts, RosCamera, RosRobot};
 use crate::sensors::{
-    BodyPoseGoal, Camera, Clock, CommandSink, DetectionReport, EstimateReport, Frame, HealthLevel,
-    HealthReport, PlanReport, SensorError, Telemetry, Ticker, VelocityCommand, WallClock,
+    Camera, Clock, Frame, GroundTruthSource, HealthLevel, HealthReport, SensorError,
+    VelocityCommand, WallClock,
 };
 use crate::types::Stamp;
-
-/// Everything needed to run a launch on a ROS 2 robot, with the parts that differ by build
-/// injected (as [`super::SimRun`] for the simulated robot).
-pub struct RosRun {
-    /// The validated launch (`robot.kind: ros`).
-    pub launch: Launch,
-    /// Its map (goal, for the summary).
-    pub map: Map,
-    /// One detector per camera, in camera-id order; `None`: the launch's apriltag detectors,
-    /// built once the robot gave the calibrations the launch reads from it.
-    pub detectors: Option<Vec<Box<dyn FrameDetector>>>,
-    /// Makes the plan from the first estimate; `None`: the launch's planner, built once the
-    /// robot gave its camera mounts (the planner's fields of view).
-    pub plan: Option<PlanFn>,
-    /// The estimator (its prior is the launch's start).
-    pub estimator: Box<dyn StateEstimator>,
-    /// Overrides (`--realtime false` is refused: a real robot runs in real time).
-    pub options: RunOptions,
-    /// Records the run.
-    pub observer: Box<dyn RunObserver>,
-}
 
 pub use crate::ros::camera_info::MAX_INTRINSICS_MISMATCH;
 
@@ -273,89 +252,54 @@ pub fn input_health(
     }
 }
 
-/// A [`Telemetry`] shared between the pipeline and the input health task.
-struct SharedTelemetry(Arc<Mutex<Box<dyn Telemetry>>>);
-
-impl Telemetry for SharedTelemetry {
-    fn publish_estimate(&mut self, e: &EstimateReport) -> Result<(), SensorError> {
-        self.0.lock().publish_estimate(e)
-    }
-    fn publish_plan(&mut self, p: &PlanReport) -> Result<(), SensorError> {
-        self.0.lock().publish_plan(p)
-    }
-    fn publish_detections(&mut self, d: &[DetectionReport]) -> Result<(), SensorError> {
-        self.0.lock().publish_detections(d)
-    }
-    fn publish_health(&mut self, h: &[HealthReport]) -> Result<(), SensorError> {
-        self.0.lock().publish_health(h)
-    }
-}
-
-/// A [`CommandSink`] shared with `run_ros`, so that the last stop is sent and delivered
-/// after the pipeline has let go of the sink.
-struct SharedSink {
-    name: String,
-    inner: Arc<Mutex<Box<dyn CommandSink>>>,
-}
-
-impl CommandSink for SharedSink {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    fn send_velocity(&mut self, cmd: &VelocityCommand) -> Result<(), SensorError> {
-        self.inner.lock().send_velocity(cmd)
-    }
-    fn send_pose_goal(&mut self, goal: &BodyPoseGoal) -> Result<(), SensorError> {
-        self.inner.lock().send_pose_goal(goal)
-    }
-    fn stop(&mut self, stamp: Stamp) -> Result<(), SensorError> {
-        self.inner.lock().stop(stamp)
-    }
-}
-
-/// A [`RunObserver`] shared with `run_ros`, so that the final stop sent after the pipeline
-/// has ended still reaches the run log.
-#[derive(Clone)]
-struct SharedObserver(Arc<Mutex<Box<dyn RunObserver>>>);
-
-impl SharedObserver {
-    fn lock(&self) -> parking_lot::MutexGuard<'_, Box<dyn RunObserver>> {
-        self.0.lock()
-    }
-}
-
-impl RunObserver for SharedObserver {
-    fn record(&mut self, record: &Record) {
-        self.lock().record(record);
-    }
-}
-
 /// How long the node stays up after the final stop, so DDS can deliver it (and repair it
 /// for reliable subscribers) before the participant goes, s.
 pub const FINAL_STOP_LINGER_S: f64 = 0.2;
 
 type CameraCounts = (String, Arc<InputCounters>, Arc<AtomicU64>);
 
-/// Publishes [`input_health`] of every input each period until aborted.
-async fn report_input_health(
-    telemetry: SharedTelemetry,
-    clock: Arc<dyn Clock>,
+/// [`input_health`] of every ROS input (odometry, each camera), once per
+/// [`INPUT_HEALTH_PERIOD_S`]: the pipeline publishes it on `/diagnostics`.
+struct RosInputHealth {
     odometry: Arc<InputCounters>,
     cameras: Vec<CameraCounts>,
-) {
-    let mut tick = Ticker::new(clock.clone(), INPUT_HEALTH_PERIOD_S);
-    tick.tick().await; // the first tick is at once: the first period starts now
-    let mut odo_before = odometry.snapshot();
-    let mut cam_before: Vec<(InputCounts, u64)> = cameras
-        .iter()
-        .map(|(_, c, u)| (c.snapshot(), u.load(Ordering::Relaxed)))
-        .collect();
-    loop {
-        let now = tick.tick().await;
-        let odo = odometry.snapshot();
-        let mut reports = vec![input_health(now, "ros/odometry", odo_before, odo, 0)];
-        odo_before = odo;
-        for ((name, c, u), before) in cameras.iter().zip(cam_before.iter_mut()) {
+    odometry_before: InputCounts,
+    cameras_before: Vec<(InputCounts, u64)>,
+}
+
+impl RosInputHealth {
+    /// The first period starts now.
+    fn new(odometry: Arc<InputCounters>, cameras: Vec<CameraCounts>) -> Self {
+        let odometry_before = odometry.snapshot();
+        let cameras_before = cameras
+            .iter()
+            .map(|(_, c, u)| (c.snapshot(), u.load(Ordering::Relaxed)))
+            .collect();
+        Self {
+            odometry,
+            cameras,
+            odometry_before,
+            cameras_before,
+        }
+    }
+}
+
+impl crate::sensors::InputHealthSource for RosInputHealth {
+    fn period_s(&self) -> f64 {
+        INPUT_HEALTH_PERIOD_S
+    }
+
+    fn reports(&mut self, now: Stamp) -> Vec<HealthReport> {
+        let odo = self.odometry.snapshot();
+        let mut reports = vec![input_health(
+            now,
+            "ros/odometry",
+            self.odometry_before,
+            odo,
+            0,
+        )];
+        self.odometry_before = odo;
+        for ((name, c, u), before) in self.cameras.iter().zip(self.cameras_before.iter_mut()) {
             let (snap, unfit) = (c.snapshot(), u.load(Ordering::Relaxed));
             reports.push(input_health(
                 now,
@@ -366,9 +310,7 @@ async fn report_input_health(
             ));
             *before = (snap, unfit);
         }
-        if let Err(e) = telemetry.0.lock().publish_health(&reports) {
-            tracing::debug!("input health: {e}");
-        }
+        reports
     }
 }
 
@@ -414,22 +356,19 @@ fn dds_gauges(
     gauges
 }
 
-/// Runs a launch on a ROS 2 robot until the executor finishes (or `cancel`). Must be called
-/// inside a multi-threaded tokio runtime (the node's spinner and the detectors need it).
-pub async fn run_ros(
-    run: RosRun,
+/// Connects to the ROS 2 robot of `launch` (already with the run's overrides): joins the DDS
+/// domain, reads what the launch takes from the robot (intrinsics, camera mounts, within
+/// `startup_timeout_s`), builds the detectors and the planner from them unless given, and
+/// claims, powers and stands the robot if `ros.spot_setup` says so. Must be called inside a
+/// multi-threaded tokio runtime (the node's spinner and the detectors need it).
+pub async fn connect(
+    launch: Launch,
+    map: &Map,
+    detectors: Option<Vec<Box<dyn FrameDetector>>>,
+    plan: Option<PlanFn>,
+    observer: Box<dyn RunObserver>,
     cancel: watch::Receiver<bool>,
-) -> Result<RunSummary, RuntimeError> {
-    let RosRun {
-        launch,
-        map,
-        detectors,
-        plan,
-        estimator,
-        options,
-        observer,
-    } = run;
-    let launch = launch.with_overrides(&options)?;
+) -> Result<(ConnectedRobot, RosEnding), RuntimeError> {
     let c = &launch.config;
     let Some(ros) = c.ros.clone() else {
         return Err(ConfigError::invalid(&launch.file, "ros", "missing").into());
@@ -464,7 +403,6 @@ pub async fn run_ros(
         )
         .into());
     }
-    let goal = goal_point(&launch, &map)?;
     let file_models = camera_models(&launch)?;
     let clock: Arc<dyn Clock> = Arc::new(WallClock);
     let RosRobot {
@@ -476,61 +414,17 @@ pub async fn run_ros(
         ground_truth,
         tf_static,
         services,
-    } = connect(&ros, clock.clone()).map_err(RuntimeError::Ros)?;
-    let spot_setup = ros.spot_setup;
-    let spot_release = ros.spot_release;
+    } = ros::connect(&ros, clock.clone()).map_err(RuntimeError::Ros)?;
     // What the launch reads from the robot: intrinsics, mounts (within startup_timeout_s).
     let from_robot = read_from_robot(&launch, &mut cameras, tf_static.as_ref()).await?;
     drop(tf_static);
-    let any_tf = launch
-        .config
-        .cameras
-        .iter()
-        .any(|c| c.extrinsics == ExtrinsicsSource::Tf);
-    let rigs = if detectors.is_none() || any_tf {
-        Some(
-            from_robot
-                .iter()
-                .enumerate()
-                .map(|(i, r)| rig_on_robot(&launch, i, r))
-                .collect::<Result<Vec<_>, _>>()?,
-        )
-    } else {
-        None
-    };
-    let launch = match &rigs {
-        Some(rigs) if any_tf => with_robot_mounts(launch, rigs)?,
-        _ => launch,
-    };
+    let (launch, detectors) = detectors_on_robot(launch, detectors, &from_robot)?;
     let c = &launch.config;
-    let detectors = match (detectors, rigs) {
-        (Some(d), _) => d,
-        (None, Some(rigs)) => rigs
-            .into_iter()
-            .enumerate()
-            .map(|(i, rig)| {
-                super::detectors::apriltag_detector_for(&launch, i, rig)
-                    .map(|d| Box::new(d) as Box<dyn FrameDetector>)
-            })
-            .collect::<Result<Vec<_>, _>>()?,
-        (None, None) => Vec::new(), // unreachable: rigs are built when detectors are not given
-    };
     let plan = match plan {
         Some(p) => p,
-        None => super::planner_fn(&launch, &map, c.planner.kind)?,
+        None => super::planner_fn(&launch, map, c.planner.kind)?,
     };
-    let models: Vec<Option<(PathBuf, CameraModel)>> = file_models
-        .into_iter()
-        .zip(&from_robot)
-        .map(|(file, robot)| match &robot.model {
-            Some(m) => Some((
-                PathBuf::from("camera_info (the robot's, at start)"),
-                m.clone(),
-            )),
-            None => file,
-        })
-        .collect();
-    if spot_setup == SpotSetup::ClaimPowerStand
+    if ros.spot_setup == SpotSetup::ClaimPowerStand
         && let Some(s) = &services
     {
         tracing::info!("{}: claim, power on and stand the robot", c.name);
@@ -544,115 +438,176 @@ pub async fn run_ros(
         ros.cmd_vel_topic
     );
     let odom_counts = odometry.counters();
-    let mut cam_counts = Vec::with_capacity(cameras.len());
-    let mut cams: Vec<Box<dyn Camera>> = Vec::with_capacity(cameras.len());
-    for ((cam, model), section) in cameras.into_iter().zip(models).zip(&c.cameras) {
-        let cam = CalibratedCamera::new(cam, model);
-        cam_counts.push((section.name.clone(), cam.counters(), cam.refused()));
-        cams.push(Box::new(cam));
-    }
-    let gauges = dds_gauges(&odom_counts, &cam_counts);
-    let telemetry: Arc<Mutex<Box<dyn Telemetry>>> = Arc::new(Mutex::new(Box::new(telemetry)));
-    let health_task = tokio::spawn(report_input_health(
-        SharedTelemetry(telemetry.clone()),
-        clock.clone(),
-        odom_counts.clone(),
-        cam_counts.clone(),
-    ));
-    let sink: Arc<Mutex<Box<dyn CommandSink>>> = Arc::new(Mutex::new(Box::new(commands)));
-    let mut final_sink = SharedSink {
-        name: format!("ros:{}", ros.cmd_vel_topic),
-        inner: sink.clone(),
-    };
+    let (cams, cam_counts) = calibrated_cameras(&launch, cameras, file_models, &from_robot);
     let io = RobotIo {
         clock: clock.clone(),
         cameras: cams,
         odometry: Box::new(odometry),
-        sink: Box::new(SharedSink {
-            name: final_sink.name.clone(),
-            inner: sink,
-        }),
-        telemetry: Box::new(SharedTelemetry(telemetry)),
-        gauges,
+        sink: Box::new(commands),
+        telemetry: Box::new(telemetry),
+        gauges: dds_gauges(&odom_counts, &cam_counts),
+        input_health: Some(Box::new(RosInputHealth::new(
+            odom_counts.clone(),
+            cam_counts.clone(),
+        ))),
+        ground_truth: ground_truth.map(|t| Box::new(t) as Box<dyn GroundTruthSource>),
     };
-    let params = pipeline_params(&launch);
-    let masked_tags = params.masked_ids.clone();
-    let wall = std::time::Instant::now();
-    let observer = SharedObserver(Arc::new(Mutex::new(observer)));
-    let mut final_observer = observer.clone();
-    // Presence is unknown to a ROS run: inferred from the detections alone.
-    let presence = super::presence_tracker(&launch, &map);
-    // A simulator's true pose (hardware-in-the-loop), straight into the run log.
-    let truth_task = ground_truth.map(|truth| {
-        let mut observer = observer.clone();
-        tokio::spawn(async move {
-            while let Some((stamp, pose)) = truth.next().await {
-                observer.record(&Record::GroundTruth(stamp, pose));
-            }
-        })
-    });
-    let outcome = run_pipeline(Pipeline {
+    let ending = RosEnding {
+        name: c.name.clone(),
+        clock,
+        services: if ros.spot_release == SpotRelease::SitRelease {
+            services
+        } else {
+            None
+        },
+        odometry: odom_counts,
+        cameras: cam_counts,
+    };
+    let robot = ConnectedRobot {
+        launch,
         io,
         detectors,
-        estimator,
-        presence,
         plan,
-        params,
+        observer,
         cancel,
-        observer: Box::new(observer),
-    })
-    .await;
-    health_task.abort();
-    if let Some(t) = truth_task {
-        t.abort();
-    }
-    // The pipeline stopped the robot; say it once more (and log it) and give DDS time to
-    // deliver it before the node is dropped (a base that missed it would keep its last command).
-    let now = clock.now();
-    let final_stop = VelocityCommand::zero(now, now);
-    match final_sink.send_velocity(&final_stop) {
-        Ok(()) => final_observer.record(&Record::Command(final_stop, outcome.state)),
-        Err(e) => tracing::error!("could not send the final stop: {e}"),
-    }
-    tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;
-    drop(final_sink);
-    let mut release_errors = Vec::new();
-    if spot_release == SpotRelease::SitRelease
-        && let Some(s) = &services
+    };
+    Ok((robot, ending))
+}
+
+/// Each camera, checked frame by frame against the model its detector uses (the robot's
+/// `CameraInfo` at start when the launch reads it from the robot, else the calibration file),
+/// with its counters for the input health and the run's counts.
+fn calibrated_cameras(
+    launch: &Launch,
+    cameras: Vec<RosCamera>,
+    file_models: Vec<Option<(PathBuf, CameraModel)>>,
+    from_robot: &[CameraFromRobot],
+) -> (Vec<Box<dyn Camera>>, Vec<CameraCounts>) {
+    let mut counts = Vec::with_capacity(cameras.len());
+    let mut calibrated: Vec<Box<dyn Camera>> = Vec::with_capacity(cameras.len());
+    for (((cam, file), robot), section) in cameras
+        .into_iter()
+        .zip(file_models)
+        .zip(from_robot)
+        .zip(&launch.config.cameras)
     {
-        tracing::info!("{}: sit and release the robot", c.name);
-        release_errors = s.release().await;
-        for e in &release_errors {
-            tracing::error!("robot release (ros.spot_release): {e}");
+        let model = match &robot.model {
+            Some(m) => Some((
+                PathBuf::from("camera_info (the robot's, at start)"),
+                m.clone(),
+            )),
+            None => file,
+        };
+        let cam = CalibratedCamera::new(cam, model);
+        counts.push((section.name.clone(), cam.counters(), cam.refused()));
+        calibrated.push(Box::new(cam));
+    }
+    (calibrated, counts)
+}
+
+/// The detectors of a ROS run: the given ones, or the launch's apriltag detectors on the rigs
+/// the robot gave; and the launch, with the robot's camera mounts when it reads them from TF.
+fn detectors_on_robot(
+    launch: Launch,
+    detectors: Option<Vec<Box<dyn FrameDetector>>>,
+    from_robot: &[CameraFromRobot],
+) -> Result<(Launch, Vec<Box<dyn FrameDetector>>), RuntimeError> {
+    let any_tf = launch
+        .config
+        .cameras
+        .iter()
+        .any(|c| c.extrinsics == ExtrinsicsSource::Tf);
+    let detectors = match detectors {
+        Some(d) if !any_tf => return Ok((launch, d)),
+        given => given,
+    };
+    let rigs = from_robot
+        .iter()
+        .enumerate()
+        .map(|(i, r)| rig_on_robot(&launch, i, r))
+        .collect::<Result<Vec<_>, _>>()?;
+    let launch = if any_tf {
+        with_robot_mounts(launch, &rigs)?
+    } else {
+        launch
+    };
+    let detectors = match detectors {
+        Some(d) => d,
+        None => rigs
+            .into_iter()
+            .enumerate()
+            .map(|(i, rig)| {
+                super::detectors::apriltag_detector_for(&launch, i, rig)
+                    .map(|d| Box::new(d) as Box<dyn FrameDetector>)
+            })
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    Ok((launch, detectors))
+}
+
+/// What ends a ROS run once the pipeline has stopped the robot.
+pub struct RosEnding {
+    name: String,
+    clock: Arc<dyn Clock>,
+    /// The driver's services, when `ros.spot_release: sit_release` asks to call them.
+    services: Option<DriverServices>,
+    odometry: Arc<InputCounters>,
+    cameras: Vec<CameraCounts>,
+}
+
+impl RosEnding {
+    /// Says stop once more (and logs it), gives DDS [`FINAL_STOP_LINGER_S`] to deliver it
+    /// before the node is dropped (a base that missed it would keep its last command), sits
+    /// and releases the robot if asked, and reports the ROS inputs' counts.
+    pub async fn finish(self, outcome: &PipelineOutcome, handed_back: HandedBack) -> RobotFinish {
+        let HandedBack {
+            mut sink,
+            mut observer,
+        } = handed_back;
+        let now = self.clock.now();
+        let final_stop = VelocityCommand::zero(now, now);
+        match sink.send_velocity(&final_stop) {
+            Ok(()) => observer.record(&Record::Command(final_stop, outcome.state)),
+            Err(e) => tracing::error!("could not send the final stop: {e}"),
+        }
+        tokio::time::sleep(std::time::Duration::from_secs_f64(FINAL_STOP_LINGER_S)).await;
+        drop(sink);
+        let mut release_errors = Vec::new();
+        if let Some(s) = &self.services {
+            tracing::info!("{}: sit and release the robot", self.name);
+            release_errors = s.release().await;
+            for e in &release_errors {
+                tracing::error!("robot release (ros.spot_release): {e}");
+            }
+        }
+        let (line, any_refused) = input_counts_line(&self.odometry, &self.cameras);
+        tracing::info!("{line}");
+        let mut events = vec![RunEvent {
+            stamp: self.clock.now(),
+            kind: if any_refused {
+                RunEventKind::InputRejected
+            } else {
+                RunEventKind::Progress
+            },
+            message: line,
+            estimate: outcome.final_estimate.clone(),
+            faults: Vec::new(),
+        }];
+        for e in release_errors {
+            events.push(RunEvent {
+                stamp: self.clock.now(),
+                kind: RunEventKind::InputRejected,
+                message: format!("robot release (ros.spot_release): {e}"),
+                estimate: outcome.final_estimate.clone(),
+                faults: Vec::new(),
+            });
+        }
+        RobotFinish {
+            truth: None,
+            commands: Vec::new(),
+            events,
         }
     }
-    let wall_time_s = wall.elapsed().as_secs_f64();
-    let (line, any_refused) = input_counts_line(&odom_counts, &cam_counts);
-    tracing::info!("{line}");
-    let goal = super::run_end_point(&launch, &map, goal, &outcome)?;
-    let mut summary = summarise(&launch, c.planner.kind, outcome, goal, wall_time_s, None);
-    summary.events.push(RunEvent {
-        stamp: clock.now(),
-        kind: if any_refused {
-            RunEventKind::InputRejected
-        } else {
-            RunEventKind::Progress
-        },
-        message: line,
-        estimate: summary.final_estimate.clone(),
-        faults: Vec::new(),
-    });
-    for e in release_errors {
-        summary.events.push(RunEvent {
-            stamp: clock.now(),
-            kind: RunEventKind::InputRejected,
-            message: format!("robot release (ros.spot_release): {e}"),
-            estimate: summary.final_estimate.clone(),
-            faults: Vec::new(),
-        });
-    }
-    summary.masked_tags = masked_tags;
-    Ok(summary)
 }
 
 #[cfg(test)]

@@ -2,8 +2,15 @@
 
 use std::path::Path;
 
+use nalgebra::{Matrix3, Point2};
+use tokio::sync::watch;
+
 use super::*;
+use crate::execution::ExecState;
+use crate::geometry::Pose2;
+use crate::sensors::EstimateReport;
 use crate::sensors::sim::FaultSpec;
+use crate::types::{RangeBearing, Stamp};
 
 fn killian() -> Launch {
     Launch::load(Path::new(concat!(
@@ -16,7 +23,7 @@ fn killian() -> Launch {
 /// The reference's BRULE plan on the Killian replica: [16, 0, 1, 6, 9, 14, 15, 17].
 const BRULE_NODES: [usize; 6] = [0, 1, 6, 9, 14, 15];
 
-fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> SimRun {
+fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> RobotRun {
     if let Some(s) = launch.config.sim.as_mut() {
         s.physics.faults = faults;
     }
@@ -25,11 +32,13 @@ fn sim_run(mut launch: Launch, faults: Vec<FaultSpec>, nodes: &[usize]) -> SimRu
     let goal = goal_point(&launch, &map).unwrap();
     let plan = fixed_plan(&map, nodes, Point2::from(start.translation.vector), goal).unwrap();
     let estimator = Box::new(DeadReckoning::new(start, start_covariance(&launch)));
-    SimRun {
-        present: map.landmarks().iter().map(|l| l.id).collect(),
+    RobotRun {
+        robot: RobotSource::Simulated {
+            present: map.landmarks().iter().map(|l| l.id).collect(),
+            plan: Box::new(move |_| Ok(plan.clone())),
+        },
         launch,
         map,
-        plan: Box::new(move |_| Ok(plan.clone())),
         estimator,
         options: RunOptions {
             realtime: Some(false),
@@ -48,10 +57,10 @@ fn two_worker_runtime() -> tokio::runtime::Runtime {
         .unwrap()
 }
 
-fn run_blocking(run: SimRun) -> RunSummary {
+fn run_blocking(run: RobotRun) -> RunSummary {
     let (_cancel_tx, cancel_rx) = watch::channel(false);
     two_worker_runtime()
-        .block_on(run_sim(run, cancel_rx))
+        .block_on(run_robot(run, cancel_rx))
         .unwrap()
 }
 
@@ -61,7 +70,7 @@ fn fixed_brule_plan_is_followed_to_the_goal_faster_than_real_time() {
     let (_cancel_tx, cancel_rx) = watch::channel(false);
     let (s, timer_wait_s) = rt.block_on(async {
         let t0 = tokio::time::Instant::now();
-        let s = run_sim(sim_run(killian(), vec![], &BRULE_NODES), cancel_rx).await;
+        let s = run_robot(sim_run(killian(), vec![], &BRULE_NODES), cancel_rx).await;
         (s.unwrap(), t0.elapsed().as_secs_f64())
     });
     println!("{s}; waited {timer_wait_s} s on timers");
@@ -224,7 +233,10 @@ fn cancel_stops_the_robot_and_ends_the_run() {
     let (cancel_tx, cancel_rx) = watch::channel(false);
     let _ = cancel_tx.send(true);
     let s = rt
-        .block_on(run_sim(sim_run(killian(), vec![], &BRULE_NODES), cancel_rx))
+        .block_on(run_robot(
+            sim_run(killian(), vec![], &BRULE_NODES),
+            cancel_rx,
+        ))
         .unwrap();
     assert_eq!(s.state, ExecState::Cancelled);
     assert!(!s.reached);

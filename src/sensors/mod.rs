@@ -429,6 +429,23 @@ pub trait Telemetry: Send {
     }
 }
 
+/// The robot's true pose, from a simulator that reports it (hardware-in-the-loop runs): for
+/// the run log only, never for the estimate. Implementation: the ROS 2 ground-truth topic.
+pub trait GroundTruthSource: Send {
+    /// Waits for the next true pose (stamp, `map_from_robot` on the ground plane, m and rad);
+    /// `None` once the source has ended. Must be cancel-safe (dropped on shutdown).
+    fn next_truth(&mut self) -> BoxFuture<'_, Option<(Stamp, Pose2)>>;
+}
+
+/// The health of the robot's own inputs (a ROS robot: each topic's messages received,
+/// refused and lost), reported once per period on the telemetry's health channel.
+pub trait InputHealthSource: Send {
+    /// Time between two reports, s (run clock).
+    fn period_s(&self) -> f64;
+    /// One report per input for the period that ends at `now`.
+    fn reports(&mut self, now: Stamp) -> Vec<HealthReport>;
+}
+
 /// A [`Telemetry`] that drops everything (the simulated robot without ROS).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NoTelemetry;

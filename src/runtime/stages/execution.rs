@@ -164,13 +164,14 @@ impl Execution {
         self
     }
 
-    /// Runs until a terminal state; the robot is sent a stop before this returns.
+    /// Runs until a terminal state; the robot is sent a stop before this returns, and the
+    /// sink is handed back (for the caller's last word to the robot).
     pub async fn run(
         mut self,
         inputs: ExecutionInputs,
         plan_requests: mpsc::Sender<Held<PlanRequest>>,
         ctx: StageContext,
-    ) -> ExecutionReport {
+    ) -> (ExecutionReport, Box<dyn CommandSink>) {
         let ExecutionInputs {
             estimates,
             plans,
@@ -373,7 +374,7 @@ impl Execution {
         let stop = VelocityCommand::zero(ended, ended);
         ctx.record(Record::Command(stop, report.state));
         self.ticker.release();
-        report
+        (report, self.sink)
     }
 
     /// After a leg ended: the next leg's plan request, if the run patrols, the leg reached

@@ -16,7 +16,12 @@
 //!                                                             v commands
 //!                                                           CommandSink
 //!  every stage --Record (4096; full: dropped and counted)--> recorder --> RunObserver (run log)
+//!  ground_truth_intake (a simulator's truth) --Record--> recorder
+//!  input_health (the robot's report on its inputs, each period) --> Telemetry
 //! ```
+//!
+//! When the execution stage ends, every stage is stopped and [`run_pipeline`] hands the command
+//! sink and the observer back ([`HandedBack`]) with the outcome.
 //!
 //! Every message carries a clock [`Hold`](crate::sensors::Hold): under a simulated clock time
 //! does not move on until the work it triggered is done, and the estimation stage feeds the
@@ -27,6 +32,8 @@ pub mod context;
 pub mod detection;
 pub mod estimation;
 pub mod execution;
+pub mod ground_truth_intake;
+pub mod input_health;
 pub mod messages;
 pub mod odometry_intake;
 pub mod planning;
@@ -36,12 +43,15 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use tokio::sync::{mpsc, watch};
+use tokio::task::JoinHandle;
 
 pub use camera_intake::{CameraIntake, CameraIntakeReport};
 pub use context::StageContext;
 pub use detection::{DetectError, Detection, DetectionStageReport, DetectorCounts, FrameDetector};
 pub use estimation::{Estimation, EstimationInput, EstimationReport, PresenceFacts};
 pub use execution::{Execution, ExecutionInputs, ExecutionReport, pose_text};
+pub use ground_truth_intake::GroundTruthIntake;
+pub use input_health::InputHealth;
 pub use messages::{Held, Record};
 pub use odometry_intake::{OdometryIntake, OdometryIntakeReport};
 pub use planning::{PlanError, PlanFn, PlanRequest, PlanUpdate, Planning, PlanningReport};
@@ -50,9 +60,10 @@ pub use recorder::{RECORD_QUEUE_DEPTH, Recorder, RecorderReport};
 use crate::estimation::{EstimatorCounts, PresenceTracker, StateEstimator};
 use crate::execution::{ExecState, ExecutorParams};
 use crate::runtime::vitals::{ControlTiming, Gauge, TimingTotals, VitalsSampler};
-use crate::runtime::{RunEvent, RunEventKind, RunObserver};
+use crate::runtime::{NoObserver, RunEvent, RunEventKind, RunObserver};
 use crate::sensors::{
-    Camera, Clock, CommandSink, EstimateReport, Odometry, PlanReport, Telemetry, Ticker,
+    Camera, Clock, CommandSink, EstimateReport, GroundTruthSource, InputHealthSource, Odometry,
+    PlanReport, Telemetry, Ticker,
 };
 use crate::types::Stamp;
 
@@ -138,6 +149,53 @@ pub struct PipelineCounts {
     pub replans_adopted: u64,
 }
 
+impl PipelineCounts {
+    /// The execution stage's counts, with room for `n_cameras` cameras' counts.
+    fn of_execution(e: &ExecutionReport, n_cameras: usize) -> Self {
+        Self {
+            commands_sent: e.commands_sent,
+            held_commands: e.held_commands,
+            watchdog_trips: e.watchdog_trips,
+            sink_errors: e.sink_errors,
+            replans_requested: e.replans_requested,
+            replans_failed: e.replans_failed,
+            replans_declined: e.replans_declined,
+            replans_adopted: e.replans.len() as u64,
+            frames_received: vec![0; n_cameras],
+            frames_dropped_queue_full: vec![0; n_cameras],
+            frames_dropped_late: vec![0; n_cameras],
+            ..Default::default()
+        }
+    }
+
+    /// Folds in the odometry intake's report.
+    fn add_odometry_intake(&mut self, r: &OdometryIntakeReport) {
+        self.odometry_received = r.received;
+        self.source_errors += r.source_errors;
+    }
+
+    /// Folds in one camera intake's report.
+    fn add_camera_intake(&mut self, r: &CameraIntakeReport) {
+        if let Some(c) = self.frames_received.get_mut(r.camera) {
+            *c += r.received;
+        }
+        if let Some(c) = self.frames_dropped_queue_full.get_mut(r.camera) {
+            *c += r.dropped_queue_full;
+        }
+        self.source_errors += r.source_errors;
+    }
+
+    /// Folds in one detection stage's report.
+    fn add_detection(&mut self, r: &DetectionStageReport) {
+        if let Some(c) = self.frames_dropped_late.get_mut(r.camera) {
+            *c += r.dropped_late;
+        }
+        self.detector_errors += r.errors + u64::from(r.panicked);
+        self.detections += r.detections;
+        self.detector += r.detector;
+    }
+}
+
 /// The robot's sources and sinks.
 pub struct RobotIo {
     /// The clock every stage uses.
@@ -152,6 +210,19 @@ pub struct RobotIo {
     pub telemetry: Box<dyn Telemetry>,
     /// The transport's own counters (DDS samples lost...), sampled with the vitals.
     pub gauges: Vec<Gauge>,
+    /// The robot's report on its own inputs, published once a period (a ROS robot's topics).
+    pub input_health: Option<Box<dyn InputHealthSource>>,
+    /// A simulator's true pose, recorded in the run log (hardware-in-the-loop runs).
+    pub ground_truth: Option<Box<dyn GroundTruthSource>>,
+}
+
+/// What the pipeline hands back when it ends, so that its caller can say the last word to the
+/// robot: the command sink (a final stop) and the observer (which logs it).
+pub struct HandedBack {
+    /// The robot's command sink, after the execution stage's stop.
+    pub sink: Box<dyn CommandSink>,
+    /// The run's observer, after every stage's records.
+    pub observer: Box<dyn RunObserver>,
 }
 
 /// How the pipeline ended.
@@ -210,9 +281,78 @@ pub struct Pipeline {
     pub observer: Box<dyn RunObserver>,
 }
 
+/// The intake and detection stages of a run: odometry, and per camera its intake and its
+/// detection stage.
+struct IntakeTasks {
+    odometry: JoinHandle<OdometryIntakeReport>,
+    cameras: Vec<JoinHandle<CameraIntakeReport>>,
+    detections: Vec<JoinHandle<DetectionStageReport>>,
+}
+
+impl IntakeTasks {
+    /// Spawns the odometry intake and, for each camera with its detector, its intake and
+    /// detection stages, all feeding `estimation`; each queue gets a vitals gauge.
+    fn spawn(
+        odometry: Box<dyn Odometry>,
+        cameras: Vec<(Box<dyn Camera>, Box<dyn FrameDetector>)>,
+        params: &PipelineParams,
+        estimation: &mpsc::Sender<Held<EstimationInput>>,
+        ctx: &StageContext,
+        gauges: &mut Vec<Gauge>,
+    ) -> Self {
+        let odometry =
+            tokio::spawn(OdometryIntake::new(odometry).run(estimation.clone(), ctx.clone()));
+        let mut intakes = Vec::with_capacity(cameras.len());
+        let mut detections = Vec::with_capacity(cameras.len());
+        for (camera, detector) in cameras {
+            let index = camera.index();
+            let (frame_tx, frame_rx) = mpsc::channel(params.queue_depth.max(1));
+            gauges.push(Gauge::queue(
+                format!("frame_queue_{index}"),
+                frame_tx.downgrade(),
+            ));
+            intakes.push(tokio::spawn(
+                CameraIntake::new(camera, params.record_frames).run(frame_tx, ctx.clone()),
+            ));
+            detections.push(tokio::spawn(
+                Detection::new(index, detector, params.max_frame_age_s).run(
+                    frame_rx,
+                    estimation.clone(),
+                    ctx.clone(),
+                ),
+            ));
+        }
+        Self {
+            odometry,
+            cameras: intakes,
+            detections,
+        }
+    }
+
+    /// Waits for every stage (they end at shutdown) and folds their reports into the run's
+    /// counts, with the execution stage's.
+    async fn counts(self, execution: &ExecutionReport, n_cameras: usize) -> PipelineCounts {
+        let mut counts = PipelineCounts::of_execution(execution, n_cameras);
+        if let Ok(r) = self.odometry.await {
+            counts.add_odometry_intake(&r);
+        }
+        for t in self.cameras {
+            if let Ok(r) = t.await {
+                counts.add_camera_intake(&r);
+            }
+        }
+        for t in self.detections {
+            if let Ok(r) = t.await {
+                counts.add_detection(&r);
+            }
+        }
+        counts
+    }
+}
+
 /// Runs the pipeline until the execution stage reaches a terminal state (goal, abort,
-/// cancel).
-pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
+/// cancel); hands back the sink and the observer with the outcome.
+pub async fn run_pipeline(pipeline: Pipeline) -> (PipelineOutcome, HandedBack) {
     let Pipeline {
         io,
         detectors,
@@ -230,6 +370,8 @@ pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
         sink,
         telemetry,
         gauges: transport_gauges,
+        input_health,
+        ground_truth,
     } = io;
     let n_cam = cameras.len();
     let started = clock.now();
@@ -254,32 +396,22 @@ pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
     // The control ticker is made before anything is spawned, so a simulated clock waits for
     // the execution stage's first tick.
     let ticker = Ticker::new(clock.clone(), 1.0 / params.executor.control_rate_hz);
+    let input_health = input_health
+        .map(|source| tokio::spawn(InputHealth::new(source, clock.clone()).run(ctx.clone())));
+    let ground_truth =
+        ground_truth.map(|source| tokio::spawn(GroundTruthIntake::new(source).run(ctx.clone())));
     let recorder = tokio::spawn(Recorder::new(observer).run(record_rx));
 
     let (est_tx, est_rx) = mpsc::channel(ESTIMATION_QUEUE_DEPTH);
     gauges.push(Gauge::queue("estimation_queue", est_tx.downgrade()));
-    let odometry_task =
-        tokio::spawn(OdometryIntake::new(odometry).run(est_tx.clone(), ctx.clone()));
-    let mut camera_tasks = Vec::with_capacity(n_cam);
-    let mut detection_tasks = Vec::with_capacity(n_cam);
-    for (camera, detector) in cameras.into_iter().zip(detectors) {
-        let index = camera.index();
-        let (frame_tx, frame_rx) = mpsc::channel(params.queue_depth.max(1));
-        gauges.push(Gauge::queue(
-            format!("frame_queue_{index}"),
-            frame_tx.downgrade(),
-        ));
-        camera_tasks.push(tokio::spawn(
-            CameraIntake::new(camera, params.record_frames).run(frame_tx, ctx.clone()),
-        ));
-        detection_tasks.push(tokio::spawn(
-            Detection::new(index, detector, params.max_frame_age_s).run(
-                frame_rx,
-                est_tx.clone(),
-                ctx.clone(),
-            ),
-        ));
-    }
+    let intake = IntakeTasks::spawn(
+        odometry,
+        cameras.into_iter().zip(detectors).collect(),
+        &params,
+        &est_tx,
+        &ctx,
+        &mut gauges,
+    );
     drop(est_tx);
     let (estimate_tx, estimate_rx) = watch::channel(None);
     let (facts_tx, facts_rx) = watch::channel(None);
@@ -296,21 +428,12 @@ pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
         .and_then(|b| Duration::try_from_secs_f64(b).ok());
     let planning_task =
         tokio::spawn(Planning::new(plan, budget).run(request_rx, plan_tx, ctx.clone()));
-    let vitals_task = params.vitals.as_ref().map(|v| {
-        let counts = ctx.view();
-        gauges.push(Gauge::new("records_dropped", move || {
-            counts.records_dropped()
-        }));
-        let counts = ctx.view();
-        gauges.push(Gauge::new("events_kept", move || {
-            counts.event_count() as u64
-        }));
-        gauges.extend(transport_gauges);
-        let sampler = VitalsSampler::new(&v.csv, v.interval_s, timing.clone(), gauges);
-        tokio::spawn(sampler.run(vitals_shutdown))
-    });
+    let vitals_task = params
+        .vitals
+        .as_ref()
+        .map(|v| spawn_vitals(v, &ctx, &timing, gauges, transport_gauges, vitals_shutdown));
 
-    let execution = Execution::new(
+    let (execution, sink) = Execution::new(
         sink,
         params.executor,
         ticker,
@@ -332,91 +455,136 @@ pub async fn run_pipeline(pipeline: Pipeline) -> PipelineOutcome {
     )
     .await;
 
-    // Stop the intake stages; the others end as their inputs close.
-    let _ = shutdown_tx.send(true);
-    if let Some(task) = vitals_task {
-        match task.await {
-            Ok(Ok(rows)) => tracing::info!("vitals: {rows} rows written"),
-            Ok(Err(e)) => tracing::error!("vitals: {e}"),
-            Err(e) => tracing::error!("vitals sampler: {e}"),
-        }
-    }
-    let mut counts = PipelineCounts {
-        commands_sent: execution.commands_sent,
-        held_commands: execution.held_commands,
-        watchdog_trips: execution.watchdog_trips,
-        sink_errors: execution.sink_errors,
-        frames_received: vec![0; n_cam],
-        frames_dropped_queue_full: vec![0; n_cam],
-        frames_dropped_late: vec![0; n_cam],
-        ..Default::default()
-    };
-    if let Ok(r) = odometry_task.await {
-        counts.odometry_received = r.received;
-        counts.source_errors += r.source_errors;
-    }
-    for t in camera_tasks {
-        if let Ok(r) = t.await {
-            if let Some(c) = counts.frames_received.get_mut(r.camera) {
-                *c += r.received;
-            }
-            if let Some(c) = counts.frames_dropped_queue_full.get_mut(r.camera) {
-                *c += r.dropped_queue_full;
-            }
-            counts.source_errors += r.source_errors;
-        }
-    }
-    for t in detection_tasks {
-        if let Ok(r) = t.await {
-            if let Some(c) = counts.frames_dropped_late.get_mut(r.camera) {
-                *c += r.dropped_late;
-            }
-            counts.detector_errors += r.errors + u64::from(r.panicked);
-            counts.detections += r.detections;
-            counts.detector += r.detector;
-        }
-    }
-    let estimation = estimation_task.await.unwrap_or_default();
-    // A plan still being made when the run ended is not waited for (the blocking job
-    // finishes on its own; its outcome is not needed any more).
-    planning_task.abort();
-    if let Err(e) = planning_task.await
-        && e.is_panic()
-    {
-        tracing::error!("planning stage: {e}");
-    }
-    counts.replans_requested = execution.replans_requested;
-    counts.replans_failed = execution.replans_failed;
-    counts.replans_declined = execution.replans_declined;
-    counts.replans_adopted = execution.replans.len() as u64;
-    let declarations = facts_rx
-        .borrow()
-        .as_ref()
-        .map(|f| f.declarations.clone())
-        .unwrap_or_default();
-    counts.presence_declarations = declarations.len() as u64;
-    drop(ctx);
-    if let Err(e) = recorder.await {
-        tracing::error!("recorder stage: {e}");
-    }
-    counts.telemetry_errors = view.telemetry_errors();
-    counts.records_dropped = view.records_dropped();
-    let final_estimate = estimate_rx.borrow().clone();
-    PipelineOutcome {
-        state: execution.state,
-        plan: execution.plan,
-        replans: execution.replans,
-        events: view.events(),
-        counts,
-        estimator_counts: estimation.counts,
-        consistency: estimation.consistency,
-        declarations,
-        final_estimate,
+    Running {
+        shutdown: shutdown_tx,
+        vitals: vitals_task,
+        reporters: [input_health, ground_truth].into_iter().flatten().collect(),
+        intake,
+        estimation: estimation_task,
+        planning: planning_task,
+        recorder,
+        ctx,
+        view,
+        estimates: estimate_rx,
+        facts: facts_rx,
         started,
-        ended: execution.ended,
-        nodes_reached: execution.nodes_reached,
-        failure: execution.failure,
-        legs_completed: execution.legs_completed,
-        control_timing: timing.totals(),
+        timing,
+        n_cameras: n_cam,
+    }
+    .finish(execution, sink)
+    .await
+}
+
+/// Spawns the vitals sampler on the queues' `gauges`, the context's own counters and the
+/// transport's gauges, in that order (the CSV's columns); it ends at shutdown, returning the
+/// rows written.
+fn spawn_vitals(
+    params: &VitalsParams,
+    ctx: &StageContext,
+    timing: &Arc<ControlTiming>,
+    mut gauges: Vec<Gauge>,
+    transport: Vec<Gauge>,
+    shutdown: watch::Receiver<bool>,
+) -> JoinHandle<Result<u64, crate::runtime::vitals::VitalsError>> {
+    let counts = ctx.view();
+    gauges.push(Gauge::new("records_dropped", move || {
+        counts.records_dropped()
+    }));
+    let counts = ctx.view();
+    gauges.push(Gauge::new("events_kept", move || {
+        counts.event_count() as u64
+    }));
+    gauges.extend(transport);
+    let sampler = VitalsSampler::new(&params.csv, params.interval_s, timing.clone(), gauges);
+    tokio::spawn(sampler.run(shutdown))
+}
+
+/// The stages of a run once spawned, and what is read from them when it ends.
+struct Running {
+    shutdown: watch::Sender<bool>,
+    vitals: Option<JoinHandle<Result<u64, crate::runtime::vitals::VitalsError>>>,
+    /// The robot's own reporters (input health, ground truth), when it has them.
+    reporters: Vec<JoinHandle<u64>>,
+    intake: IntakeTasks,
+    estimation: JoinHandle<EstimationReport>,
+    planning: JoinHandle<PlanningReport>,
+    recorder: JoinHandle<(RecorderReport, Box<dyn RunObserver>)>,
+    ctx: StageContext,
+    view: context::ContextView,
+    estimates: watch::Receiver<Option<EstimateReport>>,
+    facts: watch::Receiver<Option<PresenceFacts>>,
+    started: Stamp,
+    timing: Arc<ControlTiming>,
+    n_cameras: usize,
+}
+
+impl Running {
+    /// Once the execution stage has ended: stops the intake stages (the others end as their
+    /// inputs close), folds every report into the outcome, and hands back the sink and the
+    /// observer.
+    async fn finish(
+        self,
+        execution: ExecutionReport,
+        sink: Box<dyn CommandSink>,
+    ) -> (PipelineOutcome, HandedBack) {
+        let _ = self.shutdown.send(true);
+        if let Some(task) = self.vitals {
+            match task.await {
+                Ok(Ok(rows)) => tracing::info!("vitals: {rows} rows written"),
+                Ok(Err(e)) => tracing::error!("vitals: {e}"),
+                Err(e) => tracing::error!("vitals sampler: {e}"),
+            }
+        }
+        for task in self.reporters {
+            if let Err(e) = task.await {
+                tracing::error!("robot report stage: {e}");
+            }
+        }
+        let mut counts = self.intake.counts(&execution, self.n_cameras).await;
+        let estimation = self.estimation.await.unwrap_or_default();
+        // A plan still being made when the run ended is not waited for (the blocking job
+        // finishes on its own; its outcome is not needed any more).
+        self.planning.abort();
+        if let Err(e) = self.planning.await
+            && e.is_panic()
+        {
+            tracing::error!("planning stage: {e}");
+        }
+        let declarations = self
+            .facts
+            .borrow()
+            .as_ref()
+            .map(|f| f.declarations.clone())
+            .unwrap_or_default();
+        counts.presence_declarations = declarations.len() as u64;
+        drop(self.ctx);
+        let observer: Box<dyn RunObserver> = match self.recorder.await {
+            Ok((_, observer)) => observer,
+            Err(e) => {
+                tracing::error!("recorder stage: {e}");
+                Box::new(NoObserver)
+            }
+        };
+        counts.telemetry_errors = self.view.telemetry_errors();
+        counts.records_dropped = self.view.records_dropped();
+        let final_estimate = self.estimates.borrow().clone();
+        let outcome = PipelineOutcome {
+            state: execution.state,
+            plan: execution.plan,
+            replans: execution.replans,
+            events: self.view.events(),
+            counts,
+            estimator_counts: estimation.counts,
+            consistency: estimation.consistency,
+            declarations,
+            final_estimate,
+            started: self.started,
+            ended: execution.ended,
+            nodes_reached: execution.nodes_reached,
+            failure: execution.failure,
+            legs_completed: execution.legs_completed,
+            control_timing: self.timing.totals(),
+        };
+        (outcome, HandedBack { sink, observer })
     }
 }

@@ -65,14 +65,18 @@ impl Recorder {
         Self { observer }
     }
 
-    /// Runs until every sender is gone (every other stage has finished).
-    pub async fn run(mut self, mut input: mpsc::Receiver<Held<Record>>) -> RecorderReport {
+    /// Runs until every sender is gone (every other stage has finished); hands the observer
+    /// back, so that what the run's caller does after the pipeline still reaches it.
+    pub async fn run(
+        mut self,
+        mut input: mpsc::Receiver<Held<Record>>,
+    ) -> (RecorderReport, Box<dyn RunObserver>) {
         let mut report = RecorderReport::default();
         while let Some(Held { value, hold }) = input.recv().await {
             self.observer.record(&value);
             report.recorded += 1;
             drop(hold);
         }
-        report
+        (report, self.observer)
     }
 }
