@@ -16,6 +16,7 @@ pub mod camera;
 pub mod detector;
 pub mod family;
 mod ffi;
+pub mod frame_detector;
 pub mod image;
 pub mod noise;
 pub mod observe;
@@ -32,6 +33,7 @@ pub use camera::{CameraError, CameraModel, Distortion, ModelError, Pinhole};
 pub use detector::{Detection, Detector, DetectorConfig, DetectorError};
 pub use family::{FamilyKind, FamilyLayout};
 pub use ffi::{FfiError, library_tag_image};
+pub use frame_detector::{AprilTagDetector, DetectError, DetectorCounts, FrameDetector};
 pub use image::{GrayImage, ImageError, ImageView};
 pub use observe::{FrameObservations, ObserveError, SkipReason, TagObservation, TagObserver};
 pub use pose::{

@@ -28,14 +28,15 @@ use std::sync::Arc;
 use nalgebra::Point3;
 
 use super::config::{DetectorKind, Launch};
-use super::stages::{DetectError, DetectorCounts, FrameDetector};
+use super::stages::{DetectError, FrameDetector};
 use crate::config::ConfigError;
 use crate::geometry::Pose2;
+pub use crate::perception::AprilTagDetector;
 use crate::perception::calib::{load_calibration, load_rig};
 use crate::perception::rig::mount_from_xyz_rpy;
 use crate::perception::{
-    CameraRig, DetectorConfig, FamilyKind, FamilyLayout, ImageView, MeasurementNoise,
-    RenderOptions, RigCamera, TagObserver, TagSizes, WorldTag, render,
+    CameraRig, DetectorConfig, FamilyKind, FamilyLayout, MeasurementNoise, RenderOptions,
+    RigCamera, TagObserver, TagSizes, WorldTag, render,
 };
 use crate::sensors::sim::{BlankRenderer, FrameRenderError, FrameRenderer, OracleStore, SimWorld};
 use crate::sensors::{Frame, FrameError};
@@ -107,7 +108,7 @@ impl CameraRenderer {
         )
         .map_err(|source| FrameRenderError::Render {
             camera: self.camera.name.clone(),
-            source,
+            source: Box::new(source),
         })?;
         let frame_error = |source| FrameRenderError::Frame {
             camera: self.camera.name.clone(),
@@ -150,92 +151,6 @@ impl FrameRenderer for TagSceneRenderer {
                 cameras: self.cameras.len(),
             })?;
         r.render_frame(camera, stamp, world_from_robot, world)
-    }
-}
-
-/// libapriltag + the camera model + the range/bearing model for the frames of one camera: a
-/// [`FrameDetector`] for the pipeline (it owns its libapriltag detector; the pipeline runs it
-/// on the blocking pool). Observations farther than `max_range_m` are dropped.
-pub struct AprilTagDetector {
-    camera: usize,
-    observer: TagObserver,
-    max_range_m: f64,
-    counts: DetectorCounts,
-}
-
-impl std::fmt::Debug for AprilTagDetector {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("AprilTagDetector")
-            .field("camera", &self.camera)
-            .field("max_range_m", &self.max_range_m)
-            .field("counts", &self.counts)
-            .finish_non_exhaustive()
-    }
-}
-
-impl AprilTagDetector {
-    /// A detector for the frames of camera index `camera`, `observer` holding a one-camera rig
-    /// (that camera).
-    pub fn new(camera: usize, observer: TagObserver, max_range_m: f64) -> Self {
-        Self {
-            camera,
-            observer,
-            max_range_m,
-            counts: DetectorCounts::default(),
-        }
-    }
-}
-
-impl FrameDetector for AprilTagDetector {
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError> {
-        if frame.camera() != self.camera {
-            return Err(DetectError::WrongCamera {
-                expected: self.camera,
-                got: frame.camera(),
-            });
-        }
-        let name = self
-            .observer
-            .rig()
-            .cameras
-            .first()
-            .map(|c| c.name.clone())
-            .unwrap_or_default();
-        let view = ImageView::new(
-            frame.width() as usize,
-            frame.height() as usize,
-            frame.stride() as usize,
-            frame.data(),
-        )
-        .map_err(|e| DetectError::BadFrame {
-            camera: name.clone(),
-            reason: e.to_string(),
-        })?;
-        let out = self
-            .observer
-            .observe(0, frame.stamp(), &view)
-            .map_err(|e| DetectError::Detector {
-                camera: name.clone(),
-                reason: e.to_string(),
-            })?;
-        self.counts.frames += 1;
-        self.counts.skipped += out.skipped.len() as u64;
-        let mut obs = Vec::with_capacity(out.observations.len());
-        for o in out.observations {
-            let mut rb = o.range_bearing;
-            if rb.range_m > self.max_range_m {
-                self.counts.beyond_range += 1;
-                continue;
-            }
-            rb.camera = self.camera;
-            obs.push(rb);
-        }
-        self.counts.observations += obs.len() as u64;
-        Ok(obs)
-    }
-
-    fn counts(&self) -> DetectorCounts {
-        self.counts
     }
 }
 
@@ -429,19 +344,13 @@ pub fn camera_perception(
     family: Arc<FamilyLayout>,
 ) -> Result<(CameraRenderer, AprilTagDetector), ConfigError> {
     let detector = apriltag_detector(launch, index)?;
-    let camera: RigCamera = detector
-        .observer
-        .rig()
-        .cameras
-        .first()
-        .cloned()
-        .ok_or_else(|| {
-            ConfigError::invalid(
-                &launch.file,
-                format!("cameras[{index}].calibration"),
-                "no camera",
-            )
-        })?;
+    let camera: RigCamera = detector.rig().cameras.first().cloned().ok_or_else(|| {
+        ConfigError::invalid(
+            &launch.file,
+            format!("cameras[{index}].calibration"),
+            "no camera",
+        )
+    })?;
     let (w, h) = (
         u64::from(camera.model.width),
         u64::from(camera.model.height),

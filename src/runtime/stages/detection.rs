@@ -8,78 +8,8 @@ use tokio::sync::mpsc;
 use super::context::StageContext;
 use super::estimation::EstimationInput;
 use super::messages::Held;
+pub use crate::perception::frame_detector::{DetectError, DetectorCounts, FrameDetector};
 use crate::sensors::Frame;
-use crate::types::{RangeBearing, Stamp};
-
-/// Why a detector could not process a frame.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum DetectError {
-    /// A frame of another camera reached this camera's detector (a wiring error).
-    #[error("the detector of camera {expected} got a frame of camera {got}")]
-    WrongCamera {
-        /// This detector's camera.
-        expected: usize,
-        /// The frame's camera.
-        got: usize,
-    },
-    /// The frame cannot be read as an image (size, stride, too small for the detector).
-    #[error("camera `{camera}`: bad frame: {reason}")]
-    BadFrame {
-        /// Camera name.
-        camera: String,
-        /// What is wrong.
-        reason: String,
-    },
-    /// The detector itself failed on the frame.
-    #[error("camera `{camera}`: {reason}")]
-    Detector {
-        /// Camera name.
-        camera: String,
-        /// What failed.
-        reason: String,
-    },
-    /// The simulation's oracle has no detections for this frame.
-    #[error("oracle: no detections recorded for camera {camera} at {stamp:?}")]
-    NoOracleData {
-        /// Camera index.
-        camera: usize,
-        /// The frame's stamp.
-        stamp: Stamp,
-    },
-}
-
-/// What a detector has done so far (zero for detectors that do not count).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct DetectorCounts {
-    /// Frames processed.
-    pub frames: u64,
-    /// Tags turned into observations within range.
-    pub observations: u64,
-    /// Observations dropped beyond `detection.max_range_m`.
-    pub beyond_range: u64,
-    /// Detections without an observation (unknown size, pose failure, degenerate).
-    pub skipped: u64,
-}
-
-impl std::ops::AddAssign for DetectorCounts {
-    fn add_assign(&mut self, o: Self) {
-        self.frames += o.frames;
-        self.observations += o.observations;
-        self.beyond_range += o.beyond_range;
-        self.skipped += o.skipped;
-    }
-}
-
-/// Turns a frame into range/bearing observations (libapriltag + camera model, or the
-/// simulation's oracle). Runs on the blocking pool, one detector per camera.
-pub trait FrameDetector: Send + 'static {
-    /// The detections in `frame` (body-frame range and bearing, stamped with the frame).
-    fn detect(&mut self, frame: &Frame) -> Result<Vec<RangeBearing>, DetectError>;
-    /// Its counters, for the run summary.
-    fn counts(&self) -> DetectorCounts {
-        DetectorCounts::default()
-    }
-}
 
 /// The detection stage of one camera.
 pub struct Detection {

@@ -290,8 +290,10 @@ pub enum FrameRenderError {
     Render {
         /// The camera's name.
         camera: String,
-        /// The renderer's error.
-        source: crate::perception::render::RenderError,
+        /// The renderer's error (boxed: renderers are plugged in from above the simulator,
+        /// e.g. `perception::render` through the runtime, and the simulator does not name
+        /// their error types).
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// The rendered image does not make a frame (too large, bad size).
     #[error("camera `{camera}`: {source}")]
